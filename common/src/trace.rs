@@ -1,0 +1,1 @@
+//! Trace and summary records.
