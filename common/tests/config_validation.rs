@@ -1,0 +1,135 @@
+//! Every validation rule rejects a bad scenario with a message naming the field.
+
+use murmur_common::config::{ConfigError, Scenario};
+
+const PAPER: &str = include_str!("../../scenarios/paper.toml");
+
+/// The paper scenario with one value replaced (dotted path into the TOML tree).
+fn with(path: &str, value: toml::Value) -> String {
+    let mut doc: toml::Value = toml::from_str(PAPER).expect("paper.toml parses");
+    let mut node = &mut doc;
+    let parts: Vec<&str> = path.split('.').collect();
+    for p in &parts[..parts.len() - 1] {
+        node = node.get_mut(*p).unwrap_or_else(|| panic!("no table {p}"));
+    }
+    let last = parts[parts.len() - 1];
+    node.as_table_mut().expect("table").insert(last.to_string(), value);
+    toml::to_string(&doc).expect("serialises")
+}
+
+fn rejected_field(text: &str) -> Vec<String> {
+    match Scenario::from_toml_str(text) {
+        Ok(_) => panic!("accepted a bad scenario"),
+        Err(ConfigError::Invalid(errs)) => errs.into_iter().map(|e| format!("{e}")).collect(),
+        Err(e) => vec![format!("{e}")],
+    }
+}
+
+fn assert_rejects(path: &str, value: toml::Value, field: &str) {
+    let msgs = rejected_field(&with(path, value.clone()));
+    assert!(
+        msgs.iter().any(|m| m.contains(field)),
+        "setting {path} = {value} should be rejected naming {field}; got {msgs:?}"
+    );
+}
+
+fn arr(xs: &[f64]) -> toml::Value {
+    toml::Value::Array(xs.iter().map(|x| toml::Value::Float(*x)).collect())
+}
+
+#[test]
+fn the_paper_scenario_is_valid() {
+    let s = Scenario::from_toml_str(PAPER).expect("paper.toml validates");
+    assert_eq!(s.time.samples(), 12_000);
+}
+
+#[test]
+fn initial_error_outside_the_funnel_is_rejected() {
+    // s1(0) = 60 − 30 = 30 ≥ δ2,1 μ1(0) = 30.
+    assert_rejects("initial.eta_m", arr(&[60.0, 5.0, 5.0]), "initial.eta_m[0]");
+    // s2(0) = −8 ≤ −δ1,2 μ2(0) = −7.
+    assert_rejects("initial.eta_m", arr(&[45.0, -8.0, 5.0]), "initial.eta_m[1]");
+}
+
+#[test]
+fn delta_must_be_in_zero_one() {
+    assert_rejects("controller.performance.delta_1", arr(&[0.75, 0.0, 0.7]), "controller.performance.delta_1[1]");
+    assert_rejects("controller.performance.delta_2", arr(&[1.5, 0.7, 0.7]), "controller.performance.delta_2[0]");
+}
+
+#[test]
+fn mu0_must_exceed_mu_inf_which_must_be_positive() {
+    assert_rejects("controller.performance.mu_0", arr(&[1.0, 10.0, 10.0]), "controller.performance.mu_0[0]");
+    assert_rejects("controller.performance.mu_inf", arr(&[2.0, 0.0, 1.0]), "controller.performance.mu_inf[1]");
+}
+
+#[test]
+fn varrho_must_be_non_zero() {
+    assert_rejects("controller.varrho_m", toml::Value::Float(0.0), "controller.varrho_m");
+}
+
+#[test]
+fn gains_must_be_positive() {
+    assert_rejects("controller.gamma_1", arr(&[1.0, -1.0, 1.0]), "controller.gamma_1[1]");
+    assert_rejects("controller.gamma_2", arr(&[50.0, 30.0, 30.0, 30.0, 0.0, 50.0]), "controller.gamma_2[4]");
+    assert_rejects("controller.kappa_1", toml::Value::Float(-1.0), "controller.kappa_1");
+    assert_rejects("controller.xi_s", toml::Value::Float(0.0), "controller.xi_s");
+    assert_rejects("controller.vartheta", toml::Value::Float(f64::NAN), "controller.vartheta");
+    assert_rejects("controller.adaptation.iota", toml::Value::Float(0.0), "controller.adaptation.iota");
+    assert_rejects("controller.performance.g", arr(&[1.0, 0.0, 1.0]), "controller.performance.g[1]");
+}
+
+#[test]
+fn sample_time_must_be_a_multiple_of_the_plant_step() {
+    assert_rejects("time.plant_step_s", toml::Value::Float(0.003), "time.sample_s");
+    assert_rejects("time.horizon_s", toml::Value::Float(60.0025), "time.horizon_s");
+    assert_rejects("time.sample_s", toml::Value::Float(-0.005), "time.sample_s");
+}
+
+#[test]
+fn steady_state_window_must_start_inside_the_horizon() {
+    assert_rejects("time.steady_state_from_s", toml::Value::Float(60.0), "time.steady_state_from_s");
+}
+
+#[test]
+fn rbf_settings_are_checked() {
+    assert_rejects("controller.rbf.nodes", toml::Value::Integer(0), "controller.rbf.nodes");
+    assert_rejects("controller.rbf.width", toml::Value::Float(0.0), "controller.rbf.width");
+    assert_rejects("controller.rbf.centre_max", toml::Value::Float(-3.0), "controller.rbf.centre_max");
+}
+
+#[test]
+fn initial_pitch_must_avoid_the_euler_singularity() {
+    assert_rejects("initial.zeta_rad", arr(&[0.0, 1.6, 0.0]), "initial.zeta_rad[1]");
+}
+
+#[test]
+fn unknown_fields_and_vehicle_overrides_are_rejected() {
+    let text = PAPER.replace("vartheta = 0.1", "vartheta = 0.1\nvarteta = 0.2");
+    let msgs = rejected_field(&text);
+    assert!(msgs.iter().any(|m| m.contains("varteta")), "{msgs:?}");
+    let text = PAPER.replace("set = \"prestero\"", "set = \"prestero\"\noverrides = { y_vvv = -131.0 }");
+    let msgs = rejected_field(&text);
+    assert!(msgs.iter().any(|m| m.contains("vehicle.overrides.y_vvv")), "{msgs:?}");
+}
+
+#[test]
+fn vehicle_overrides_apply() {
+    let text = PAPER.replace("set = \"prestero\"", "set = \"prestero\"\noverrides = { y_vv = -131.0 }");
+    let s = Scenario::from_toml_str(&text).expect("valid");
+    assert_eq!(s.vehicle.params().expect("params").y_vv, -131.0);
+}
+
+#[test]
+fn time_triggered_period_must_be_positive() {
+    let text = PAPER.replace("kind = \"paper\"", "kind = \"time-triggered\"\nevery = 0");
+    let msgs = rejected_field(&text);
+    assert!(msgs.iter().any(|m| m.contains("trigger.rule.every")), "{msgs:?}");
+}
+
+#[test]
+fn scenario_round_trips_through_toml() {
+    let s = Scenario::from_toml_str(PAPER).expect("valid");
+    let again = Scenario::from_toml_str(&s.to_toml()).expect("round trip validates");
+    assert_eq!(s, again);
+}
