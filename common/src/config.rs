@@ -254,10 +254,11 @@ pub struct AdaptationConfig {
 pub enum RbfInput {
     /// The paper's x̄ = [ωᵀ, ζᵀ]ᵀ, literally (ψ grows without bound on a helix).
     Paper,
-    /// x̄ = [ωᵀ, φ, θ, wrap(ψ)]ᵀ with ψ wrapped to (−π, π].
+    /// x̄ = [ωᵀ, wrap(φ), θ, wrap(ψ)]ᵀ with roll and yaw wrapped to (−π, π] (the vehicle
+    /// may roll over, and ψ grows without bound on a helix).
     #[default]
-    PsiWrapped,
-    /// x̄ = [ϖᵀ, φ, θ]ᵀ: all six velocities (drag depends on u, v, w) and roll, pitch.
+    WrappedAngles,
+    /// x̄ = [ϖᵀ, wrap(φ), θ]ᵀ: all six velocities (drag depends on u, v, w) and roll, pitch.
     VelocityAttitude,
 }
 
@@ -265,7 +266,7 @@ impl RbfInput {
     /// Length of the input vector x̄.
     pub fn dim(self) -> usize {
         match self {
-            RbfInput::Paper | RbfInput::PsiWrapped => 6,
+            RbfInput::Paper | RbfInput::WrappedAngles => 6,
             RbfInput::VelocityAttitude => 8,
         }
     }

@@ -1,1 +1,363 @@
-//! Trace and summary records.
+//! The per-sample trace and the run summary.
+//!
+//! Both the in-process runner and the networked processes produce these, so the two are
+//! compared byte for byte. The CSV columns and the JSON keys are a public interface
+//! (scripts and later tools read them): change them only with care.
+
+use crate::funnel::{Funnel, Side};
+use crate::time::SimTime;
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+
+/// One sample of a run: one CSV row of `trace.csv`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[allow(missing_docs)] // columns are named after the paper's symbols; see the module docs
+pub struct TraceRow {
+    /// Sample time, s.
+    pub t_s: f64,
+    // η, m
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+    // ζ, rad
+    pub phi: f64,
+    pub theta: f64,
+    pub psi: f64,
+    // ϖ, m/s and rad/s
+    pub u: f64,
+    pub v: f64,
+    pub w: f64,
+    pub p: f64,
+    pub q: f64,
+    pub r: f64,
+    // η_d, m
+    pub x_d: f64,
+    pub y_d: f64,
+    pub z_d: f64,
+    // s = η − η_d, m
+    pub s1: f64,
+    pub s2: f64,
+    pub s3: f64,
+    // funnel bounds −δ1 μ and δ2 μ, m
+    pub lower1: f64,
+    pub lower2: f64,
+    pub lower3: f64,
+    pub upper1: f64,
+    pub upper2: f64,
+    pub upper3: f64,
+    // τ̌ computed by the law at this sample
+    pub tau_check_x: f64,
+    pub tau_check_m: f64,
+    pub tau_check_n: f64,
+    // τ applied by the plant over [t, t + T_s)
+    pub tau_x: f64,
+    pub tau_m: f64,
+    pub tau_n: f64,
+    /// 1 if the trigger fired (a new τ̌ was sent) at this sample.
+    pub event: u8,
+    // Ŵ_fᵀ Ω_f, f = 1..6
+    pub nn1: f64,
+    pub nn2: f64,
+    pub nn3: f64,
+    pub nn4: f64,
+    pub nn5: f64,
+    pub nn6: f64,
+    /// ε̂.
+    pub epsilon_hat: f64,
+}
+
+/// How a run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RunStatus {
+    /// The whole horizon was simulated.
+    Complete,
+    /// s left the funnel; the run stopped there.
+    FunnelViolation,
+    /// A state became non-finite, or the law could not be evaluated; the run stopped.
+    Diverged,
+    /// The run was cut short (a peer died, or it was interrupted); what exists is kept.
+    Incomplete,
+}
+
+/// Where the funnel was left.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Violation {
+    /// When, s.
+    pub t: f64,
+    /// Which axis, 1-based (s1, s2, s3).
+    pub axis: usize,
+    /// Which bound.
+    pub side: String,
+}
+
+/// The run summary written as `summary.json`. The top-level keys are an interface.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    /// Scenario name.
+    pub scenario: String,
+    /// How the run ended.
+    pub status: RunStatus,
+    /// Why, in words, if not complete.
+    pub status_detail: Option<String>,
+    /// Whether every s_i stayed inside its funnel for every sample simulated.
+    pub funnel_held: bool,
+    /// The first funnel violation, if any.
+    pub violation: Option<Violation>,
+    /// Steady-state mean square error of s1, s2, s3 (t ≥ `steady_state_from_s`), m².
+    pub mse: [f64; 3],
+    /// Start of the steady-state window, s.
+    pub steady_state_from_s: f64,
+    /// Trigger events (transmissions of τ̌).
+    pub events: u64,
+    /// Samples simulated.
+    pub samples: u64,
+    /// events / samples.
+    pub event_ratio: f64,
+    /// Shortest time between two events, s (null with fewer than two events).
+    pub min_inter_event_s: Option<f64>,
+    /// Mean time between events, s (null with fewer than two events).
+    pub mean_inter_event_s: Option<f64>,
+    /// Peak |τX| (N), |τM| (N m), |τN| (N m) applied.
+    pub peak_tau: [f64; 3],
+    /// Peak |φ|, rad.
+    pub peak_roll_rad: f64,
+    /// Simulated time covered, s.
+    pub simulated_s: f64,
+    /// The trigger rule.
+    pub trigger: String,
+}
+
+/// Accumulates a [`Summary`] sample by sample, so a partial run still has one.
+#[derive(Debug, Clone)]
+pub struct SummaryBuilder {
+    scenario: String,
+    trigger: String,
+    steady_from: SimTime,
+    sample: SimTime,
+    sum_sq: [f64; 3],
+    n_steady: u64,
+    samples: u64,
+    events: u64,
+    last_event: Option<SimTime>,
+    first_event: Option<SimTime>,
+    min_gap: Option<SimTime>,
+    peak_tau: [f64; 3],
+    peak_roll: f64,
+    violation: Option<Violation>,
+    last_t: Option<SimTime>,
+}
+
+impl SummaryBuilder {
+    /// A builder for a run of `scenario` with trigger `trigger`.
+    pub fn new(scenario: &str, trigger: &str, steady_from: SimTime, sample: SimTime) -> Self {
+        Self {
+            scenario: scenario.to_string(),
+            trigger: trigger.to_string(),
+            steady_from,
+            sample,
+            sum_sq: [0.0; 3],
+            n_steady: 0,
+            samples: 0,
+            events: 0,
+            last_event: None,
+            first_event: None,
+            min_gap: None,
+            peak_tau: [0.0; 3],
+            peak_roll: 0.0,
+            violation: None,
+            last_t: None,
+        }
+    }
+
+    /// Record one simulated sample at time `t`.
+    pub fn record(&mut self, t: SimTime, row: &TraceRow) {
+        self.samples += 1;
+        self.last_t = Some(t);
+        if t >= self.steady_from {
+            self.n_steady += 1;
+            for (acc, s) in self.sum_sq.iter_mut().zip([row.s1, row.s2, row.s3]) {
+                *acc += s * s;
+            }
+        }
+        if row.event != 0 {
+            self.events += 1;
+            if let Some(prev) = self.last_event {
+                let gap = t - prev;
+                self.min_gap = Some(self.min_gap.map_or(gap, |g| g.min(gap)));
+            } else {
+                self.first_event = Some(t);
+            }
+            self.last_event = Some(t);
+        }
+        for (pk, tau) in self.peak_tau.iter_mut().zip([row.tau_x, row.tau_m, row.tau_n]) {
+            *pk = pk.max(tau.abs());
+        }
+        self.peak_roll = self.peak_roll.max(row.phi.abs());
+    }
+
+    /// Record that axis `axis` (0-based) left the funnel at `t`.
+    pub fn violate(&mut self, t: SimTime, axis: usize, side: Side) {
+        if self.violation.is_none() {
+            self.violation = Some(Violation {
+                t: t.as_secs_f64(),
+                axis: axis + 1,
+                side: match side {
+                    Side::Lower => "lower".into(),
+                    Side::Upper => "upper".into(),
+                },
+            });
+        }
+    }
+
+    /// The summary so far, with the given status.
+    pub fn finish(&self, status: RunStatus, detail: Option<String>) -> Summary {
+        let mse = if self.n_steady == 0 {
+            [f64::NAN; 3]
+        } else {
+            self.sum_sq.map(|s| s / self.n_steady as f64)
+        };
+        let (min_gap, mean_gap) = match (self.first_event, self.last_event, self.min_gap) {
+            (Some(first), Some(last), Some(min)) if self.events >= 2 => (
+                Some(min.as_secs_f64()),
+                Some((last - first).as_secs_f64() / (self.events - 1) as f64),
+            ),
+            _ => (None, None),
+        };
+        let simulated = self.last_t.map_or(SimTime::ZERO, |t| t + self.sample);
+        Summary {
+            scenario: self.scenario.clone(),
+            status,
+            status_detail: detail,
+            funnel_held: self.violation.is_none(),
+            violation: self.violation.clone(),
+            mse: mse.map(|m| if m.is_finite() { m } else { 0.0 }),
+            steady_state_from_s: self.steady_from.as_secs_f64(),
+            events: self.events,
+            samples: self.samples,
+            event_ratio: if self.samples == 0 {
+                0.0
+            } else {
+                self.events as f64 / self.samples as f64
+            },
+            min_inter_event_s: min_gap,
+            mean_inter_event_s: mean_gap,
+            peak_tau: self.peak_tau,
+            peak_roll_rad: self.peak_roll,
+            simulated_s: simulated.as_secs_f64(),
+            trigger: self.trigger.clone(),
+        }
+    }
+}
+
+impl TraceRow {
+    /// Fill the funnel bounds of this row from `funnel` at `t_s`.
+    pub fn set_bounds(&mut self, funnel: &Funnel, t_s: f64) {
+        let (lo, hi) = (funnel.lower(t_s), funnel.upper(t_s));
+        [self.lower1, self.lower2, self.lower3] = [lo[0], lo[1], lo[2]];
+        [self.upper1, self.upper2, self.upper3] = [hi[0], hi[1], hi[2]];
+    }
+
+    /// s = [s1, s2, s3].
+    pub fn s(&self) -> Vector3<f64> {
+        Vector3::new(self.s1, self.s2, self.s3)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(t: f64, s: [f64; 3], event: bool, tau: [f64; 3], phi: f64) -> TraceRow {
+        TraceRow {
+            t_s: t,
+            x: 0.0,
+            y: 0.0,
+            z: 0.0,
+            phi,
+            theta: 0.0,
+            psi: 0.0,
+            u: 0.0,
+            v: 0.0,
+            w: 0.0,
+            p: 0.0,
+            q: 0.0,
+            r: 0.0,
+            x_d: 0.0,
+            y_d: 0.0,
+            z_d: 0.0,
+            s1: s[0],
+            s2: s[1],
+            s3: s[2],
+            lower1: 0.0,
+            lower2: 0.0,
+            lower3: 0.0,
+            upper1: 0.0,
+            upper2: 0.0,
+            upper3: 0.0,
+            tau_check_x: 0.0,
+            tau_check_m: 0.0,
+            tau_check_n: 0.0,
+            tau_x: tau[0],
+            tau_m: tau[1],
+            tau_n: tau[2],
+            event: u8::from(event),
+            nn1: 0.0,
+            nn2: 0.0,
+            nn3: 0.0,
+            nn4: 0.0,
+            nn5: 0.0,
+            nn6: 0.0,
+            epsilon_hat: 0.0,
+        }
+    }
+
+    #[test]
+    fn summary_statistics_by_hand() {
+        let dt = SimTime::from_millis(5);
+        let mut b = SummaryBuilder::new("t", "paper", SimTime::from_millis(10), dt);
+        let events = [true, false, true, true];
+        for (k, ev) in events.iter().enumerate() {
+            let t = SimTime::from_millis(5 * k as u64);
+            b.record(t, &row(t.as_secs_f64(), [k as f64, 1.0, 0.0], *ev, [-3.0, 1.0, 2.0 * k as f64], -0.1 * k as f64));
+        }
+        let s = b.finish(RunStatus::Complete, None);
+        // Steady window t ≥ 10 ms holds samples k = 2, 3: s1² = 4, 9.
+        assert_eq!(s.mse, [6.5, 1.0, 0.0]);
+        assert_eq!(s.events, 3);
+        assert_eq!(s.samples, 4);
+        assert_eq!(s.event_ratio, 0.75);
+        assert_eq!(s.min_inter_event_s, Some(0.005));
+        assert!((s.mean_inter_event_s.expect("two events") - 0.0075).abs() < 1e-12);
+        assert_eq!(s.peak_tau, [3.0, 1.0, 6.0]);
+        assert!((s.peak_roll_rad - 0.3).abs() < 1e-12);
+        assert!(s.funnel_held);
+        assert!((s.simulated_s - 0.02).abs() < 1e-12);
+    }
+
+    #[test]
+    fn violation_is_reported_once_with_one_based_axis() {
+        let mut b = SummaryBuilder::new("t", "paper", SimTime::ZERO, SimTime::from_millis(5));
+        b.violate(SimTime::from_millis(1500), 1, Side::Lower);
+        b.violate(SimTime::from_millis(2000), 2, Side::Upper);
+        let s = b.finish(RunStatus::FunnelViolation, None);
+        assert!(!s.funnel_held);
+        let v = s.violation.clone().expect("violation");
+        assert_eq!((v.t, v.axis, v.side.as_str()), (1.5, 2, "lower"));
+        let json = serde_json::to_value(&s).expect("json");
+        for key in [
+            "funnel_held",
+            "violation",
+            "mse",
+            "events",
+            "samples",
+            "event_ratio",
+            "min_inter_event_s",
+            "mean_inter_event_s",
+            "peak_tau",
+            "peak_roll_rad",
+        ] {
+            assert!(json.get(key).is_some(), "missing key {key}");
+        }
+    }
+}

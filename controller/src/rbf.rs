@@ -53,16 +53,16 @@ impl RbfBasis {
                 buf[3..6].copy_from_slice(x.zeta.as_slice());
                 6
             }
-            RbfInput::PsiWrapped => {
+            RbfInput::WrappedAngles => {
                 buf[..3].copy_from_slice(w.as_slice());
-                buf[3] = x.zeta[0];
+                buf[3] = wrap_pi(x.zeta[0]);
                 buf[4] = x.zeta[1];
                 buf[5] = wrap_pi(x.zeta[2]);
                 6
             }
             RbfInput::VelocityAttitude => {
                 buf[..6].copy_from_slice(x.varpi.as_slice());
-                buf[6] = x.zeta[0];
+                buf[6] = wrap_pi(x.zeta[0]);
                 buf[7] = x.zeta[1];
                 8
             }
@@ -165,13 +165,13 @@ mod tests {
     }
 
     #[test]
-    fn psi_is_wrapped_only_when_asked() {
+    fn angles_are_wrapped_only_when_asked() {
         let mut x = VehicleState::rest();
         x.zeta[2] = 10.0;
         let mut buf = [0.0; 8];
         RbfBasis::new(&cfg(RbfInput::Paper)).input_vector(&x, &mut buf);
         assert_eq!(buf[5], 10.0);
-        RbfBasis::new(&cfg(RbfInput::PsiWrapped)).input_vector(&x, &mut buf);
+        RbfBasis::new(&cfg(RbfInput::WrappedAngles)).input_vector(&x, &mut buf);
         assert_relative_eq!(buf[5], 10.0 - 2.0 * std::f64::consts::TAU, epsilon = 1e-12);
     }
 
