@@ -6,6 +6,7 @@
 //! the trace and summary records ([`trace`]).
 
 pub mod config;
+pub mod keys;
 pub mod math;
 pub mod params;
 pub mod reference;
