@@ -13,6 +13,7 @@ pub mod reference;
 pub mod state;
 pub mod time;
 pub mod trace;
+pub mod wire;
 
 pub use state::{Actuation, VehicleState};
 pub use time::SimTime;
