@@ -1,18 +1,21 @@
 //! # murmur-common
 //!
 //! What the plant, the controller and the launcher share: the REMUS 100 parameters
-//! ([`params`]), frames and kinematics ([`math`]), the simulation clock ([`time`]), the
-//! scenario configuration ([`config`]), the reference trajectories ([`reference`]) and
-//! the trace and summary records ([`trace`]).
+//! ([`params`]), frames and kinematics ([`math`]), the vehicle state ([`state`]), the
+//! simulation clock ([`time`]), the scenario configuration ([`config`]), the funnel
+//! ([`funnel`]), the reference trajectories ([`reference`]), the trace and summary records
+//! ([`trace`]), the wire codec ([`wire`]) and the Zenoh key expressions ([`keys`]).
 
 pub mod config;
 pub mod funnel;
+pub mod keys;
 pub mod math;
 pub mod params;
 pub mod reference;
 pub mod state;
 pub mod time;
 pub mod trace;
+pub mod wire;
 
 pub use state::{Actuation, VehicleState};
 pub use time::SimTime;
