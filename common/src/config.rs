@@ -119,12 +119,10 @@ impl TimeConfig {
     }
     /// Number of controller samples in the horizon (12,000 for the paper).
     pub fn samples(&self) -> u64 {
-        let ts = self.sample().as_nanos();
-        if ts == 0 {
-            0
-        } else {
-            self.horizon().as_nanos() / ts
-        }
+        self.horizon()
+            .as_nanos()
+            .checked_div(self.sample().as_nanos())
+            .unwrap_or(0)
     }
 }
 
@@ -165,10 +163,12 @@ impl VehicleConfig {
             }
             table.insert(k.clone(), toml::Value::Float(*v));
         }
-        toml::Value::Table(table).try_into().map_err(|e| FieldError {
-            field: "vehicle.overrides".into(),
-            message: format!("{e}"),
-        })
+        toml::Value::Table(table)
+            .try_into()
+            .map_err(|e| FieldError {
+                field: "vehicle.overrides".into(),
+                message: format!("{e}"),
+            })
     }
 }
 
@@ -406,7 +406,8 @@ impl Scenario {
 
     /// The scenario as TOML (written into every output folder).
     pub fn to_toml(&self) -> String {
-        toml::to_string_pretty(self).unwrap_or_else(|e| format!("# cannot serialise scenario: {e}\n"))
+        toml::to_string_pretty(self)
+            .unwrap_or_else(|e| format!("# cannot serialise scenario: {e}\n"))
     }
 
     /// The funnel of the performance settings.
@@ -424,10 +425,16 @@ impl Scenario {
                     v.err(format!("vehicle.overrides.{f}"), "must be finite");
                 }
                 if p.weight_n <= 0.0 {
-                    v.err("vehicle.overrides.weight_n", format!("must be > 0, got {}", p.weight_n));
+                    v.err(
+                        "vehicle.overrides.weight_n",
+                        format!("must be > 0, got {}", p.weight_n),
+                    );
                 }
                 if p.mass_matrix().cholesky().is_none() {
-                    v.err("vehicle", "the mass matrix M = M1 + M2 must be symmetric positive definite");
+                    v.err(
+                        "vehicle",
+                        "the mass matrix M = M1 + M2 must be symmetric positive definite",
+                    );
                 }
             }
             Err(e) => v.0.push(e),
@@ -439,7 +446,10 @@ impl Scenario {
         self.validate_controller(&mut v);
         if let TriggerRule::TimeTriggered { every } = self.trigger.rule {
             if every == 0 {
-                v.err("trigger.rule.every", "must be ≥ 1 (samples between sends), got 0");
+                v.err(
+                    "trigger.rule.every",
+                    "must be ≥ 1 (samples between sends), got 0",
+                );
             }
         }
         v.finish()
@@ -474,10 +484,16 @@ impl Scenario {
                 );
             }
         }
-        if !(t.steady_state_from_s.is_finite() && t.steady_state_from_s >= 0.0 && t.steady_state_from_s < t.horizon_s) {
+        if !(t.steady_state_from_s.is_finite()
+            && t.steady_state_from_s >= 0.0
+            && t.steady_state_from_s < t.horizon_s)
+        {
             v.err(
                 "time.steady_state_from_s",
-                format!("must be in [0, time.horizon_s = {}), got {}", t.horizon_s, t.steady_state_from_s),
+                format!(
+                    "must be in [0, time.horizon_s = {}), got {}",
+                    t.horizon_s, t.steady_state_from_s
+                ),
             );
         }
     }
@@ -517,7 +533,10 @@ impl Scenario {
         if !(c.varrho_m.is_finite() && c.varrho_m != 0.0) {
             v.err(
                 "controller.varrho_m",
-                format!("must be finite and non-zero (det N = H11 ϱ²), got {}", c.varrho_m),
+                format!(
+                    "must be finite and non-zero (det N = H11 ϱ²), got {}",
+                    c.varrho_m
+                ),
             );
         }
         let p = &c.performance;
@@ -525,7 +544,10 @@ impl Scenario {
         for k in 0..3 {
             for (name, d) in [("delta_1", p.delta_1[k]), ("delta_2", p.delta_2[k])] {
                 if !(d > 0.0 && d <= 1.0) {
-                    v.err(format!("controller.performance.{name}[{k}]"), format!("must be in (0, 1], got {d}"));
+                    v.err(
+                        format!("controller.performance.{name}[{k}]"),
+                        format!("must be in (0, 1], got {d}"),
+                    );
                     funnel_ok = false;
                 }
             }
@@ -573,7 +595,10 @@ impl Scenario {
         v.finite("controller.adaptation.epsilon_hat_0", a.epsilon_hat_0);
         let r = &c.rbf;
         if r.nodes == 0 || r.nodes > 4096 {
-            v.err("controller.rbf.nodes", format!("must be in [1, 4096], got {}", r.nodes));
+            v.err(
+                "controller.rbf.nodes",
+                format!("must be in [1, 4096], got {}", r.nodes),
+            );
         }
         v.positive("controller.rbf.width", r.width);
         v.finite("controller.rbf.centre_min", r.centre_min);
@@ -581,7 +606,10 @@ impl Scenario {
         if r.nodes > 1 && r.centre_min >= r.centre_max {
             v.err(
                 "controller.rbf.centre_max",
-                format!("must be > centre_min = {} when nodes > 1, got {}", r.centre_min, r.centre_max),
+                format!(
+                    "must be > centre_min = {} when nodes > 1, got {}",
+                    r.centre_min, r.centre_max
+                ),
             );
         }
     }

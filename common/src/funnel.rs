@@ -52,7 +52,9 @@ impl Funnel {
 
     /// μ̇(t) = −g (μ0 − μ∞) e^{−g t}, m/s.
     pub fn mu_dot(&self, t_s: f64) -> Vector3<f64> {
-        Vector3::from_fn(|i, _| -self.g[i] * (self.mu_0[i] - self.mu_inf[i]) * (-self.g[i] * t_s).exp())
+        Vector3::from_fn(|i, _| {
+            -self.g[i] * (self.mu_0[i] - self.mu_inf[i]) * (-self.g[i] * t_s).exp()
+        })
     }
 
     /// Lower bounds −δ1,i μ_i(t), m.

@@ -102,7 +102,11 @@ mod tests {
             let z_next = step(t + h, &z_mid);
             let fd = (r1(&z_next) - r1(&z_prev)) / (2.0 * h);
             let analytic = r1(&z_mid) * skew(&omega(t + h));
-            assert!((fd - analytic).norm() < 1e-6, "t={t}: {}", (fd - analytic).norm());
+            assert!(
+                (fd - analytic).norm() < 1e-6,
+                "t={t}: {}",
+                (fd - analytic).norm()
+            );
             z = z_mid;
             t += h;
         }

@@ -36,7 +36,11 @@ impl VehicleState {
 
     /// True if every component is finite.
     pub fn is_finite(&self) -> bool {
-        self.eta.iter().chain(self.zeta.iter()).chain(self.varpi.iter()).all(|x| x.is_finite())
+        self.eta
+            .iter()
+            .chain(self.zeta.iter())
+            .chain(self.varpi.iter())
+            .all(|x| x.is_finite())
     }
 }
 

@@ -190,7 +190,11 @@ impl SummaryBuilder {
             }
             self.last_event = Some(t);
         }
-        for (pk, tau) in self.peak_tau.iter_mut().zip([row.tau_x, row.tau_m, row.tau_n]) {
+        for (pk, tau) in self
+            .peak_tau
+            .iter_mut()
+            .zip([row.tau_x, row.tau_m, row.tau_n])
+        {
             *pk = pk.max(tau.abs());
         }
         self.peak_roll = self.peak_roll.max(row.phi.abs());
@@ -319,7 +323,16 @@ mod tests {
         let events = [true, false, true, true];
         for (k, ev) in events.iter().enumerate() {
             let t = SimTime::from_millis(5 * k as u64);
-            b.record(t, &row(t.as_secs_f64(), [k as f64, 1.0, 0.0], *ev, [-3.0, 1.0, 2.0 * k as f64], -0.1 * k as f64));
+            b.record(
+                t,
+                &row(
+                    t.as_secs_f64(),
+                    [k as f64, 1.0, 0.0],
+                    *ev,
+                    [-3.0, 1.0, 2.0 * k as f64],
+                    -0.1 * k as f64,
+                ),
+            );
         }
         let s = b.finish(RunStatus::Complete, None);
         // Steady window t ≥ 10 ms holds samples k = 2, 3: s1² = 4, 9.

@@ -1,5 +1,7 @@
 //! Every validation rule rejects a bad scenario with a message naming the field.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // tests may panic
+
 use murmur_common::config::{ConfigError, Scenario};
 
 const PAPER: &str = include_str!("../../scenarios/paper.toml");
@@ -13,7 +15,9 @@ fn with(path: &str, value: toml::Value) -> String {
         node = node.get_mut(*p).unwrap_or_else(|| panic!("no table {p}"));
     }
     let last = parts[parts.len() - 1];
-    node.as_table_mut().expect("table").insert(last.to_string(), value);
+    node.as_table_mut()
+        .expect("table")
+        .insert(last.to_string(), value);
     toml::to_string(&doc).expect("serialises")
 }
 
@@ -53,54 +57,130 @@ fn initial_error_outside_the_funnel_is_rejected() {
 
 #[test]
 fn delta_must_be_in_zero_one() {
-    assert_rejects("controller.performance.delta_1", arr(&[0.75, 0.0, 0.7]), "controller.performance.delta_1[1]");
-    assert_rejects("controller.performance.delta_2", arr(&[1.5, 0.7, 0.7]), "controller.performance.delta_2[0]");
+    assert_rejects(
+        "controller.performance.delta_1",
+        arr(&[0.75, 0.0, 0.7]),
+        "controller.performance.delta_1[1]",
+    );
+    assert_rejects(
+        "controller.performance.delta_2",
+        arr(&[1.5, 0.7, 0.7]),
+        "controller.performance.delta_2[0]",
+    );
 }
 
 #[test]
 fn mu0_must_exceed_mu_inf_which_must_be_positive() {
-    assert_rejects("controller.performance.mu_0", arr(&[1.0, 10.0, 10.0]), "controller.performance.mu_0[0]");
-    assert_rejects("controller.performance.mu_inf", arr(&[2.0, 0.0, 1.0]), "controller.performance.mu_inf[1]");
+    assert_rejects(
+        "controller.performance.mu_0",
+        arr(&[1.0, 10.0, 10.0]),
+        "controller.performance.mu_0[0]",
+    );
+    assert_rejects(
+        "controller.performance.mu_inf",
+        arr(&[2.0, 0.0, 1.0]),
+        "controller.performance.mu_inf[1]",
+    );
 }
 
 #[test]
 fn varrho_must_be_non_zero() {
-    assert_rejects("controller.varrho_m", toml::Value::Float(0.0), "controller.varrho_m");
+    assert_rejects(
+        "controller.varrho_m",
+        toml::Value::Float(0.0),
+        "controller.varrho_m",
+    );
 }
 
 #[test]
 fn gains_must_be_positive() {
-    assert_rejects("controller.gamma_1", arr(&[1.0, -1.0, 1.0]), "controller.gamma_1[1]");
-    assert_rejects("controller.gamma_2", arr(&[50.0, 30.0, 30.0, 30.0, 0.0, 50.0]), "controller.gamma_2[4]");
-    assert_rejects("controller.kappa_1", toml::Value::Float(-1.0), "controller.kappa_1");
-    assert_rejects("controller.xi_s", toml::Value::Float(0.0), "controller.xi_s");
-    assert_rejects("controller.vartheta", toml::Value::Float(f64::NAN), "controller.vartheta");
-    assert_rejects("controller.adaptation.iota", toml::Value::Float(0.0), "controller.adaptation.iota");
-    assert_rejects("controller.performance.g", arr(&[1.0, 0.0, 1.0]), "controller.performance.g[1]");
+    assert_rejects(
+        "controller.gamma_1",
+        arr(&[1.0, -1.0, 1.0]),
+        "controller.gamma_1[1]",
+    );
+    assert_rejects(
+        "controller.gamma_2",
+        arr(&[50.0, 30.0, 30.0, 30.0, 0.0, 50.0]),
+        "controller.gamma_2[4]",
+    );
+    assert_rejects(
+        "controller.kappa_1",
+        toml::Value::Float(-1.0),
+        "controller.kappa_1",
+    );
+    assert_rejects(
+        "controller.xi_s",
+        toml::Value::Float(0.0),
+        "controller.xi_s",
+    );
+    assert_rejects(
+        "controller.vartheta",
+        toml::Value::Float(f64::NAN),
+        "controller.vartheta",
+    );
+    assert_rejects(
+        "controller.adaptation.iota",
+        toml::Value::Float(0.0),
+        "controller.adaptation.iota",
+    );
+    assert_rejects(
+        "controller.performance.g",
+        arr(&[1.0, 0.0, 1.0]),
+        "controller.performance.g[1]",
+    );
 }
 
 #[test]
 fn sample_time_must_be_a_multiple_of_the_plant_step() {
-    assert_rejects("time.plant_step_s", toml::Value::Float(0.003), "time.sample_s");
-    assert_rejects("time.horizon_s", toml::Value::Float(60.0025), "time.horizon_s");
+    assert_rejects(
+        "time.plant_step_s",
+        toml::Value::Float(0.003),
+        "time.sample_s",
+    );
+    assert_rejects(
+        "time.horizon_s",
+        toml::Value::Float(60.0025),
+        "time.horizon_s",
+    );
     assert_rejects("time.sample_s", toml::Value::Float(-0.005), "time.sample_s");
 }
 
 #[test]
 fn steady_state_window_must_start_inside_the_horizon() {
-    assert_rejects("time.steady_state_from_s", toml::Value::Float(60.0), "time.steady_state_from_s");
+    assert_rejects(
+        "time.steady_state_from_s",
+        toml::Value::Float(60.0),
+        "time.steady_state_from_s",
+    );
 }
 
 #[test]
 fn rbf_settings_are_checked() {
-    assert_rejects("controller.rbf.nodes", toml::Value::Integer(0), "controller.rbf.nodes");
-    assert_rejects("controller.rbf.width", toml::Value::Float(0.0), "controller.rbf.width");
-    assert_rejects("controller.rbf.centre_max", toml::Value::Float(-3.0), "controller.rbf.centre_max");
+    assert_rejects(
+        "controller.rbf.nodes",
+        toml::Value::Integer(0),
+        "controller.rbf.nodes",
+    );
+    assert_rejects(
+        "controller.rbf.width",
+        toml::Value::Float(0.0),
+        "controller.rbf.width",
+    );
+    assert_rejects(
+        "controller.rbf.centre_max",
+        toml::Value::Float(-3.0),
+        "controller.rbf.centre_max",
+    );
 }
 
 #[test]
 fn initial_pitch_must_avoid_the_euler_singularity() {
-    assert_rejects("initial.zeta_rad", arr(&[0.0, 1.6, 0.0]), "initial.zeta_rad[1]");
+    assert_rejects(
+        "initial.zeta_rad",
+        arr(&[0.0, 1.6, 0.0]),
+        "initial.zeta_rad[1]",
+    );
 }
 
 #[test]
@@ -108,14 +188,23 @@ fn unknown_fields_and_vehicle_overrides_are_rejected() {
     let text = PAPER.replace("vartheta = 0.1", "vartheta = 0.1\nvarteta = 0.2");
     let msgs = rejected_field(&text);
     assert!(msgs.iter().any(|m| m.contains("varteta")), "{msgs:?}");
-    let text = PAPER.replace("set = \"prestero\"", "set = \"prestero\"\noverrides = { y_vvv = -131.0 }");
+    let text = PAPER.replace(
+        "set = \"prestero\"",
+        "set = \"prestero\"\noverrides = { y_vvv = -131.0 }",
+    );
     let msgs = rejected_field(&text);
-    assert!(msgs.iter().any(|m| m.contains("vehicle.overrides.y_vvv")), "{msgs:?}");
+    assert!(
+        msgs.iter().any(|m| m.contains("vehicle.overrides.y_vvv")),
+        "{msgs:?}"
+    );
 }
 
 #[test]
 fn vehicle_overrides_apply() {
-    let text = PAPER.replace("set = \"prestero\"", "set = \"prestero\"\noverrides = { y_vv = -131.0 }");
+    let text = PAPER.replace(
+        "set = \"prestero\"",
+        "set = \"prestero\"\noverrides = { y_vv = -131.0 }",
+    );
     let s = Scenario::from_toml_str(&text).expect("valid");
     assert_eq!(s.vehicle.params().expect("params").y_vv, -131.0);
 }
@@ -124,7 +213,10 @@ fn vehicle_overrides_apply() {
 fn time_triggered_period_must_be_positive() {
     let text = PAPER.replace("kind = \"paper\"", "kind = \"time-triggered\"\nevery = 0");
     let msgs = rejected_field(&text);
-    assert!(msgs.iter().any(|m| m.contains("trigger.rule.every")), "{msgs:?}");
+    assert!(
+        msgs.iter().any(|m| m.contains("trigger.rule.every")),
+        "{msgs:?}"
+    );
 }
 
 #[test]

@@ -108,7 +108,10 @@ impl ControlLaw {
         sample: SimTime,
     ) -> Result<Self, ControlError> {
         let m = params.mass_matrix();
-        let m_bar_2_inv = params.m_bar_2().try_inverse().ok_or(ControlError::SingularMBar2)?;
+        let m_bar_2_inv = params
+            .m_bar_2()
+            .try_inverse()
+            .ok_or(ControlError::SingularMBar2)?;
         let basis = RbfBasis::new(&cfg.rbf);
         let n = basis.nodes();
         let g2 = cfg.gamma_2;
@@ -140,13 +143,24 @@ impl ControlLaw {
     /// controller's own states by one sample.
     pub fn step(&mut self, t: SimTime, x: &VehicleState) -> Result<LawOutput, ControlError> {
         if !x.is_finite() {
-            return Err(ControlError::NonFinite { what: "measurement", t });
+            return Err(ControlError::NonFinite {
+                what: "measurement",
+                t,
+            });
         }
         let t_s = t.as_secs_f64();
         let c = &self.cfg;
         let r = self.reference.at(t_s);
-        let surf = ErrorSurface::new(&self.funnel, t_s, &x.eta, &x.zeta, &r.eta_d, &r.eta_d_dot, c.varrho_m)
-            .map_err(|e| ControlError::OutsideFunnel { axis: e.axis, t })?;
+        let surf = ErrorSurface::new(
+            &self.funnel,
+            t_s,
+            &x.eta,
+            &x.zeta,
+            &r.eta_d,
+            &r.eta_d_dot,
+            c.varrho_m,
+        )
+        .map_err(|e| ControlError::OutsideFunnel { axis: e.axis, t })?;
         let v = x.v();
         // Eq. (10).
         let alpha = surf
@@ -160,7 +174,14 @@ impl ControlLaw {
         });
         let alpha_bar_dot = dsc_filter_rate(&alpha, &alpha_bar, c.xi_s);
         // Γ2 = ϖ − χ.
-        let chi = Vector6::new(alpha_bar[0], beta[0], beta[1], beta[2], alpha_bar[1], alpha_bar[2]);
+        let chi = Vector6::new(
+            alpha_bar[0],
+            beta[0],
+            beta[1],
+            beta[2],
+            alpha_bar[1],
+            alpha_bar[2],
+        );
         let gamma_2 = x.varpi - chi;
         let e = Vector3::new(gamma_2[0], gamma_2[4], gamma_2[5]);
         // Eq. (14).
@@ -202,7 +223,10 @@ impl ControlLaw {
             &surf.gamma_1,
         );
         if !tau_check.iter().all(|v| v.is_finite()) {
-            return Err(ControlError::NonFinite { what: "control τ̌", t });
+            return Err(ControlError::NonFinite {
+                what: "control τ̌",
+                t,
+            });
         }
         // Advance the controller's states by one sample (forward Euler).
         let dt = self.dt_s;
@@ -237,9 +261,9 @@ pub fn dsc_filter_rate(alpha: &Vector3<f64>, alpha_bar: &Vector3<f64>, xi_s: f64
     (alpha - alpha_bar) / xi_s
 }
 
-/// Eq. (18): β̇ = M̄2⁻¹(γ̄2,2 [Γ2,2, Γ2,3, Γ2,4] − M̄1 dᾱ/dt + [Ŵ2ᵀΩ2, Ŵ3ᵀΩ3, Ŵ4ᵀΩ4]
-/// + ε̂ tanh([Γ2,2, Γ2,3, Γ2,4]/ϑ)), with the tanh arguments read as (Γ2,2, Γ2,3, Γ2,4)
-/// (NOTES.md).
+/// Eq. (18): β̇ = M̄2⁻¹(γ̄2,2 g − M̄1 dᾱ/dt + [Ŵ2ᵀΩ2, Ŵ3ᵀΩ3, Ŵ4ᵀΩ4] + ε̂ tanh(g/ϑ))
+/// with g = [Γ2,2, Γ2,3, Γ2,4]: the tanh arguments printed as (Γ2,3, Γ2,4, Γ2,4) are
+/// read as g (NOTES.md).
 #[allow(clippy::too_many_arguments)]
 pub fn auxiliary_rate(
     m_bar_2_inv: &Matrix3<f64>,
@@ -275,7 +299,10 @@ pub fn control_law(
     gamma_1: &Vector3<f64>,
 ) -> Vector3<f64> {
     let tanh = e.map(|x| (x / vartheta).tanh());
-    -gamma_2_bar_1.component_mul(e) + b_156 - nn_156 - tanh * (epsilon_hat + kappa_2) - e * kappa_1
+    -gamma_2_bar_1.component_mul(e) + b_156
+        - nn_156
+        - tanh * (epsilon_hat + kappa_2)
+        - e * kappa_1
         - n.transpose() * gamma_1
 }
 
@@ -291,7 +318,11 @@ mod tests {
         let rate = dsc_filter_rate(&a, &ab, 0.05);
         assert_relative_eq!(rate, Vector3::new(10.0, -20.0, 0.0));
         // One Euler sample of 5 ms moves ᾱ 10% of the way to α.
-        assert_relative_eq!(ab + rate * 0.005, Vector3::new(0.55, -1.1, 0.5), epsilon = 1e-12);
+        assert_relative_eq!(
+            ab + rate * 0.005,
+            Vector3::new(0.55, -1.1, 0.5),
+            epsilon = 1e-12
+        );
     }
 
     #[test]
@@ -319,7 +350,16 @@ mod tests {
         let p = VehicleParams::prestero();
         let m2i = p.m_bar_2().try_inverse().expect("invertible");
         let abd = Vector3::new(0.0, 1.0, 2.0);
-        let bd = auxiliary_rate(&m2i, &p.m_bar_1(), &Vector3::zeros(), &Vector6::zeros(), &abd, &Vector6::zeros(), 0.0, 0.1);
+        let bd = auxiliary_rate(
+            &m2i,
+            &p.m_bar_1(),
+            &Vector3::zeros(),
+            &Vector6::zeros(),
+            &abd,
+            &Vector6::zeros(),
+            0.0,
+            0.1,
+        );
         assert_relative_eq!(p.m_bar_2() * bd, -(p.m_bar_1() * abd), epsilon = 1e-12);
     }
 

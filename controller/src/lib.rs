@@ -46,7 +46,10 @@ pub struct EventTriggeredController {
 impl EventTriggeredController {
     /// Build from a validated scenario.
     pub fn from_scenario(s: &Scenario) -> Result<Self, ControlError> {
-        let params = s.vehicle.params().map_err(|_| ControlError::SingularMBar2)?;
+        let params = s
+            .vehicle
+            .params()
+            .map_err(|_| ControlError::SingularMBar2)?;
         let sample = s.time.sample();
         let law = ControlLaw::new(&s.controller, &s.reference, &params, sample)?;
         let trigger = Trigger::new(&s.trigger, s.controller.kappa_1, s.controller.kappa_2);

@@ -107,7 +107,11 @@ impl ErrorSurface {
 
     /// Eq. (10): α = N⁻¹(−γ1 Γ1 − H [0, v, w]ᵀ + R1⁻¹ A (η̇_d + μ̇ μ⁻¹ s)). `None` if N is
     /// singular (H11 = 0 or ϱ = 0, since det N = H11 ϱ²).
-    pub fn virtual_control(&self, gamma_1: &Vector3<f64>, v: &Vector3<f64>) -> Option<Vector3<f64>> {
+    pub fn virtual_control(
+        &self,
+        gamma_1: &Vector3<f64>,
+        v: &Vector3<f64>,
+    ) -> Option<Vector3<f64>> {
         let rhs = -gamma_1.component_mul(&self.gamma_1) - self.h * lateral(v) + self.feedforward;
         self.n.lu().solve(&rhs)
     }
@@ -197,7 +201,9 @@ mod tests {
         for k in 1..20 {
             let s = -d1 * mu + k as f64 * (d1 + d2) * mu / 20.0;
             let h = 1e-6;
-            let fd = (phi((s + h) / mu, d1, d2).expect("in") - phi((s - h) / mu, d1, d2).expect("in")) / (2.0 * h);
+            let fd = (phi((s + h) / mu, d1, d2).expect("in")
+                - phi((s - h) / mu, d1, d2).expect("in"))
+                / (2.0 * h);
             assert_relative_eq!(fd, a_i(s, mu, d1, d2), max_relative = 1e-6);
         }
     }
@@ -216,7 +222,11 @@ mod tests {
             -0.1,
         )
         .expect("inside");
-        assert_relative_eq!(surf.n.determinant(), surf.h[(0, 0)] * 0.01, max_relative = 1e-12);
+        assert_relative_eq!(
+            surf.n.determinant(),
+            surf.h[(0, 0)] * 0.01,
+            max_relative = 1e-12
+        );
         // H is symmetric positive definite inside the funnel.
         assert_relative_eq!(surf.h, surf.h.transpose(), epsilon = 1e-12);
         assert!(surf.h.symmetric_eigenvalues().iter().all(|&l| l > 0.0));
@@ -229,10 +239,24 @@ mod tests {
         let f = funnel();
         let reference = Reference::default();
         let varrho = -0.1;
-        let v_of = |t: f64| Vector3::new(1.5 + 0.3 * (3.0 * t).sin(), 0.2 * (7.0 * t).cos(), -0.1 + 0.5 * t);
-        let w_of = |t: f64| Vector3::new(0.3 * (13.0 * t).sin(), 0.05 + 0.2 * t, 0.4 * (5.0 * t).cos());
+        let v_of = |t: f64| {
+            Vector3::new(
+                1.5 + 0.3 * (3.0 * t).sin(),
+                0.2 * (7.0 * t).cos(),
+                -0.1 + 0.5 * t,
+            )
+        };
+        let w_of = |t: f64| {
+            Vector3::new(
+                0.3 * (13.0 * t).sin(),
+                0.05 + 0.2 * t,
+                0.4 * (5.0 * t).cos(),
+            )
+        };
         // State along the trajectory, integrated finely with RK4.
-        let deriv = |t: f64, _eta: &Vector3<f64>, zeta: &Vector3<f64>| (r1(zeta) * v_of(t), r2(zeta) * w_of(t));
+        let deriv = |t: f64, _eta: &Vector3<f64>, zeta: &Vector3<f64>| {
+            (r1(zeta) * v_of(t), r2(zeta) * w_of(t))
+        };
         let mut eta = Vector3::new(45.0, 5.0, 5.0);
         let mut zeta = Vector3::new(0.05, -0.1, 1.5);
         let h = 1e-4;
@@ -274,7 +298,10 @@ mod tests {
     fn virtual_control_gives_eq_11() {
         let f = funnel();
         let gamma = Vector3::new(1.0, 2.0, 0.5);
-        for (k, zeta) in [Vector3::new(0.1, -0.2, 0.3), Vector3::new(-0.3, 0.4, 2.5)].iter().enumerate() {
+        for (k, zeta) in [Vector3::new(0.1, -0.2, 0.3), Vector3::new(-0.3, 0.4, 2.5)]
+            .iter()
+            .enumerate()
+        {
             let surf = ErrorSurface::new(
                 &f,
                 0.3 * k as f64,

@@ -90,7 +90,12 @@ impl EventGate {
 
     /// Decide at sample `sample`; on an event the held value becomes τ̌. Returns
     /// `Some(τ̌)` when a new value is to be transmitted.
-    pub fn step(&mut self, sample: u64, tau_check: &Vector3<f64>, e: &Vector3<f64>) -> Option<Vector3<f64>> {
+    pub fn step(
+        &mut self,
+        sample: u64,
+        tau_check: &Vector3<f64>,
+        e: &Vector3<f64>,
+    ) -> Option<Vector3<f64>> {
         let first = self.events == 0 && sample == 0 && self.send_at_start;
         let input = TriggerInput {
             sample,
@@ -152,21 +157,38 @@ mod tests {
 
     #[test]
     fn paper_rule_boundary_cases() {
-        let t = Trigger::Paper { kappa_1: 100.0, kappa_2: 1.0 };
+        let t = Trigger::Paper {
+            kappa_1: 100.0,
+            kappa_2: 1.0,
+        };
         let e = Vector3::new(0.01, 0.0, 0.0); // threshold 2
         let sent = Vector3::zeros();
         let just = Vector3::new(2.0, 0.0, 0.0);
         let below = Vector3::new(1.999, 0.0, 0.0);
-        let mk = |tc| TriggerInput { sample: 3, tau_check: tc, tau_sent: &sent, e: &e };
+        let mk = |tc| TriggerInput {
+            sample: 3,
+            tau_check: tc,
+            tau_sent: &sent,
+            e: &e,
+        };
         assert!(t.fires(&mk(&just)));
         assert!(!t.fires(&mk(&below)));
     }
 
     #[test]
     fn held_value_persists_between_events() {
-        let mut gate = EventGate::new(Trigger::Paper { kappa_1: 0.0, kappa_2: 1.0 }, true);
+        let mut gate = EventGate::new(
+            Trigger::Paper {
+                kappa_1: 0.0,
+                kappa_2: 1.0,
+            },
+            true,
+        );
         let e = Vector3::zeros();
-        assert!(gate.step(0, &Vector3::new(0.1, 0.0, 0.0), &e).is_some(), "t=0 always sends");
+        assert!(
+            gate.step(0, &Vector3::new(0.1, 0.0, 0.0), &e).is_some(),
+            "t=0 always sends"
+        );
         assert!(gate.step(1, &Vector3::new(0.5, 0.0, 0.0), &e).is_none());
         assert_eq!(*gate.tau_sent(), Vector3::new(0.1, 0.0, 0.0));
         assert!(gate.step(2, &Vector3::new(1.2, 0.0, 0.0), &e).is_some());
@@ -184,7 +206,9 @@ mod tests {
         }
         assert_eq!(gate.events(), 1000);
         let mut gate = EventGate::new(Trigger::TimeTriggered { every: 4 }, false);
-        let sends = (0..100).filter(|&k| gate.step(k, &tau, &e).is_some()).count();
+        let sends = (0..100)
+            .filter(|&k| gate.step(k, &tau, &e).is_some())
+            .count();
         assert_eq!(sends, 25);
     }
 }

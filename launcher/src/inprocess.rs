@@ -49,7 +49,11 @@ pub fn run(scenario: &Scenario) -> Result<Run, RunError> {
         .params()
         .map_err(|e| RunError::Params(e.to_string()))?;
     let dynamics = Dynamics::new(&params)?;
-    let mut plant = PlantSim::new(dynamics, scenario.initial.state(), scenario.time.plant_step())?;
+    let mut plant = PlantSim::new(
+        dynamics,
+        scenario.initial.state(),
+        scenario.time.plant_step(),
+    )?;
     let mut controller = EventTriggeredController::from_scenario(scenario)?;
     let funnel = scenario.funnel();
     let sample = scenario.time.sample();

@@ -7,7 +7,11 @@ use murmur_launcher::{inprocess, output, report};
 use std::path::PathBuf;
 
 #[derive(Parser, Debug)]
-#[command(name = "murmur", version, about = "Co-simulation of an underactuated AUV and its adaptive event-triggered controller over an emulated acoustic link")]
+#[command(
+    name = "murmur",
+    version,
+    about = "Co-simulation of an underactuated AUV and its adaptive event-triggered controller over an emulated acoustic link"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -31,17 +35,28 @@ enum Command {
 
 fn main() -> Result<()> {
     tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()))
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()),
+        )
         .with_writer(std::io::stderr)
         .init();
     let cli = Cli::parse();
     match cli.command {
-        Command::Run { scenario, in_process: _, out } => {
-            let s = Scenario::from_file(&scenario).with_context(|| format!("loading {}", scenario.display()))?;
+        Command::Run {
+            scenario,
+            in_process: _,
+            out,
+        } => {
+            let s = Scenario::from_file(&scenario)
+                .with_context(|| format!("loading {}", scenario.display()))?;
             let run = inprocess::run(&s).context("starting the run")?;
-            output::write_run(&out, &s, &run).with_context(|| format!("writing {}", out.display()))?;
+            output::write_run(&out, &s, &run)
+                .with_context(|| format!("writing {}", out.display()))?;
             print!("{}", report::tracking_table(&run.summary));
-            println!("wrote {}/trace.csv, summary.json, scenario.toml", out.display());
+            println!(
+                "wrote {}/trace.csv, summary.json, scenario.toml",
+                out.display()
+            );
         }
     }
     Ok(())

@@ -15,7 +15,11 @@ pub fn tracking_table(s: &Summary) -> String {
         RunStatus::Complete => "complete".to_string(),
         other => format!("{other:?}: {}", s.status_detail.clone().unwrap_or_default()),
     };
-    let _ = writeln!(o, "scenario {}  trigger {}  status {status}", s.scenario, s.trigger);
+    let _ = writeln!(
+        o,
+        "scenario {}  trigger {}  status {status}",
+        s.scenario, s.trigger
+    );
     let _ = writeln!(o, "{:<34} {:>16} {:>16}", "quantity", "measured", "paper");
     let _ = writeln!(o, "{}", "-".repeat(68));
     let funnel = if s.funnel_held {
@@ -26,14 +30,18 @@ pub fn tracking_table(s: &Summary) -> String {
             None => "left".to_string(),
         }
     };
-    let _ = writeln!(o, "{:<34} {:>16} {:>16}", "funnel (Theorem 1 ii)", funnel, "held");
-    for i in 0..3 {
+    let _ = writeln!(
+        o,
+        "{:<34} {:>16} {:>16}",
+        "funnel (Theorem 1 ii)", funnel, "held"
+    );
+    for (i, (mse, paper)) in s.mse.iter().zip(PAPER_MSE).enumerate() {
         let _ = writeln!(
             o,
             "{:<34} {:>16.4e} {:>16.4e}",
             format!("MSE s{} (t >= {} s) [m^2]", i + 1, s.steady_state_from_s),
-            s.mse[i],
-            PAPER_MSE[i]
+            mse,
+            paper
         );
     }
     let _ = writeln!(
@@ -62,14 +70,27 @@ pub fn tracking_table(s: &Summary) -> String {
         fmt_opt(s.min_inter_event_s),
         zeno.replace('-', "> 0")
     );
-    let _ = writeln!(o, "{:<34} {:>16} {:>16}", "mean inter-event time [s]", fmt_opt(s.mean_inter_event_s), "-");
+    let _ = writeln!(
+        o,
+        "{:<34} {:>16} {:>16}",
+        "mean inter-event time [s]",
+        fmt_opt(s.mean_inter_event_s),
+        "-"
+    );
     let _ = writeln!(
         o,
         "{:<34} {:>16} {:>16}",
         "peak |tauX| [N], |tauM|, |tauN| [N m]",
-        format!("{:.1} {:.1} {:.1}", s.peak_tau[0], s.peak_tau[1], s.peak_tau[2]),
+        format!(
+            "{:.1} {:.1} {:.1}",
+            s.peak_tau[0], s.peak_tau[1], s.peak_tau[2]
+        ),
         "-"
     );
-    let _ = writeln!(o, "{:<34} {:>16.4} {:>16}", "peak |roll| [rad]", s.peak_roll_rad, "not shown");
+    let _ = writeln!(
+        o,
+        "{:<34} {:>16.4} {:>16}",
+        "peak |roll| [rad]", s.peak_roll_rad, "not shown"
+    );
     o
 }

@@ -1,5 +1,7 @@
 //! Shared helpers for murmur's cross-crate tests.
 
+#![allow(clippy::panic)] // test support: a missing fixture is a test failure
+
 use murmur_common::config::Scenario;
 use std::path::PathBuf;
 

@@ -1,5 +1,7 @@
 //! The paper scenario in one process: the claims of Section 4 that must hold.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // tests may panic
+
 use murmur_launcher::{inprocess, output};
 use murmur_tests::paper_scenario;
 
@@ -8,7 +10,11 @@ fn paper_scenario_funnel_holds_events_in_range_and_all_finite() {
     let s = paper_scenario();
     let run = inprocess::run(&s).expect("run starts");
     let sum = &run.summary;
-    assert_eq!(sum.samples, 12_000, "the whole 60 s at 5 ms: {:?}", sum.status_detail);
+    assert_eq!(
+        sum.samples, 12_000,
+        "the whole 60 s at 5 ms: {:?}",
+        sum.status_detail
+    );
     assert!(sum.funnel_held, "funnel left: {:?}", sum.violation);
     // Every sample strictly inside its bounds, on all three axes.
     for row in &run.trace {
@@ -17,12 +23,19 @@ fn paper_scenario_funnel_holds_events_in_range_and_all_finite() {
             (row.s2, row.lower2, row.upper2),
             (row.s3, row.lower3, row.upper3),
         ] {
-            assert!(lo < s_i && s_i < hi, "t={} s={s_i} not in ({lo}, {hi})", row.t_s);
+            assert!(
+                lo < s_i && s_i < hi,
+                "t={} s={s_i} not in ({lo}, {hi})",
+                row.t_s
+            );
         }
     }
     let ratio = sum.event_ratio;
     assert!((0.05..=0.40).contains(&ratio), "event ratio {ratio}");
-    assert_eq!(sum.events, run.trace.iter().filter(|r| r.event == 1).count() as u64);
+    assert_eq!(
+        sum.events,
+        run.trace.iter().filter(|r| r.event == 1).count() as u64
+    );
     // No Zeno: inter-event times are at least one sample.
     assert!(sum.min_inter_event_s.expect("events") >= 0.005 - 1e-12);
     // All values finite.
@@ -74,5 +87,8 @@ fn leaving_the_funnel_stops_the_run_with_axis_and_time() {
     assert!(v.t < 60.0 && (1..=3).contains(&v.axis));
     assert_eq!(sum.samples as usize, run.trace.len());
     assert!(run.trace.len() < 12_000, "the run stops at the violation");
-    assert!(run.trace.iter().all(|r| r.s1.is_finite() && r.s2.is_finite() && r.s3.is_finite()));
+    assert!(run
+        .trace
+        .iter()
+        .all(|r| r.s1.is_finite() && r.s2.is_finite() && r.s3.is_finite()));
 }
