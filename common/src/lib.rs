@@ -5,6 +5,7 @@
 //! scenario configuration ([`config`]), the reference trajectories ([`reference`]) and
 //! the trace and summary records ([`trace`]).
 
+pub mod channel;
 pub mod config;
 pub mod math;
 pub mod params;

@@ -1,0 +1,338 @@
+//! The configuration of one acoustic link, as read from a scenario's TOML.
+//!
+//! Every field has a default, and the defaults together are the ideal link (no delay,
+//! unlimited rate, no loss, unbounded FIFO), so an empty table is a valid link. Enums are
+//! tables tagged by `kind` (snake case):
+//!
+//! ```toml
+//! bitrate_bps = 80.0
+//! frame_overhead_bytes = 0
+//! min_frame_bytes = 32
+//! max_payload_bytes = 32
+//! guard_s = 0.0
+//! propagation = { kind = "range", range_m = 1000.0 }   # sound_speed_m_s defaults to 1500
+//! queue = { kind = "keep_latest" }                     # or { kind = "fifo", capacity = 8 }
+//! jitter = { kind = "uniform", max_s = 0.05 }          # or { kind = "none" }
+//! loss = { kind = "gilbert_elliott", p_gb = 0.2, p_bg = 0.1, loss_good = 0.03, loss_bad = 0.41 }
+//! ```
+
+use super::ChannelError;
+use crate::time::SimTime;
+use serde::{Deserialize, Serialize};
+
+/// Largest accepted fixed propagation delay or jitter bound, in seconds.
+pub const MAX_DELAY_S: f64 = 100.0;
+/// Largest accepted range, in metres (100 km; 67 s of propagation at 1500 m/s).
+pub const MAX_RANGE_M: f64 = 100_000.0;
+/// Accepted speeds of sound, in m/s: sea and fresh water lie well inside; air's 343 m/s
+/// (a known simulator mistake, `shared/channel-facts.md` line 8) does not.
+pub const SOUND_SPEED_RANGE_M_S: (f64, f64) = (1400.0, 1600.0);
+/// Largest accepted bit rate, in bits per second.
+pub const MAX_BITRATE_BPS: f64 = 1e9;
+/// Largest accepted guard time per packet, in seconds.
+pub const MAX_GUARD_S: f64 = 60.0;
+/// Largest accepted frame overhead, minimum frame size or maximum payload, in bytes.
+pub const MAX_FRAME_BYTES: usize = 1 << 20;
+
+/// The default speed of sound in sea water, in m/s (`shared/channel-facts.md` line 7).
+pub const DEFAULT_SOUND_SPEED_M_S: f64 = 1500.0;
+
+fn default_sound_speed() -> f64 {
+    DEFAULT_SOUND_SPEED_M_S
+}
+
+/// One link's configuration (the sensor uplink or the actuator downlink).
+///
+/// A message of `payload` bytes is sent as `n = max(1, ceil(payload / max_payload_bytes))`
+/// packets (one packet if `max_payload_bytes` is unset). Each packet carries
+/// `frame_overhead_bytes`, is padded to at least `min_frame_bytes`, and occupies the channel
+/// for `frame_bytes × 8 ÷ bitrate_bps + guard_s`. The packets of one message go back to
+/// back; the message is lost if any of its packets is lost.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LinkConfig {
+    /// One-way propagation delay.
+    pub propagation: Propagation,
+    /// Bit rate on the air, bits per second; `None` is unlimited (zero airtime).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bitrate_bps: Option<f64>,
+    /// Header/CRC bytes added to every packet.
+    pub frame_overhead_bytes: usize,
+    /// Every packet is padded to at least this many bytes (overhead included).
+    pub min_frame_bytes: usize,
+    /// Largest payload one packet carries; a larger message is fragmented. `None`: no limit.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_payload_bytes: Option<usize>,
+    /// Preamble/guard time added to the airtime of every packet, seconds.
+    pub guard_s: f64,
+    /// What happens to a message that arrives while the channel is busy.
+    pub queue: QueuePolicy,
+    /// Extra random delay added to each arrival.
+    pub jitter: Jitter,
+    /// Packet loss model.
+    pub loss: LossModel,
+}
+
+impl Default for LinkConfig {
+    /// The ideal link: zero delay, unlimited rate, no framing, unbounded FIFO, no loss.
+    fn default() -> Self {
+        LinkConfig {
+            propagation: Propagation::Fixed { delay_s: 0.0 },
+            bitrate_bps: None,
+            frame_overhead_bytes: 0,
+            min_frame_bytes: 0,
+            max_payload_bytes: None,
+            guard_s: 0.0,
+            queue: QueuePolicy::Fifo { capacity: None },
+            jitter: Jitter::None,
+            loss: LossModel::None,
+        }
+    }
+}
+
+/// One-way propagation delay.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Propagation {
+    /// A fixed delay.
+    Fixed {
+        /// Seconds, in `[0, MAX_DELAY_S]`.
+        delay_s: f64,
+    },
+    /// Range divided by the speed of sound.
+    Range {
+        /// Metres, in `[0, MAX_RANGE_M]`.
+        range_m: f64,
+        /// Metres per second, in `SOUND_SPEED_RANGE_M_S`; default 1500.
+        #[serde(default = "default_sound_speed")]
+        sound_speed_m_s: f64,
+    },
+}
+
+impl Propagation {
+    /// The delay in seconds (unvalidated).
+    pub fn delay_s(&self) -> f64 {
+        match *self {
+            Propagation::Fixed { delay_s } => delay_s,
+            Propagation::Range {
+                range_m,
+                sound_speed_m_s,
+            } => range_m / sound_speed_m_s,
+        }
+    }
+}
+
+/// What the modem does with a message offered while the channel is busy.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum QueuePolicy {
+    /// First in, first out. A message offered while `capacity` messages already wait is
+    /// dropped ("overflow"). A message that starts at once (idle channel) never waits.
+    Fifo {
+        /// How many messages may wait; absent (`None`) is unbounded. `0` means no buffer.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        capacity: Option<usize>,
+    },
+    /// At most one message waits; a newer one replaces it ("replaced"). Natural for
+    /// control commands and state samples, where only the latest matters.
+    KeepLatest,
+}
+
+/// Extra random delay added to each arrival.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Jitter {
+    /// No jitter.
+    None,
+    /// Uniform on `[0, max_s]` (whole nanoseconds). Arrivals may reorder.
+    Uniform {
+        /// Seconds, in `[0, MAX_DELAY_S]`.
+        max_s: f64,
+    },
+}
+
+/// Packet loss model.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum LossModel {
+    /// No loss.
+    None,
+    /// Each packet is lost independently with probability `p`.
+    Bernoulli {
+        /// In `[0, 1]`.
+        p: f64,
+    },
+    /// Two-state Markov chain stepped once per transmitted packet: a packet is lost with
+    /// the current state's probability, then the state moves (good→bad with `p_gb`,
+    /// bad→good with `p_bg`). The first state is drawn from the stationary distribution
+    /// `π_bad = p_gb / (p_gb + p_bg)` (good if both are 0).
+    GilbertElliott {
+        /// P(good → bad) per packet, in `[0, 1]`.
+        p_gb: f64,
+        /// P(bad → good) per packet, in `[0, 1]`.
+        p_bg: f64,
+        /// Loss probability in the good state, in `[0, 1]`.
+        loss_good: f64,
+        /// Loss probability in the bad state, in `[0, 1]`.
+        loss_bad: f64,
+    },
+}
+
+impl LossModel {
+    /// The long-run fraction of packets lost.
+    pub fn mean_loss(&self) -> f64 {
+        match *self {
+            LossModel::None => 0.0,
+            LossModel::Bernoulli { p } => p,
+            LossModel::GilbertElliott {
+                p_gb,
+                p_bg,
+                loss_good,
+                loss_bad,
+            } => {
+                let pi_bad = stationary_bad(p_gb, p_bg);
+                (1.0 - pi_bad) * loss_good + pi_bad * loss_bad
+            }
+        }
+    }
+}
+
+/// Stationary probability of the bad state, `p_gb / (p_gb + p_bg)`; 0 if both are 0.
+pub(crate) fn stationary_bad(p_gb: f64, p_bg: f64) -> f64 {
+    let s = p_gb + p_bg;
+    if s > 0.0 {
+        p_gb / s
+    } else {
+        0.0
+    }
+}
+
+fn field(prefix: &str, name: &str) -> String {
+    if prefix.is_empty() {
+        name.to_string()
+    } else {
+        format!("{prefix}.{name}")
+    }
+}
+
+fn check_f64(prefix: &str, name: &str, v: f64, lo: f64, hi: f64) -> Result<(), ChannelError> {
+    if (lo..=hi).contains(&v) {
+        Ok(())
+    } else {
+        Err(ChannelError::InvalidField {
+            field: field(prefix, name),
+            expected: format!("must be in [{lo}, {hi}]"),
+            got: format!("{v}"),
+        })
+    }
+}
+
+fn check_usize(
+    prefix: &str,
+    name: &str,
+    v: usize,
+    lo: usize,
+    hi: usize,
+) -> Result<(), ChannelError> {
+    if (lo..=hi).contains(&v) {
+        Ok(())
+    } else {
+        Err(ChannelError::InvalidField {
+            field: field(prefix, name),
+            expected: format!("must be in [{lo}, {hi}]"),
+            got: format!("{v}"),
+        })
+    }
+}
+
+impl LinkConfig {
+    /// Parses one link from TOML (unknown fields are rejected) and validates it.
+    /// `field_prefix` names the table in error messages, e.g. `"links.actuator"`.
+    pub fn from_toml_str(s: &str, field_prefix: &str) -> Result<LinkConfig, ChannelError> {
+        let cfg: LinkConfig = toml::from_str(s).map_err(|e| ChannelError::Parse {
+            field: if field_prefix.is_empty() {
+                "link".to_string()
+            } else {
+                field_prefix.to_string()
+            },
+            message: e.to_string(),
+        })?;
+        cfg.validate(field_prefix)?;
+        Ok(cfg)
+    }
+
+    /// Checks every field. Errors name the field as `{field_prefix}.{path}` and the
+    /// allowed range, e.g. `links.actuator.loss.p: must be in [0, 1], got 1.5`.
+    pub fn validate(&self, field_prefix: &str) -> Result<(), ChannelError> {
+        let p = field_prefix;
+        match self.propagation {
+            Propagation::Fixed { delay_s } => {
+                check_f64(p, "propagation.delay_s", delay_s, 0.0, MAX_DELAY_S)?;
+            }
+            Propagation::Range {
+                range_m,
+                sound_speed_m_s,
+            } => {
+                check_f64(p, "propagation.range_m", range_m, 0.0, MAX_RANGE_M)?;
+                let (lo, hi) = SOUND_SPEED_RANGE_M_S;
+                check_f64(p, "propagation.sound_speed_m_s", sound_speed_m_s, lo, hi)?;
+            }
+        }
+        if let Some(r) = self.bitrate_bps {
+            if !(r > 0.0 && r <= MAX_BITRATE_BPS) {
+                return Err(ChannelError::InvalidField {
+                    field: field(p, "bitrate_bps"),
+                    expected: format!("must be in (0, {MAX_BITRATE_BPS}] (omit it for unlimited)"),
+                    got: format!("{r}"),
+                });
+            }
+        }
+        check_usize(
+            p,
+            "frame_overhead_bytes",
+            self.frame_overhead_bytes,
+            0,
+            MAX_FRAME_BYTES,
+        )?;
+        check_usize(
+            p,
+            "min_frame_bytes",
+            self.min_frame_bytes,
+            0,
+            MAX_FRAME_BYTES,
+        )?;
+        if let Some(m) = self.max_payload_bytes {
+            check_usize(p, "max_payload_bytes", m, 1, MAX_FRAME_BYTES)?;
+        }
+        check_f64(p, "guard_s", self.guard_s, 0.0, MAX_GUARD_S)?;
+        if let Jitter::Uniform { max_s } = self.jitter {
+            check_f64(p, "jitter.max_s", max_s, 0.0, MAX_DELAY_S)?;
+        }
+        match self.loss {
+            LossModel::None => {}
+            LossModel::Bernoulli { p: prob } => check_f64(p, "loss.p", prob, 0.0, 1.0)?,
+            LossModel::GilbertElliott {
+                p_gb,
+                p_bg,
+                loss_good,
+                loss_bad,
+            } => {
+                check_f64(p, "loss.p_gb", p_gb, 0.0, 1.0)?;
+                check_f64(p, "loss.p_bg", p_bg, 0.0, 1.0)?;
+                check_f64(p, "loss.loss_good", loss_good, 0.0, 1.0)?;
+                check_f64(p, "loss.loss_bad", loss_bad, 0.0, 1.0)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// The propagation delay as a [`SimTime`] (rounded to the nanosecond).
+    pub fn propagation_delay(&self) -> Result<SimTime, ChannelError> {
+        let d = self.propagation.delay_s();
+        SimTime::from_secs_f64(d).ok_or_else(|| ChannelError::InvalidField {
+            field: "propagation".to_string(),
+            expected: "must give a delay in [0, ∞) s".to_string(),
+            got: format!("{d}"),
+        })
+    }
+}

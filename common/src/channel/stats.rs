@@ -1,0 +1,246 @@
+//! Per-link counts for a run, and the summary report derived from them.
+
+use super::link::{DropCause, LossCause, Shape};
+use crate::time::{SimTime, NANOS_PER_SEC};
+use serde::{Serialize, Serializer};
+
+/// Messages lost on the channel, by cause.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct LossCounts {
+    /// All lost messages.
+    pub total: u64,
+    /// Lost by a Bernoulli draw.
+    pub bernoulli: u64,
+    /// Lost in the Gilbert–Elliott good state.
+    pub good_state: u64,
+    /// Lost in the Gilbert–Elliott bad state.
+    pub bad_state: u64,
+}
+
+impl LossCounts {
+    pub(crate) fn add(&mut self, c: LossCause) {
+        self.total += 1;
+        match c {
+            LossCause::Bernoulli => self.bernoulli += 1,
+            LossCause::GoodState => self.good_state += 1,
+            LossCause::BadState => self.bad_state += 1,
+        }
+    }
+}
+
+/// Messages dropped by the queue, by cause.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct DropCounts {
+    /// All dropped messages.
+    pub total: u64,
+    /// FIFO full.
+    pub overflow: u64,
+    /// Replaced by a newer message (keep-latest).
+    pub replaced: u64,
+}
+
+impl DropCounts {
+    pub(crate) fn add(&mut self, c: DropCause) {
+        self.total += 1;
+        match c {
+            DropCause::Overflow => self.overflow += 1,
+            DropCause::Replaced => self.replaced += 1,
+        }
+    }
+}
+
+/// Latency accumulator (nanoseconds).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct LatencyAcc {
+    count: u64,
+    sum_ns: u128,
+    min_ns: u64,
+    max_ns: u64,
+}
+
+/// Air bits per 1 s window `[k, k+1)` s.
+///
+/// A transmission's bits are spread evenly over its airtime (guards included) and given to
+/// each window in proportion to its overlap with the transmission, so a window's total is
+/// what the channel actually carried in that second (never more than the bit rate). A
+/// zero-airtime transmission (unlimited rate) puts all its bits in the window of its start.
+/// Transmissions never overlap and come in time order, so one open window suffices.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct WindowAcc {
+    index: u64,
+    bits: f64,
+    peak: f64,
+}
+
+impl WindowAcc {
+    fn add(&mut self, k: u64, bits: f64) {
+        if k != self.index {
+            self.peak = self.peak.max(self.bits);
+            self.index = k;
+            self.bits = 0.0;
+        }
+        self.bits += bits;
+    }
+
+    fn record(&mut self, start: SimTime, end: SimTime, bits: u64) {
+        const W: u64 = NANOS_PER_SEC;
+        let bits = bits as f64;
+        let (s, e) = (start.as_nanos(), end.as_nanos());
+        let k0 = s / W;
+        if e <= s {
+            self.add(k0, bits);
+            return;
+        }
+        let k1 = (e - 1) / W;
+        if k0 == k1 {
+            self.add(k0, bits);
+            return;
+        }
+        let dur = (e - s) as f64;
+        self.add(k0, bits * ((k0 + 1) * W - s) as f64 / dur);
+        if k1 > k0 + 1 {
+            // Windows wholly inside this transmission carry only it.
+            self.peak = self.peak.max(bits * W as f64 / dur);
+        }
+        self.add(k1, bits * (e - k1 * W) as f64 / dur);
+    }
+
+    fn peak(&self) -> f64 {
+        self.peak.max(self.bits)
+    }
+}
+
+fn as_secs<S: Serializer>(t: &SimTime, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_f64(t.as_secs_f64())
+}
+
+/// Counts for one link over a run.
+///
+/// Invariants after [`finish`](super::AcousticLink::finish):
+/// `offered = sent + queue_dropped.total + unsent` and `sent = lost.total + delivered`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct LinkStats {
+    /// Messages handed to the modem.
+    pub offered: u64,
+    /// Messages transmitted (whole messages, however many packets).
+    pub sent: u64,
+    /// Packets (fragments) transmitted.
+    pub packets: u64,
+    /// Transmitted messages lost on the channel.
+    pub lost: LossCounts,
+    /// Messages dropped by the queue before transmission.
+    pub queue_dropped: DropCounts,
+    /// Transmitted messages that were received. Their arrival time is decided at
+    /// transmission; some may arrive after the end of the run (see `in_flight`).
+    pub delivered: u64,
+    /// Messages still queued, never transmitted, when the run was finished.
+    pub unsent: u64,
+    /// Delivered messages whose arrival falls after the end of the run (set by `finish`).
+    pub in_flight: u64,
+    /// Payload bytes of the transmitted messages.
+    pub payload_bytes: u64,
+    /// Bits on the air, framing and padding included.
+    pub air_bits: u64,
+    /// Time the channel was occupied by transmissions started in the run (a transmission
+    /// started before the end counts whole), guards included. Serialised as seconds.
+    #[serde(rename = "airtime_s", serialize_with = "as_secs")]
+    pub airtime: SimTime,
+    #[serde(skip)]
+    latency: LatencyAcc,
+    #[serde(skip)]
+    window: WindowAcc,
+}
+
+impl LinkStats {
+    pub(crate) fn record_transmission(
+        &mut self,
+        start: SimTime,
+        end: SimTime,
+        shape: &Shape,
+        payload: usize,
+    ) {
+        self.sent += 1;
+        self.packets += shape.packets;
+        self.payload_bytes = self.payload_bytes.saturating_add(payload as u64);
+        self.air_bits = self.air_bits.saturating_add(shape.air_bits);
+        self.airtime += shape.airtime;
+        self.window.record(start, end, shape.air_bits);
+    }
+
+    pub(crate) fn record_delivery(&mut self, latency: SimTime) {
+        let l = latency.as_nanos();
+        let a = &mut self.latency;
+        if a.count == 0 {
+            a.min_ns = l;
+            a.max_ns = l;
+        } else {
+            a.min_ns = a.min_ns.min(l);
+            a.max_ns = a.max_ns.max(l);
+        }
+        a.count += 1;
+        a.sum_ns += u128::from(l);
+        self.delivered += 1;
+    }
+
+    /// Min, mean and max of arrival − offer time over delivered messages; `None` if none.
+    pub fn latency(&self) -> Option<LatencySummary> {
+        let a = &self.latency;
+        (a.count > 0).then(|| LatencySummary {
+            min: SimTime::from_nanos(a.min_ns).as_secs_f64(),
+            mean: (a.sum_ns as f64 / a.count as f64) / NANOS_PER_SEC as f64,
+            max: SimTime::from_nanos(a.max_ns).as_secs_f64(),
+        })
+    }
+
+    /// The most air bits carried in any 1 s window `[k, k+1)` s, i.e. the peak bit rate
+    /// over 1 s windows, attributing bits by airtime overlap.
+    pub fn peak_bps_1s(&self) -> f64 {
+        self.window.peak()
+    }
+
+    /// The report for a run of `duration`: the counts plus utilisation, mean and peak bit
+    /// rate and latency. A zero duration gives zero rates.
+    pub fn summary(&self, duration: SimTime) -> LinkReport {
+        let d = duration.as_secs_f64();
+        let per = |x: f64| if d > 0.0 { x / d } else { 0.0 };
+        LinkReport {
+            stats: self.clone(),
+            duration_s: d,
+            utilisation: per(self.airtime.as_secs_f64()),
+            mean_bps: per(self.air_bits as f64),
+            peak_bps_1s: self.peak_bps_1s(),
+            latency_s: self.latency(),
+        }
+    }
+}
+
+/// Latency of delivered messages (arrival − offer time), in seconds.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct LatencySummary {
+    /// Smallest.
+    pub min: f64,
+    /// Mean.
+    pub mean: f64,
+    /// Largest.
+    pub max: f64,
+}
+
+/// A link's summary for a run: the [`LinkStats`] counts (flattened) plus rates.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LinkReport {
+    /// The counts.
+    #[serde(flatten)]
+    pub stats: LinkStats,
+    /// The run's duration, seconds.
+    pub duration_s: f64,
+    /// Airtime ÷ duration. Can slightly exceed 1 when the last transmission runs past the
+    /// end, since it counts whole.
+    pub utilisation: f64,
+    /// Air bits ÷ duration, bits per second.
+    pub mean_bps: f64,
+    /// The most air bits in any 1 s window `[k, k+1)` s (bits attributed by airtime
+    /// overlap), bits per second.
+    pub peak_bps_1s: f64,
+    /// Latency of delivered messages; `null` if nothing was delivered.
+    pub latency_s: Option<LatencySummary>,
+}
