@@ -124,13 +124,12 @@ impl Propagation {
 
 /// What the modem does with a message offered while the channel is busy.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+#[serde(from = "QueueRepr", into = "QueueRepr")]
 pub enum QueuePolicy {
     /// First in, first out. A message offered while `capacity` messages already wait is
     /// dropped ("overflow"). A message that starts at once (idle channel) never waits.
     Fifo {
         /// How many messages may wait; absent (`None`) is unbounded. `0` means no buffer.
-        #[serde(default, skip_serializing_if = "Option::is_none")]
         capacity: Option<usize>,
     },
     /// At most one message waits; a newer one replaces it ("replaced"). Natural for
@@ -140,7 +139,7 @@ pub enum QueuePolicy {
 
 /// Extra random delay added to each arrival.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+#[serde(from = "JitterRepr", into = "JitterRepr")]
 pub enum Jitter {
     /// No jitter.
     None,
@@ -153,7 +152,7 @@ pub enum Jitter {
 
 /// Packet loss model.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+#[serde(from = "LossRepr", into = "LossRepr")]
 pub enum LossModel {
     /// No loss.
     None,
@@ -176,6 +175,118 @@ pub enum LossModel {
         /// Loss probability in the bad state, in `[0, 1]`.
         loss_bad: f64,
     },
+}
+
+// Serde forms of the enums with unit variants. An internally tagged unit variant would
+// silently accept extra keys (`{ kind = "none", p = 0.1 }`); an empty struct variant with
+// `deny_unknown_fields` rejects them.
+
+#[derive(Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+enum QueueRepr {
+    Fifo {
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        capacity: Option<usize>,
+    },
+    KeepLatest {},
+}
+
+impl From<QueueRepr> for QueuePolicy {
+    fn from(r: QueueRepr) -> Self {
+        match r {
+            QueueRepr::Fifo { capacity } => QueuePolicy::Fifo { capacity },
+            QueueRepr::KeepLatest {} => QueuePolicy::KeepLatest,
+        }
+    }
+}
+
+impl From<QueuePolicy> for QueueRepr {
+    fn from(q: QueuePolicy) -> Self {
+        match q {
+            QueuePolicy::Fifo { capacity } => QueueRepr::Fifo { capacity },
+            QueuePolicy::KeepLatest => QueueRepr::KeepLatest {},
+        }
+    }
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+enum JitterRepr {
+    None {},
+    Uniform { max_s: f64 },
+}
+
+impl From<JitterRepr> for Jitter {
+    fn from(r: JitterRepr) -> Self {
+        match r {
+            JitterRepr::None {} => Jitter::None,
+            JitterRepr::Uniform { max_s } => Jitter::Uniform { max_s },
+        }
+    }
+}
+
+impl From<Jitter> for JitterRepr {
+    fn from(j: Jitter) -> Self {
+        match j {
+            Jitter::None => JitterRepr::None {},
+            Jitter::Uniform { max_s } => JitterRepr::Uniform { max_s },
+        }
+    }
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+enum LossRepr {
+    None {},
+    Bernoulli {
+        p: f64,
+    },
+    GilbertElliott {
+        p_gb: f64,
+        p_bg: f64,
+        loss_good: f64,
+        loss_bad: f64,
+    },
+}
+
+impl From<LossRepr> for LossModel {
+    fn from(r: LossRepr) -> Self {
+        match r {
+            LossRepr::None {} => LossModel::None,
+            LossRepr::Bernoulli { p } => LossModel::Bernoulli { p },
+            LossRepr::GilbertElliott {
+                p_gb,
+                p_bg,
+                loss_good,
+                loss_bad,
+            } => LossModel::GilbertElliott {
+                p_gb,
+                p_bg,
+                loss_good,
+                loss_bad,
+            },
+        }
+    }
+}
+
+impl From<LossModel> for LossRepr {
+    fn from(l: LossModel) -> Self {
+        match l {
+            LossModel::None => LossRepr::None {},
+            LossModel::Bernoulli { p } => LossRepr::Bernoulli { p },
+            LossModel::GilbertElliott {
+                p_gb,
+                p_bg,
+                loss_good,
+                loss_bad,
+            } => LossRepr::GilbertElliott {
+                p_gb,
+                p_bg,
+                loss_good,
+                loss_bad,
+            },
+        }
+    }
 }
 
 impl LossModel {

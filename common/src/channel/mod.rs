@@ -27,6 +27,9 @@ mod loss;
 mod presets;
 mod stats;
 
+#[cfg(test)]
+mod tests;
+
 pub use config::{
     Jitter, LinkConfig, LossModel, Propagation, QueuePolicy, DEFAULT_SOUND_SPEED_M_S,
     MAX_BITRATE_BPS, MAX_DELAY_S, MAX_FRAME_BYTES, MAX_GUARD_S, MAX_RANGE_M, SOUND_SPEED_RANGE_M_S,
