@@ -1,20 +1,4 @@
 //! The configuration of one acoustic link, as read from a scenario's TOML.
-//!
-//! Every field has a default, and the defaults together are the ideal link (no delay,
-//! unlimited rate, no loss, unbounded FIFO), so an empty table is a valid link. Enums are
-//! tables tagged by `kind` (snake case):
-//!
-//! ```toml
-//! bitrate_bps = 80.0
-//! frame_overhead_bytes = 0
-//! min_frame_bytes = 32
-//! max_payload_bytes = 32
-//! guard_s = 0.0
-//! propagation = { kind = "range", range_m = 1000.0 }   # sound_speed_m_s defaults to 1500
-//! queue = { kind = "keep_latest" }                     # or { kind = "fifo", capacity = 8 }
-//! jitter = { kind = "uniform", max_s = 0.05 }          # or { kind = "none" }
-//! loss = { kind = "gilbert_elliott", p_gb = 0.2, p_bg = 0.1, loss_good = 0.03, loss_bad = 0.41 }
-//! ```
 
 use super::ChannelError;
 use crate::time::SimTime;
@@ -48,6 +32,27 @@ fn default_sound_speed() -> f64 {
 /// `frame_overhead_bytes`, is padded to at least `min_frame_bytes`, and occupies the channel
 /// for `frame_bytes × 8 ÷ bitrate_bps + guard_s`. The packets of one message go back to
 /// back; the message is lost if any of its packets is lost.
+///
+/// Every field has a default, and the defaults together are the ideal link (no delay,
+/// unlimited rate, no loss, unbounded FIFO), so an empty table is a valid link. Unknown
+/// keys are rejected. Enums are tables tagged by `kind` (snake case):
+///
+/// ```toml
+/// bitrate_bps = 80.0
+/// frame_overhead_bytes = 0
+/// min_frame_bytes = 32
+/// max_payload_bytes = 32
+/// guard_s = 0.0
+/// propagation = { kind = "range", range_m = 1000.0 }  # sound_speed_m_s defaults to 1500
+/// # or propagation = { kind = "fixed", delay_s = 0.667 }
+/// queue = { kind = "keep_latest" }                    # or { kind = "fifo", capacity = 8 }
+/// jitter = { kind = "uniform", max_s = 0.05 }         # or { kind = "none" }
+/// loss = { kind = "gilbert_elliott", p_gb = 0.2, p_bg = 0.1, loss_good = 0.03, loss_bad = 0.41 }
+/// # or loss = { kind = "bernoulli", p = 0.1 }, or { kind = "none" }
+/// ```
+///
+/// Parse and check one with [`LinkConfig::from_toml_str`], or check a deserialised one
+/// (e.g. inside a scenario file) with [`LinkConfig::validate`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct LinkConfig {

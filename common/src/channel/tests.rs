@@ -496,6 +496,12 @@ fn jitter_is_bounded_and_varies() {
     assert!(lo >= 500_000_000 && hi <= 550_000_000, "{lo} {hi}");
     // Spread over the whole interval (2000 uniform draws).
     assert!(lo < 502_000_000 && hi > 548_000_000, "{lo} {hi}");
+    // The stats see the same spread.
+    let lat = l.stats().latency().unwrap();
+    assert_eq!(lat.min, SimTime::from_nanos(lo).as_secs_f64());
+    assert_eq!(lat.max, SimTime::from_nanos(hi).as_secs_f64());
+    let mean = d.iter().sum::<u64>() as f64 / d.len() as f64 / 1e9;
+    assert!((lat.mean - mean).abs() < 1e-9 && (lat.mean - 0.525).abs() < 0.002);
 }
 
 // ---------------------------------------------------------------- determinism
