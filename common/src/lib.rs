@@ -6,6 +6,7 @@
 //! ([`funnel`]), the reference trajectories ([`reference`]), the trace and summary records
 //! ([`trace`]), the wire codec ([`wire`]) and the Zenoh key expressions ([`keys`]).
 
+pub mod channel;
 pub mod config;
 pub mod funnel;
 pub mod keys;
