@@ -4,6 +4,7 @@
 //! [`Scenario::validate`] checks every value, naming the field and the allowed range.
 //! `scenarios/paper.toml` is the paper's Section 4.
 
+use crate::channel::{preset, preset_names, LinkConfig};
 use crate::funnel::Funnel;
 use crate::params::{ParamSet, VehicleParams};
 use crate::reference::Reference;
@@ -83,6 +84,88 @@ pub struct Scenario {
     /// The event-triggering rule.
     #[serde(default)]
     pub trigger: TriggerConfig,
+    /// The acoustic channel of each link (default: both ideal).
+    #[serde(default)]
+    pub links: LinksConfig,
+}
+
+/// One link's channel: a named preset (`ideal`, `whoi-fsk80`, …) or a custom table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct LinkSpec {
+    /// A preset name (see [`preset_names`]). Neither `preset` nor `custom` means `ideal`.
+    pub preset: Option<String>,
+    /// A full link configuration (see [`LinkConfig`]).
+    pub custom: Option<LinkConfig>,
+}
+
+impl LinkSpec {
+    /// A spec naming a preset.
+    pub fn from_preset(name: &str) -> Self {
+        Self {
+            preset: Some(name.to_string()),
+            custom: None,
+        }
+    }
+
+    /// The link configuration; `field` is the dotted path used in errors.
+    pub fn resolve(&self, field: &str) -> Result<LinkConfig, FieldError> {
+        match (&self.preset, &self.custom) {
+            (Some(_), Some(_)) => Err(FieldError {
+                field: field.to_string(),
+                message: "give either `preset` or `custom`, not both".into(),
+            }),
+            (Some(name), None) => preset(name).map_err(|_| FieldError {
+                field: format!("{field}.preset"),
+                message: format!(
+                    "unknown preset {name:?}; known: {}",
+                    preset_names().join(", ")
+                ),
+            }),
+            (None, Some(cfg)) => {
+                cfg.validate(&format!("{field}.custom"))
+                    .map_err(|e| FieldError {
+                        field: format!("{field}.custom"),
+                        message: e.to_string(),
+                    })?;
+                Ok(cfg.clone())
+            }
+            (None, None) => preset("ideal").map_err(|e| FieldError {
+                field: field.to_string(),
+                message: e.to_string(),
+            }),
+        }
+    }
+
+    /// A short label for reports: the preset name or `custom`.
+    pub fn label(&self) -> String {
+        match (&self.preset, &self.custom) {
+            (Some(p), _) => p.clone(),
+            (None, Some(_)) => "custom".into(),
+            (None, None) => "ideal".into(),
+        }
+    }
+}
+
+/// The two links of the loop.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct LinksConfig {
+    /// Sensor uplink, plant → controller.
+    #[serde(default)]
+    pub sensor: LinkSpec,
+    /// Actuator downlink, controller → plant.
+    #[serde(default)]
+    pub actuator: LinkSpec,
+}
+
+/// Which link.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LinkId {
+    /// Plant → controller.
+    Sensor,
+    /// Controller → plant.
+    Actuator,
 }
 
 /// Simulation time settings. Seconds in the file; integer nanoseconds in the run.
@@ -410,6 +493,28 @@ impl Scenario {
             .unwrap_or_else(|e| format!("# cannot serialise scenario: {e}\n"))
     }
 
+    /// The resolved channel configuration of one link.
+    pub fn link(&self, id: LinkId) -> Result<LinkConfig, FieldError> {
+        match id {
+            LinkId::Sensor => self.links.sensor.resolve("links.sensor"),
+            LinkId::Actuator => self.links.actuator.resolve("links.actuator"),
+        }
+    }
+
+    /// The seed of one link's random draws, derived from the scenario seed so the two
+    /// links draw independent streams (SplitMix64 of the seed and a per-link constant).
+    pub fn link_seed(&self, id: LinkId) -> u64 {
+        let salt = match id {
+            LinkId::Sensor => 0x5e50_0000_0000_0001u64,
+            LinkId::Actuator => 0xac70_0000_0000_0002u64,
+        };
+        let mut z = self.seed ^ salt;
+        z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    }
+
     /// The funnel of the performance settings.
     pub fn funnel(&self) -> Funnel {
         Funnel::new(&self.controller.performance)
@@ -444,6 +549,11 @@ impl Scenario {
         }
         self.validate_initial(&mut v);
         self.validate_controller(&mut v);
+        for id in [LinkId::Sensor, LinkId::Actuator] {
+            if let Err(e) = self.link(id) {
+                v.0.push(e);
+            }
+        }
         if let TriggerRule::TimeTriggered { every } = self.trigger.rule {
             if every == 0 {
                 v.err(

@@ -4,10 +4,12 @@
 //! ([`params`]), frames and kinematics ([`math`]), the vehicle state ([`state`]), the
 //! simulation clock ([`time`]), the scenario configuration ([`config`]), the funnel
 //! ([`funnel`]), the reference trajectories ([`reference`]), the trace and summary records
-//! ([`trace`]), the wire codec ([`wire`]) and the Zenoh key expressions ([`keys`]).
+//! ([`trace`]), the acoustic channel model ([`channel`]), the co-simulation time rules
+//! ([`cosim`]), the wire codec ([`wire`]) and the Zenoh key expressions ([`keys`]).
 
 pub mod channel;
 pub mod config;
+pub mod cosim;
 pub mod funnel;
 pub mod keys;
 pub mod math;

@@ -4,6 +4,7 @@
 //! compared byte for byte. The CSV columns and the JSON keys are a public interface
 //! (scripts and later tools read them): change them only with care.
 
+use crate::channel::LinkReport;
 use crate::funnel::{Funnel, Side};
 use crate::time::SimTime;
 use nalgebra::Vector3;
@@ -45,14 +46,14 @@ pub struct TraceRow {
     pub upper1: f64,
     pub upper2: f64,
     pub upper3: f64,
-    // τ̌ computed by the law at this sample
-    pub tau_check_x: f64,
-    pub tau_check_m: f64,
-    pub tau_check_n: f64,
     // τ applied by the plant over [t, t + T_s)
     pub tau_x: f64,
     pub tau_m: f64,
     pub tau_n: f64,
+    // τ̌ computed by the law at this sample
+    pub tau_check_x: f64,
+    pub tau_check_m: f64,
+    pub tau_check_n: f64,
     /// 1 if the trigger fired (a new τ̌ was sent) at this sample.
     pub event: u8,
     // Ŵ_fᵀ Ω_f, f = 1..6
@@ -64,6 +65,114 @@ pub struct TraceRow {
     pub nn6: f64,
     /// ε̂.
     pub epsilon_hat: f64,
+}
+
+/// The plant's half of a trace row: what the vehicle did at one sample.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[allow(missing_docs)] // the same columns as [`TraceRow`]
+pub struct PlantRow {
+    pub t_s: f64,
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+    pub phi: f64,
+    pub theta: f64,
+    pub psi: f64,
+    pub u: f64,
+    pub v: f64,
+    pub w: f64,
+    pub p: f64,
+    pub q: f64,
+    pub r: f64,
+    pub x_d: f64,
+    pub y_d: f64,
+    pub z_d: f64,
+    pub s1: f64,
+    pub s2: f64,
+    pub s3: f64,
+    pub lower1: f64,
+    pub lower2: f64,
+    pub lower3: f64,
+    pub upper1: f64,
+    pub upper2: f64,
+    pub upper3: f64,
+    pub tau_x: f64,
+    pub tau_m: f64,
+    pub tau_n: f64,
+}
+
+/// The controller's half of a trace row: what the law computed and sent at one sample.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[allow(missing_docs)] // the same columns as [`TraceRow`]
+pub struct ControllerRow {
+    pub t_s: f64,
+    pub tau_check_x: f64,
+    pub tau_check_m: f64,
+    pub tau_check_n: f64,
+    pub event: u8,
+    pub nn1: f64,
+    pub nn2: f64,
+    pub nn3: f64,
+    pub nn4: f64,
+    pub nn5: f64,
+    pub nn6: f64,
+    pub epsilon_hat: f64,
+}
+
+impl TraceRow {
+    /// Join the two halves of one sample.
+    pub fn join(p: &PlantRow, c: &ControllerRow) -> Self {
+        TraceRow {
+            t_s: p.t_s,
+            x: p.x,
+            y: p.y,
+            z: p.z,
+            phi: p.phi,
+            theta: p.theta,
+            psi: p.psi,
+            u: p.u,
+            v: p.v,
+            w: p.w,
+            p: p.p,
+            q: p.q,
+            r: p.r,
+            x_d: p.x_d,
+            y_d: p.y_d,
+            z_d: p.z_d,
+            s1: p.s1,
+            s2: p.s2,
+            s3: p.s3,
+            lower1: p.lower1,
+            lower2: p.lower2,
+            lower3: p.lower3,
+            upper1: p.upper1,
+            upper2: p.upper2,
+            upper3: p.upper3,
+            tau_x: p.tau_x,
+            tau_m: p.tau_m,
+            tau_n: p.tau_n,
+            tau_check_x: c.tau_check_x,
+            tau_check_m: c.tau_check_m,
+            tau_check_n: c.tau_check_n,
+            event: c.event,
+            nn1: c.nn1,
+            nn2: c.nn2,
+            nn3: c.nn3,
+            nn4: c.nn4,
+            nn5: c.nn5,
+            nn6: c.nn6,
+            epsilon_hat: c.epsilon_hat,
+        }
+    }
+}
+
+/// Join the plant's and the controller's rows sample by sample, up to the shorter.
+pub fn merge(plant: &[PlantRow], controller: &[ControllerRow]) -> Vec<TraceRow> {
+    plant
+        .iter()
+        .zip(controller)
+        .map(|(p, c)| TraceRow::join(p, c))
+        .collect()
 }
 
 /// How a run ended.
@@ -104,8 +213,9 @@ pub struct Summary {
     pub funnel_held: bool,
     /// The first funnel violation, if any.
     pub violation: Option<Violation>,
-    /// Steady-state mean square error of s1, s2, s3 (t ≥ `steady_state_from_s`), m².
-    pub mse: [f64; 3],
+    /// Steady-state mean square error of s1, s2, s3 (t ≥ `steady_state_from_s`), m²;
+    /// null when the run ended before the steady-state window.
+    pub mse: [Option<f64>; 3],
     /// Start of the steady-state window, s.
     pub steady_state_from_s: f64,
     /// Trigger events (transmissions of τ̌).
@@ -126,6 +236,36 @@ pub struct Summary {
     pub simulated_s: f64,
     /// The trigger rule.
     pub trigger: String,
+    /// Traffic on the two links (`links.sensor`, `links.actuator`).
+    #[serde(default)]
+    pub links: Option<LinksSummary>,
+}
+
+/// One link's traffic over a run, as measured by its channel model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LinkSummary {
+    /// The channel preset name, or `custom`.
+    pub channel: String,
+    /// Counts, bits, airtime, utilisation, rates and latency (keys `offered`, `sent`,
+    /// `lost`, `queue_dropped`, `delivered`, `payload_bytes`, `air_bits`, `airtime_s`,
+    /// `utilisation`, `mean_bps`, `peak_bps_1s`, `latency_s`).
+    #[serde(flatten)]
+    pub report: LinkReport,
+    /// Messages sent as a percentage of a time-triggered sender (one per sample).
+    pub percent_of_time_triggered: f64,
+    /// Bytes actually handed to Zenoh on this link's key (null for an in-process run).
+    pub zenoh_bytes: Option<u64>,
+    /// Delivered messages the receiver discarded as stale or superseded.
+    pub stale_discarded: u64,
+}
+
+/// Both links of the loop.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LinksSummary {
+    /// Plant → controller.
+    pub sensor: LinkSummary,
+    /// Controller → plant.
+    pub actuator: LinkSummary,
 }
 
 /// Accumulates a [`Summary`] sample by sample, so a partial run still has one.
@@ -217,9 +357,9 @@ impl SummaryBuilder {
     /// The summary so far, with the given status.
     pub fn finish(&self, status: RunStatus, detail: Option<String>) -> Summary {
         let mse = if self.n_steady == 0 {
-            [f64::NAN; 3]
+            [None; 3]
         } else {
-            self.sum_sq.map(|s| s / self.n_steady as f64)
+            self.sum_sq.map(|s| Some(s / self.n_steady as f64))
         };
         let (min_gap, mean_gap) = match (self.first_event, self.last_event, self.min_gap) {
             (Some(first), Some(last), Some(min)) if self.events >= 2 => (
@@ -235,7 +375,7 @@ impl SummaryBuilder {
             status_detail: detail,
             funnel_held: self.violation.is_none(),
             violation: self.violation.clone(),
-            mse: mse.map(|m| if m.is_finite() { m } else { 0.0 }),
+            mse,
             steady_state_from_s: self.steady_from.as_secs_f64(),
             events: self.events,
             samples: self.samples,
@@ -250,6 +390,7 @@ impl SummaryBuilder {
             peak_roll_rad: self.peak_roll,
             simulated_s: simulated.as_secs_f64(),
             trigger: self.trigger.clone(),
+            links: None,
         }
     }
 }
@@ -336,7 +477,7 @@ mod tests {
         }
         let s = b.finish(RunStatus::Complete, None);
         // Steady window t ≥ 10 ms holds samples k = 2, 3: s1² = 4, 9.
-        assert_eq!(s.mse, [6.5, 1.0, 0.0]);
+        assert_eq!(s.mse, [Some(6.5), Some(1.0), Some(0.0)]);
         assert_eq!(s.events, 3);
         assert_eq!(s.samples, 4);
         assert_eq!(s.event_ratio, 0.75);

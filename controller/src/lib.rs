@@ -13,6 +13,7 @@
 //! [`EventTriggeredController`] composes the law and the trigger. It knows the inertia M of
 //! the vehicle and nothing else about the plant (Assumption 1).
 
+pub mod endpoint;
 pub mod law;
 pub mod rbf;
 pub mod transform;

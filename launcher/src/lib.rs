@@ -3,6 +3,7 @@
 //! Runs murmur experiments: [`inprocess`] composes the plant and the controller in one
 //! process; [`output`] writes a run's folder; [`report`] prints it against the paper.
 
+pub mod assemble;
 pub mod inprocess;
 pub mod output;
 pub mod report;

@@ -2,7 +2,7 @@
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
-use murmur_common::config::Scenario;
+use murmur_common::config::{LinkSpec, Scenario};
 use murmur_launcher::{inprocess, output, report};
 use std::path::PathBuf;
 
@@ -30,6 +30,16 @@ enum Command {
         /// Output folder for trace.csv, summary.json and scenario.toml.
         #[arg(short, long, default_value = "out/run")]
         out: PathBuf,
+        /// Channel preset of the actuator link (controller → plant), overriding the
+        /// scenario: ideal, whoi-fsk80, whoi-psk5000, nanomodem, sonardyne-9000, desert-ge.
+        #[arg(long, value_name = "PRESET")]
+        channel: Option<String>,
+        /// Channel preset of the sensor link (plant → controller), overriding the scenario.
+        #[arg(long, value_name = "PRESET")]
+        sensor_channel: Option<String>,
+        /// Seed of the channel's random draws, overriding the scenario's.
+        #[arg(long)]
+        seed: Option<u64>,
     },
 }
 
@@ -46,13 +56,28 @@ fn main() -> Result<()> {
             scenario,
             in_process: _,
             out,
+            channel,
+            sensor_channel,
+            seed,
         } => {
-            let s = Scenario::from_file(&scenario)
+            let mut s = Scenario::from_file(&scenario)
                 .with_context(|| format!("loading {}", scenario.display()))?;
+            if let Some(p) = channel {
+                s.links.actuator = LinkSpec::from_preset(&p);
+            }
+            if let Some(p) = sensor_channel {
+                s.links.sensor = LinkSpec::from_preset(&p);
+            }
+            if let Some(seed) = seed {
+                s.seed = seed;
+            }
+            s.validate()
+                .context("the scenario with the command-line overrides")?;
             let run = inprocess::run(&s).context("starting the run")?;
             output::write_run(&out, &s, &run)
                 .with_context(|| format!("writing {}", out.display()))?;
             print!("{}", report::tracking_table(&run.summary));
+            print!("{}", report::bandwidth_table(&run.summary));
             println!(
                 "wrote {}/trace.csv, summary.json, scenario.toml",
                 out.display()

@@ -1,6 +1,6 @@
 //! Writing a run's output folder: `trace.csv`, `summary.json` and `scenario.toml`.
 
-use crate::inprocess::Run;
+use crate::assemble::Run;
 use murmur_common::config::Scenario;
 use murmur_common::trace::TraceRow;
 use std::fs;

@@ -38,9 +38,9 @@ pub fn tracking_table(s: &Summary) -> String {
     for (i, (mse, paper)) in s.mse.iter().zip(PAPER_MSE).enumerate() {
         let _ = writeln!(
             o,
-            "{:<34} {:>16.4e} {:>16.4e}",
+            "{:<34} {:>16} {:>16.4e}",
             format!("MSE s{} (t >= {} s) [m^2]", i + 1, s.steady_state_from_s),
-            mse,
+            mse.map_or("-".to_string(), |m| format!("{m:.4e}")),
             paper
         );
     }
@@ -91,6 +91,126 @@ pub fn tracking_table(s: &Summary) -> String {
         o,
         "{:<34} {:>16.4} {:>16}",
         "peak |roll| [rad]", s.peak_roll_rad, "not shown"
+    );
+    o
+}
+
+/// A plain-text table of both links' traffic.
+pub fn bandwidth_table(s: &Summary) -> String {
+    let mut o = String::new();
+    let Some(links) = &s.links else {
+        return o;
+    };
+    let _ = writeln!(o);
+    let _ = writeln!(
+        o,
+        "{:<30} {:>18} {:>18}",
+        "link", "sensor (up)", "actuator (down)"
+    );
+    let _ = writeln!(o, "{}", "-".repeat(68));
+    let (a, b) = (&links.sensor, &links.actuator);
+    let row = |o: &mut String, name: &str, x: String, y: String| {
+        let _ = writeln!(o, "{name:<30} {x:>18} {y:>18}");
+    };
+    row(&mut o, "channel", a.channel.clone(), b.channel.clone());
+    let n = |v: u64| v.to_string();
+    row(
+        &mut o,
+        "offered",
+        n(a.report.stats.offered),
+        n(b.report.stats.offered),
+    );
+    row(
+        &mut o,
+        "sent",
+        n(a.report.stats.sent),
+        n(b.report.stats.sent),
+    );
+    row(
+        &mut o,
+        "sent / time-triggered [%]",
+        format!("{:.2}", a.percent_of_time_triggered),
+        format!("{:.2}", b.percent_of_time_triggered),
+    );
+    row(
+        &mut o,
+        "lost",
+        n(a.report.stats.lost.total),
+        n(b.report.stats.lost.total),
+    );
+    row(
+        &mut o,
+        "queue-dropped (overflow/replaced)",
+        format!(
+            "{}/{}",
+            a.report.stats.queue_dropped.overflow, a.report.stats.queue_dropped.replaced
+        ),
+        format!(
+            "{}/{}",
+            b.report.stats.queue_dropped.overflow, b.report.stats.queue_dropped.replaced
+        ),
+    );
+    row(
+        &mut o,
+        "delivered",
+        n(a.report.stats.delivered),
+        n(b.report.stats.delivered),
+    );
+    row(
+        &mut o,
+        "stale discarded",
+        n(a.stale_discarded),
+        n(b.stale_discarded),
+    );
+    row(
+        &mut o,
+        "payload bytes",
+        n(a.report.stats.payload_bytes),
+        n(b.report.stats.payload_bytes),
+    );
+    row(
+        &mut o,
+        "on-air bits",
+        n(a.report.stats.air_bits),
+        n(b.report.stats.air_bits),
+    );
+    row(
+        &mut o,
+        "airtime [s] / utilisation",
+        format!(
+            "{:.2} / {:.3}",
+            a.report.stats.airtime.as_secs_f64(),
+            a.report.utilisation
+        ),
+        format!(
+            "{:.2} / {:.3}",
+            b.report.stats.airtime.as_secs_f64(),
+            b.report.utilisation
+        ),
+    );
+    row(
+        &mut o,
+        "mean / peak(1 s) bit rate [bps]",
+        format!("{:.0} / {:.0}", a.report.mean_bps, a.report.peak_bps_1s),
+        format!("{:.0} / {:.0}", b.report.mean_bps, b.report.peak_bps_1s),
+    );
+    let lat = |l: &Option<murmur_common::channel::LatencySummary>| {
+        l.as_ref().map_or("-".to_string(), |l| {
+            format!("{:.3}/{:.3}/{:.3}", l.min, l.mean, l.max)
+        })
+    };
+    row(
+        &mut o,
+        "latency min/mean/max [s]",
+        lat(&a.report.latency_s),
+        lat(&b.report.latency_s),
+    );
+    let z = |v: Option<u64>| v.map_or("-".to_string(), |v| v.to_string());
+    row(
+        &mut o,
+        "bytes handed to Zenoh",
+        z(a.zenoh_bytes),
+        z(b.zenoh_bytes),
     );
     o
 }

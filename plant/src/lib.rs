@@ -35,6 +35,7 @@
 //!   axial-drag speed; the controller must stabilise pitch and yaw through τM and τN.
 
 pub mod dynamics;
+pub mod endpoint;
 pub mod error;
 pub mod forces;
 pub mod integrator;

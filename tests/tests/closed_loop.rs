@@ -51,7 +51,10 @@ fn paper_scenario_funnel_holds_events_in_range_and_all_finite() {
         let v: f64 = field.parse().expect("numeric");
         assert!(v.is_finite(), "non-finite value in trace");
     }
-    assert!(sum.mse.iter().all(|m| m.is_finite() && *m > 0.0));
+    assert!(sum
+        .mse
+        .iter()
+        .all(|m| m.is_some_and(|m| m.is_finite() && m > 0.0)));
 }
 
 #[test]

@@ -2,10 +2,10 @@
 
 use super::link::{DropCause, LossCause, Shape};
 use crate::time::{SimTime, NANOS_PER_SEC};
-use serde::{Serialize, Serializer};
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
 /// Messages lost on the channel, by cause.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct LossCounts {
     /// All lost messages.
     pub total: u64,
@@ -29,7 +29,7 @@ impl LossCounts {
 }
 
 /// Messages dropped by the queue, by cause.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct DropCounts {
     /// All dropped messages.
     pub total: u64,
@@ -114,11 +114,18 @@ fn as_secs<S: Serializer>(t: &SimTime, s: S) -> Result<S::Ok, S::Error> {
     s.serialize_f64(t.as_secs_f64())
 }
 
+fn from_secs<'de, D: Deserializer<'de>>(d: D) -> Result<SimTime, D::Error> {
+    let secs = f64::deserialize(d)?;
+    SimTime::from_secs_f64(secs).ok_or_else(|| {
+        serde::de::Error::custom(format!("airtime_s must be finite and >= 0, got {secs}"))
+    })
+}
+
 /// Counts for one link over a run.
 ///
 /// Invariants after [`finish`](super::AcousticLink::finish):
 /// `offered = sent + queue_dropped.total + unsent` and `sent = lost.total + delivered`.
-#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct LinkStats {
     /// Messages handed to the modem.
     pub offered: u64,
@@ -143,7 +150,11 @@ pub struct LinkStats {
     pub air_bits: u64,
     /// Time the channel was occupied by transmissions started in the run (a transmission
     /// started before the end counts whole), guards included. Serialised as seconds.
-    #[serde(rename = "airtime_s", serialize_with = "as_secs")]
+    #[serde(
+        rename = "airtime_s",
+        serialize_with = "as_secs",
+        deserialize_with = "from_secs"
+    )]
     pub airtime: SimTime,
     #[serde(skip)]
     latency: LatencyAcc,
@@ -215,7 +226,7 @@ impl LinkStats {
 }
 
 /// Latency of delivered messages (arrival − offer time), in seconds.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct LatencySummary {
     /// Smallest.
     pub min: f64,
@@ -226,7 +237,7 @@ pub struct LatencySummary {
 }
 
 /// A link's summary for a run: the [`LinkStats`] counts (flattened) plus rates.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LinkReport {
     /// The counts.
     #[serde(flatten)]

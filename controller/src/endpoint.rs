@@ -1,0 +1,245 @@
+//! The controller side of the co-simulation as a pure state machine (no I/O): the law,
+//! the trigger, and the actuator downlink's channel model.
+//!
+//! At each sample instant t = k T_s (once the plant's bound is past t, see
+//! [`murmur_common::cosim`]) it takes the newest sensor sample that has arrived, runs the
+//! law and the trigger, offers a triggered τ̌ to the actuator link and advances that link
+//! to t. Before the first sample arrives (a delayed sensor link) it has nothing to act
+//! on and sends nothing.
+
+use crate::{ControlError, EventTriggeredController};
+use murmur_common::channel::{AcousticLink, ChannelError, Fate, LinkReport};
+use murmur_common::config::{LinkId, Scenario};
+use murmur_common::cosim::{known_before, Delivery, Inbox};
+use murmur_common::state::{Actuation, VehicleState};
+use murmur_common::time::SimTime;
+use murmur_common::trace::ControllerRow;
+use murmur_common::wire::{ActuatorCommand, SensorSample};
+
+/// Why the controller endpoint could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum EndpointError {
+    /// The scenario's link settings are invalid.
+    #[error("scenario: {0}")]
+    Scenario(String),
+    /// The law could not be built.
+    #[error(transparent)]
+    Control(#[from] ControlError),
+    /// The channel model could not be built.
+    #[error("actuator link: {0}")]
+    Channel(#[from] ChannelError),
+}
+
+/// How the controller side stopped.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ControllerStop {
+    /// Every sample of the horizon was processed.
+    Horizon,
+    /// The law could not be evaluated (its view of s left the funnel, or a value was not
+    /// finite).
+    Failed(String),
+    /// Stopped from outside.
+    Aborted(String),
+}
+
+/// What one call to [`ControllerEndpoint::advance`] achieved.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ControllerProgress {
+    /// Every actuator message the controller can still send arrives at or after this.
+    pub actuator_known_before: SimTime,
+    /// True once the controller has stopped.
+    pub finished: bool,
+}
+
+/// The controller side: law, trigger, actuator link.
+#[derive(Debug)]
+pub struct ControllerEndpoint {
+    ctl: EventTriggeredController,
+    sample: SimTime,
+    samples: u64,
+    downlink: AcousticLink,
+    downlink_lookahead: SimTime,
+    next: u64,
+    inbox: Inbox<VehicleState>,
+    latest: Option<VehicleState>,
+    rows: Vec<ControllerRow>,
+    /// Commands offered to the link, indexed by sequence number (to publish on delivery).
+    sent: Vec<ActuatorCommand>,
+    stop: Option<ControllerStop>,
+}
+
+impl ControllerEndpoint {
+    /// Build the controller side of a validated scenario.
+    pub fn new(s: &Scenario) -> Result<Self, EndpointError> {
+        let ctl = EventTriggeredController::from_scenario(s)?;
+        let cfg = s
+            .link(LinkId::Actuator)
+            .map_err(|e| EndpointError::Scenario(e.to_string()))?;
+        let downlink = AcousticLink::new(&cfg, s.link_seed(LinkId::Actuator))?;
+        Ok(Self {
+            ctl,
+            sample: s.time.sample(),
+            samples: s.time.samples(),
+            downlink_lookahead: downlink.lookahead(),
+            downlink,
+            next: 0,
+            inbox: Inbox::default(),
+            latest: None,
+            rows: Vec::with_capacity(s.time.samples() as usize),
+            sent: Vec::new(),
+            stop: None,
+        })
+    }
+
+    /// A sensor sample the sensor link delivered (in any order).
+    pub fn deliver(&mut self, d: Delivery<SensorSample>) {
+        self.inbox.push(Delivery {
+            arrive: d.arrive,
+            seq: d.seq,
+            msg: d.msg.state(),
+        });
+    }
+
+    fn t(&self, k: u64) -> SimTime {
+        SimTime::from_nanos(k * self.sample.as_nanos())
+    }
+
+    /// Process every sample before `sensor_known_before` (every sensor message arriving
+    /// before it has been delivered), pushing the commands the actuator link delivers
+    /// into `out`.
+    pub fn advance(
+        &mut self,
+        sensor_known_before: SimTime,
+        out: &mut Vec<Delivery<ActuatorCommand>>,
+    ) -> ControllerProgress {
+        while self.stop.is_none() {
+            if self.next == self.samples {
+                self.stop = Some(ControllerStop::Horizon);
+                break;
+            }
+            let t = self.t(self.next);
+            if sensor_known_before <= t {
+                break;
+            }
+            self.sample_at(t, out);
+        }
+        self.progress()
+    }
+
+    fn progress(&self) -> ControllerProgress {
+        let finished = self.stop.is_some();
+        let actuator_known_before = if finished {
+            SimTime::MAX
+        } else {
+            let last = self.next.checked_sub(1).map(|k| self.t(k));
+            known_before(last, self.downlink_lookahead)
+        };
+        ControllerProgress {
+            actuator_known_before,
+            finished,
+        }
+    }
+
+    fn sample_at(&mut self, t: SimTime, out: &mut Vec<Delivery<ActuatorCommand>>) {
+        if let Some((_, x)) = self.inbox.take_latest(t) {
+            self.latest = Some(x);
+        }
+        let mut row = ControllerRow {
+            t_s: t.as_secs_f64(),
+            ..ControllerRow::default()
+        };
+        if let Some(x) = self.latest {
+            match self.ctl.step(t, &x) {
+                Ok(step) => {
+                    let l = &step.law;
+                    row.tau_check_x = l.tau_check[0];
+                    row.tau_check_m = l.tau_check[1];
+                    row.tau_check_n = l.tau_check[2];
+                    [row.nn1, row.nn2, row.nn3, row.nn4, row.nn5, row.nn6] = [
+                        l.nn_outputs[0],
+                        l.nn_outputs[1],
+                        l.nn_outputs[2],
+                        l.nn_outputs[3],
+                        l.nn_outputs[4],
+                        l.nn_outputs[5],
+                    ];
+                    row.epsilon_hat = l.epsilon_hat;
+                    if let Some(tau) = step.send {
+                        row.event = 1;
+                        let seq = self.sent.len() as u64;
+                        let cmd = ActuatorCommand::new(seq, t, &Actuation::from_vector(&tau));
+                        self.sent.push(cmd);
+                        if let Err(e) = self.downlink.offer(t, seq, ActuatorCommand::ENCODED_LEN) {
+                            self.stop = Some(ControllerStop::Failed(format!("actuator link: {e}")));
+                            return;
+                        }
+                    }
+                }
+                Err(e) => {
+                    self.stop = Some(ControllerStop::Failed(e.to_string()));
+                    return;
+                }
+            }
+        }
+        for o in self.downlink.advance(t) {
+            if let (Fate::Delivered { at }, Some(cmd)) = (o.fate, self.sent.get(o.id as usize)) {
+                out.push(Delivery {
+                    arrive: at,
+                    seq: o.id,
+                    msg: *cmd,
+                });
+            }
+        }
+        self.rows.push(row);
+        self.next += 1;
+    }
+
+    /// The plant stopped early after `plant_samples` samples: process the samples it
+    /// simulated (every sensor message they can use has been delivered), then stop.
+    pub fn finish_after_plant(
+        &mut self,
+        plant_samples: u64,
+        out: &mut Vec<Delivery<ActuatorCommand>>,
+    ) {
+        while self.stop.is_none() && self.next < plant_samples.min(self.samples) {
+            let t = self.t(self.next);
+            self.sample_at(t, out);
+        }
+        self.abort("the plant stopped");
+    }
+
+    /// Stop from outside. The rows so far are kept.
+    pub fn abort(&mut self, why: &str) {
+        if self.stop.is_none() {
+            self.stop = Some(ControllerStop::Aborted(why.to_string()));
+        }
+    }
+
+    /// How the controller stopped, if it has.
+    pub fn stop(&self) -> Option<&ControllerStop> {
+        self.stop.as_ref()
+    }
+
+    /// The rows recorded so far, one per processed sample.
+    pub fn rows(&self) -> &[ControllerRow] {
+        &self.rows
+    }
+
+    /// Close the actuator link at the end of the run and report it.
+    pub fn link_report(&mut self, duration: SimTime) -> LinkReport {
+        if let Ok(rest) = self.downlink.finish(duration) {
+            rest.for_each(drop);
+        }
+        self.downlink.stats().summary(duration)
+    }
+
+    /// Sensor samples discarded as stale or superseded before use.
+    pub fn stale_samples(&self) -> u64 {
+        self.inbox.stale()
+    }
+
+    /// The trigger rule's name.
+    pub fn trigger_name(&self) -> String {
+        self.ctl.trigger().name()
+    }
+}

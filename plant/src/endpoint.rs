@@ -1,0 +1,305 @@
+//! The plant side of the co-simulation as a pure state machine (no I/O): it owns the
+//! simulation clock, the vehicle, and the sensor uplink's channel model.
+//!
+//! Per sample k at t = k T_s, in two phases (see [`murmur_common::cosim`]):
+//! - **A** (needs nothing): measure x(t), check the funnel on the true error s(t), record
+//!   the row, offer the sample to the sensor link and advance that link to t;
+//! - **B** (needs every command arriving at or before t): apply the newest command that
+//!   has arrived (zero-order hold; τ = 0 before the first), then integrate [t, t + T_s).
+//!
+//! The in-process runner and the Zenoh node drive the same struct, so the two give the
+//! same trace.
+
+use crate::{Dynamics, PlantError, PlantSim};
+use murmur_common::channel::{AcousticLink, ChannelError, Fate, LinkReport};
+use murmur_common::config::{LinkId, Scenario};
+use murmur_common::cosim::{known_before, Delivery, Inbox};
+use murmur_common::funnel::{Funnel, Side};
+use murmur_common::reference::Reference;
+use murmur_common::state::Actuation;
+use murmur_common::time::SimTime;
+use murmur_common::trace::PlantRow;
+use murmur_common::wire::{ActuatorCommand, SensorSample};
+
+/// Why the plant endpoint could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum EndpointError {
+    /// The scenario's vehicle or link settings are invalid.
+    #[error("scenario: {0}")]
+    Scenario(String),
+    /// The plant could not be built.
+    #[error(transparent)]
+    Plant(#[from] PlantError),
+    /// The channel model could not be built or driven.
+    #[error("sensor link: {0}")]
+    Channel(#[from] ChannelError),
+}
+
+/// How the plant side stopped.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PlantStop {
+    /// Every sample of the horizon was simulated.
+    Horizon,
+    /// s left the funnel at `t` on `axis` (0-based).
+    Funnel {
+        /// When.
+        t: SimTime,
+        /// Which axis, 0-based.
+        axis: usize,
+        /// Which bound.
+        side: Side,
+    },
+    /// The state became non-finite or the plant failed.
+    Diverged(String),
+    /// Stopped from outside (the peer failed or the run was interrupted).
+    Aborted(String),
+}
+
+/// What one call to [`PlantEndpoint::advance`] achieved.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PlantProgress {
+    /// Every sensor message the plant can still send arrives at or after this.
+    pub sensor_known_before: SimTime,
+    /// True once the plant has stopped (for any reason).
+    pub finished: bool,
+}
+
+/// The plant side: vehicle, clock, sensor link.
+#[derive(Debug)]
+pub struct PlantEndpoint {
+    sim: PlantSim,
+    funnel: Funnel,
+    reference: Reference,
+    sample: SimTime,
+    samples: u64,
+    uplink: AcousticLink,
+    uplink_lookahead: SimTime,
+    /// Next sample index for phase A.
+    next_a: u64,
+    /// Next sample index for phase B (`next_b < next_a` means B of `next_b` is pending).
+    next_b: u64,
+    inbox: Inbox<Actuation>,
+    tau: Actuation,
+    rows: Vec<PlantRow>,
+    stop: Option<PlantStop>,
+    sensor_seq: u64,
+}
+
+impl PlantEndpoint {
+    /// Build the plant side of a validated scenario.
+    pub fn new(s: &Scenario) -> Result<Self, EndpointError> {
+        let params = s
+            .vehicle
+            .params()
+            .map_err(|e| EndpointError::Scenario(e.to_string()))?;
+        let sim = PlantSim::new(
+            Dynamics::new(&params)?,
+            s.initial.state(),
+            s.time.plant_step(),
+        )?;
+        let link_cfg = s
+            .link(LinkId::Sensor)
+            .map_err(|e| EndpointError::Scenario(e.to_string()))?;
+        let uplink = AcousticLink::new(&link_cfg, s.link_seed(LinkId::Sensor))?;
+        Ok(Self {
+            sim,
+            funnel: s.funnel(),
+            reference: s.reference.clone(),
+            sample: s.time.sample(),
+            samples: s.time.samples(),
+            uplink_lookahead: uplink.lookahead(),
+            uplink,
+            next_a: 0,
+            next_b: 0,
+            inbox: Inbox::default(),
+            tau: Actuation::default(),
+            rows: Vec::with_capacity(s.time.samples() as usize),
+            stop: None,
+            sensor_seq: 0,
+        })
+    }
+
+    /// A command the actuator link delivered (in any order; duplicates are harmless).
+    pub fn deliver(&mut self, d: Delivery<ActuatorCommand>) {
+        self.inbox.push(Delivery {
+            arrive: d.arrive,
+            seq: d.seq,
+            msg: d.msg.actuation(),
+        });
+    }
+
+    fn t(&self, k: u64) -> SimTime {
+        SimTime::from_nanos(k * self.sample.as_nanos())
+    }
+
+    /// Advance as far as `actuator_known_before` allows (every command arriving before it
+    /// has been [`deliver`](Self::deliver)ed), pushing the sensor messages the uplink
+    /// delivers into `out`.
+    pub fn advance(
+        &mut self,
+        actuator_known_before: SimTime,
+        out: &mut Vec<Delivery<SensorSample>>,
+    ) -> PlantProgress {
+        while self.stop.is_none() {
+            if self.next_b < self.next_a {
+                let k = self.next_b;
+                let t = self.t(k);
+                if actuator_known_before <= t {
+                    break;
+                }
+                self.phase_b(k, t);
+            } else if self.next_a == self.samples {
+                self.stop = Some(PlantStop::Horizon);
+            } else {
+                let k = self.next_a;
+                self.phase_a(k, self.t(k), out);
+            }
+        }
+        self.progress()
+    }
+
+    fn progress(&self) -> PlantProgress {
+        let finished = self.stop.is_some();
+        let sensor_known_before = if finished {
+            SimTime::MAX
+        } else {
+            let last = self.next_a.checked_sub(1).map(|k| self.t(k));
+            known_before(last, self.uplink_lookahead)
+        };
+        PlantProgress {
+            sensor_known_before,
+            finished,
+        }
+    }
+
+    fn phase_a(&mut self, k: u64, t: SimTime, out: &mut Vec<Delivery<SensorSample>>) {
+        let x = *self.sim.state();
+        let t_s = t.as_secs_f64();
+        let r = self.reference.at(t_s);
+        let s = x.eta - r.eta_d;
+        if let Some((axis, side)) = self.funnel.violation(t_s, &s) {
+            self.stop = Some(PlantStop::Funnel { t, axis, side });
+            return;
+        }
+        let (lo, hi) = (self.funnel.lower(t_s), self.funnel.upper(t_s));
+        self.rows.push(PlantRow {
+            t_s,
+            x: x.eta[0],
+            y: x.eta[1],
+            z: x.eta[2],
+            phi: x.zeta[0],
+            theta: x.zeta[1],
+            psi: x.zeta[2],
+            u: x.varpi[0],
+            v: x.varpi[1],
+            w: x.varpi[2],
+            p: x.varpi[3],
+            q: x.varpi[4],
+            r: x.varpi[5],
+            x_d: r.eta_d[0],
+            y_d: r.eta_d[1],
+            z_d: r.eta_d[2],
+            s1: s[0],
+            s2: s[1],
+            s3: s[2],
+            lower1: lo[0],
+            lower2: lo[1],
+            lower3: lo[2],
+            upper1: hi[0],
+            upper2: hi[1],
+            upper3: hi[2],
+            tau_x: 0.0,
+            tau_m: 0.0,
+            tau_n: 0.0,
+        });
+        let seq = self.sensor_seq;
+        self.sensor_seq += 1;
+        if let Err(e) = self.uplink.offer(t, seq, SensorSample::ENCODED_LEN) {
+            self.stop = Some(PlantStop::Diverged(format!("sensor link: {e}")));
+            return;
+        }
+        // Outcomes decided now: this sample if the link was idle, or a queued older one
+        // whose transmission starts now (sensor sequence numbers are sample indices).
+        let decided: Vec<(u64, SimTime)> = self
+            .uplink
+            .advance(t)
+            .filter_map(|o| match o.fate {
+                Fate::Delivered { at } => Some((o.id, at)),
+                _ => None,
+            })
+            .collect();
+        for (id, at) in decided {
+            if let Some(msg) = self.sample_message(id) {
+                out.push(Delivery {
+                    arrive: at,
+                    seq: id,
+                    msg,
+                });
+            }
+        }
+        self.next_a = k + 1;
+    }
+
+    /// The sensor message of sample `seq` (sensor sequence numbers are sample indices).
+    fn sample_message(&self, seq: u64) -> Option<SensorSample> {
+        let row = self.rows.get(usize::try_from(seq).ok()?)?;
+        let state = murmur_common::VehicleState {
+            eta: nalgebra::Vector3::new(row.x, row.y, row.z),
+            zeta: nalgebra::Vector3::new(row.phi, row.theta, row.psi),
+            varpi: nalgebra::Vector6::new(row.u, row.v, row.w, row.p, row.q, row.r),
+        };
+        Some(SensorSample::new(seq, self.t(seq), &state))
+    }
+
+    fn phase_b(&mut self, k: u64, t: SimTime) {
+        if let Some((_, tau)) = self.inbox.take_latest(t) {
+            self.tau = tau;
+        }
+        if let Some(row) = self.rows.last_mut() {
+            row.tau_x = self.tau.tau_x_n;
+            row.tau_m = self.tau.tau_m_nm;
+            row.tau_n = self.tau.tau_n_nm;
+        }
+        if let Err(e) = self.sim.advance_to(t + self.sample, &self.tau) {
+            self.stop = Some(PlantStop::Diverged(e.to_string()));
+            return;
+        }
+        self.next_b = k + 1;
+    }
+
+    /// Stop from outside (peer failure, interrupt). The rows so far are kept.
+    pub fn abort(&mut self, why: &str) {
+        if self.stop.is_none() {
+            self.stop = Some(PlantStop::Aborted(why.to_string()));
+        }
+    }
+
+    /// How the plant stopped, if it has.
+    pub fn stop(&self) -> Option<&PlantStop> {
+        self.stop.as_ref()
+    }
+
+    /// The rows recorded so far (one per sample that completed phase A).
+    pub fn rows(&self) -> &[PlantRow] {
+        &self.rows
+    }
+
+    /// Close the sensor link at the end of the run and report it. `duration` is the
+    /// simulated time covered.
+    pub fn link_report(&mut self, duration: SimTime) -> LinkReport {
+        if let Ok(rest) = self.uplink.finish(duration) {
+            rest.for_each(drop);
+        }
+        self.uplink.stats().summary(duration)
+    }
+
+    /// Commands discarded as stale or superseded before they were applied.
+    pub fn stale_commands(&self) -> u64 {
+        self.inbox.stale()
+    }
+
+    /// Simulated time covered so far (end of the last integrated sample).
+    pub fn simulated(&self) -> SimTime {
+        self.t(self.next_b)
+    }
+}
