@@ -15,6 +15,7 @@ pub mod keys;
 pub mod math;
 pub mod params;
 pub mod reference;
+pub mod report;
 pub mod state;
 pub mod time;
 pub mod trace;

@@ -11,9 +11,11 @@ use crate::{ControlError, EventTriggeredController};
 use murmur_common::channel::{AcousticLink, ChannelError, Fate, LinkReport};
 use murmur_common::config::{LinkId, Scenario};
 use murmur_common::cosim::{known_before, Delivery, Inbox};
+use murmur_common::report::{SideEnd, SideReport};
 use murmur_common::state::{Actuation, VehicleState};
 use murmur_common::time::SimTime;
 use murmur_common::trace::ControllerRow;
+use murmur_common::trace::RunStatus;
 use murmur_common::wire::{ActuatorCommand, SensorSample};
 
 /// Why the controller endpoint could not be built.
@@ -231,6 +233,38 @@ impl ControllerEndpoint {
             rest.for_each(drop);
         }
         self.downlink.stats().summary(duration)
+    }
+
+    /// How the controller ended, as a report entry.
+    pub fn side_end(&self) -> SideEnd {
+        match &self.stop {
+            Some(ControllerStop::Horizon) => SideEnd::complete(),
+            Some(ControllerStop::Failed(why)) => {
+                SideEnd::stopped(RunStatus::Diverged, format!("controller: {why}"))
+            }
+            Some(ControllerStop::Aborted(why)) => {
+                SideEnd::stopped(RunStatus::Incomplete, format!("controller: {why}"))
+            }
+            None => SideEnd::stopped(
+                RunStatus::Incomplete,
+                "controller: stopped before the horizon",
+            ),
+        }
+    }
+
+    /// The controller's end-of-run report. Closes the actuator link at the end of the
+    /// processed span. `zenoh_bytes` is what the node published on the actuator key.
+    pub fn report(&mut self, zenoh_bytes: Option<u64>) -> SideReport {
+        let span = self.t(self.rows.len() as u64);
+        SideReport {
+            role: "controller".into(),
+            end: self.side_end(),
+            link: self.link_report(span),
+            stale_received: self.stale_samples(),
+            zenoh_bytes,
+            rejects: Default::default(),
+            trigger: Some(self.trigger_name()),
+        }
     }
 
     /// Sensor samples discarded as stale or superseded before use.

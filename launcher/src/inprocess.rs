@@ -2,7 +2,7 @@
 //! exchanging the same messages and progress bounds as the networked co-simulation, so
 //! the two give identical traces and channel statistics.
 
-use crate::assemble::{assemble, Parts, Run, SideEnd, SideLink};
+use crate::assemble::{assemble, Run};
 use murmur_common::config::Scenario;
 use murmur_common::time::SimTime;
 use murmur_controller::endpoint::{ControllerEndpoint, ControllerStop, EndpointError as CtlError};
@@ -52,38 +52,12 @@ pub fn run(scenario: &Scenario) -> Result<Run, RunError> {
             break;
         }
     }
-    Ok(finish(scenario, &mut plant, &mut ctl, None))
+    Ok(finish(scenario, &mut plant, &mut ctl))
 }
 
-/// Build the run from both endpoints (also used when a networked side ends).
-pub fn finish(
-    scenario: &Scenario,
-    plant: &mut PlantEndpoint,
-    ctl: &mut ControllerEndpoint,
-    zenoh_bytes: Option<(u64, u64)>,
-) -> Run {
-    let sample = scenario.time.sample();
-    let sensor = SideLink {
-        report: plant.link_report(plant.simulated()),
-        stale_discarded: ctl.stale_samples(),
-        zenoh_bytes: zenoh_bytes.map(|z| z.0),
-    };
-    let ctl_span = SimTime::from_nanos(ctl.rows().len() as u64 * sample.as_nanos());
-    let actuator = SideLink {
-        report: ctl.link_report(ctl_span),
-        stale_discarded: plant.stale_commands(),
-        zenoh_bytes: zenoh_bytes.map(|z| z.1),
-    };
-    assemble(
-        scenario,
-        Parts {
-            plant_rows: plant.rows(),
-            controller_rows: ctl.rows(),
-            plant_end: SideEnd::from_plant(plant.stop()),
-            controller_end: SideEnd::from_controller(ctl.stop()),
-            sensor,
-            actuator,
-            trigger: ctl.trigger_name(),
-        },
-    )
+/// Build the run from both endpoints.
+pub fn finish(scenario: &Scenario, plant: &mut PlantEndpoint, ctl: &mut ControllerEndpoint) -> Run {
+    let p = plant.report(None);
+    let c = ctl.report(None);
+    assemble(scenario, plant.rows(), ctl.rows(), &p, &c)
 }

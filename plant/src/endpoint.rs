@@ -16,9 +16,11 @@ use murmur_common::config::{LinkId, Scenario};
 use murmur_common::cosim::{known_before, Delivery, Inbox};
 use murmur_common::funnel::{Funnel, Side};
 use murmur_common::reference::Reference;
+use murmur_common::report::{FunnelExit, SideEnd, SideReport};
 use murmur_common::state::Actuation;
 use murmur_common::time::SimTime;
 use murmur_common::trace::PlantRow;
+use murmur_common::trace::RunStatus;
 use murmur_common::wire::{ActuatorCommand, SensorSample};
 
 /// Why the plant endpoint could not be built.
@@ -291,6 +293,51 @@ impl PlantEndpoint {
             rest.for_each(drop);
         }
         self.uplink.stats().summary(duration)
+    }
+
+    /// How the plant ended, as a report entry (`None` stop: cut short).
+    pub fn side_end(&self) -> SideEnd {
+        match &self.stop {
+            Some(PlantStop::Horizon) => SideEnd::complete(),
+            Some(PlantStop::Funnel { t, axis, side }) => SideEnd {
+                status: RunStatus::FunnelViolation,
+                detail: Some(format!(
+                    "s{} left the funnel at t = {:.3} s",
+                    axis + 1,
+                    t.as_secs_f64()
+                )),
+                violation: Some(FunnelExit {
+                    t_s: t.as_secs_f64(),
+                    axis: *axis,
+                    side: match side {
+                        Side::Lower => "lower".into(),
+                        Side::Upper => "upper".into(),
+                    },
+                }),
+            },
+            Some(PlantStop::Diverged(why)) => {
+                SideEnd::stopped(RunStatus::Diverged, format!("plant: {why}"))
+            }
+            Some(PlantStop::Aborted(why)) => {
+                SideEnd::stopped(RunStatus::Incomplete, format!("plant: {why}"))
+            }
+            None => SideEnd::stopped(RunStatus::Incomplete, "plant: stopped before the horizon"),
+        }
+    }
+
+    /// The plant's end-of-run report. Closes the sensor link at the end of the simulated
+    /// span. `zenoh_bytes` is what the node published on the sensor key, if networked.
+    pub fn report(&mut self, zenoh_bytes: Option<u64>) -> SideReport {
+        let span = self.simulated();
+        SideReport {
+            role: "plant".into(),
+            end: self.side_end(),
+            link: self.link_report(span),
+            stale_received: self.stale_commands(),
+            zenoh_bytes,
+            rejects: Default::default(),
+            trigger: None,
+        }
     }
 
     /// Commands discarded as stale or superseded before they were applied.
