@@ -378,7 +378,7 @@ pub struct RbfConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum BetaInit {
-    /// β(0) = [v, w, p](0), so Γ2,2..4(0) = 0.
+    /// β(0) = \[v, w, p\](0), so Γ2,2..4(0) = 0.
     #[default]
     MatchVelocity,
     /// β(0) = 0.
@@ -426,7 +426,8 @@ pub struct ControllerConfig {
     pub update: ControllerUpdate,
 }
 
-/// The event-triggering rule, selected in the scenario.
+/// The event-triggering rule, selected in the scenario. S_τ = τ̌ − τ is the gap between the
+/// control the law computes now and the one last sent.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum TriggerRule {
@@ -437,6 +438,24 @@ pub enum TriggerRule {
         /// Send period in samples, ≥ 1.
         #[serde(default = "one")]
         every: u32,
+    },
+    /// Fixed threshold: send when ‖S_τ‖ ≥ m.
+    FixedThreshold {
+        /// Threshold m > 0 (N and N m mixed, as in (16)).
+        m: f64,
+    },
+    /// Relative threshold (Xing et al. 2017, the paper's ref. \[29\]): send when
+    /// ‖S_τ‖ ≥ δ‖τ‖ + m, with τ the value last sent.
+    RelativeThreshold {
+        /// δ ∈ (0, 1).
+        delta: f64,
+        /// m > 0.
+        m: f64,
+    },
+    /// Per-axis send-on-delta: send when |τ̌_i − τ_i| ≥ Δ_i on any axis i.
+    SendOnDelta {
+        /// [Δ_X (N), Δ_M (N m), Δ_N (N m)], each > 0.
+        delta: [f64; 3],
     },
 }
 
@@ -554,12 +573,32 @@ impl Scenario {
                 v.0.push(e);
             }
         }
-        if let TriggerRule::TimeTriggered { every } = self.trigger.rule {
-            if every == 0 {
-                v.err(
-                    "trigger.rule.every",
-                    "must be ≥ 1 (samples between sends), got 0",
-                );
+        match &self.trigger.rule {
+            TriggerRule::Paper => {}
+            TriggerRule::TimeTriggered { every } => {
+                if *every == 0 {
+                    v.err(
+                        "trigger.rule.every",
+                        "must be ≥ 1 (samples between sends), got 0",
+                    );
+                }
+            }
+            TriggerRule::FixedThreshold { m } => {
+                v.positive("trigger.rule.m", *m);
+            }
+            TriggerRule::RelativeThreshold { delta, m } => {
+                if !(*delta > 0.0 && *delta < 1.0) {
+                    v.err(
+                        "trigger.rule.delta",
+                        format!("must be in (0, 1), got {delta}"),
+                    );
+                }
+                v.positive("trigger.rule.m", *m);
+            }
+            TriggerRule::SendOnDelta { delta } => {
+                for (k, d) in delta.iter().enumerate() {
+                    v.positive(&format!("trigger.rule.delta[{k}]"), *d);
+                }
             }
         }
         v.finish()

@@ -3,7 +3,7 @@
 //! What the plant, the controller and the launcher share: the REMUS 100 parameters
 //! ([`params`]), frames and kinematics ([`math`]), the vehicle state ([`state`]), the
 //! simulation clock ([`time`]), the scenario configuration ([`config`]), the funnel
-//! ([`funnel`]), the reference trajectories ([`reference`]), the trace and summary records
+//! ([`funnel`]), the reference trajectories ([`mod@reference`]), the trace and summary records
 //! ([`trace`]), the acoustic channel model ([`channel`]), the co-simulation time rules
 //! ([`cosim`]), the wire codec ([`wire`]) and the Zenoh key expressions ([`keys`]).
 

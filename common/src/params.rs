@@ -1,4 +1,4 @@
-//! REMUS 100 vehicle parameters (Prestero 2001, the paper's ref. [35]).
+//! REMUS 100 vehicle parameters (Prestero 2001, the paper's ref. \[35\]).
 //!
 //! The body origin is the centre of buoyancy (CB); the centre of gravity (CG) is given
 //! relative to it. All values are SI. Field names follow the hydrodynamic-derivative

@@ -225,3 +225,35 @@ fn scenario_round_trips_through_toml() {
     let again = Scenario::from_toml_str(&s.to_toml()).expect("round trip validates");
     assert_eq!(s, again);
 }
+
+#[test]
+fn trigger_rule_parameters_are_checked() {
+    let cases = [
+        ("kind = \"fixed-threshold\"\nm = 0.0", "trigger.rule.m"),
+        (
+            "kind = \"relative-threshold\"\ndelta = 1.5\nm = 1.0",
+            "trigger.rule.delta",
+        ),
+        (
+            "kind = \"relative-threshold\"\ndelta = 0.5\nm = -1.0",
+            "trigger.rule.m",
+        ),
+        (
+            "kind = \"send-on-delta\"\ndelta = [1.0, 0.0, 1.0]",
+            "trigger.rule.delta[1]",
+        ),
+    ];
+    for (rule, field) in cases {
+        let text = PAPER.replace("kind = \"paper\"", rule);
+        let msgs = rejected_field(&text);
+        assert!(msgs.iter().any(|m| m.contains(field)), "{rule}: {msgs:?}");
+    }
+    let ok = PAPER.replace(
+        "kind = \"paper\"",
+        "kind = \"send-on-delta\"\ndelta = [5.0, 5.0, 5.0]",
+    );
+    Scenario::from_toml_str(&ok).expect("a valid send-on-delta rule");
+    let unknown = PAPER.replace("kind = \"paper\"", "kind = \"sometimes\"");
+    let msgs = rejected_field(&unknown);
+    assert!(msgs.iter().any(|m| m.contains("sometimes")), "{msgs:?}");
+}

@@ -34,6 +34,23 @@ pub enum Trigger {
         /// Period in samples (≥ 1).
         every: u64,
     },
+    /// Fire when ‖S_τ‖ ≥ m.
+    FixedThreshold {
+        /// m > 0.
+        m: f64,
+    },
+    /// Xing et al. (2017): fire when ‖S_τ‖ ≥ δ‖τ‖ + m, τ the value last sent.
+    RelativeThreshold {
+        /// δ ∈ (0, 1).
+        delta: f64,
+        /// m > 0.
+        m: f64,
+    },
+    /// Fire when |τ̌_i − τ_i| ≥ Δ_i on any axis.
+    SendOnDelta {
+        /// Δ per axis.
+        delta: Vector3<f64>,
+    },
 }
 
 impl Trigger {
@@ -43,6 +60,11 @@ impl Trigger {
             TriggerRule::Paper => Trigger::Paper { kappa_1, kappa_2 },
             TriggerRule::TimeTriggered { every } => Trigger::TimeTriggered {
                 every: u64::from(every.max(1)),
+            },
+            TriggerRule::FixedThreshold { m } => Trigger::FixedThreshold { m },
+            TriggerRule::RelativeThreshold { delta, m } => Trigger::RelativeThreshold { delta, m },
+            TriggerRule::SendOnDelta { delta } => Trigger::SendOnDelta {
+                delta: Vector3::from(delta),
             },
         }
     }
@@ -55,6 +77,14 @@ impl Trigger {
                 s_tau.norm() >= kappa_1 * x.e.norm() + kappa_2
             }
             Trigger::TimeTriggered { every } => x.sample % every == 0,
+            Trigger::FixedThreshold { m } => (x.tau_check - x.tau_sent).norm() >= m,
+            Trigger::RelativeThreshold { delta, m } => {
+                (x.tau_check - x.tau_sent).norm() >= delta * x.tau_sent.norm() + m
+            }
+            Trigger::SendOnDelta { delta } => (x.tau_check - x.tau_sent)
+                .iter()
+                .zip(delta.iter())
+                .any(|(s, d)| s.abs() >= *d),
         }
     }
 
@@ -64,6 +94,13 @@ impl Trigger {
             Trigger::Paper { .. } => "paper".into(),
             Trigger::TimeTriggered { every: 1 } => "time-triggered".into(),
             Trigger::TimeTriggered { every } => format!("time-triggered/{every}"),
+            Trigger::FixedThreshold { m } => format!("fixed-threshold(m={m})"),
+            Trigger::RelativeThreshold { delta, m } => {
+                format!("relative-threshold(delta={delta},m={m})")
+            }
+            Trigger::SendOnDelta { delta } => {
+                format!("send-on-delta({},{},{})", delta[0], delta[1], delta[2])
+            }
         }
     }
 }
@@ -194,6 +231,46 @@ mod tests {
         assert!(gate.step(2, &Vector3::new(1.2, 0.0, 0.0), &e).is_some());
         assert_eq!(*gate.tau_sent(), Vector3::new(1.2, 0.0, 0.0));
         assert_eq!(gate.events(), 2);
+    }
+
+    /// Whether `t` fires for τ̌ = `tc`, last sent `sent` and error `e`.
+    fn check(t: &Trigger, tc: [f64; 3], sent: [f64; 3], e: [f64; 3]) -> bool {
+        let (tc, sent, e) = (Vector3::from(tc), Vector3::from(sent), Vector3::from(e));
+        t.fires(&TriggerInput {
+            sample: 1,
+            tau_check: &tc,
+            tau_sent: &sent,
+            e: &e,
+        })
+    }
+
+    #[test]
+    fn fixed_threshold_fires_at_m() {
+        let t = Trigger::FixedThreshold { m: 5.0 };
+        // ‖S_τ‖ = 5 fires, whatever e is; just below does not.
+        assert!(check(&t, [1.0, 3.0, 4.0], [1.0, 0.0, 0.0], [10.0; 3]));
+        assert!(!check(&t, [1.0, 3.0, 3.99], [1.0, 0.0, 0.0], [10.0; 3]));
+    }
+
+    #[test]
+    fn relative_threshold_scales_with_the_sent_value() {
+        let t = Trigger::RelativeThreshold { delta: 0.5, m: 1.0 };
+        // Sent 10: threshold 0.5·10 + 1 = 6.
+        assert!(check(&t, [16.0, 0.0, 0.0], [10.0, 0.0, 0.0], [0.0; 3]));
+        assert!(!check(&t, [15.9, 0.0, 0.0], [10.0, 0.0, 0.0], [0.0; 3]));
+        // From zero the threshold is m alone.
+        assert!(check(&t, [1.0, 0.0, 0.0], [0.0; 3], [0.0; 3]));
+        assert!(!check(&t, [0.99, 0.0, 0.0], [0.0; 3], [0.0; 3]));
+    }
+
+    #[test]
+    fn send_on_delta_fires_on_any_axis() {
+        let t = Trigger::SendOnDelta {
+            delta: Vector3::new(10.0, 1.0, 1.0),
+        };
+        assert!(!check(&t, [9.9, 0.9, -0.9], [0.0; 3], [0.0; 3]));
+        assert!(check(&t, [0.0, 0.0, -1.0], [0.0; 3], [0.0; 3]));
+        assert!(check(&t, [-10.0, 0.0, 0.0], [0.0; 3], [0.0; 3]));
     }
 
     #[test]
