@@ -9,14 +9,19 @@
 //!
 //! | message | key | bytes |
 //! | --- | --- | --- |
-//! | [`SensorSample`] | `link/sensor` | [`SensorSample::ENCODED_LEN`] = 113, always |
-//! | [`ActuatorCommand`] | `link/actuator` | [`ActuatorCommand::ENCODED_LEN`] = 41, always |
+//! | [`SensorFrame`] (a delivered [`SensorSample`]) | `link/sensor` | [`SensorFrame::ENCODED_LEN`] = 121, always |
+//! | [`ActuatorFrame`] (a delivered [`ActuatorCommand`]) | `link/actuator` | [`ActuatorFrame::ENCODED_LEN`] = 49, always |
 //! | [`SyncMsg`] | `sync/to_*` | 4 to 32 (postcard varints; never link traffic) |
 //!
-//! The link messages use fixed-width little-endian integers, so their size (what an
-//! acoustic channel model charges for) does not change as sequence numbers grow; floats
-//! are IEEE-754 little-endian in postcard anyway. [`encoded_len`] gives the size of any
-//! message without keeping the bytes.
+//! A link key carries only what the sender's channel model delivered, one
+//! [`LinkFrame`] per delivery: the simulated arrival time `t_arrive_ns` (fixed-width
+//! u64) followed by the message. The modelled payload, what the channel model charges
+//! for, is the message alone: [`SensorSample::ENCODED_LEN`] = 113 and
+//! [`ActuatorCommand::ENCODED_LEN`] = 41 bytes.
+//!
+//! The link messages use fixed-width little-endian integers, so their size does not
+//! change as sequence numbers grow; floats are IEEE-754 little-endian in postcard anyway.
+//! [`encoded_len`] gives the size of any message without keeping the bytes.
 //!
 //! Decoding untrusted bytes never panics. It rejects, in this order: no bytes
 //! ([`WireError::Empty`]), another version ([`WireError::WrongVersion`]), bytes that end
@@ -33,49 +38,53 @@
 //!
 //! # Lockstep protocol
 //!
-//! The plant and the controller each run a discrete-event simulation on integer-ns
-//! simulation time, in two processes, connected by two acoustic links with delays
-//! `d_s(k) ≥ L_s` (sensor, plant → controller) and `d_a(k) ≥ L_a` (actuator, controller
-//! → plant), where `L_s`, `L_a ≥ 0` are the channel model's minimum delays and `T > 0` is
-//! the sample period. A sample taken at `t_sample_ns` reaches the controller at
-//! `t_sample_ns + d_s`; a command sent at `t_sent_ns` reaches the plant at
-//! `t_sent_ns + d_a` and is held from then on (zero-order hold). Zenoh delivers in wall
-//! time, so the nodes keep simulation time consistent with a conservative
-//! (Chandy–Misra–Bryant style) lockstep over the `sync/` keys, in which **the plant owns
-//! the clock** and the controller never runs ahead of what the plant has granted:
+//! The plant and the controller each run their pure endpoint
+//! (`murmur_plant::endpoint::PlantEndpoint`, `murmur_controller::endpoint::ControllerEndpoint`)
+//! in its own process; the nodes only move messages, and drive the endpoints exactly as
+//! the in-process runner does, so both give the same rows and link reports. Time is a
+//! conservative (Chandy–Misra–Bryant style) lockstep over the `sync/` keys in which
+//! **the plant owns the clock**, and the bounds exchanged are the strict
+//! `*_known_before` values the endpoints return ([`crate::cosim`]): every message a
+//! side can still deliver arrives at or after its bound.
 //!
-//! 1. Handshake: the controller declares its subscribers and sends
-//!    [`SyncMsg::Hello`] (repeating it until answered); the plant, subscribers declared,
-//!    checks the role and `scenario_hash` and answers with its own `Hello`.
-//! 2. The plant, at clock `t_p`, has published every sample with `t_sample_ns ≤ t_p`
-//!    (`n` published in all); its next sample is at `s` (the first multiple of `T`
-//!    after `t_p`). It sends `Grant { plant_ns: t_p, until_ns: s + L_s,
-//!    sensor_published: n }`: no sample not yet published can reach the controller before
-//!    `s + L_s`.
-//! 3. The controller waits until it holds `n` samples, then processes, in
-//!    simulation-time order, every event before `until_ns` (sample arrivals, its own
-//!    timers), publishing the commands they produce with `t_sent_ns` = the event time
-//!    (+ modelled compute time `c`). Any later command is sent at `≥ until_ns`, so it
-//!    answers `Done { until_ns: grant + c + L_a, actuator_published: m }` — always, even
-//!    when it sent nothing (the null message that keeps the loop live).
-//! 4. The plant waits until it holds `m` commands, then integrates from `t_p` to
-//!    `min(done.until_ns, horizon)`, switching τ at each command's arrival time and
-//!    publishing every sample it passes, and goes back to 2. At the horizon it sends
-//!    [`SyncMsg::Finish`].
+//! 1. Start: each node declares its subscribers and its liveliness token, and waits for
+//!    the peer's token. The controller sends [`SyncMsg::Hello`] every 100 ms until the
+//!    plant's `Hello` arrives; the plant answers every `Hello`. Both check the role and
+//!    `scenario_hash` (a mismatch is a setup error naming both hashes).
+//! 2. The controller calls `advance(0)` (which processes nothing) and sends
+//!    `Done { until_ns: actuator_known_before, actuator_published: m }`.
+//! 3. The plant waits for a `Done` and for `m` actuator frames in total, delivers them,
+//!    calls `advance(until_ns)`, publishes the sensor frames the uplink delivered, then
+//!    sends `Grant { until_ns: sensor_known_before, sensor_published: n }`
+//!    (`until_ns = u64::MAX` when it reached the horizon), or, when it stopped before the
+//!    horizon (funnel violation, divergence),
+//!    `Finish { at_ns, reason, published: n }`.
+//! 4. The controller waits for the `Grant` and `n` sensor frames in total, delivers them,
+//!    calls `advance(until_ns)`, publishes the actuator frames the downlink delivered and
+//!    sends `Done`. If its law failed it sends `Finish { reason: Diverged }` instead, and
+//!    the plant aborts. After a plant `Finish` it waits for the `n` frames, calls
+//!    `finish_after_plant(rows)` and answers with its own `Finish`.
+//! 5. The run ends when the controller has answered `Grant { until_ns: u64::MAX }` (its
+//!    `advance(u64::MAX)` always finishes it) or either side sent `Finish`. The plant
+//!    leaves once it has the controller's last message; the controller leaves once the
+//!    plant's liveliness token is gone (or after a short grace period).
 //!
-//! Lookahead: each round trip moves the plant from just past one sample instant to
-//! `s + L_s + c + L_a`, so a link with delay `d = L_s + L_a` lets the plant run ahead by
-//! `d` beyond the next sample, i.e. `⌊d / T⌋ + 1` sample periods per round trip instead
-//! of one. The loop never deadlocks, even with zero delays, because `T > 0` makes every
-//! grant reach past the plant's clock. It is exact, not approximate: no node ever
-//! receives a message whose arrival time is in its simulated past (a test in this
-//! module checks it with Zenoh's cross-key reordering simulated). The `*_published`
-//! counts are needed because Zenoh orders messages per key, not across keys: a grant may
-//! overtake the samples it covers. Sync and link traffic must both use reliable QoS with
-//! blocking congestion control: losses belong to the channel model, which decides them
-//! before publishing (a dropped message is simply not published and not counted).
+//! Each bound grows strictly from one message to the next until it reaches `u64::MAX`,
+//! so a node ignores a stale or repeated `Grant`/`Done`. With zero link delays each round
+//! trip covers one sample; with a lookahead `L = L_s + L_a` (propagation delays plus the
+//! airtime of the smallest frame) it covers about `L / T_s` samples. The
+//! `*_published` counts are needed because Zenoh orders messages per key, not across
+//! keys: a grant may overtake the frames it covers. The endpoints order deliveries by
+//! (arrival, sequence), so the order in which Zenoh delivers frames does not matter.
+//! Sync and link traffic both use reliable QoS with blocking congestion control: losses
+//! belong to the channel model, which decides them before publishing.
+//!
+//! A peer whose liveliness token is deleted, or that sends nothing for the node's peer
+//! timeout (wall clock), ends the run: the endpoint is aborted, the partial outputs
+//! written (status `incomplete`) and the node exits with code 2.
 
 mod error;
+mod frame;
 mod messages;
 mod sync;
 
@@ -83,6 +92,7 @@ mod sync;
 mod tests;
 
 pub use error::{RejectCounts, RejectKind, WireError};
+pub use frame::{ActuatorFrame, LinkFrame, LinkMessage, SensorFrame};
 pub use messages::{ActuatorCommand, SensorSample};
 pub use sync::{FinishReason, SyncMsg};
 
@@ -91,15 +101,18 @@ use serde::Serialize;
 
 /// The wire-format version, the first byte of every encoded message. Bump it on any
 /// change to the bytes of any message.
-pub const WIRE_VERSION: u8 = 1;
+///
+/// 1: the first format. 2: link frames ([`LinkFrame`]), `Finish.published`,
+/// [`FinishReason::FunnelViolation`].
+pub const WIRE_VERSION: u8 = 2;
 
 mod sealed {
     /// Only the messages of this module go on the wire.
     pub trait Sealed {}
 }
 
-/// A message type of the wire format: [`SensorSample`], [`ActuatorCommand`] or
-/// [`SyncMsg`] (the trait is sealed).
+/// A message type of the wire format: [`SensorSample`], [`ActuatorCommand`], their
+/// [`LinkFrame`]s, or [`SyncMsg`] (the trait is sealed).
 pub trait WireMessage: Serialize + DeserializeOwned + sealed::Sealed {
     /// The type's name, used in errors.
     const NAME: &'static str;
@@ -187,6 +200,16 @@ pub fn decode_sensor(bytes: &[u8]) -> Result<SensorSample, WireError> {
 
 /// Decodes an [`ActuatorCommand`] (see [`decode`]).
 pub fn decode_actuator(bytes: &[u8]) -> Result<ActuatorCommand, WireError> {
+    decode(bytes)
+}
+
+/// Decodes a [`SensorFrame`] (see [`decode`]).
+pub fn decode_sensor_frame(bytes: &[u8]) -> Result<SensorFrame, WireError> {
+    decode(bytes)
+}
+
+/// Decodes an [`ActuatorFrame`] (see [`decode`]).
+pub fn decode_actuator_frame(bytes: &[u8]) -> Result<ActuatorFrame, WireError> {
     decode(bytes)
 }
 

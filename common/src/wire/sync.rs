@@ -16,55 +16,58 @@ use std::fmt;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum SyncMsg {
     /// Handshake, both directions. The controller sends it, repeating it (in wall time)
-    /// until the plant answers, once it has declared its subscribers; the plant answers
-    /// with its own once it has declared its own, and then sends its first
-    /// [`Grant`](SyncMsg::Grant).
+    /// until the plant answers, once it has declared its subscribers and seen the plant's
+    /// liveliness token; the plant answers every `Hello` it receives with its own.
     Hello {
         /// The sender's role (a plant must only hear `Controller`, and vice versa).
         role: Role,
-        /// Fingerprint of the scenario as the sender loaded it (see
-        /// [`fingerprint`](super::fingerprint)), so that both nodes are known to use the
-        /// same sample period, delays and horizon; dimensionless, 0 = not checked.
+        /// Fingerprint of the effective scenario (after command-line overrides) as the
+        /// sender loaded it (see [`fingerprint`](super::fingerprint)), so that both
+        /// nodes are known to simulate the same run; dimensionless, 0 = not checked.
         scenario_hash: u64,
     },
-    /// Plant → controller: how far the plant's clock has got, and up to when the
-    /// controller may now act.
+    /// Plant → controller: how far the plant has got, and up to when the controller may
+    /// now act. Answers every [`Done`](SyncMsg::Done).
     Grant {
-        /// The plant's clock: the state is integrated up to here, and every sensor sample
-        /// with `t_sample_ns ≤ plant_ns` has been published, ns.
+        /// The plant's clock: the state is integrated up to here (diagnostic only), ns.
         plant_ns: u64,
-        /// Exclusive bound: no sensor sample that is not yet published will reach the
-        /// controller before `until_ns`, so the controller may process every event at a
-        /// time `< until_ns` (once it holds `sensor_published` samples), ns. Equal to the
-        /// time of the plant's next sample plus the sensor link's minimum delay.
+        /// Strict bound, the plant endpoint's `sensor_known_before`: every sensor sample
+        /// still to be delivered arrives at or after `until_ns`, so the controller may
+        /// process every sample at a time `< until_ns` once it holds `sensor_published`
+        /// frames, ns. `u64::MAX` once the plant has reached the horizon.
         until_ns: u64,
-        /// How many sensor samples the plant has published on the sensor key so far, in
-        /// total (samples the channel model dropped before publishing are not counted).
-        /// The controller waits until it has received that many: Zenoh does not order
-        /// the sensor key against the sync key.
+        /// How many sensor frames the plant has published on the sensor key so far, in
+        /// total (samples the channel model lost are never published). The controller
+        /// waits until it has received that many: Zenoh does not order the sensor key
+        /// against the sync key.
         sensor_published: u64,
     },
-    /// Controller → plant: the controller has done all its work before the last grant's
-    /// `until_ns`, and promises no more commands that reach the plant early.
+    /// Controller → plant: the controller has processed every sample before the last
+    /// grant's `until_ns` (or, first, nothing at all).
     Done {
-        /// Exclusive bound: no actuator command that is not yet published will reach the
-        /// plant before `until_ns`, so the plant may integrate up to `until_ns` (a
-        /// command reaching it exactly then acts from then on), ns. At least the granted
-        /// bound plus the actuator link's minimum delay (plus any modelled compute time).
+        /// Strict bound, the controller endpoint's `actuator_known_before`: every
+        /// actuator command still to be delivered arrives at or after `until_ns`, so the
+        /// plant may apply the commands of every sample at a time `< until_ns` once it
+        /// holds `actuator_published` frames, ns. `u64::MAX` once the controller has
+        /// processed the whole horizon.
         until_ns: u64,
-        /// How many actuator commands the controller has published on the actuator key
-        /// so far, in total. The plant waits until it has received that many before
-        /// integrating.
+        /// How many actuator frames the controller has published on the actuator key so
+        /// far, in total. The plant waits until it has received that many.
         actuator_published: u64,
     },
-    /// Either direction: the run is over; the sender publishes nothing more. The plant
-    /// sends it at the end of the horizon or on a failure; the controller on a failure or
-    /// an interrupt.
+    /// Either direction: the sender's side of the run is over; it publishes nothing more.
+    /// The plant sends it when it stopped before the horizon (funnel violation,
+    /// divergence); the controller when its law failed, and in answer to the plant's
+    /// `Finish`.
     Finish {
-        /// The sender's clock when it stopped, ns.
+        /// The sender's clock when it stopped (the plant: the time of the sample after
+        /// its last recorded row), ns.
         at_ns: u64,
         /// Why.
         reason: FinishReason,
+        /// How many frames the sender has published on its link key, in total; the
+        /// receiver waits for that many before it closes its side.
+        published: u64,
     },
 }
 
@@ -82,10 +85,13 @@ pub enum FinishReason {
     Interrupted,
     /// The sender's peer disappeared (its liveliness token went away).
     PeerLost,
+    /// The plant's true error left the funnel.
+    FunnelViolation,
 }
 
 impl FinishReason {
-    /// `end_of_run`, `diverged`, `error`, `interrupted` or `peer_lost`.
+    /// `end_of_run`, `diverged`, `error`, `interrupted`, `peer_lost` or
+    /// `funnel_violation`.
     pub const fn as_str(self) -> &'static str {
         match self {
             FinishReason::EndOfRun => "end_of_run",
@@ -93,6 +99,7 @@ impl FinishReason {
             FinishReason::Error => "error",
             FinishReason::Interrupted => "interrupted",
             FinishReason::PeerLost => "peer_lost",
+            FinishReason::FunnelViolation => "funnel_violation",
         }
     }
 }

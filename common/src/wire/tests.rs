@@ -30,7 +30,7 @@ fn golden_sensor() -> SensorSample {
 
 #[rustfmt::skip]
 const GOLDEN_SENSOR: [u8; 113] = [
-    0x01, // WIRE_VERSION
+    0x02, // WIRE_VERSION
     0x2a, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // seq = 42, u64 LE
     0xd2, 0x02, 0x96, 0x49, 0x00, 0x00, 0x00, 0x00, // t_sample_ns = 1_234_567_890, u64 LE
     0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xf0, 0x3f, // eta[0] = 1.0, f64 LE
@@ -57,7 +57,7 @@ fn golden_actuator() -> ActuatorCommand {
 
 #[rustfmt::skip]
 const GOLDEN_ACTUATOR: [u8; 41] = [
-    0x01, // WIRE_VERSION
+    0x02, // WIRE_VERSION
     0x07, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // seq = 7, u64 LE
     0x40, 0x4b, 0x4c, 0x00, 0x00, 0x00, 0x00, 0x00, // t_sent_ns = 5_000_000, u64 LE
     0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x24, 0x40, // tau[0] = 10.0 N
@@ -72,19 +72,23 @@ fn golden_sync() -> Vec<(SyncMsg, &'static [u8])> {
     vec![
         (
             SyncMsg::Hello { role: Role::Controller, scenario_hash: 0x0123_4567_89ab_cdef },
-            &[0x01, 0x00, 0x01, 0xef, 0x9b, 0xaf, 0xcd, 0xf8, 0xac, 0xd1, 0x91, 0x01],
+            &[0x02, 0x00, 0x01, 0xef, 0x9b, 0xaf, 0xcd, 0xf8, 0xac, 0xd1, 0x91, 0x01],
         ),
         (
             SyncMsg::Grant { plant_ns: 5_000_000, until_ns: 30_000_000, sensor_published: 2 },
-            &[0x01, 0x01, 0xc0, 0x96, 0xb1, 0x02, 0x80, 0x87, 0xa7, 0x0e, 0x02],
+            &[0x02, 0x01, 0xc0, 0x96, 0xb1, 0x02, 0x80, 0x87, 0xa7, 0x0e, 0x02],
         ),
         (
             SyncMsg::Done { until_ns: 50_000_000, actuator_published: 1 },
-            &[0x01, 0x02, 0x80, 0xe1, 0xeb, 0x17, 0x01],
+            &[0x02, 0x02, 0x80, 0xe1, 0xeb, 0x17, 0x01],
         ),
         (
-            SyncMsg::Finish { at_ns: 60_000_000_000, reason: FinishReason::EndOfRun },
-            &[0x01, 0x03, 0x80, 0xb0, 0x9d, 0xc2, 0xdf, 0x01, 0x00],
+            SyncMsg::Finish { at_ns: 60_000_000_000, reason: FinishReason::EndOfRun, published: 12_000 },
+            &[0x02, 0x03, 0x80, 0xb0, 0x9d, 0xc2, 0xdf, 0x01, 0x00, 0xe0, 0x5d],
+        ),
+        (
+            SyncMsg::Finish { at_ns: 0, reason: FinishReason::FunnelViolation, published: 0 },
+            &[0x02, 0x03, 0x00, 0x05, 0x00],
         ),
     ]
 }
@@ -92,7 +96,7 @@ fn golden_sync() -> Vec<(SyncMsg, &'static [u8])> {
 #[test]
 fn golden_bytes_sensor() {
     assert_eq!(
-        WIRE_VERSION, 1,
+        WIRE_VERSION, 2,
         "bumped the version? regenerate every golden vector"
     );
     assert_eq!(encode(&golden_sensor()).unwrap(), GOLDEN_SENSOR);
@@ -116,6 +120,138 @@ fn golden_bytes_sync() {
     }
 }
 
+fn golden_sensor_frame() -> SensorFrame {
+    LinkFrame {
+        t_arrive_ns: 1_300_000_000,
+        msg: golden_sensor(),
+    }
+}
+
+/// The sensor frame's header; the rest is [`GOLDEN_SENSOR`] without its version byte.
+#[rustfmt::skip]
+const GOLDEN_SENSOR_FRAME_HEAD: [u8; 9] = [
+    0x02, // WIRE_VERSION
+    0x00, 0x6d, 0x7c, 0x4d, 0x00, 0x00, 0x00, 0x00, // t_arrive_ns = 1_300_000_000, u64 LE
+];
+
+fn golden_actuator_frame() -> ActuatorFrame {
+    LinkFrame {
+        t_arrive_ns: 5_667_000_001,
+        msg: golden_actuator(),
+    }
+}
+
+#[rustfmt::skip]
+const GOLDEN_ACTUATOR_FRAME: [u8; 49] = [
+    0x02, // WIRE_VERSION
+    0xc1, 0x8e, 0xc7, 0x51, 0x01, 0x00, 0x00, 0x00, // t_arrive_ns = 5_667_000_001, u64 LE
+    0x07, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // seq = 7, u64 LE
+    0x40, 0x4b, 0x4c, 0x00, 0x00, 0x00, 0x00, 0x00, // t_sent_ns = 5_000_000, u64 LE
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x24, 0x40, // tau[0] = 10.0 N
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xf4, 0xbf, // tau[1] = -1.25 N m
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xe0, 0x3f, // tau[2] = 0.5 N m
+];
+
+#[test]
+fn golden_bytes_sensor_frame() {
+    let mut want = GOLDEN_SENSOR_FRAME_HEAD.to_vec();
+    want.extend_from_slice(&GOLDEN_SENSOR[1..]);
+    assert_eq!(want.len(), 121);
+    assert_eq!(encode(&golden_sensor_frame()).unwrap(), want);
+    assert_eq!(decode_sensor_frame(&want).unwrap(), golden_sensor_frame());
+}
+
+#[test]
+fn golden_bytes_actuator_frame() {
+    assert_eq!(
+        encode(&golden_actuator_frame()).unwrap(),
+        GOLDEN_ACTUATOR_FRAME
+    );
+    assert_eq!(
+        decode_actuator_frame(&GOLDEN_ACTUATOR_FRAME).unwrap(),
+        golden_actuator_frame()
+    );
+}
+
+#[test]
+fn frames_sizes_and_deliveries() {
+    assert_eq!(SensorFrame::ENCODED_LEN, 121);
+    assert_eq!(ActuatorFrame::ENCODED_LEN, 49);
+    assert_eq!(encoded_len(&golden_sensor_frame()).unwrap(), 121);
+    assert_eq!(encoded_len(&golden_actuator_frame()).unwrap(), 49);
+    let mut f = golden_actuator_frame();
+    f.t_arrive_ns = u64::MAX;
+    f.msg.seq = u64::MAX;
+    assert_eq!(encoded_len(&f).unwrap(), ActuatorFrame::ENCODED_LEN);
+    // Delivery round trip: the sequence number is the message's.
+    let d = golden_sensor_frame().into_delivery();
+    assert_eq!(d.arrive, SimTime::from_nanos(1_300_000_000));
+    assert_eq!(d.seq, 42);
+    assert_eq!(SensorFrame::from_delivery(&d), golden_sensor_frame());
+    let d = golden_actuator_frame().into_delivery();
+    assert_eq!(d.seq, 7);
+    assert_eq!(ActuatorFrame::from_delivery(&d), golden_actuator_frame());
+}
+
+#[test]
+fn frames_reject_like_messages() {
+    // A bare message on a frame key is too short; a frame on a message key too long.
+    assert_eq!(
+        decode_sensor_frame(&GOLDEN_SENSOR).unwrap_err().kind(),
+        RejectKind::Truncated
+    );
+    assert_eq!(
+        decode_actuator(&GOLDEN_ACTUATOR_FRAME).unwrap_err().kind(),
+        RejectKind::Trailing
+    );
+    // The wrong frame type.
+    assert_eq!(
+        decode_actuator_frame(&encode(&golden_sensor_frame()).unwrap())
+            .unwrap_err()
+            .kind(),
+        RejectKind::Trailing
+    );
+    assert_eq!(
+        decode_sensor_frame(&GOLDEN_ACTUATOR_FRAME).unwrap_err(),
+        WireError::Truncated {
+            message: "SensorFrame"
+        }
+    );
+    let mut b = GOLDEN_ACTUATOR_FRAME.to_vec();
+    b[0] = 1;
+    assert_eq!(
+        decode_actuator_frame(&b).unwrap_err(),
+        WireError::WrongVersion {
+            message: "ActuatorFrame",
+            got: 1,
+            expected: WIRE_VERSION
+        }
+    );
+    // Non-finite floats are named with the frame's type.
+    let mut b = GOLDEN_ACTUATOR_FRAME.to_vec();
+    b[33..41].copy_from_slice(&f64::NAN.to_le_bytes());
+    assert_eq!(
+        decode_actuator_frame(&b).unwrap_err(),
+        WireError::NonFinite {
+            message: "ActuatorFrame",
+            field: "tau[1]"
+        }
+    );
+    let mut f = golden_sensor_frame();
+    f.msg.varpi[5] = f64::INFINITY;
+    assert_eq!(
+        encode(&f).unwrap_err(),
+        WireError::NonFinite {
+            message: "SensorFrame",
+            field: "varpi[5]"
+        }
+    );
+    assert_eq!(
+        decode_sensor_frame(&[]).unwrap_err().kind(),
+        RejectKind::Empty
+    );
+}
+
 #[test]
 fn golden_enum_indices() {
     // Variant order is part of the format (postcard writes the index).
@@ -125,10 +261,16 @@ fn golden_enum_indices() {
         FinishReason::Error,
         FinishReason::Interrupted,
         FinishReason::PeerLost,
+        FinishReason::FunnelViolation,
     ];
     for (i, reason) in reasons.into_iter().enumerate() {
-        let b = encode(&SyncMsg::Finish { at_ns: 0, reason }).unwrap();
-        assert_eq!(b, [WIRE_VERSION, 3, 0, i as u8], "{reason}");
+        let b = encode(&SyncMsg::Finish {
+            at_ns: 0,
+            reason,
+            published: 1,
+        })
+        .unwrap();
+        assert_eq!(b, [WIRE_VERSION, 3, 0, i as u8, 1], "{reason}");
     }
     for (i, role) in [Role::Plant, Role::Controller].into_iter().enumerate() {
         let b = encode(&SyncMsg::Hello {
@@ -215,12 +357,12 @@ fn rejects_empty_version_trailing() {
     assert_eq!(decode_sync(&[]).unwrap_err().kind(), RejectKind::Empty);
 
     let mut b = GOLDEN_SENSOR.to_vec();
-    b[0] = 2;
+    b[0] = 1; // the previous version
     assert_eq!(
         decode_sensor(&b).unwrap_err(),
         WireError::WrongVersion {
             message: "SensorSample",
-            got: 2,
+            got: 1,
             expected: WIRE_VERSION
         }
     );
@@ -255,7 +397,7 @@ fn rejects_malformed_sync() {
     let e = decode_sync(&[WIRE_VERSION, 4, 0]).unwrap_err();
     assert_eq!(e.kind(), RejectKind::Malformed, "{e}");
     // Unknown finish reason 9.
-    let e = decode_sync(&[WIRE_VERSION, 3, 0, 9]).unwrap_err();
+    let e = decode_sync(&[WIRE_VERSION, 3, 0, 9, 0]).unwrap_err();
     assert_eq!(e.kind(), RejectKind::Malformed, "{e}");
     // A varint that never ends (11 continuation bytes).
     let mut b = vec![WIRE_VERSION, 2];
@@ -411,6 +553,7 @@ fn arb_sync() -> impl Strategy<Value = SyncMsg> {
         Just(FinishReason::Error),
         Just(FinishReason::Interrupted),
         Just(FinishReason::PeerLost),
+        Just(FinishReason::FunnelViolation),
     ];
     prop_oneof![
         (role, any::<u64>()).prop_map(|(role, scenario_hash)| SyncMsg::Hello {
@@ -430,7 +573,13 @@ fn arb_sync() -> impl Strategy<Value = SyncMsg> {
             until_ns,
             actuator_published
         }),
-        (any::<u64>(), reason).prop_map(|(at_ns, reason)| SyncMsg::Finish { at_ns, reason }),
+        (any::<u64>(), reason, any::<u64>()).prop_map(|(at_ns, reason, published)| {
+            SyncMsg::Finish {
+                at_ns,
+                reason,
+                published,
+            }
+        }),
     ]
 }
 
@@ -439,6 +588,8 @@ fn decode_all(bytes: &[u8]) {
     let _ = decode_sensor(bytes);
     let _ = decode_actuator(bytes);
     let _ = decode_sync(bytes);
+    let _ = decode_sensor_frame(bytes);
+    let _ = decode_actuator_frame(bytes);
 }
 
 /// Every strict prefix is rejected as empty or truncated; appending a byte is trailing.
@@ -496,6 +647,20 @@ proptest! {
         prop_assert_eq!(encode(&d).unwrap(), b.clone());
         prop_assert_eq!(d, c);
         check_truncations::<ActuatorCommand>(&b)?;
+    }
+
+    #[test]
+    fn frame_round_trips(s in arb_sensor(), c in arb_actuator(), a in any::<u64>(), b in any::<u64>()) {
+        let fs = LinkFrame { t_arrive_ns: a, msg: s };
+        let bytes = encode(&fs).unwrap();
+        prop_assert_eq!(bytes.len(), SensorFrame::ENCODED_LEN);
+        prop_assert_eq!(decode_sensor_frame(&bytes).unwrap(), fs);
+        check_truncations::<SensorFrame>(&bytes)?;
+        let fa = LinkFrame { t_arrive_ns: b, msg: c };
+        let bytes = encode(&fa).unwrap();
+        prop_assert_eq!(bytes.len(), ActuatorFrame::ENCODED_LEN);
+        prop_assert_eq!(decode_actuator_frame(&bytes).unwrap(), fa);
+        check_truncations::<ActuatorFrame>(&bytes)?;
     }
 
     #[test]
@@ -625,6 +790,7 @@ mod lockstep {
                 SyncMsg::Finish {
                     at_ns: self.t,
                     reason: FinishReason::EndOfRun,
+                    published: self.published,
                 }
             } else {
                 self.grants += 1;

@@ -1,0 +1,98 @@
+//! The link delivery frame: what actually travels on a link key.
+
+use super::{sealed, ActuatorCommand, SensorSample, WireError, WireMessage};
+use crate::cosim::Delivery;
+use crate::time::SimTime;
+use serde::{Deserialize, Serialize};
+
+/// A message that an acoustic link carries: [`SensorSample`] or [`ActuatorCommand`]
+/// (sealed, like [`WireMessage`]).
+pub trait LinkMessage: WireMessage + Copy {
+    /// Bytes of the message encoded alone, version byte included: the modelled payload
+    /// the channel model charges for.
+    const ENCODED_LEN: usize;
+    /// The name of its [`LinkFrame`], used in errors (`SensorFrame`, `ActuatorFrame`).
+    const FRAME_NAME: &'static str;
+    /// The sender's sequence number.
+    fn seq(&self) -> u64;
+}
+
+impl LinkMessage for SensorSample {
+    const ENCODED_LEN: usize = SensorSample::ENCODED_LEN;
+    const FRAME_NAME: &'static str = "SensorFrame";
+    fn seq(&self) -> u64 {
+        self.seq
+    }
+}
+
+impl LinkMessage for ActuatorCommand {
+    const ENCODED_LEN: usize = ActuatorCommand::ENCODED_LEN;
+    const FRAME_NAME: &'static str = "ActuatorFrame";
+    fn seq(&self) -> u64 {
+        self.seq
+    }
+}
+
+/// One message that the sender's channel model delivered, with the simulated time at
+/// which it reaches the receiver's modem. A node publishes exactly one frame per
+/// delivery (a lost message is never published), on
+/// [`Keys::sensor`](crate::keys::Keys::sensor) or
+/// [`Keys::actuator`](crate::keys::Keys::actuator).
+///
+/// Bytes: `[WIRE_VERSION][t_arrive_ns: u64 LE][the message's postcard bytes]`, fixed
+/// size [`LinkFrame::ENCODED_LEN`] (121 for a sensor frame, 49 for an actuator frame).
+/// The frame is simulation machinery around the modelled payload: the channel model
+/// still charges `M::ENCODED_LEN` bytes for the message itself.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LinkFrame<M> {
+    /// Simulated arrival time at the receiver, ns (fixed width).
+    #[serde(with = "postcard::fixint::le")]
+    pub t_arrive_ns: u64,
+    /// The delivered message.
+    pub msg: M,
+}
+
+/// A delivered sensor sample, plant → controller.
+pub type SensorFrame = LinkFrame<SensorSample>;
+/// A delivered actuator command, controller → plant.
+pub type ActuatorFrame = LinkFrame<ActuatorCommand>;
+
+impl<M: LinkMessage> LinkFrame<M> {
+    /// Bytes on the wire, version byte included: the message's size plus 8 for
+    /// `t_arrive_ns` (121 for [`SensorFrame`], 49 for [`ActuatorFrame`]).
+    pub const ENCODED_LEN: usize = M::ENCODED_LEN + 8;
+
+    /// The frame of a delivery (its sequence number is the message's own).
+    pub fn from_delivery(d: &Delivery<M>) -> Self {
+        Self {
+            t_arrive_ns: d.arrive.as_nanos(),
+            msg: d.msg,
+        }
+    }
+
+    /// The delivery this frame carries, sequence number taken from the message.
+    pub fn into_delivery(self) -> Delivery<M> {
+        Delivery {
+            arrive: SimTime::from_nanos(self.t_arrive_ns),
+            seq: self.msg.seq(),
+            msg: self.msg,
+        }
+    }
+}
+
+impl<M: LinkMessage> sealed::Sealed for LinkFrame<M> {}
+
+impl<M: LinkMessage> WireMessage for LinkFrame<M> {
+    const NAME: &'static str = M::FRAME_NAME;
+
+    /// The message's own checks (finite floats).
+    fn check(&self) -> Result<(), WireError> {
+        self.msg.check().map_err(|e| match e {
+            WireError::NonFinite { field, .. } => WireError::NonFinite {
+                message: Self::NAME,
+                field,
+            },
+            other => other,
+        })
+    }
+}
