@@ -1,9 +1,13 @@
 //! # murmur-launcher
 //!
 //! Runs murmur experiments: [`inprocess`] composes the plant and the controller in one
-//! process; [`output`] writes a run's folder; [`report`] prints it against the paper.
+//! process; [`network`] runs them as two processes over Zenoh; [`assemble`] joins the two
+//! sides' results; [`output`] writes a run's folder; [`report`] prints it against the
+//! paper; [`bench`](mod@bench) times both modes side by side.
 
 pub mod assemble;
+pub mod bench;
 pub mod inprocess;
+pub mod network;
 pub mod output;
 pub mod report;

@@ -1,10 +1,13 @@
 //! `murmur`: run the paper's scenario and experiments.
 
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use murmur_common::config::{LinkSpec, Scenario};
-use murmur_launcher::{inprocess, output, report};
-use std::path::PathBuf;
+use murmur_launcher::network::{self, Binaries, NetOptions};
+use murmur_launcher::{bench, inprocess, output, report};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Duration;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -19,15 +22,19 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    /// Run one scenario and print its tracking summary against the paper.
+    /// Run one scenario and print its tracking and bandwidth summary against the paper.
+    ///
+    /// By default the plant and the controller run as two processes (murmur-plant,
+    /// murmur-controller) talking over Zenoh on a free loopback port; --in-process runs
+    /// both in this process. Both give the same trace.
     Run {
         /// The scenario TOML file (e.g. scenarios/paper.toml).
         scenario: PathBuf,
-        /// Run plant and controller in this process (the only mode until the networked
-        /// co-simulation lands).
+        /// Run plant and controller in this process instead of as two processes.
         #[arg(long)]
         in_process: bool,
-        /// Output folder for trace.csv, summary.json and scenario.toml.
+        /// Output folder for trace.csv, summary.json and scenario.toml (networked runs
+        /// also leave plant.csv/json, controller.csv/json and the nodes' logs there).
         #[arg(short, long, default_value = "out/run")]
         out: PathBuf,
         /// Channel preset of the actuator link (controller → plant), overriding the
@@ -40,10 +47,73 @@ enum Command {
         /// Seed of the channel's random draws, overriding the scenario's.
         #[arg(long)]
         seed: Option<u64>,
+        /// Pace the plant at FACTOR times real time (1 without a value; write
+        /// --realtime=F before the scenario). Never changes results.
+        #[arg(long, value_name = "FACTOR", num_args = 0..=1, default_missing_value = "1",
+              conflicts_with = "in_process")]
+        realtime: Option<f64>,
+        /// Seconds each node waits for its peer (to appear, or for its next message)
+        /// before giving up [nodes' default: 5].
+        #[arg(long, value_name = "SECS", conflicts_with = "in_process")]
+        peer_timeout: Option<f64>,
+        /// Kill both processes if the run has not ended after SECS of wall time
+        /// [default: 60 + 2 ms per sample, plus the paced duration with --realtime].
+        #[arg(long, value_name = "SECS", conflicts_with = "in_process")]
+        timeout: Option<f64>,
+        /// Folder of murmur-plant and murmur-controller [default: $MURMUR_BIN_DIR, else
+        /// next to this executable].
+        #[arg(long, value_name = "DIR", conflicts_with = "in_process")]
+        bin_dir: Option<PathBuf>,
+    },
+    /// Time the paper scenario and bench-1km, in-process and as two processes over
+    /// Zenoh, and check that both give the same trace (use a release build).
+    Bench {
+        /// Timed runs per scenario and mode.
+        #[arg(long, default_value_t = 5)]
+        runs: usize,
+        /// Folder holding paper.toml and bench-1km.toml [default: ./scenarios, else the
+        /// source tree's].
+        #[arg(long, value_name = "DIR")]
+        scenarios: Option<PathBuf>,
+        /// Output folder of the runs.
+        #[arg(short, long, default_value = "out/bench")]
+        out: PathBuf,
+        /// Folder of murmur-plant and murmur-controller [default: $MURMUR_BIN_DIR, else
+        /// next to this executable].
+        #[arg(long, value_name = "DIR")]
+        bin_dir: Option<PathBuf>,
     },
 }
 
-fn main() -> Result<()> {
+fn positive(name: &str, x: Option<f64>) -> Result<()> {
+    match x {
+        Some(v) if !(v.is_finite() && v > 0.0) => {
+            bail!("{name} must be a finite number > 0, got {v}")
+        }
+        _ => Ok(()),
+    }
+}
+
+/// Print an error with its chain of causes (without a backtrace, whatever
+/// `RUST_BACKTRACE` says) and exit with status 1.
+fn main() -> ExitCode {
+    match run() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("Error: {e}");
+            let causes: Vec<String> = e.chain().skip(1).map(|c| c.to_string()).collect();
+            if !causes.is_empty() {
+                eprintln!("\nCaused by:");
+                for (i, c) in causes.iter().enumerate() {
+                    eprintln!("    {i}: {c}");
+                }
+            }
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run() -> Result<()> {
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()),
@@ -54,12 +124,19 @@ fn main() -> Result<()> {
     match cli.command {
         Command::Run {
             scenario,
-            in_process: _,
+            in_process,
             out,
             channel,
             sensor_channel,
             seed,
+            realtime,
+            peer_timeout,
+            timeout,
+            bin_dir,
         } => {
+            positive("--realtime", realtime)?;
+            positive("--peer-timeout", peer_timeout)?;
+            positive("--timeout", timeout)?;
             let mut s = Scenario::from_file(&scenario)
                 .with_context(|| format!("loading {}", scenario.display()))?;
             if let Some(p) = channel {
@@ -73,16 +150,110 @@ fn main() -> Result<()> {
             }
             s.validate()
                 .context("the scenario with the command-line overrides")?;
-            let run = inprocess::run(&s).context("starting the run")?;
-            output::write_run(&out, &s, &run)
-                .with_context(|| format!("writing {}", out.display()))?;
-            print!("{}", report::tracking_table(&run.summary));
-            print!("{}", report::bandwidth_table(&run.summary));
-            println!(
-                "wrote {}/trace.csv, summary.json, scenario.toml",
-                out.display()
-            );
+            if in_process {
+                let run = inprocess::run(&s).context("starting the run")?;
+                output::write_run(&out, &s, &run)
+                    .with_context(|| format!("writing {}", out.display()))?;
+                print!("{}", report::tracking_table(&run.summary));
+                print!("{}", report::bandwidth_table(&run.summary));
+                println!(
+                    "wrote {}/trace.csv, summary.json, scenario.toml",
+                    out.display()
+                );
+            } else {
+                let mut o = NetOptions::new(Binaries::locate(bin_dir.as_deref())?);
+                o.realtime = realtime;
+                o.peer_timeout = peer_timeout;
+                o.timeout = timeout.map(Duration::from_secs_f64);
+                o.progress = true;
+                run_networked(&s, &out, &o)?;
+            }
+        }
+        Command::Bench {
+            runs,
+            scenarios,
+            out,
+            bin_dir,
+        } => {
+            if cfg!(debug_assertions) {
+                eprintln!(
+                    "warning: this is a debug build; for meaningful figures run \
+                     `cargo build --release --workspace && target/release/murmur bench`"
+                );
+            }
+            let o = bench::BenchOptions {
+                runs,
+                binaries: Binaries::locate(bin_dir.as_deref())?,
+                scenarios: scenarios.unwrap_or_else(bench::default_scenarios_dir),
+                out,
+            };
+            let results = bench::run(&o, |line| eprintln!("{line}"))?;
+            print!("{}", bench::table(&results, runs));
+            if results
+                .iter()
+                .any(|r| r.identical_traces != r.two_process.runs.len())
+            {
+                bail!("a two-process trace differs from the in-process one");
+            }
         }
     }
     Ok(())
+}
+
+/// The networked `murmur run`: spawn, wait, assemble, write, print; an error naming the
+/// failed process(es) after writing whatever exists.
+fn run_networked(s: &Scenario, out: &Path, o: &NetOptions) -> Result<()> {
+    let net = network::run(s, out, o)?;
+    let mut wrote = false;
+    if let Ok(c) = &net.collected {
+        output::write_run(out, &net.scenario, &c.run)
+            .with_context(|| format!("writing {}", out.display()))?;
+        wrote = true;
+        print!("{}", report::tracking_table(&c.run.summary));
+        print!("{}", report::bandwidth_table(&c.run.summary));
+        for (role, rejects) in c.rejects() {
+            let kinds: Vec<String> = rejects
+                .iter()
+                .filter(|(_, n)| **n > 0)
+                .map(|(k, n)| format!("{k} {n}"))
+                .collect();
+            println!("{role} rejected malformed messages: {}", kinds.join(", "));
+        }
+    }
+    println!(
+        "two processes over Zenoh (run id {}, tcp/127.0.0.1:{}): {:.2} s wall; plant {}, controller {}",
+        net.run_id,
+        net.port,
+        net.wall.as_secs_f64(),
+        net.plant,
+        net.controller
+    );
+    if wrote {
+        println!(
+            "wrote {}/trace.csv, summary.json, scenario.toml (and plant.*, controller.*, *.log)",
+            out.display()
+        );
+    }
+    let problems = net.problems();
+    if problems.is_empty() {
+        return Ok(());
+    }
+    for role in [
+        murmur_common::keys::Role::Plant,
+        murmur_common::keys::Role::Controller,
+    ] {
+        let end = if role == murmur_common::keys::Role::Plant {
+            &net.plant
+        } else {
+            &net.controller
+        };
+        if !end.success() {
+            eprintln!(
+                "--- last lines of {}/{role}.log:\n{}",
+                out.display(),
+                network::log_tail(out, role, 10)
+            );
+        }
+    }
+    bail!("{}", problems.join("; "))
 }

@@ -1,0 +1,541 @@
+//! The networked runner: the plant and the controller as two processes
+//! (`murmur-plant`, `murmur-controller`) talking over Zenoh on loopback.
+//!
+//! [`run`] writes the effective scenario to `OUT/scenario.toml`, picks a free loopback
+//! port and a unique run id, spawns both nodes on them (the plant listens, the controller
+//! connects; no multicast scouting), waits for both with a global wall-clock timeout,
+//! then reads their outputs (`plant.csv`, `plant.json`, `controller.csv`,
+//! `controller.json`) and joins them with [`assemble`], exactly
+//! as the in-process runner does. Each node's stdout and stderr go to `OUT/plant.log` and
+//! `OUT/controller.log`.
+//!
+//! A failed process is not an error of [`run`]: it returns a [`NetRun`] saying how each
+//! process ended and whatever could be assembled, so the caller can still write the
+//! outputs that exist before reporting the failure.
+
+use crate::assemble::{assemble, Run};
+use anyhow::{bail, Context, Result};
+use murmur_common::config::Scenario;
+use murmur_common::keys::{Keys, Role};
+use murmur_common::report::SideReport;
+use murmur_common::trace::{ControllerRow, PlantRow};
+use serde::de::DeserializeOwned;
+use std::collections::BTreeMap;
+use std::fmt;
+use std::fs;
+use std::io::{IsTerminal, Write};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+/// The environment variable naming the folder of the node binaries (like `--bin-dir`).
+pub const BIN_DIR_ENV: &str = "MURMUR_BIN_DIR";
+
+/// The plant node's executable name (without the platform's suffix).
+pub const PLANT_BIN: &str = "murmur-plant";
+
+/// The controller node's executable name (without the platform's suffix).
+pub const CONTROLLER_BIN: &str = "murmur-controller";
+
+/// How long the launcher lets a node outlive its failed peer before killing it, on top
+/// of the peer timeout (the node should notice the loss by itself well before).
+pub const SURVIVOR_GRACE: Duration = Duration::from_secs(5);
+
+/// The peer timeout the nodes use when none is given, s (the contract's default).
+pub const DEFAULT_PEER_TIMEOUT_S: f64 = 5.0;
+
+/// Where the two node executables are.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Binaries {
+    /// `murmur-plant`.
+    pub plant: PathBuf,
+    /// `murmur-controller`.
+    pub controller: PathBuf,
+}
+
+impl Binaries {
+    /// The node binaries in `dir`; an error naming the missing one(s) and how to build
+    /// them if either is absent.
+    pub fn in_dir(dir: &Path) -> Result<Self> {
+        let exe = |name: &str| dir.join(format!("{name}{}", std::env::consts::EXE_SUFFIX));
+        let b = Binaries {
+            plant: exe(PLANT_BIN),
+            controller: exe(CONTROLLER_BIN),
+        };
+        let missing: Vec<String> = [&b.plant, &b.controller]
+            .into_iter()
+            .filter(|p| !p.is_file())
+            .map(|p| p.display().to_string())
+            .collect();
+        if !missing.is_empty() {
+            bail!(
+                "node binary not found: {}; build them with `cargo build --release --workspace` \
+                 (they are looked for next to the murmur executable, or in --bin-dir / ${BIN_DIR_ENV})",
+                missing.join(", ")
+            );
+        }
+        Ok(b)
+    }
+
+    /// The node binaries in `bin_dir` if given, else in `$MURMUR_BIN_DIR` if set, else
+    /// next to the running executable.
+    pub fn locate(bin_dir: Option<&Path>) -> Result<Self> {
+        if let Some(d) = bin_dir {
+            return Self::in_dir(d);
+        }
+        if let Some(d) = std::env::var_os(BIN_DIR_ENV).filter(|d| !d.is_empty()) {
+            return Self::in_dir(Path::new(&d)).with_context(|| format!("${BIN_DIR_ENV}"));
+        }
+        let exe = std::env::current_exe().context("finding the murmur executable")?;
+        let dir = exe
+            .parent()
+            .with_context(|| format!("{} has no parent folder", exe.display()))?;
+        Self::in_dir(dir)
+    }
+
+    /// The executable of `role`.
+    pub fn of(&self, role: Role) -> &Path {
+        match role {
+            Role::Plant => &self.plant,
+            Role::Controller => &self.controller,
+        }
+    }
+}
+
+/// How to run the two processes.
+#[derive(Debug, Clone)]
+pub struct NetOptions {
+    /// The node executables.
+    pub binaries: Binaries,
+    /// Pace the plant at this multiple of real time (`--realtime FACTOR`); `None`: as
+    /// fast as possible. Never changes results.
+    pub realtime: Option<f64>,
+    /// The nodes' `--peer-timeout`, s; `None`: their default
+    /// ([`DEFAULT_PEER_TIMEOUT_S`]).
+    pub peer_timeout: Option<f64>,
+    /// Kill both processes if they have not both exited after this long; `None`:
+    /// [`default_timeout`].
+    pub timeout: Option<Duration>,
+    /// The run id (`murmur/<id>/…` keys); `None`: a fresh one ([`fresh_run_id`]).
+    pub run_id: Option<String>,
+    /// Show the elapsed wall time on stderr while waiting (only if stderr is a terminal).
+    pub progress: bool,
+}
+
+impl NetOptions {
+    /// Defaults: as fast as possible, the nodes' peer timeout, the default global
+    /// timeout, a fresh run id, no progress line.
+    pub fn new(binaries: Binaries) -> Self {
+        Self {
+            binaries,
+            realtime: None,
+            peer_timeout: None,
+            timeout: None,
+            run_id: None,
+            progress: false,
+        }
+    }
+}
+
+/// The global wall-clock timeout for a scenario when none is given: 60 s, plus 2 ms per
+/// sample (a generous bound on one lockstep round trip in a debug build), plus the paced
+/// duration `horizon / realtime` when paced.
+pub fn default_timeout(s: &Scenario, realtime: Option<f64>) -> Duration {
+    let mut secs = 60.0 + 0.002 * s.time.samples() as f64;
+    if let Some(f) = realtime.filter(|f| f.is_finite() && *f > 0.0) {
+        secs += s.time.horizon_s / f;
+    }
+    Duration::from_secs_f64(secs.min(1e7))
+}
+
+/// A free TCP port on 127.0.0.1: bind port 0, read the port, close. Another process may
+/// take it before the plant binds it; the window is short.
+pub fn free_port() -> Result<u16> {
+    let l = std::net::TcpListener::bind(("127.0.0.1", 0)).context("binding 127.0.0.1:0")?;
+    Ok(l.local_addr().context("reading the bound port")?.port())
+}
+
+/// A run id unique on this machine: `run-<pid>-<ns since the epoch>-<counter>`.
+pub fn fresh_run_id() -> String {
+    static COUNTER: AtomicU64 = AtomicU64::new(0);
+    let nanos = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos());
+    let k = COUNTER.fetch_add(1, Ordering::Relaxed);
+    format!("run-{}-{nanos}-{k}", std::process::id())
+}
+
+/// Write the effective scenario to `dir/scenario.toml` (creating `dir`), and read it back
+/// as the nodes will. Returns the scenario as read back.
+pub fn write_scenario(dir: &Path, s: &Scenario) -> Result<(PathBuf, Scenario)> {
+    fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let path = dir.join("scenario.toml");
+    fs::write(&path, s.to_toml()).with_context(|| format!("writing {}", path.display()))?;
+    let back =
+        Scenario::from_file(&path).with_context(|| format!("reading back {}", path.display()))?;
+    if &back != s {
+        tracing::warn!(
+            path = %path.display(),
+            "the scenario read back differs from the one written (float round trip?)"
+        );
+    }
+    Ok((path, back))
+}
+
+/// How one node process ended.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum ProcessEnd {
+    /// It exited by itself with this status.
+    Exited(ExitStatus),
+    /// The launcher killed it, for the reason given.
+    Killed(String),
+}
+
+impl ProcessEnd {
+    /// Whether it exited by itself with status 0.
+    pub fn success(&self) -> bool {
+        matches!(self, ProcessEnd::Exited(s) if s.success())
+    }
+
+    /// Its exit code, if it exited by itself with one.
+    pub fn code(&self) -> Option<i32> {
+        match self {
+            ProcessEnd::Exited(s) => s.code(),
+            ProcessEnd::Killed(_) => None,
+        }
+    }
+}
+
+impl fmt::Display for ProcessEnd {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ProcessEnd::Exited(s) => write!(f, "{s}"),
+            ProcessEnd::Killed(why) => write!(f, "killed by the launcher: {why}"),
+        }
+    }
+}
+
+/// The outcome of a networked run.
+#[derive(Debug)]
+pub struct NetRun {
+    /// The run id used.
+    pub run_id: String,
+    /// The loopback port the plant listened on.
+    pub port: u16,
+    /// The scenario as the nodes read it from `OUT/scenario.toml`.
+    pub scenario: Scenario,
+    /// How the plant process ended.
+    pub plant: ProcessEnd,
+    /// How the controller process ended.
+    pub controller: ProcessEnd,
+    /// Wall time from spawning the first node to the exit of the last.
+    pub wall: Duration,
+    /// The assembled run, the two side reports, or why they could not be read.
+    pub collected: Result<Collected, String>,
+}
+
+impl NetRun {
+    /// Whether both processes exited with status 0 and their outputs were assembled.
+    pub fn ok(&self) -> bool {
+        self.plant.success() && self.controller.success() && self.collected.is_ok()
+    }
+
+    /// One line per problem: each process that did not exit with status 0 (named, with
+    /// its status), and outputs that could not be read.
+    pub fn problems(&self) -> Vec<String> {
+        let mut v = Vec::new();
+        for (role, end) in [
+            (Role::Plant, &self.plant),
+            (Role::Controller, &self.controller),
+        ] {
+            if !end.success() {
+                v.push(format!(
+                    "the {role} process ({}) failed: {end}",
+                    exe_name(role)
+                ));
+            }
+        }
+        if let Err(e) = &self.collected {
+            v.push(format!("no trace assembled: {e}"));
+        }
+        v
+    }
+}
+
+/// A run read back from the two nodes' output files.
+#[derive(Debug, Clone)]
+pub struct Collected {
+    /// Trace and summary, as [`assemble`] makes them.
+    pub run: Run,
+    /// `plant.json`.
+    pub plant: SideReport,
+    /// `controller.json`.
+    pub controller: SideReport,
+}
+
+impl Collected {
+    /// The messages each side rejected (malformed, wrong version, …), by kind; only the
+    /// sides that rejected any.
+    pub fn rejects(&self) -> Vec<(&str, &BTreeMap<String, u64>)> {
+        [&self.plant, &self.controller]
+            .into_iter()
+            .filter(|r| r.rejects.values().any(|n| *n > 0))
+            .map(|r| (r.role.as_str(), &r.rejects))
+            .collect()
+    }
+}
+
+fn exe_name(role: Role) -> &'static str {
+    match role {
+        Role::Plant => PLANT_BIN,
+        Role::Controller => CONTROLLER_BIN,
+    }
+}
+
+fn read_json<T: DeserializeOwned>(path: &Path) -> Result<T> {
+    let f = fs::File::open(path).with_context(|| format!("opening {}", path.display()))?;
+    serde_json::from_reader(std::io::BufReader::new(f))
+        .with_context(|| format!("parsing {}", path.display()))
+}
+
+fn read_csv<T: DeserializeOwned>(path: &Path) -> Result<Vec<T>> {
+    let mut r =
+        csv::Reader::from_path(path).with_context(|| format!("opening {}", path.display()))?;
+    r.deserialize()
+        .enumerate()
+        .map(|(i, row)| row.with_context(|| format!("{}: row {}", path.display(), i + 1)))
+        .collect()
+}
+
+/// Read `plant.csv`, `plant.json`, `controller.csv` and `controller.json` from `dir` and
+/// assemble them into the run's trace and summary.
+pub fn collect(s: &Scenario, dir: &Path) -> Result<Collected> {
+    let plant_rows: Vec<PlantRow> = read_csv(&dir.join("plant.csv"))?;
+    let ctl_rows: Vec<ControllerRow> = read_csv(&dir.join("controller.csv"))?;
+    let plant: SideReport = read_json(&dir.join("plant.json"))?;
+    let controller: SideReport = read_json(&dir.join("controller.json"))?;
+    let run = assemble(s, &plant_rows, &ctl_rows, &plant, &controller);
+    Ok(Collected {
+        run,
+        plant,
+        controller,
+    })
+}
+
+/// Kills the child on drop unless it has been reaped.
+struct Node {
+    role: Role,
+    child: Child,
+    end: Option<ProcessEnd>,
+    ended_at: Option<Instant>,
+}
+
+impl Node {
+    fn poll(&mut self) -> Result<()> {
+        if self.end.is_none() {
+            if let Some(st) = self
+                .child
+                .try_wait()
+                .with_context(|| format!("waiting for the {} process", self.role))?
+            {
+                self.end = Some(ProcessEnd::Exited(st));
+                self.ended_at = Some(Instant::now());
+            }
+        }
+        Ok(())
+    }
+
+    fn kill(&mut self, why: String) {
+        if self.end.is_none() {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+            self.end = Some(ProcessEnd::Killed(why));
+            self.ended_at = Some(Instant::now());
+        }
+    }
+}
+
+impl Drop for Node {
+    fn drop(&mut self) {
+        self.kill("the launcher stopped".into());
+    }
+}
+
+/// The node arguments of the contract, common to both roles.
+fn node_args(
+    role: Role,
+    scenario: &Path,
+    port: u16,
+    run_id: &str,
+    out: &Path,
+    o: &NetOptions,
+) -> Vec<String> {
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let mut a: Vec<String> = vec![
+        "-c".into(),
+        scenario.display().to_string(),
+        match role {
+            Role::Plant => "-l".into(),
+            Role::Controller => "-e".into(),
+        },
+        endpoint,
+        "--no-multicast-scouting".into(),
+        "--run-id".into(),
+        run_id.into(),
+        "--out".into(),
+        out.display().to_string(),
+    ];
+    if let Some(t) = o.peer_timeout {
+        a.push("--peer-timeout".into());
+        a.push(t.to_string());
+    }
+    if let (Role::Plant, Some(f)) = (role, o.realtime) {
+        a.push(format!("--realtime={f}"));
+    }
+    a
+}
+
+fn spawn(role: Role, args: &[String], out: &Path, o: &NetOptions) -> Result<Node> {
+    let exe = o.binaries.of(role);
+    let log_path = out.join(format!("{role}.log"));
+    let log =
+        fs::File::create(&log_path).with_context(|| format!("creating {}", log_path.display()))?;
+    let log2 = log
+        .try_clone()
+        .with_context(|| format!("duplicating {}", log_path.display()))?;
+    let child = Command::new(exe)
+        .args(args)
+        .stdin(Stdio::null())
+        .stdout(log)
+        .stderr(log2)
+        .spawn()
+        .with_context(|| format!("starting {}", exe.display()))?;
+    Ok(Node {
+        role,
+        child,
+        end: None,
+        ended_at: None,
+    })
+}
+
+/// The last `n` lines of a node's log in `out`, for an error report.
+pub fn log_tail(out: &Path, role: Role, n: usize) -> String {
+    let path = out.join(format!("{role}.log"));
+    match fs::read_to_string(&path) {
+        Ok(text) => {
+            let lines: Vec<&str> = text.lines().collect();
+            lines[lines.len().saturating_sub(n)..].join("\n")
+        }
+        Err(e) => format!("({}: {e})", path.display()),
+    }
+}
+
+/// Run `s` as two processes over Zenoh on loopback, with outputs in `out`. Errors only
+/// for setup problems (the output folder, a node that cannot be started); a process that
+/// fails is reported in the returned [`NetRun`].
+pub fn run(s: &Scenario, out: &Path, o: &NetOptions) -> Result<NetRun> {
+    let (scenario_path, scenario) = write_scenario(out, s)?;
+    for f in [
+        "plant.csv",
+        "plant.json",
+        "controller.csv",
+        "controller.json",
+    ] {
+        let p = out.join(f);
+        if p.exists() {
+            fs::remove_file(&p).with_context(|| format!("removing the stale {}", p.display()))?;
+        }
+    }
+    let run_id = o.run_id.clone().unwrap_or_else(fresh_run_id);
+    Keys::new(run_id.as_str()).with_context(|| format!("run id {run_id:?}"))?;
+    let port = free_port()?;
+    let timeout = o
+        .timeout
+        .unwrap_or_else(|| default_timeout(&scenario, o.realtime));
+    let peer_timeout = Duration::from_secs_f64(
+        o.peer_timeout
+            .filter(|t| t.is_finite() && *t > 0.0)
+            .unwrap_or(DEFAULT_PEER_TIMEOUT_S)
+            .min(1e6),
+    );
+    let start = Instant::now();
+    let spawn_role = |role| {
+        let args = node_args(role, &scenario_path, port, &run_id, out, o);
+        tracing::debug!(%role, ?args, "spawning");
+        spawn(role, &args, out, o)
+    };
+    // The plant first: it listens, the controller connects.
+    let plant_node = spawn_role(Role::Plant)?;
+    let mut nodes = [plant_node, spawn_role(Role::Controller)?];
+    let progress = o.progress && std::io::stderr().is_terminal();
+    let mut last_progress = start;
+    loop {
+        for n in nodes.iter_mut() {
+            n.poll()?;
+        }
+        if nodes.iter().all(|n| n.end.is_some()) {
+            break;
+        }
+        let now = Instant::now();
+        // A node whose peer failed should stop by itself within the peer timeout.
+        let failed = nodes
+            .iter()
+            .filter(|n| n.end.as_ref().is_some_and(|e| !e.success()))
+            .filter_map(|n| n.ended_at.map(|t| (n.role, t)))
+            .min_by_key(|(_, t)| *t);
+        if let Some((failed_role, at)) = failed {
+            if now.duration_since(at) > peer_timeout + SURVIVOR_GRACE {
+                for n in nodes.iter_mut() {
+                    n.kill(format!(
+                        "still running {:.1} s after the {failed_role} process failed",
+                        now.duration_since(at).as_secs_f64()
+                    ));
+                }
+            }
+        }
+        if now.duration_since(start) > timeout {
+            for n in nodes.iter_mut() {
+                n.kill(format!(
+                    "the run did not finish within the global timeout of {:.0} s",
+                    timeout.as_secs_f64()
+                ));
+            }
+        }
+        if progress && now.duration_since(last_progress) >= Duration::from_millis(250) {
+            last_progress = now;
+            let mut e = std::io::stderr();
+            let _ = write!(
+                e,
+                "\rmurmur: plant and controller running, {:.1} s",
+                now.duration_since(start).as_secs_f64()
+            );
+            let _ = e.flush();
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    let wall = nodes
+        .iter()
+        .filter_map(|n| n.ended_at)
+        .max()
+        .map_or(Duration::ZERO, |t| t.duration_since(start));
+    if progress {
+        let _ = write!(std::io::stderr(), "\r\x1b[K");
+    }
+    let end = |n: &Node| {
+        n.end
+            .clone()
+            .unwrap_or_else(|| ProcessEnd::Killed("never reaped".into()))
+    };
+    let [plant, controller] = [end(&nodes[0]), end(&nodes[1])];
+    let collected = collect(&scenario, out).map_err(|e| format!("{e:#}"));
+    Ok(NetRun {
+        run_id,
+        port,
+        scenario,
+        plant,
+        controller,
+        wall,
+        collected,
+    })
+}

@@ -1,0 +1,144 @@
+//! The `murmur` command line: bad input gives a clear error naming the problem and a
+//! non-zero exit; `--in-process` runs the scenario and writes its folder.
+
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // tests may panic
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn murmur(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_murmur"))
+        .args(args)
+        .env_remove("RUST_BACKTRACE")
+        .env_remove(murmur_launcher::network::BIN_DIR_ENV)
+        .output()
+        .expect("run murmur")
+}
+
+fn paper() -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../scenarios/paper.toml")
+        .display()
+        .to_string()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn temp(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("murmur-cli-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn assert_fails_with(o: &Output, needles: &[&str]) {
+    let e = stderr(o);
+    assert!(!o.status.success(), "must fail, stderr:\n{e}");
+    assert_eq!(o.status.code(), Some(1), "exit code, stderr:\n{e}");
+    for n in needles {
+        assert!(e.contains(n), "stderr lacks {n:?}:\n{e}");
+    }
+    assert!(!e.contains("Stack backtrace"), "no backtrace:\n{e}");
+}
+
+#[test]
+fn a_missing_scenario_file_is_named() {
+    for extra in [&[][..], &["--in-process"][..]] {
+        let mut args = vec!["run", "/nonexistent/murmur/nope.toml"];
+        args.extend_from_slice(extra);
+        let o = murmur(&args);
+        assert_fails_with(
+            &o,
+            &["/nonexistent/murmur/nope.toml", "cannot read scenario file"],
+        );
+    }
+}
+
+#[test]
+fn a_malformed_scenario_names_the_field() {
+    let d = temp("bad-field");
+    let text = std::fs::read_to_string(paper())
+        .unwrap()
+        .replace("sample_s = 0.005", "sample_z = 0.005");
+    let p = d.join("bad.toml");
+    std::fs::write(&p, text).unwrap();
+    let o = murmur(&["run", p.to_str().unwrap()]);
+    assert_fails_with(&o, &["invalid scenario TOML", "sample_z"]);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn an_unknown_preset_is_named_with_the_known_ones() {
+    let p = paper();
+    for (flag, field) in [
+        ("--channel", "links.actuator.preset"),
+        ("--sensor-channel", "links.sensor.preset"),
+    ] {
+        for mode in [&[][..], &["--in-process"][..]] {
+            let mut args = vec!["run", p.as_str(), flag, "warp-drive"];
+            args.extend_from_slice(mode);
+            let o = murmur(&args);
+            assert_fails_with(&o, &[field, "\"warp-drive\"", "known:", "whoi-fsk80"]);
+        }
+    }
+}
+
+#[test]
+fn missing_node_binaries_say_how_to_build_them() {
+    let d = temp("no-bins");
+    let o = murmur(&[
+        "run",
+        &paper(),
+        "--bin-dir",
+        d.to_str().unwrap(),
+        "-o",
+        d.join("out").to_str().unwrap(),
+    ]);
+    assert_fails_with(
+        &o,
+        &[
+            "murmur-plant",
+            "murmur-controller",
+            "cargo build --release --workspace",
+        ],
+    );
+    assert!(!d.join("out").exists(), "nothing written before the check");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn bad_numbers_are_rejected() {
+    for (flag, v) in [
+        ("--realtime", "0"),
+        ("--peer-timeout", "-1"),
+        ("--timeout", "nan"),
+    ] {
+        let o = murmur(&["run", &paper(), &format!("{flag}={v}")]);
+        assert_fails_with(&o, &[flag, "> 0"]);
+    }
+    let o = murmur(&["run", &paper(), "--in-process", "--realtime=2"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("cannot be used with"), "{}", stderr(&o));
+}
+
+#[test]
+fn in_process_run_writes_its_folder_and_prints_the_tables() {
+    let d = temp("inproc");
+    let out = d.join("run");
+    let o = murmur(&["run", &paper(), "--in-process", "-o", out.to_str().unwrap()]);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "stderr:\n{}", stderr(&o));
+    assert!(stdout.contains("scenario paper"), "{stdout}");
+    assert!(stdout.contains("status complete"), "{stdout}");
+    assert!(stdout.contains("bytes handed to Zenoh"), "{stdout}");
+    let trace = std::fs::read_to_string(out.join("trace.csv")).unwrap();
+    assert_eq!(trace.lines().count(), 12_001, "header + 12,000 samples");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["samples"], 12_000);
+    assert!(summary["links"]["sensor"]["zenoh_bytes"].is_null());
+    assert!(out.join("scenario.toml").is_file());
+    let _ = std::fs::remove_dir_all(&d);
+}
