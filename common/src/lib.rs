@@ -13,6 +13,8 @@ pub mod cosim;
 pub mod funnel;
 pub mod keys;
 pub mod math;
+#[cfg(feature = "net")]
+pub mod net;
 pub mod params;
 pub mod reference;
 pub mod report;
