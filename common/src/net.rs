@@ -125,7 +125,7 @@ pub enum NetError {
         path: String,
         /// What is wrong.
         #[source]
-        source: ConfigError,
+        source: Box<ConfigError>,
     },
     /// The scenario is invalid once the command-line overrides are applied.
     #[error("the scenario {path} with the command-line overrides: {source}")]
@@ -134,7 +134,7 @@ pub enum NetError {
         path: String,
         /// What is wrong.
         #[source]
-        source: ConfigError,
+        source: Box<ConfigError>,
     },
     /// The run id is not a valid key chunk.
     #[error("--run-id: {0}")]
@@ -271,7 +271,7 @@ pub fn load_scenario(args: &NodeArgs) -> Result<LoadedScenario, NetError> {
     let path = args.config.display().to_string();
     let mut s = Scenario::from_file(&args.config).map_err(|source| NetError::Scenario {
         path: path.clone(),
-        source,
+        source: Box::new(source),
     })?;
     if let Some(p) = &args.channel {
         s.links.actuator = LinkSpec::from_preset(p);
@@ -282,8 +282,10 @@ pub fn load_scenario(args: &NodeArgs) -> Result<LoadedScenario, NetError> {
     if let Some(seed) = args.seed {
         s.seed = seed;
     }
-    s.validate()
-        .map_err(|source| NetError::Overrides { path, source })?;
+    s.validate().map_err(|source| NetError::Overrides {
+        path,
+        source: Box::new(source),
+    })?;
     let toml = s.to_toml();
     let hash = wire::fingerprint(toml.as_bytes());
     Ok(LoadedScenario {

@@ -15,6 +15,7 @@
 
 pub mod endpoint;
 pub mod law;
+pub mod node;
 pub mod rbf;
 pub mod transform;
 pub mod trigger;

@@ -39,6 +39,7 @@ pub mod endpoint;
 pub mod error;
 pub mod forces;
 pub mod integrator;
+pub mod node;
 
 pub use dynamics::{Dynamics, ForceModel, StateDerivative, VectorField};
 pub use error::PlantError;

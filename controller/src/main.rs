@@ -1,0 +1,39 @@
+//! `murmur-controller`: the controller node of the networked co-simulation (see
+//! [`murmur_controller::node`]).
+
+use anyhow::Context;
+use clap::Parser;
+use murmur_controller::node::{self, ControllerArgs};
+use std::process::ExitCode;
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    // A usage error is a setup error: exit code 1 (2 means the peer was lost).
+    let args = match ControllerArgs::try_parse() {
+        Ok(args) => args,
+        Err(e) => {
+            let code = if e.use_stderr() { 1 } else { 0 };
+            let _ = e.print();
+            return ExitCode::from(code);
+        }
+    };
+    match node::run(&args)
+        .with_context(|| format!("murmur-controller ({})", args.node.config.display()))
+    {
+        Ok(exit) => {
+            if let node::Exit::PeerLost(why) = &exit {
+                eprintln!("murmur-controller: run incomplete: {why}");
+            }
+            ExitCode::from(exit.code())
+        }
+        Err(e) => {
+            eprintln!("Error: {e:?}");
+            ExitCode::from(1)
+        }
+    }
+}
