@@ -539,3 +539,50 @@ pub fn run(s: &Scenario, out: &Path, o: &NetOptions) -> Result<NetRun> {
         collected,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn side_reports_read_back_bit_exact() {
+        // serde_json's default float parser is off by an ulp or two on values like
+        // these; the `float_roundtrip` feature makes it exact.
+        let dir = std::env::temp_dir().join(format!("murmur-rt-{}", std::process::id()));
+        fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("x.json");
+        let values = [
+            9900.133333333333_f64,
+            0.1 + 0.2,
+            1.0 / 3.0,
+            180800.0,
+            5e-324,
+        ];
+        fs::write(&path, serde_json::to_string(&values).unwrap()).unwrap();
+        let back: Vec<f64> = read_json(&path).unwrap();
+        let _ = fs::remove_dir_all(&dir);
+        for (a, b) in values.iter().zip(&back) {
+            assert_eq!(a.to_bits(), b.to_bits(), "{a} read back as {b}");
+        }
+    }
+
+    #[test]
+    fn missing_binaries_name_the_build_command() {
+        let e = Binaries::in_dir(Path::new("/nonexistent/murmur-bins")).unwrap_err();
+        let msg = format!("{e:#}");
+        assert!(
+            msg.contains("murmur-plant") && msg.contains("murmur-controller"),
+            "{msg}"
+        );
+        assert!(msg.contains("cargo build --release --workspace"), "{msg}");
+    }
+
+    #[test]
+    fn run_ids_are_valid_and_distinct() {
+        let (a, b) = (fresh_run_id(), fresh_run_id());
+        assert_ne!(a, b);
+        for id in [a, b] {
+            assert!(Keys::new(id.as_str()).is_ok(), "{id}");
+        }
+    }
+}
