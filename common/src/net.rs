@@ -48,11 +48,12 @@ pub struct NodeArgs {
     /// Disable Zenoh's multicast scouting (use the explicit endpoints only).
     #[arg(long)]
     pub no_multicast_scouting: bool,
-    /// The run id: every key of the run is under murmur/<ID>/ ([A-Za-z0-9_-], 1 to 64
+    /// The run id: every key of the run is under murmur/ID/ ([A-Za-z0-9_-], 1 to 64
     /// characters). Both nodes of a run must use the same.
     #[arg(long, value_name = "ID", default_value = "default")]
     pub run_id: String,
-    /// Output folder (created if missing) [default: out/<role>].
+    /// Output folder, created if missing [default: out/ROLE, i.e. out/plant or
+    /// out/controller].
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// Wall-clock seconds to wait for the peer to appear at start, and for any message
@@ -337,6 +338,22 @@ pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), NetError> 
     })?;
     bytes.push(b'\n');
     write_atomic(path, &bytes)
+}
+
+/// An error and its sources on one line, `a: b: c`, leaving out a source whose message
+/// the line already holds (many errors repeat their source in their own message).
+pub fn error_chain(e: &(dyn std::error::Error + 'static)) -> String {
+    let mut line = e.to_string();
+    let mut source = e.source();
+    while let Some(s) = source {
+        let m = s.to_string();
+        if !line.contains(&m) {
+            line.push_str(": ");
+            line.push_str(&m);
+        }
+        source = s.source();
+    }
+    line
 }
 
 /// The non-zero reject counts by kind name (`malformed`, `truncated`, …), for
@@ -1023,6 +1040,14 @@ mod tests {
     }
 
     #[test]
+    fn error_chains_skip_repeats() {
+        let e = load_scenario(&NodeArgs::new("/nonexistent/x.toml")).unwrap_err();
+        let line = error_chain(&e);
+        assert_eq!(line.matches("No such file").count(), 1, "{line}");
+        assert!(line.starts_with("scenario /nonexistent/x.toml: "), "{line}");
+    }
+
+    #[test]
     fn rejects_are_named_and_zeros_left_out() {
         let mut r = RejectCounts::default();
         r.record(&wire::decode_sync(&[]).unwrap_err());
@@ -1032,6 +1057,148 @@ mod tests {
         assert_eq!(m.len(), 2);
         assert_eq!(m["empty"], 2);
         assert_eq!(m["version"], 1);
+    }
+
+    fn free_port() -> u16 {
+        std::net::TcpListener::bind("127.0.0.1:0")
+            .unwrap()
+            .local_addr()
+            .unwrap()
+            .port()
+    }
+
+    /// Two nodes in one process over loopback TCP: handshake, a frame and a sync message
+    /// each way, garbage from a third session counted by kind and skipped, and the
+    /// peer's departure seen through liveliness.
+    #[test]
+    fn nodes_handshake_exchange_and_count_garbage() {
+        let port = free_port();
+        let run_id = format!("nettest-{}", std::process::id());
+        let mut pa = NodeArgs::new("unused.toml");
+        pa.listen = vec![format!("tcp/127.0.0.1:{port}")];
+        pa.no_multicast_scouting = true;
+        pa.run_id = run_id.clone();
+        pa.peer_timeout = 10.0;
+        let mut ca = pa.clone();
+        ca.listen = Vec::new();
+        ca.connect = vec![format!("tcp/127.0.0.1:{port}")];
+
+        let plant = std::thread::spawn(move || {
+            let mut n: Node<crate::wire::SensorSample, crate::wire::ActuatorCommand> =
+                Node::open(&pa, Role::Plant).unwrap();
+            n.handshake(42).unwrap();
+            let msg = crate::wire::SensorSample {
+                seq: 3,
+                t_sample_ns: 15_000_000,
+                eta: [1.0; 3],
+                zeta: [0.0; 3],
+                varpi: [0.5; 6],
+            };
+            let mut out = vec![Delivery {
+                arrive: crate::time::SimTime::from_nanos(15_000_001),
+                seq: 3,
+                msg,
+            }];
+            n.publish(&mut out).unwrap();
+            assert!(out.is_empty());
+            assert_eq!(n.published(), 1);
+            assert_eq!(n.link_bytes(), crate::wire::SensorFrame::ENCODED_LEN as u64);
+            n.send_sync(&SyncMsg::Grant {
+                plant_ns: 0,
+                until_ns: 9,
+                sensor_published: 1,
+            })
+            .unwrap();
+            // The controller's Done, after its garbage.
+            let ev = n.next_event().unwrap();
+            assert_eq!(
+                ev,
+                Event::Sync(SyncMsg::Done {
+                    until_ns: 7,
+                    actuator_published: 0
+                })
+            );
+            assert!(n.wait_peer_gone(Duration::from_secs(10)), "controller left");
+            n.close().unwrap();
+        });
+
+        let mut c: Node<crate::wire::ActuatorCommand, crate::wire::SensorSample> =
+            Node::open(&ca, Role::Controller).unwrap();
+        c.handshake(42).unwrap();
+        // Garbage on both of the controller's inputs, from a third session.
+        let keys = Keys::new(run_id).unwrap();
+        let mut cfg = NodeArgs::new("unused.toml");
+        cfg.connect = vec![format!("tcp/127.0.0.1:{port}")];
+        cfg.no_multicast_scouting = true;
+        let tap = zenoh::open(zenoh_config(&cfg).unwrap()).wait().unwrap();
+        let deadline = Instant::now() + Duration::from_secs(10);
+        for (key, bytes) in [
+            (keys.sensor(), vec![wire::WIRE_VERSION, 1, 2]),
+            (keys.sensor(), vec![]),
+            (keys.sync_to_controller(), vec![wire::WIRE_VERSION, 99]),
+        ] {
+            let p = tap.declare_publisher(key).wait().unwrap();
+            while !p.matching_status().wait().unwrap().matching() {
+                assert!(Instant::now() < deadline, "tap never matched");
+                std::thread::sleep(Duration::from_millis(5));
+            }
+            p.put(bytes).wait().unwrap();
+        }
+        let mut frames = 0;
+        let mut grant = None;
+        while frames < 1 || grant.is_none() || c.rejects().total() < 3 {
+            // Rejects are skipped inside recv: poll in short slices.
+            match c.recv(Instant::now() + Duration::from_millis(20)).unwrap() {
+                Some(Event::Frame(f)) => {
+                    assert_eq!(f.t_arrive_ns, 15_000_001);
+                    assert_eq!(f.into_delivery().seq, 3);
+                    frames += 1;
+                }
+                Some(Event::Sync(m)) => grant = Some(m),
+                Some(Event::PeerUp) => {}
+                None => assert!(
+                    Instant::now() < deadline,
+                    "timed out: frames {frames}, grant {grant:?}, rejects {:?}",
+                    c.rejects()
+                ),
+            }
+        }
+        assert_eq!(c.received(), 1);
+        assert_eq!(c.rejects().get(RejectKind::Truncated), 1);
+        assert_eq!(c.rejects().get(RejectKind::Empty), 1);
+        assert_eq!(c.rejects().get(RejectKind::Malformed), 1);
+        assert!(matches!(grant, Some(SyncMsg::Grant { until_ns: 9, .. })));
+        c.send_sync(&SyncMsg::Done {
+            until_ns: 7,
+            actuator_published: 0,
+        })
+        .unwrap();
+        // Give the plant time to read the Done before this node leaves.
+        std::thread::sleep(Duration::from_millis(200));
+        c.close().unwrap();
+        tap.close().wait().unwrap();
+        plant.join().unwrap();
+    }
+
+    #[test]
+    fn a_lonely_node_times_out() {
+        let mut a = NodeArgs::new("unused.toml");
+        a.listen = vec![format!("tcp/127.0.0.1:{}", free_port())];
+        a.no_multicast_scouting = true;
+        a.run_id = format!("lonely-{}", std::process::id());
+        a.peer_timeout = 0.3;
+        let mut n: Node<crate::wire::SensorSample, crate::wire::ActuatorCommand> =
+            Node::open(&a, Role::Plant).unwrap();
+        let t0 = Instant::now();
+        match n.handshake(1) {
+            Err(Stop::Lost(PeerLost::Timeout { peer, secs })) => {
+                assert_eq!(peer, Role::Controller);
+                assert_eq!(secs, 0.3);
+            }
+            other => panic!("{other:?}"),
+        }
+        assert!(t0.elapsed() < Duration::from_secs(5));
+        n.close().unwrap();
     }
 
     #[test]

@@ -31,7 +31,7 @@ fn main() -> ExitCode {
             ExitCode::from(exit.code())
         }
         Err(e) => {
-            eprintln!("Error: {e:?}");
+            eprintln!("Error: {}", murmur_common::net::error_chain(e.as_ref()));
             ExitCode::from(1)
         }
     }
