@@ -9,7 +9,9 @@ use std::process::ExitCode;
 fn main() -> ExitCode {
     tracing_subscriber::fmt()
         .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()),
+            // Zenoh warns when its scouting delay ends before the peer is up: routine here.
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| "warn,zenoh::net::runtime::orchestrator=error".into()),
         )
         .with_writer(std::io::stderr)
         .init();
