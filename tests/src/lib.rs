@@ -81,17 +81,44 @@ pub fn bin_dir() -> PathBuf {
     }
 }
 
-/// The path of binary `name` in [`bin_dir`]; panics, saying how to build it, if absent.
+/// The path of binary `name` in [`bin_dir`]; panics, saying how to build it, if it is
+/// absent or older than one of its sources ([`stale_source`]), so that a test never runs
+/// an outdated binary (`cargo test -p murmur-tests` alone does not rebuild them).
 pub fn bin(name: &str) -> PathBuf {
     let p = bin_dir().join(format!("{name}{}", std::env::consts::EXE_SUFFIX));
+    let how = "the multi-process tests need the workspace binaries built from the current \
+               sources: run `cargo test --workspace` (it builds them before any test runs), \
+               or `cargo build --workspace` first";
     if !p.is_file() {
+        panic!("{} not found; {how}", p.display());
+    }
+    if let Some(src) = stale_source(&p) {
         panic!(
-            "{} not found: the multi-process tests need the workspace binaries; run \
-             `cargo test --workspace` (or `cargo build --workspace` first)",
-            p.display()
+            "{} is older than its source {}; {how}",
+            p.display(),
+            src.display()
         );
     }
     p
+}
+
+/// A source file newer than the binary `exe`, from the dep-info file cargo writes next
+/// to it (`<exe>.d`, which lists the workspace sources it was built from), if any.
+pub fn stale_source(exe: &Path) -> Option<PathBuf> {
+    let built = fs::metadata(exe).and_then(|m| m.modified()).ok()?;
+    let mut dep = exe.as_os_str().to_owned();
+    dep.push(".d");
+    let text = fs::read_to_string(PathBuf::from(dep)).ok()?;
+    // `target: src1 src2 …`, spaces in paths escaped as `\ `.
+    let (_, deps) = text.split_once(": ")?;
+    let deps = deps.replace("\\\n", " ").replace("\\ ", "\u{0}");
+    deps.split_whitespace()
+        .map(|s| PathBuf::from(s.replace('\u{0}', " ")))
+        .find(|src| {
+            fs::metadata(src)
+                .and_then(|m| m.modified())
+                .is_ok_and(|t| t > built)
+        })
 }
 
 /// The node binary of `role`.
@@ -434,4 +461,37 @@ pub fn csv_rows(path: &Path) -> usize {
         &format!("reading {}", path.display()),
     );
     text.lines().count().saturating_sub(1)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_binary_older_than_a_listed_source_is_stale() {
+        let d = TempDir::new("stale");
+        let exe = d.path().join("bin");
+        let old = d.path().join("old src.rs");
+        let new = d.path().join("new.rs");
+        fs::write(&old, "").unwrap();
+        std::thread::sleep(Duration::from_millis(20));
+        fs::write(&exe, "").unwrap();
+        let dep = |srcs: &[&Path]| {
+            let list: Vec<String> = srcs
+                .iter()
+                .map(|p| p.display().to_string().replace(' ', "\\ "))
+                .collect();
+            fs::write(
+                d.path().join("bin.d"),
+                format!("{}: {}\n", exe.display(), list.join(" ")),
+            )
+            .unwrap();
+        };
+        dep(&[&old]);
+        assert_eq!(stale_source(&exe), None);
+        std::thread::sleep(Duration::from_millis(20));
+        fs::write(&new, "").unwrap();
+        dep(&[&old, &new]);
+        assert_eq!(stale_source(&exe), Some(new));
+    }
 }
