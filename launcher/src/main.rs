@@ -41,6 +41,9 @@ enum Command {
         #[arg(long)]
         seed: Option<u64>,
     },
+    /// Draw the figures of a run folder (trace.csv) or a sweep folder (grid.csv,
+    /// frontier.csv) into DIR/figures/.
+    Plot(murmur_launcher::plot::PlotArgs),
 }
 
 fn main() -> Result<()> {
@@ -83,6 +86,7 @@ fn main() -> Result<()> {
                 out.display()
             );
         }
+        Command::Plot(args) => murmur_launcher::plot::cmd_plot(&args)?,
     }
     Ok(())
 }

@@ -1,0 +1,556 @@
+//! The figures of a sweep folder: heatmaps over delay × loss from `grid.csv`, and the
+//! frontier (largest delay that holds the funnel, against loss) from `frontier.csv`.
+//!
+//! Columns are read by header name; extra columns are ignored. `grid.csv` needs
+//! `delay_s`, `loss`, `funnel_success_rate`, `median_mse_s1..3` and `median_event_ratio`;
+//! `bitrate_bps` and `range_m` are optional (and may be empty), and split the heatmaps
+//! into one per bitrate and range. `frontier.csv` needs `loss` and `max_delay_s`, with an
+//! optional `bitrate_bps` (one curve per bitrate).
+
+use super::panel::{padded, tick, Mark, Panel, Series};
+use super::style::{Style, CYCLE, GREY, INK};
+use super::table::Table;
+use super::{figures_dir, render, Figure, Format};
+use anyhow::{bail, Result};
+use plotters::coord::ranged1d::{DefaultFormatting, KeyPointHint, ValueFormatter};
+use plotters::coord::types::RangedCoordf64;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+use std::collections::BTreeMap;
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+
+/// Whether `dir` holds a sweep's `grid.csv` or `frontier.csv`.
+pub(super) fn has_sweep(dir: &Path) -> bool {
+    dir.join("grid.csv").is_file() || dir.join("frontier.csv").is_file()
+}
+
+/// Draw the sweep figures of `dir` (its `grid.csv` and/or `frontier.csv`) into
+/// `dir/figures/` at the default width, and return the files written.
+pub fn plot_sweep(dir: &Path, format: Format) -> Result<Vec<PathBuf>> {
+    plot_sweep_styled(dir, format, &Style::default())
+}
+
+/// [`plot_sweep`] at the size of `st`.
+pub(super) fn plot_sweep_styled(dir: &Path, format: Format, st: &Style) -> Result<Vec<PathBuf>> {
+    if !has_sweep(dir) {
+        bail!("{} has neither grid.csv nor frontier.csv", dir.display());
+    }
+    let out = figures_dir(dir)?;
+    let mut files = Vec::new();
+    let grid = dir.join("grid.csv");
+    if grid.is_file() {
+        for h in heatmaps(&Table::read(&grid)?)? {
+            files.extend(render(&h, &out, format, st)?);
+        }
+    }
+    let frontier = dir.join("frontier.csv");
+    if frontier.is_file() {
+        files.extend(render(
+            &frontier_figure(&Table::read(&frontier)?, st)?,
+            &out,
+            format,
+            st,
+        )?);
+    }
+    Ok(files)
+}
+
+/// A number from a CSV key column, printed without trailing zeros ("5000", "0.5").
+fn key_text(raw: &str) -> String {
+    raw.parse::<f64>()
+        .map_or_else(|_| raw.to_string(), |v| v.to_string())
+}
+
+/// The sorted distinct finite values of `v`.
+fn levels(v: &[f64]) -> Vec<f64> {
+    let mut l: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
+    l.sort_by(f64::total_cmp);
+    l.dedup();
+    l
+}
+
+/// How cell values map to colours.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Scale {
+    /// Linear between two fixed values.
+    Linear(f64, f64),
+    /// Logarithmic between two positive values.
+    Log(f64, f64),
+}
+
+impl Scale {
+    /// The position of `v` on the scale, clamped to 0..1; `None` for a value it cannot show.
+    fn unit(self, v: f64) -> Option<f64> {
+        let u = match self {
+            Scale::Linear(lo, hi) => (v - lo) / (hi - lo),
+            Scale::Log(lo, hi) if v > 0.0 => (v / lo).ln() / (hi / lo).ln(),
+            Scale::Log(..) => return None,
+        };
+        u.is_finite().then(|| u.clamp(0.0, 1.0))
+    }
+
+    fn range(self) -> Range<f64> {
+        match self {
+            Scale::Linear(lo, hi) | Scale::Log(lo, hi) => lo..hi,
+        }
+    }
+}
+
+/// Viridis (matplotlib's perceptually uniform, colour-blind-safe map) at `u` in 0..1,
+/// interpolated between nine of its colours.
+fn viridis(u: f64) -> RGBColor {
+    const V: [(u8, u8, u8); 9] = [
+        (68, 1, 84),
+        (72, 40, 120),
+        (62, 73, 137),
+        (49, 104, 142),
+        (38, 130, 142),
+        (31, 158, 137),
+        (53, 183, 121),
+        (110, 206, 88),
+        (253, 231, 37),
+    ];
+    let x = u.clamp(0.0, 1.0) * (V.len() - 1) as f64;
+    let i = (x.floor() as usize).min(V.len() - 2);
+    let f = x - i as f64;
+    let mix = |a: u8, b: u8| (f64::from(a) + f * (f64::from(b) - f64::from(a))).round() as u8;
+    let (a, b) = (V[i], V[i + 1]);
+    RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
+}
+
+/// One heatmap: a metric over delay (x) × loss (y) for one bitrate and range.
+#[derive(Debug, Clone)]
+struct Heatmap {
+    stem: String,
+    title: String,
+    /// What the colour shows, with unit.
+    bar_desc: String,
+    delays: Vec<f64>,
+    losses: Vec<f64>,
+    /// `cells[i][j]` at `delays[i]`, `losses[j]`; NaN where the grid has no value.
+    cells: Vec<Vec<f64>>,
+    scale: Scale,
+    /// Cell annotation.
+    fmt: fn(f64) -> String,
+}
+
+/// Which metric a heatmap shows.
+struct Metric {
+    stem: &'static str,
+    title: &'static str,
+    bar_desc: &'static str,
+    fmt: fn(f64) -> String,
+    log: bool,
+}
+
+const METRICS: [Metric; 3] = [
+    Metric {
+        stem: "heatmap_success",
+        title: "funnel success rate",
+        bar_desc: "funnel success rate",
+        fmt: |v| format!("{v:.2}"),
+        log: false,
+    },
+    Metric {
+        stem: "heatmap_mse",
+        title: "steady-state MSE, mean of s₁..s₃ medians",
+        bar_desc: "MSE [m²]",
+        fmt: |v| format!("{v:.1e}"),
+        log: true,
+    },
+    Metric {
+        stem: "heatmap_events",
+        title: "median event ratio",
+        bar_desc: "events / samples",
+        fmt: |v| format!("{v:.2}"),
+        log: false,
+    },
+];
+
+/// The per-row value of each metric in [`METRICS`] order.
+fn metric_values(grid: &Table) -> Result<[Vec<f64>; 3]> {
+    grid.require(&[
+        "delay_s",
+        "loss",
+        "funnel_success_rate",
+        "median_mse_s1",
+        "median_mse_s2",
+        "median_mse_s3",
+        "median_event_ratio",
+    ])?;
+    let m: Vec<Vec<f64>> = ["median_mse_s1", "median_mse_s2", "median_mse_s3"]
+        .iter()
+        .map(|c| grid.f64s(c))
+        .collect::<Result<_>>()?;
+    let mse = (0..grid.len())
+        .map(|k| {
+            let ok: Vec<f64> = m.iter().map(|c| c[k]).filter(|v| v.is_finite()).collect();
+            if ok.is_empty() {
+                f64::NAN
+            } else {
+                ok.iter().sum::<f64>() / ok.len() as f64
+            }
+        })
+        .collect();
+    Ok([
+        grid.f64s("funnel_success_rate")?,
+        mse,
+        grid.f64s("median_event_ratio")?,
+    ])
+}
+
+/// One heatmap per metric and per (bitrate, range) group of `grid`.
+fn heatmaps(grid: &Table) -> Result<Vec<Heatmap>> {
+    let values = metric_values(grid)?;
+    let delay = grid.f64s("delay_s")?;
+    let loss = grid.f64s("loss")?;
+    let blank = vec![String::new(); grid.len()];
+    let bitrate = grid.strs("bitrate_bps").unwrap_or_else(|| blank.clone());
+    let range = grid.strs("range_m").unwrap_or(blank);
+    let mut groups: BTreeMap<(String, String), Vec<usize>> = BTreeMap::new();
+    for k in 0..grid.len() {
+        groups
+            .entry((key_text(&bitrate[k]), key_text(&range[k])))
+            .or_default()
+            .push(k);
+    }
+    if groups.is_empty() {
+        bail!("{}: no rows", grid.path().display());
+    }
+    let several = groups.len() > 1;
+    let mut out = Vec::new();
+    for ((b, r), rows) in &groups {
+        let mut suffix = String::new();
+        let mut note = Vec::new();
+        if !b.is_empty() {
+            suffix += &format!("_{b}bps");
+            note.push(format!("{b} bit/s"));
+        }
+        if !r.is_empty() {
+            suffix += &format!("_{r}m");
+            note.push(format!("range {r} m"));
+        }
+        let delays = levels(&rows.iter().map(|&k| delay[k]).collect::<Vec<_>>());
+        let losses = levels(&rows.iter().map(|&k| loss[k]).collect::<Vec<_>>());
+        if delays.is_empty() || losses.is_empty() {
+            bail!(
+                "{}: no numeric delay_s and loss values",
+                grid.path().display()
+            );
+        }
+        for (metric, vals) in METRICS.iter().zip(&values) {
+            let mut cells = vec![vec![f64::NAN; losses.len()]; delays.len()];
+            for &k in rows {
+                let i = delays.iter().position(|d| *d == delay[k]);
+                let j = losses.iter().position(|l| *l == loss[k]);
+                if let (Some(i), Some(j)) = (i, j) {
+                    cells[i][j] = vals[k];
+                }
+            }
+            let scale = if metric.log {
+                let pos: Vec<f64> = cells
+                    .iter()
+                    .flatten()
+                    .copied()
+                    .filter(|v| v.is_finite() && *v > 0.0)
+                    .collect();
+                let lo = pos.iter().copied().fold(f64::INFINITY, f64::min);
+                let hi = pos.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                match (lo.is_finite(), hi > lo) {
+                    (true, true) => Scale::Log(lo, hi),
+                    (true, false) => Scale::Log(lo / 10.0, lo * 10.0),
+                    _ => Scale::Log(1e-4, 1.0),
+                }
+            } else if metric.stem == "heatmap_success" {
+                Scale::Linear(0.0, 1.0)
+            } else {
+                let hi = cells
+                    .iter()
+                    .flatten()
+                    .copied()
+                    .filter(|v| v.is_finite())
+                    .fold(0.0, f64::max);
+                Scale::Linear(0.0, if hi > 0.0 { hi } else { 1.0 })
+            };
+            out.push(Heatmap {
+                stem: format!("{}{}", metric.stem, if several { &suffix } else { "" }),
+                title: if note.is_empty() {
+                    metric.title.to_string()
+                } else {
+                    format!("{}, {}", metric.title, note.join(", "))
+                },
+                bar_desc: metric.bar_desc.to_string(),
+                delays: delays.clone(),
+                losses: losses.clone(),
+                cells,
+                scale,
+                fmt: metric.fmt,
+            });
+        }
+    }
+    Ok(out)
+}
+
+impl Figure for Heatmap {
+    fn stem(&self) -> String {
+        self.stem.clone()
+    }
+
+    fn base_size(&self) -> (u32, u32) {
+        (1050, 900)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, st: &Style) -> Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        let (w, _) = root.dim_in_pixel();
+        let (main, bar) = root.split_horizontally(w.saturating_sub(st.px(200.0)));
+        let (nx, ny) = (self.delays.len(), self.losses.len());
+        let mut chart = ChartBuilder::on(&main)
+            .caption(self.title.as_str(), st.label_font())
+            .margin(st.px(14.0))
+            .x_label_area_size(st.px(80.0))
+            .y_label_area_size(st.px(120.0))
+            .build_cartesian_2d(Cells(nx), Cells(ny))?;
+        // Cell i spans [i, i + 1]; its tick sits at i + 0.5 and prints the i-th level.
+        let level = |levels: &[f64], v: f64| {
+            levels
+                .get(v.floor().max(0.0) as usize)
+                .map_or(String::new(), tick)
+        };
+        let xl = |v: &f64| level(&self.delays, *v);
+        let yl = |v: &f64| level(&self.losses, *v);
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc("one-way delay [s]")
+            .y_desc("loss probability")
+            .x_labels(nx)
+            .y_labels(ny)
+            .x_label_formatter(&xl)
+            .y_label_formatter(&yl)
+            .label_style(st.tick_font())
+            .axis_desc_style(st.label_font())
+            .axis_style(BLACK.stroke_width(st.px(2.0)))
+            .draw()?;
+        let annotate = nx <= 12 && ny <= 12;
+        for (i, col) in self.cells.iter().enumerate() {
+            for (j, &v) in col.iter().enumerate() {
+                let colour = self.scale.unit(v).map(viridis);
+                let (x, y) = (i as f64, j as f64);
+                let cell = [(x, y), (x + 1.0, y + 1.0)];
+                chart.draw_series([Rectangle::new(
+                    cell,
+                    colour.unwrap_or(RGBColor(225, 225, 225)).filled(),
+                )])?;
+                chart.draw_series([Rectangle::new(cell, WHITE.stroke_width(st.px(2.0)))])?;
+                if annotate {
+                    let (text, ink) = match colour {
+                        Some(c) => ((self.fmt)(v), if luminance(c) > 0.5 { INK } else { WHITE }),
+                        None => ("n/a".to_string(), GREY),
+                    };
+                    let font = st
+                        .legend_font()
+                        .color(&ink)
+                        .pos(Pos::new(HPos::Center, VPos::Center));
+                    chart.draw_series([Text::new(text, (x + 0.5, y + 0.5), font)])?;
+                }
+            }
+        }
+        self.draw_bar(&bar, st)
+    }
+}
+
+/// A heatmap axis of `n` cells: cell i spans [i, i + 1], and the ticks (bold key points
+/// only, so no light grid) sit at the centres i + 0.5.
+#[derive(Debug, Clone, Copy)]
+struct Cells(usize);
+
+impl Ranged for Cells {
+    type FormatOption = DefaultFormatting;
+    type ValueType = f64;
+
+    fn map(&self, v: &f64, limit: (i32, i32)) -> i32 {
+        let f = v / self.0.max(1) as f64;
+        limit.0 + (f * f64::from(limit.1 - limit.0)).round() as i32
+    }
+
+    fn key_points<H: KeyPointHint>(&self, hint: H) -> Vec<f64> {
+        if hint.weight().allow_light_points() {
+            Vec::new()
+        } else {
+            (0..self.0).map(|i| i as f64 + 0.5).collect()
+        }
+    }
+
+    fn range(&self) -> Range<f64> {
+        0.0..self.0 as f64
+    }
+}
+
+/// Relative luminance of `c`, 0 (black) to 1 (white), to pick a readable text colour.
+fn luminance(c: RGBColor) -> f64 {
+    (0.2126 * f64::from(c.0) + 0.7152 * f64::from(c.1) + 0.0722 * f64::from(c.2)) / 255.0
+}
+
+impl Heatmap {
+    /// The colour bar, with its own axis (logarithmic for a log scale).
+    fn draw_bar<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>, st: &Style) -> Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        let r = self.scale.range();
+        let steps = 120;
+        let top = st.px(70.0);
+        let bottom = st.px(94.0);
+        let builder = |b: &mut ChartBuilder<'_, '_, DB>| {
+            b.margin_top(top)
+                .margin_bottom(bottom)
+                .margin_left(st.px(6.0))
+                .margin_right(st.px(6.0))
+                .set_label_area_size(LabelAreaPosition::Left, 0)
+                .set_label_area_size(LabelAreaPosition::Right, st.px(120.0));
+        };
+        let band = |k: usize| r.start + (r.end - r.start) * k as f64 / steps as f64;
+        match self.scale {
+            Scale::Linear(..) => {
+                let mut b = ChartBuilder::on(area);
+                builder(&mut b);
+                let mut c = b.build_cartesian_2d(0.0..1.0, r.clone())?;
+                bar_mesh(&mut c, st, &self.bar_desc)?;
+                c.draw_series((0..steps).map(|k| {
+                    let (a, z) = (band(k), band(k + 1));
+                    let col = viridis(self.scale.unit(0.5 * (a + z)).unwrap_or(0.0));
+                    Rectangle::new([(0.0, a), (1.0, z)], col.filled())
+                }))?;
+            }
+            Scale::Log(lo, hi) => {
+                let mut b = ChartBuilder::on(area);
+                builder(&mut b);
+                let mut c = b.build_cartesian_2d(0.0..1.0, (lo..hi).log_scale())?;
+                bar_mesh(&mut c, st, &self.bar_desc)?;
+                let ratio = (hi / lo).powf(1.0 / steps as f64);
+                c.draw_series((0..steps).map(|k| {
+                    let a = lo * ratio.powi(k as i32);
+                    let z = a * ratio;
+                    let col = viridis(self.scale.unit((a * z).sqrt()).unwrap_or(0.0));
+                    Rectangle::new([(0.0, a), (1.0, z)], col.filled())
+                }))?;
+            }
+        }
+        Ok(())
+    }
+}
+
+fn bar_mesh<DB: DrawingBackend, Y: Ranged<ValueType = f64> + ValueFormatter<f64>>(
+    c: &mut ChartContext<'_, DB, Cartesian2d<RangedCoordf64, Y>>,
+    st: &Style,
+    desc: &str,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    c.configure_mesh()
+        .disable_mesh()
+        .disable_x_axis()
+        .y_desc(desc)
+        .y_labels(6)
+        .y_label_formatter(&tick)
+        .label_style(st.tick_font())
+        .axis_desc_style(st.label_font())
+        .draw()?;
+    Ok(())
+}
+
+/// The frontier: one curve of largest delay against loss per bitrate.
+fn frontier_figure(frontier: &Table, st: &Style) -> Result<FrontierFigure> {
+    frontier.require(&["loss", "max_delay_s"])?;
+    let loss = frontier.f64s("loss")?;
+    let delay = frontier.f64s("max_delay_s")?;
+    let bitrate = frontier
+        .strs("bitrate_bps")
+        .unwrap_or_else(|| vec![String::new(); frontier.len()]);
+    let mut groups: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
+    for k in 0..frontier.len() {
+        groups
+            .entry(key_text(&bitrate[k]))
+            .or_default()
+            .push((loss[k], delay[k]));
+    }
+    let mut series = Vec::new();
+    let mut hi: f64 = 0.0;
+    for (n, (b, mut pts)) in groups.into_iter().enumerate() {
+        pts.retain(|p| p.0.is_finite() && p.1.is_finite());
+        pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+        hi = pts.iter().map(|p| p.1).fold(hi, f64::max);
+        let colour = CYCLE[n % CYCLE.len()];
+        let label = if b.is_empty() {
+            "frontier".to_string()
+        } else {
+            format!("{b} bit/s")
+        };
+        series.push(Series::new(pts, st.line(colour), Mark::LinePoints).label(label));
+    }
+    let mut panel = Panel::new(
+        "",
+        "loss probability",
+        "largest delay holding the funnel [s]",
+        series,
+    );
+    panel.y_range = Some(0.0..padded(0.0, hi).end);
+    Ok(FrontierFigure(panel))
+}
+
+/// `frontier.png`: a single panel.
+#[derive(Debug, Clone)]
+struct FrontierFigure(Panel);
+
+impl Figure for FrontierFigure {
+    fn stem(&self) -> String {
+        "frontier".into()
+    }
+
+    fn base_size(&self) -> (u32, u32) {
+        (1050, 750)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, st: &Style) -> Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        self.0.draw(root, st)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn scales_map_to_unit_interval() {
+        assert_eq!(Scale::Linear(0.0, 1.0).unit(0.25), Some(0.25));
+        assert_eq!(Scale::Linear(0.0, 1.0).unit(7.0), Some(1.0));
+        assert_eq!(Scale::Linear(0.0, 1.0).unit(f64::NAN), None);
+        let l = Scale::Log(1e-4, 1e-2);
+        assert!((l.unit(1e-3).unwrap_or(-1.0) - 0.5).abs() < 1e-12);
+        assert_eq!(l.unit(0.0), None);
+    }
+
+    #[test]
+    fn viridis_ends() {
+        assert_eq!(viridis(0.0), RGBColor(68, 1, 84));
+        assert_eq!(viridis(1.0), RGBColor(253, 231, 37));
+        assert_eq!(viridis(2.0), RGBColor(253, 231, 37));
+    }
+
+    #[test]
+    fn key_text_normalises_numbers() {
+        assert_eq!(key_text("5000.0"), "5000");
+        assert_eq!(key_text("0.5"), "0.5");
+        assert_eq!(key_text(""), "");
+        assert_eq!(key_text("fast"), "fast");
+    }
+}
