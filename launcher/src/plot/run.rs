@@ -108,13 +108,12 @@ fn time_range(t: &[f64]) -> std::ops::Range<f64> {
 fn errors_figure(trace: &Table, t: &[f64], st: &Style) -> Result<PanelFigure> {
     let sub = ['₁', '₂', '₃'];
     let mut panels = Vec::new();
-    for i in 0..3 {
+    for (i, s) in sub.into_iter().enumerate() {
         let n = i + 1;
         let c = columns(
             trace,
             &[&format!("s{n}"), &format!("lower{n}"), &format!("upper{n}")],
         )?;
-        let s = sub[i];
         panels.push(
             Panel::new(
                 &tag(i),

@@ -138,7 +138,7 @@ impl Style {
         self.font(26.0)
     }
 
-    /// Axis descriptions ("t [s]").
+    /// Axis descriptions (`t [s]`).
     pub fn label_font(&self) -> TextStyle<'static> {
         self.font(30.0)
     }
