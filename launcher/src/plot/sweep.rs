@@ -335,6 +335,7 @@ impl Figure for Heatmap {
             .label_style(st.tick_font())
             .axis_desc_style(st.label_font())
             .axis_style(BLACK.stroke_width(st.px(2.0)))
+            .set_all_tick_mark_size(st.px(8.0))
             .draw()?;
         let annotate = nx <= 12 && ny <= 12;
         for (i, col) in self.cells.iter().enumerate() {
@@ -391,6 +392,53 @@ impl Ranged for Cells {
     }
 }
 
+/// A logarithmic colour-bar axis from `.0` to `.1` (both > 0) whose ticks are round
+/// numbers 1, 2, 5 × 10^k, or every m × 10^k when the range spans less than a decade.
+#[derive(Debug, Clone, Copy)]
+struct LogBar(f64, f64);
+
+impl LogBar {
+    fn ticks(&self) -> Vec<f64> {
+        let (lo, hi) = (self.0, self.1);
+        let (k0, k1) = (lo.log10().floor() as i32, hi.log10().ceil() as i32);
+        let within = |ms: &[f64]| -> Vec<f64> {
+            (k0..=k1)
+                .flat_map(|k| ms.iter().map(move |m| m * 10f64.powi(k)))
+                .filter(|v| *v >= lo * (1.0 - 1e-9) && *v <= hi * (1.0 + 1e-9))
+                .collect()
+        };
+        let coarse = within(&[1.0, 2.0, 5.0]);
+        if coarse.len() >= 3 {
+            coarse
+        } else {
+            within(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0])
+        }
+    }
+}
+
+impl Ranged for LogBar {
+    type FormatOption = DefaultFormatting;
+    type ValueType = f64;
+
+    fn map(&self, v: &f64, limit: (i32, i32)) -> i32 {
+        let f = (v / self.0).ln() / (self.1 / self.0).ln();
+        let f = if f.is_finite() { f } else { 0.0 };
+        limit.0 + (f * f64::from(limit.1 - limit.0)).round() as i32
+    }
+
+    fn key_points<H: KeyPointHint>(&self, hint: H) -> Vec<f64> {
+        if hint.weight().allow_light_points() {
+            Vec::new()
+        } else {
+            self.ticks()
+        }
+    }
+
+    fn range(&self) -> Range<f64> {
+        self.0..self.1
+    }
+}
+
 /// Relative luminance of `c`, 0 (black) to 1 (white), to pick a readable text colour.
 fn luminance(c: RGBColor) -> f64 {
     (0.2126 * f64::from(c.0) + 0.7152 * f64::from(c.1) + 0.0722 * f64::from(c.2)) / 255.0
@@ -420,7 +468,7 @@ impl Heatmap {
                 let mut b = ChartBuilder::on(area);
                 builder(&mut b);
                 let mut c = b.build_cartesian_2d(0.0..1.0, r.clone())?;
-                bar_mesh(&mut c, st, &self.bar_desc)?;
+                bar_mesh(&mut c, st, &self.bar_desc, &tick)?;
                 c.draw_series((0..steps).map(|k| {
                     let (a, z) = (band(k), band(k + 1));
                     let col = viridis(self.scale.unit(0.5 * (a + z)).unwrap_or(0.0));
@@ -430,12 +478,13 @@ impl Heatmap {
             Scale::Log(lo, hi) => {
                 let mut b = ChartBuilder::on(area);
                 builder(&mut b);
-                let mut c = b.build_cartesian_2d(0.0..1.0, (lo..hi).log_scale())?;
-                bar_mesh(&mut c, st, &self.bar_desc)?;
+                let mut c = b.build_cartesian_2d(0.0..1.0, LogBar(lo, hi))?;
+                bar_mesh(&mut c, st, &self.bar_desc, &|v| format!("{v:.0e}"))?;
                 let ratio = (hi / lo).powf(1.0 / steps as f64);
+                // Both sides of a band from the same expression, so bands abut exactly.
+                let edge = |k: usize| lo * ratio.powi(k as i32);
                 c.draw_series((0..steps).map(|k| {
-                    let a = lo * ratio.powi(k as i32);
-                    let z = a * ratio;
+                    let (a, z) = (edge(k), edge(k + 1));
                     let col = viridis(self.scale.unit((a * z).sqrt()).unwrap_or(0.0));
                     Rectangle::new([(0.0, a), (1.0, z)], col.filled())
                 }))?;
@@ -449,6 +498,7 @@ fn bar_mesh<DB: DrawingBackend, Y: Ranged<ValueType = f64> + ValueFormatter<f64>
     c: &mut ChartContext<'_, DB, Cartesian2d<RangedCoordf64, Y>>,
     st: &Style,
     desc: &str,
+    fmt: &dyn Fn(&f64) -> String,
 ) -> Result<()>
 where
     DB::ErrorType: 'static,
@@ -458,7 +508,8 @@ where
         .disable_x_axis()
         .y_desc(desc)
         .y_labels(6)
-        .y_label_formatter(&tick)
+        .y_label_formatter(fmt)
+        .set_all_tick_mark_size(st.px(8.0))
         .label_style(st.tick_font())
         .axis_desc_style(st.label_font())
         .draw()?;
@@ -537,6 +588,17 @@ mod tests {
         let l = Scale::Log(1e-4, 1e-2);
         assert!((l.unit(1e-3).unwrap_or(-1.0) - 0.5).abs() < 1e-12);
         assert_eq!(l.unit(0.0), None);
+    }
+
+    #[test]
+    fn log_bar_ticks_are_round_and_inside() {
+        assert_eq!(
+            LogBar(1e-4, 1e-2).ticks(),
+            vec![1e-4, 2e-4, 5e-4, 1e-3, 2e-3, 5e-3, 1e-2]
+        );
+        let narrow = LogBar(4.5e-3, 1e-2).ticks();
+        assert_eq!(narrow.len(), 6, "{narrow:?}");
+        assert!(narrow.iter().all(|v| (4.5e-3..=1e-2).contains(v)));
     }
 
     #[test]
