@@ -242,10 +242,21 @@ fn heatmaps(grid: &Table) -> Result<Vec<Heatmap>> {
         }
         for (metric, vals) in METRICS.iter().zip(&values) {
             let mut cells = vec![vec![f64::NAN; losses.len()]; delays.len()];
+            let mut seen = vec![vec![false; losses.len()]; delays.len()];
             for &k in rows {
                 let i = delays.iter().position(|d| *d == delay[k]);
                 let j = losses.iter().position(|l| *l == loss[k]);
                 if let (Some(i), Some(j)) = (i, j) {
+                    if seen[i][j] && metric.stem == METRICS[0].stem {
+                        tracing::warn!(
+                            "{}: several rows for delay {} s, loss {}{}; the last one is drawn",
+                            grid.path().display(),
+                            delay[k],
+                            loss[k],
+                            suffix
+                        );
+                    }
+                    seen[i][j] = true;
                     cells[i][j] = vals[k];
                 }
             }
