@@ -3,11 +3,13 @@
 //! Runs murmur experiments: [`inprocess`] composes the plant and the controller in one
 //! process; [`network`] runs them as two processes over Zenoh; [`assemble`] joins the two
 //! sides' results; [`output`] writes a run's folder; [`report`] prints it against the
-//! paper; [`bench`](mod@bench) times both modes side by side.
+//! paper; [`bench`](mod@bench) times both modes side by side;
+//! [`plot`] draws a run's or a sweep's figures.
 
 pub mod assemble;
 pub mod bench;
 pub mod inprocess;
 pub mod network;
 pub mod output;
+pub mod plot;
 pub mod report;

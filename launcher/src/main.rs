@@ -64,6 +64,9 @@ enum Command {
         /// next to this executable].
         #[arg(long, value_name = "DIR", conflicts_with = "in_process")]
         bin_dir: Option<PathBuf>,
+        /// Skip the run's figures (otherwise drawn into OUT/figures/ as PNG and SVG).
+        #[arg(long)]
+        no_plot: bool,
     },
     /// Time the paper scenario and bench-1km, in-process and as two processes over
     /// Zenoh, and check that both give the same trace (use a release build).
@@ -83,6 +86,9 @@ enum Command {
         #[arg(long, value_name = "DIR")]
         bin_dir: Option<PathBuf>,
     },
+    /// Draw the figures of a run folder (trace.csv) or a sweep folder (grid.csv,
+    /// frontier.csv) into DIR/figures/.
+    Plot(murmur_launcher::plot::PlotArgs),
 }
 
 fn positive(name: &str, x: Option<f64>) -> Result<()> {
@@ -133,6 +139,7 @@ fn run() -> Result<()> {
             peer_timeout,
             timeout,
             bin_dir,
+            no_plot,
         } => {
             positive("--realtime", realtime)?;
             positive("--peer-timeout", peer_timeout)?;
@@ -160,13 +167,16 @@ fn run() -> Result<()> {
                     "wrote {}/trace.csv, summary.json, scenario.toml",
                     out.display()
                 );
+                if !no_plot {
+                    plot_figures(&out)?;
+                }
             } else {
                 let mut o = NetOptions::new(Binaries::locate(bin_dir.as_deref())?);
                 o.realtime = realtime;
                 o.peer_timeout = peer_timeout;
                 o.timeout = timeout.map(Duration::from_secs_f64);
                 o.progress = true;
-                run_networked(&s, &out, &o)?;
+                run_networked(&s, &out, &o, !no_plot)?;
             }
         }
         Command::Bench {
@@ -196,13 +206,14 @@ fn run() -> Result<()> {
                 bail!("a two-process trace differs from the in-process one");
             }
         }
+        Command::Plot(args) => murmur_launcher::plot::cmd_plot(&args)?,
     }
     Ok(())
 }
 
 /// The networked `murmur run`: spawn, wait, assemble, write, print; an error naming the
 /// failed process(es) after writing whatever exists.
-fn run_networked(s: &Scenario, out: &Path, o: &NetOptions) -> Result<()> {
+fn run_networked(s: &Scenario, out: &Path, o: &NetOptions, plot: bool) -> Result<()> {
     let net = network::run(s, out, o)?;
     let mut wrote = false;
     if let Ok(c) = &net.collected {
@@ -235,6 +246,14 @@ fn run_networked(s: &Scenario, out: &Path, o: &NetOptions) -> Result<()> {
         );
     }
     let problems = net.problems();
+    if wrote && plot {
+        match plot_figures(out) {
+            Err(e) if problems.is_empty() => return Err(e),
+            // A failed run's own error matters more than its figures.
+            Err(e) => eprintln!("warning: {e:#}"),
+            Ok(()) => {}
+        }
+    }
     if problems.is_empty() {
         return Ok(());
     }
@@ -256,4 +275,22 @@ fn run_networked(s: &Scenario, out: &Path, o: &NetOptions) -> Result<()> {
         }
     }
     bail!("{}", problems.join("; "))
+}
+
+/// Draw a written run's figures into `out/figures/` and say where they went. Called after
+/// the run's data is on disk, so a plotting error never loses a run.
+fn plot_figures(out: &Path) -> Result<()> {
+    let files = murmur_launcher::plot::plot_run(out, murmur_launcher::plot::Format::Both)
+        .with_context(|| {
+            format!(
+                "drawing the figures of {} (the run's data is written; --no-plot skips this)",
+                out.display()
+            )
+        })?;
+    println!(
+        "wrote {} figures to {}/figures/",
+        files.len(),
+        out.display()
+    );
+    Ok(())
 }

@@ -140,5 +140,35 @@ fn in_process_run_writes_its_folder_and_prints_the_tables() {
     assert_eq!(summary["samples"], 12_000);
     assert!(summary["links"]["sensor"]["zenoh_bytes"].is_null());
     assert!(out.join("scenario.toml").is_file());
+    // The run's figures are drawn by default, as PNG and SVG.
+    for f in ["fig2_path", "fig3_errors", "fig5_tau", "fig6_events"] {
+        for ext in ["png", "svg"] {
+            let p = out.join("figures").join(format!("{f}.{ext}"));
+            assert!(
+                std::fs::metadata(&p).unwrap().len() > 1000,
+                "{}",
+                p.display()
+            );
+        }
+    }
+    assert!(stdout.contains("figures to"), "{stdout}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn no_plot_skips_the_figures() {
+    let d = temp("noplot");
+    let out = d.join("run");
+    let o = murmur(&[
+        "run",
+        &paper(),
+        "--in-process",
+        "--no-plot",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "stderr:\n{}", stderr(&o));
+    assert!(out.join("trace.csv").is_file());
+    assert!(!out.join("figures").exists());
     let _ = std::fs::remove_dir_all(&d);
 }
