@@ -14,7 +14,9 @@
 //! A run *succeeds* when it simulated the whole horizon and the funnel held
 //! ([`succeeded`]); a run that leaves the funnel stops there.
 
+pub mod bandwidth;
 pub mod csvio;
+pub mod fit;
 pub mod pool;
 pub mod ranges;
 pub mod rules;
