@@ -20,6 +20,7 @@ pub mod fit;
 pub mod pool;
 pub mod ranges;
 pub mod rules;
+pub mod sweep;
 pub mod table;
 pub mod transport;
 
