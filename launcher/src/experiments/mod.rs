@@ -17,6 +17,7 @@
 pub mod bandwidth;
 pub mod csvio;
 pub mod fit;
+pub mod frontier;
 pub mod pool;
 pub mod ranges;
 pub mod rules;
