@@ -3,6 +3,7 @@
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use murmur_common::config::{LinkSpec, Scenario};
+use murmur_launcher::experiments::{bandwidth, frontier, sweep};
 use murmur_launcher::{inprocess, output, report};
 use std::path::PathBuf;
 
@@ -41,6 +42,13 @@ enum Command {
         #[arg(long)]
         seed: Option<u64>,
     },
+    /// Each trigger rule over each actuator channel preset: traffic, tracking, and the
+    /// slowest bit rate the traffic fits.
+    Bandwidth(bandwidth::BandwidthArgs),
+    /// A resumable grid of actuator-link delay × loss (× bit rate) × seeds.
+    Sweep(sweep::SweepArgs),
+    /// The largest actuator delay at which the funnel holds, per loss (× bit rate).
+    Frontier(frontier::FrontierArgs),
 }
 
 fn main() -> Result<()> {
@@ -83,6 +91,9 @@ fn main() -> Result<()> {
                 out.display()
             );
         }
+        Command::Bandwidth(args) => bandwidth::cmd_bandwidth(&args)?,
+        Command::Sweep(args) => sweep::cmd_sweep(&args)?,
+        Command::Frontier(args) => frontier::cmd_frontier(&args)?,
     }
     Ok(())
 }
