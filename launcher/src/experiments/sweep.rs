@@ -490,6 +490,89 @@ impl SweepDefinition {
     }
 }
 
+/// An exclusive claim on a sweep folder while a sweep writes into it: the file
+/// `DIR/sweep.lock` holding the process id, removed when dropped. A lock left by a
+/// process that no longer runs (killed or interrupted) is taken over; where that cannot be
+/// checked (no `/proc`), the message says to delete the file.
+#[derive(Debug)]
+pub struct FolderLock {
+    path: PathBuf,
+}
+
+impl FolderLock {
+    /// Claim `dir` (which must exist).
+    pub fn acquire(dir: &Path) -> Result<Self> {
+        let path = dir.join("sweep.lock");
+        for _ in 0..2 {
+            match std::fs::OpenOptions::new()
+                .write(true)
+                .create_new(true)
+                .open(&path)
+            {
+                Ok(mut f) => {
+                    use std::io::Write;
+                    writeln!(f, "{}", std::process::id())
+                        .with_context(|| format!("writing {}", path.display()))?;
+                    return Ok(Self { path });
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                    let holder = std::fs::read_to_string(&path).unwrap_or_default();
+                    let holder = holder.trim();
+                    let alive = holder.parse::<u32>().is_ok_and(process_runs);
+                    if alive {
+                        bail!(
+                            "{} is in use by another sweep (process {holder}, see {}); wait for it, or delete that file if no sweep is running",
+                            dir.display(),
+                            path.display()
+                        );
+                    }
+                    eprintln!(
+                        "note: taking over {} left by process {holder:?}, which no longer runs",
+                        path.display()
+                    );
+                    std::fs::remove_file(&path)
+                        .with_context(|| format!("removing the stale {}", path.display()))?;
+                }
+                Err(e) => {
+                    return Err(e).with_context(|| format!("creating {}", path.display()));
+                }
+            }
+        }
+        bail!(
+            "could not claim {} (another sweep keeps recreating {})",
+            dir.display(),
+            path.display()
+        )
+    }
+}
+
+impl Drop for FolderLock {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.path);
+    }
+}
+
+/// Whether process `pid` still runs: its `/proc` entry exists and is not a zombie. Where
+/// there is no `/proc`, every process is assumed to run (the lock is never taken over).
+fn process_runs(pid: u32) -> bool {
+    if !Path::new("/proc/self/stat").exists() {
+        return true;
+    }
+    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+        // The state follows the parenthesised command name: `pid (comm) S …`.
+        Ok(stat) => stat
+            .rsplit_once(')')
+            .and_then(|(_, rest)| rest.split_whitespace().next())
+            .is_none_or(|state| state != "Z" && state != "X"),
+        Err(_) => false,
+    }
+}
+
+/// Whether `name` is one of the files a sweep folder may hold before its `sweep.toml`.
+fn is_sweep_file(name: &std::ffi::OsStr) -> bool {
+    name == "sweep.lock"
+}
+
 /// Prepare the folder: create it with `record`, or check that it holds the same sweep.
 fn prepare_folder(dir: &Path, record: &SweepRecord) -> Result<()> {
     let toml_path = dir.join("sweep.toml");
@@ -531,7 +614,9 @@ fn prepare_folder(dir: &Path, record: &SweepRecord) -> Result<()> {
     }
     if dir.exists() {
         let mut entries = std::fs::read_dir(dir)
-            .with_context(|| format!("reading the folder {}", dir.display()))?;
+            .with_context(|| format!("reading the folder {}", dir.display()))?
+            .filter_map(|e| e.ok())
+            .filter(|e| !is_sweep_file(&e.file_name()));
         if entries.next().is_some() {
             bail!(
                 "{} is not empty and holds no sweep.toml, so it is not a sweep folder; use another --out",
@@ -632,6 +717,8 @@ pub fn cmd_sweep(args: &SweepArgs) -> Result<()> {
         sweep: def.clone(),
         scenario: base.clone(),
     };
+    create_dir(&args.out)?;
+    let _lock = FolderLock::acquire(&args.out)?;
     prepare_folder(&args.out, &record)?;
     let runs_path = args.out.join("runs.csv");
     let (mut runs_csv, mut rows, repair) = AppendCsv::open::<RunRow>(&runs_path, &RUNS_HEADER)?;
@@ -731,4 +818,102 @@ pub fn cmd_sweep(args: &SweepArgs) -> Result<()> {
         grid_path.display()
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn folder_lock_is_exclusive_released_and_taken_over_when_stale() {
+        let dir = tempfile::tempdir().unwrap();
+        let lock = FolderLock::acquire(dir.path()).unwrap();
+        let e = FolderLock::acquire(dir.path()).unwrap_err().to_string();
+        assert!(e.contains("in use by another sweep"), "{e}");
+        drop(lock);
+        assert!(!dir.path().join("sweep.lock").exists());
+        let again = FolderLock::acquire(dir.path()).unwrap();
+        drop(again);
+        if Path::new("/proc/self/stat").exists() {
+            assert!(process_runs(std::process::id()));
+            assert!(!process_runs(4_294_967));
+            // A pid above Linux's pid_max: a process that no longer runs.
+            std::fs::write(dir.path().join("sweep.lock"), "4294967\n").unwrap();
+            let taken = FolderLock::acquire(dir.path()).unwrap();
+            let holder = std::fs::read_to_string(dir.path().join("sweep.lock")).unwrap();
+            assert_eq!(holder.trim(), std::process::id().to_string());
+            drop(taken);
+        }
+    }
+
+    #[test]
+    fn grid_medians_use_successful_runs_for_mse_and_all_runs_for_events() {
+        let p = GridPoint {
+            link: LinkPoint {
+                distance: Distance::Delay(0.0),
+                loss: 0.0,
+                bitrate_bps: None,
+            },
+            delay_s: 0.0,
+            loss: 0.0,
+            bitrate_bps: None,
+            range_m: None,
+        };
+        let row = |success: bool, mse: f64, ratio: f64| RunRow {
+            delay_s: 0.0,
+            loss: 0.0,
+            bitrate_bps: None,
+            range_m: None,
+            seed_index: 0,
+            seed: 1,
+            status: if success {
+                RunStatus::Complete
+            } else {
+                RunStatus::FunnelViolation
+            },
+            success,
+            funnel_held: success,
+            violation_t_s: None,
+            violation_axis: None,
+            simulated_s: 1.0,
+            samples: 200,
+            events: 10,
+            event_ratio: ratio,
+            mse_s1: Some(mse),
+            mse_s2: Some(mse),
+            mse_s3: None,
+            min_inter_event_s: None,
+            mean_inter_event_s: None,
+            peak_tau_x: 0.0,
+            peak_tau_m: 0.0,
+            peak_tau_n: 0.0,
+            peak_roll_rad: 0.0,
+            act_offered: 10,
+            act_sent: 10,
+            act_lost: 0,
+            act_queue_dropped: 0,
+            act_delivered: 10,
+            act_stale_discarded: 0,
+            act_air_bits: 0,
+            act_mean_bps: 0.0,
+            act_peak_bps_1s: 0.0,
+            act_latency_mean_s: None,
+            transport: Transport::InProcess,
+        };
+        let runs = vec![
+            row(true, 1.0, 0.1),
+            row(true, 3.0, 0.2),
+            row(false, 100.0, 0.9),
+        ];
+        let mut other = p;
+        other.loss = 0.5;
+        let g = grid_rows(&[p, other], &runs);
+        assert_eq!(g[0].runs, 3);
+        assert_eq!(g[0].funnel_success_rate, Some(2.0 / 3.0));
+        assert_eq!(g[0].median_mse_s1, Some(2.0));
+        assert_eq!(g[0].median_mse_s3, None);
+        assert_eq!(g[0].median_event_ratio, Some(0.2));
+        assert_eq!((g[1].runs, g[1].funnel_success_rate), (0, None));
+        assert_eq!(g[1].median_event_ratio, None);
+    }
 }
