@@ -162,7 +162,7 @@ pub fn median(mut values: Vec<f64>) -> Option<f64> {
 pub fn progress_bar(len: u64, what: &str) -> ProgressBar {
     let bar = ProgressBar::new(len);
     if let Ok(style) = ProgressStyle::with_template(
-        "{msg} [{elapsed_precise}] {wide_bar} {pos}/{len} runs ({per_sec}, ETA {eta})",
+        "{msg} [{elapsed_precise}] {wide_bar} {pos}/{len} runs (ETA {eta})",
     ) {
         bar.set_style(style);
     }
