@@ -4,10 +4,12 @@
 //! process; [`network`] runs them as two processes over Zenoh; [`assemble`] joins the two
 //! sides' results; [`output`] writes a run's folder; [`report`] prints it against the
 //! paper; [`bench`](mod@bench) times both modes side by side;
-//! [`plot`] draws a run's or a sweep's figures.
+//! [`plot`] draws a run's or a sweep's figures; [`experiments`] runs many (bandwidth per rule,
+//! sweeps, delay frontiers).
 
 pub mod assemble;
 pub mod bench;
+pub mod experiments;
 pub mod inprocess;
 pub mod network;
 pub mod output;

@@ -3,6 +3,7 @@
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use murmur_common::config::{LinkSpec, Scenario};
+use murmur_launcher::experiments::{bandwidth, frontier, sweep};
 use murmur_launcher::network::{self, Binaries, NetOptions};
 use murmur_launcher::{bench, inprocess, output, report};
 use std::path::{Path, PathBuf};
@@ -89,6 +90,13 @@ enum Command {
     /// Draw the figures of a run folder (trace.csv) or a sweep folder (grid.csv,
     /// frontier.csv) into DIR/figures/.
     Plot(murmur_launcher::plot::PlotArgs),
+    /// Each trigger rule over each actuator channel preset: traffic, tracking, and the
+    /// slowest bit rate the traffic fits.
+    Bandwidth(bandwidth::BandwidthArgs),
+    /// A resumable grid of actuator-link delay × loss (× bit rate) × seeds.
+    Sweep(sweep::SweepArgs),
+    /// The largest actuator delay at which the funnel holds, per loss (× bit rate).
+    Frontier(frontier::FrontierArgs),
 }
 
 fn positive(name: &str, x: Option<f64>) -> Result<()> {
@@ -207,6 +215,9 @@ fn run() -> Result<()> {
             }
         }
         Command::Plot(args) => murmur_launcher::plot::cmd_plot(&args)?,
+        Command::Bandwidth(args) => bandwidth::cmd_bandwidth(&args)?,
+        Command::Sweep(args) => sweep::cmd_sweep(&args)?,
+        Command::Frontier(args) => frontier::cmd_frontier(&args)?,
     }
     Ok(())
 }
