@@ -5,7 +5,7 @@
 //! sides' results; [`output`] writes a run's folder; [`report`] prints it against the
 //! paper; [`bench`](mod@bench) times both modes side by side;
 //! [`plot`] draws a run's or a sweep's figures; [`experiments`] runs many (bandwidth per rule,
-//! sweeps, delay frontiers).
+//! sweeps, delay frontiers); [`provenance`] records what made each output folder.
 
 pub mod assemble;
 pub mod bench;
@@ -14,4 +14,5 @@ pub mod inprocess;
 pub mod network;
 pub mod output;
 pub mod plot;
+pub mod provenance;
 pub mod report;

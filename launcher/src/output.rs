@@ -63,5 +63,8 @@ pub fn write_run(dir: &Path, scenario: &Scenario, run: &Run) -> Result<(), Outpu
     writeln!(f).map_err(io(&summary_path))?;
     let scen = dir.join("scenario.toml");
     fs::write(&scen, scenario.to_toml()).map_err(io(&scen))?;
+    crate::provenance::Provenance::current(scenario.seed)
+        .write(dir)
+        .map_err(io(&dir.join("provenance.json")))?;
     Ok(())
 }

@@ -140,6 +140,13 @@ fn in_process_run_writes_its_folder_and_prints_the_tables() {
     assert_eq!(summary["samples"], 12_000);
     assert!(summary["links"]["sensor"]["zenoh_bytes"].is_null());
     assert!(out.join("scenario.toml").is_file());
+    let prov: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("provenance.json")).unwrap())
+            .unwrap();
+    assert_eq!(prov["murmur_version"], env!("CARGO_PKG_VERSION"));
+    assert!(prov["git_revision"].as_str().is_some_and(|r| !r.is_empty()));
+    assert_eq!(prov["seed"], summary_seed(&out));
+    assert!(prov["command"][1] == "run", "{prov}");
     // The run's figures are drawn by default, as PNG and SVG.
     for f in ["fig2_path", "fig3_errors", "fig5_tau", "fig6_events"] {
         for ext in ["png", "svg"] {
@@ -153,6 +160,13 @@ fn in_process_run_writes_its_folder_and_prints_the_tables() {
     }
     assert!(stdout.contains("figures to"), "{stdout}");
     let _ = std::fs::remove_dir_all(&d);
+}
+
+/// The seed of the scenario a run folder records.
+fn summary_seed(out: &Path) -> u64 {
+    let text = std::fs::read_to_string(out.join("scenario.toml")).unwrap();
+    let v: toml::Value = toml::from_str(&text).unwrap();
+    v["seed"].as_integer().unwrap() as u64
 }
 
 #[test]

@@ -294,6 +294,9 @@ pub fn cmd_bandwidth(args: &BandwidthArgs) -> Result<()> {
     csvio::write_csv(&csv, &BANDWIDTH_HEADER, &rows)?;
     let scen = args.out.join("scenario.toml");
     std::fs::write(&scen, base.to_toml()).with_context(|| format!("writing {}", scen.display()))?;
+    crate::provenance::Provenance::current(base.seed)
+        .write(&args.out)
+        .with_context(|| format!("writing {}/provenance.json", args.out.display()))?;
     println!(
         "scenario {}  ({} rules × {} channels; actuator link = channel, sensor link as in the scenario)",
         base.name,
@@ -304,7 +307,7 @@ pub fn cmd_bandwidth(args: &BandwidthArgs) -> Result<()> {
     println!(
         "fit noqueue: slowest rate at which no command waits for the channel; fit stable: slowest rate at which a FIFO backlog stays bounded (both from the run's send times and the channel's framing)"
     );
-    println!("wrote {} and scenario.toml", csv.display());
+    println!("wrote {}, scenario.toml and provenance.json", csv.display());
     Ok(())
 }
 

@@ -315,7 +315,16 @@ pub fn cmd_frontier(args: &FrontierArgs) -> Result<()> {
             0
         )
     );
-    println!("wrote {} and {}", path.display(), epath.display());
+    let scen = args.out.join("scenario.toml");
+    std::fs::write(&scen, base.to_toml()).with_context(|| format!("writing {}", scen.display()))?;
+    crate::provenance::Provenance::current(base.seed)
+        .write(&args.out)
+        .with_context(|| format!("writing {}/provenance.json", args.out.display()))?;
+    println!(
+        "wrote {}, {}, scenario.toml and provenance.json",
+        path.display(),
+        epath.display()
+    );
     Ok(())
 }
 

@@ -128,18 +128,9 @@ impl LinkPoint {
     }
 }
 
-/// The git revision of the working directory (`git rev-parse HEAD`), or `unknown`.
+/// The git revision murmur was built from ([`crate::provenance::GIT_REVISION`]).
 pub fn git_revision() -> String {
-    std::process::Command::new("git")
-        .args(["rev-parse", "HEAD"])
-        .stderr(std::process::Stdio::null())
-        .output()
-        .ok()
-        .filter(|o| o.status.success())
-        .and_then(|o| String::from_utf8(o.stdout).ok())
-        .map(|s| s.trim().to_string())
-        .filter(|s| !s.is_empty())
-        .unwrap_or_else(|| "unknown".to_string())
+    crate::provenance::GIT_REVISION.to_string()
 }
 
 /// The median of `values` (the mean of the two middle ones for an even count); `None`
