@@ -87,6 +87,30 @@ enum Command {
         #[arg(long, value_name = "DIR")]
         bin_dir: Option<PathBuf>,
     },
+    /// Assemble the outputs of murmur-plant and murmur-controller started by hand into
+    /// the run's folder, as `murmur run` does: DIR must hold plant.csv, plant.json,
+    /// controller.csv and controller.json (give both nodes `--out DIR`, or copy them
+    /// there from two hosts). Writes DIR/trace.csv, summary.json, scenario.toml and the
+    /// figures, and prints the tables.
+    Collect {
+        /// The folder holding both nodes' outputs.
+        dir: PathBuf,
+        /// The scenario both nodes ran (their -c/--config).
+        #[arg(short = 'c', long, value_name = "FILE")]
+        config: PathBuf,
+        /// The nodes' --channel, if they were given one.
+        #[arg(long, value_name = "PRESET")]
+        channel: Option<String>,
+        /// The nodes' --sensor-channel, if they were given one.
+        #[arg(long, value_name = "PRESET")]
+        sensor_channel: Option<String>,
+        /// The nodes' --seed, if they were given one.
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Skip the figures.
+        #[arg(long)]
+        no_plot: bool,
+    },
     /// Draw the figures of a run folder (trace.csv) or a sweep folder (grid.csv,
     /// frontier.csv) into DIR/figures/.
     Plot(murmur_launcher::plot::PlotArgs),
@@ -152,19 +176,7 @@ fn run() -> Result<()> {
             positive("--realtime", realtime)?;
             positive("--peer-timeout", peer_timeout)?;
             positive("--timeout", timeout)?;
-            let mut s = Scenario::from_file(&scenario)
-                .with_context(|| format!("loading {}", scenario.display()))?;
-            if let Some(p) = channel {
-                s.links.actuator = LinkSpec::from_preset(&p);
-            }
-            if let Some(p) = sensor_channel {
-                s.links.sensor = LinkSpec::from_preset(&p);
-            }
-            if let Some(seed) = seed {
-                s.seed = seed;
-            }
-            s.validate()
-                .context("the scenario with the command-line overrides")?;
+            let s = load_with_overrides(&scenario, channel, sensor_channel, seed)?;
             if in_process {
                 let run = inprocess::run(&s).context("starting the run")?;
                 output::write_run(&out, &s, &run)
@@ -212,6 +224,29 @@ fn run() -> Result<()> {
                 .any(|r| r.identical_traces != r.two_process.runs.len())
             {
                 bail!("a two-process trace differs from the in-process one");
+            }
+        }
+        Command::Collect {
+            dir,
+            config,
+            channel,
+            sensor_channel,
+            seed,
+            no_plot,
+        } => {
+            let s = load_with_overrides(&config, channel, sensor_channel, seed)?;
+            let c = network::collect(&s, &dir)
+                .with_context(|| format!("assembling the node outputs in {}", dir.display()))?;
+            output::write_run(&dir, &s, &c.run)
+                .with_context(|| format!("writing {}", dir.display()))?;
+            print!("{}", report::tracking_table(&c.run.summary));
+            print!("{}", report::bandwidth_table(&c.run.summary));
+            println!(
+                "wrote {}/trace.csv, summary.json, scenario.toml",
+                dir.display()
+            );
+            if !no_plot {
+                plot_figures(&dir)?;
             }
         }
         Command::Plot(args) => murmur_launcher::plot::cmd_plot(&args)?,
@@ -304,4 +339,26 @@ fn plot_figures(out: &Path) -> Result<()> {
         out.display()
     );
     Ok(())
+}
+
+/// The scenario at `path` with the command line's channel and seed overrides, validated.
+fn load_with_overrides(
+    path: &Path,
+    channel: Option<String>,
+    sensor_channel: Option<String>,
+    seed: Option<u64>,
+) -> Result<Scenario> {
+    let mut s = Scenario::from_file(path).with_context(|| format!("loading {}", path.display()))?;
+    if let Some(p) = channel {
+        s.links.actuator = LinkSpec::from_preset(&p);
+    }
+    if let Some(p) = sensor_channel {
+        s.links.sensor = LinkSpec::from_preset(&p);
+    }
+    if let Some(seed) = seed {
+        s.seed = seed;
+    }
+    s.validate()
+        .context("the scenario with the command-line overrides")?;
+    Ok(s)
 }
