@@ -1080,7 +1080,10 @@ mod tests {
         pa.run_id = run_id.clone();
         pa.peer_timeout = 10.0;
         let mut ca = pa.clone();
-        ca.listen = Vec::new();
+        // The controller listens too, so the garbage tap below reaches it directly rather
+        // than through the plant's brokering (which can lag under load).
+        let tap_port = free_port();
+        ca.listen = vec![format!("tcp/127.0.0.1:{tap_port}")];
         ca.connect = vec![format!("tcp/127.0.0.1:{port}")];
 
         let plant = std::thread::spawn(move || {
@@ -1128,7 +1131,7 @@ mod tests {
         // Garbage on both of the controller's inputs, from a third session.
         let keys = Keys::new(run_id).unwrap();
         let mut cfg = NodeArgs::new("unused.toml");
-        cfg.connect = vec![format!("tcp/127.0.0.1:{port}")];
+        cfg.connect = vec![format!("tcp/127.0.0.1:{tap_port}")];
         cfg.no_multicast_scouting = true;
         let tap = zenoh::open(zenoh_config(&cfg).unwrap()).wait().unwrap();
         let deadline = Instant::now() + Duration::from_secs(10);

@@ -38,16 +38,8 @@ enum Command {
         /// also leave plant.csv/json, controller.csv/json and the nodes' logs there).
         #[arg(short, long, default_value = "out/run")]
         out: PathBuf,
-        /// Channel preset of the actuator link (controller → plant), overriding the
-        /// scenario: ideal, whoi-fsk80, whoi-psk5000, nanomodem, sonardyne-9000, desert-ge.
-        #[arg(long, value_name = "PRESET")]
-        channel: Option<String>,
-        /// Channel preset of the sensor link (plant → controller), overriding the scenario.
-        #[arg(long, value_name = "PRESET")]
-        sensor_channel: Option<String>,
-        /// Seed of the channel's random draws, overriding the scenario's.
-        #[arg(long)]
-        seed: Option<u64>,
+        #[command(flatten)]
+        overrides: Overrides,
         /// Pace the plant at FACTOR times real time (1 without a value; write
         /// --realtime=F before the scenario). Never changes results.
         #[arg(long, value_name = "FACTOR", num_args = 0..=1, default_missing_value = "1",
@@ -98,15 +90,9 @@ enum Command {
         /// The scenario both nodes ran (their -c/--config).
         #[arg(short = 'c', long, value_name = "FILE")]
         config: PathBuf,
-        /// The nodes' --channel, if they were given one.
-        #[arg(long, value_name = "PRESET")]
-        channel: Option<String>,
-        /// The nodes' --sensor-channel, if they were given one.
-        #[arg(long, value_name = "PRESET")]
-        sensor_channel: Option<String>,
-        /// The nodes' --seed, if they were given one.
-        #[arg(long)]
-        seed: Option<u64>,
+        /// The overrides the nodes were given, if any.
+        #[command(flatten)]
+        overrides: Overrides,
         /// Skip the figures.
         #[arg(long)]
         no_plot: bool,
@@ -121,6 +107,21 @@ enum Command {
     Sweep(sweep::SweepArgs),
     /// The largest actuator delay at which the funnel holds, per loss (× bit rate).
     Frontier(frontier::FrontierArgs),
+}
+
+/// Command-line overrides of a scenario's links and seed.
+#[derive(clap::Args, Debug)]
+struct Overrides {
+    /// Channel preset of the actuator link (controller → plant), overriding the
+    /// scenario: ideal, whoi-fsk80, whoi-psk5000, nanomodem, sonardyne-9000, desert-ge.
+    #[arg(long, value_name = "PRESET")]
+    channel: Option<String>,
+    /// Channel preset of the sensor link (plant → controller), overriding the scenario.
+    #[arg(long, value_name = "PRESET")]
+    sensor_channel: Option<String>,
+    /// Seed of the channel's random draws, overriding the scenario's.
+    #[arg(long)]
+    seed: Option<u64>,
 }
 
 fn positive(name: &str, x: Option<f64>) -> Result<()> {
@@ -164,9 +165,7 @@ fn run() -> Result<()> {
             scenario,
             in_process,
             out,
-            channel,
-            sensor_channel,
-            seed,
+            overrides,
             realtime,
             peer_timeout,
             timeout,
@@ -176,7 +175,7 @@ fn run() -> Result<()> {
             positive("--realtime", realtime)?;
             positive("--peer-timeout", peer_timeout)?;
             positive("--timeout", timeout)?;
-            let s = load_with_overrides(&scenario, channel, sensor_channel, seed)?;
+            let s = load_with_overrides(&scenario, overrides)?;
             if in_process {
                 let run = inprocess::run(&s).context("starting the run")?;
                 output::write_run(&out, &s, &run)
@@ -229,12 +228,10 @@ fn run() -> Result<()> {
         Command::Collect {
             dir,
             config,
-            channel,
-            sensor_channel,
-            seed,
+            overrides,
             no_plot,
         } => {
-            let s = load_with_overrides(&config, channel, sensor_channel, seed)?;
+            let s = load_with_overrides(&config, overrides)?;
             let c = network::collect(&s, &dir)
                 .with_context(|| format!("assembling the node outputs in {}", dir.display()))?;
             output::write_run(&dir, &s, &c.run)
@@ -342,20 +339,15 @@ fn plot_figures(out: &Path) -> Result<()> {
 }
 
 /// The scenario at `path` with the command line's channel and seed overrides, validated.
-fn load_with_overrides(
-    path: &Path,
-    channel: Option<String>,
-    sensor_channel: Option<String>,
-    seed: Option<u64>,
-) -> Result<Scenario> {
+fn load_with_overrides(path: &Path, o: Overrides) -> Result<Scenario> {
     let mut s = Scenario::from_file(path).with_context(|| format!("loading {}", path.display()))?;
-    if let Some(p) = channel {
+    if let Some(p) = o.channel {
         s.links.actuator = LinkSpec::from_preset(&p);
     }
-    if let Some(p) = sensor_channel {
+    if let Some(p) = o.sensor_channel {
         s.links.sensor = LinkSpec::from_preset(&p);
     }
-    if let Some(seed) = seed {
+    if let Some(seed) = o.seed {
         s.seed = seed;
     }
     s.validate()

@@ -47,6 +47,18 @@ impl Provenance {
     }
 }
 
+/// Record what made the experiment folder `dir`: `scenario.toml` (the scenario as used)
+/// and `provenance.json`.
+pub fn record(dir: &Path, scenario: &murmur_common::config::Scenario) -> anyhow::Result<()> {
+    use anyhow::Context;
+    let scen = dir.join("scenario.toml");
+    std::fs::write(&scen, scenario.to_toml())
+        .with_context(|| format!("writing {}", scen.display()))?;
+    Provenance::current(scenario.seed)
+        .write(dir)
+        .with_context(|| format!("writing {}/provenance.json", dir.display()))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

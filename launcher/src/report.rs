@@ -158,6 +158,12 @@ pub fn bandwidth_table(s: &Summary) -> String {
     );
     row(
         &mut o,
+        "unsent / in flight at the end",
+        format!("{}/{}", a.report.stats.unsent, a.report.stats.in_flight),
+        format!("{}/{}", b.report.stats.unsent, b.report.stats.in_flight),
+    );
+    row(
+        &mut o,
         "stale discarded",
         n(a.stale_discarded),
         n(b.stale_discarded),

@@ -292,11 +292,7 @@ pub fn cmd_bandwidth(args: &BandwidthArgs) -> Result<()> {
     let rows: Vec<BandwidthRow> = rows.into_iter().flatten().collect();
     let csv = args.out.join("bandwidth.csv");
     csvio::write_csv(&csv, &BANDWIDTH_HEADER, &rows)?;
-    let scen = args.out.join("scenario.toml");
-    std::fs::write(&scen, base.to_toml()).with_context(|| format!("writing {}", scen.display()))?;
-    crate::provenance::Provenance::current(base.seed)
-        .write(&args.out)
-        .with_context(|| format!("writing {}/provenance.json", args.out.display()))?;
+    crate::provenance::record(&args.out, &base)?;
     println!(
         "scenario {}  ({} rules × {} channels; actuator link = channel, sensor link as in the scenario)",
         base.name,

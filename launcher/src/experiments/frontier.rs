@@ -315,11 +315,7 @@ pub fn cmd_frontier(args: &FrontierArgs) -> Result<()> {
             0
         )
     );
-    let scen = args.out.join("scenario.toml");
-    std::fs::write(&scen, base.to_toml()).with_context(|| format!("writing {}", scen.display()))?;
-    crate::provenance::Provenance::current(base.seed)
-        .write(&args.out)
-        .with_context(|| format!("writing {}/provenance.json", args.out.display()))?;
+    crate::provenance::record(&args.out, &base)?;
     println!(
         "wrote {}, {}, scenario.toml and provenance.json",
         path.display(),
