@@ -97,6 +97,12 @@ enum Command {
         #[arg(long)]
         no_plot: bool,
     },
+    /// Print the tracking and bandwidth tables of a run folder again, from its
+    /// summary.json alone.
+    Report {
+        /// A run folder (as written by `murmur run` or `murmur collect`).
+        dir: PathBuf,
+    },
     /// Draw the figures of a run folder (trace.csv) or a sweep folder (grid.csv,
     /// frontier.csv) into DIR/figures/.
     Plot(murmur_launcher::plot::PlotArgs),
@@ -245,6 +251,15 @@ fn run() -> Result<()> {
             if !no_plot {
                 plot_figures(&dir)?;
             }
+        }
+        Command::Report { dir } => {
+            let path = dir.join("summary.json");
+            let text = std::fs::read_to_string(&path)
+                .with_context(|| format!("reading {}", path.display()))?;
+            let summary: murmur_common::trace::Summary = serde_json::from_str(&text)
+                .with_context(|| format!("parsing {}", path.display()))?;
+            print!("{}", report::tracking_table(&summary));
+            print!("{}", report::bandwidth_table(&summary));
         }
         Command::Plot(args) => murmur_launcher::plot::cmd_plot(&args)?,
         Command::Bandwidth(args) => bandwidth::cmd_bandwidth(&args)?,

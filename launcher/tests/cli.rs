@@ -159,6 +159,15 @@ fn in_process_run_writes_its_folder_and_prints_the_tables() {
         }
     }
     assert!(stdout.contains("figures to"), "{stdout}");
+    // The folder alone regenerates the tables, exactly as the run printed them.
+    let r = murmur(&["report", out.to_str().unwrap()]);
+    assert!(r.status.success(), "stderr:\n{}", stderr(&r));
+    let tables = String::from_utf8_lossy(&r.stdout);
+    assert!(!tables.is_empty());
+    assert!(
+        stdout.starts_with(tables.as_ref()),
+        "report:\n{tables}\nrun:\n{stdout}"
+    );
     let _ = std::fs::remove_dir_all(&d);
 }
 
