@@ -223,6 +223,9 @@ pub fn cmd_frontier(args: &FrontierArgs) -> Result<()> {
     let seeds: Vec<u32> = (0..args.seeds).collect();
     let mut rows = Vec::new();
     let mut evals = Vec::new();
+    let path = args.out.join("frontier.csv");
+    let epath = args.out.join("frontier_evaluations.csv");
+    crate::provenance::record(&args.out, &base)?;
     for (k, (loss, bitrate)) in pairs.iter().enumerate() {
         let oracle = |delay: f64| -> Result<f64> {
             let point = LinkPoint {
@@ -276,11 +279,12 @@ pub fn cmd_frontier(args: &FrontierArgs) -> Result<()> {
             seeds: args.seeds,
             success_rate_at_max: b.success_rate,
         });
+        // Rewritten after every pair, so an interrupted frontier keeps what it found.
+        csvio::write_csv(&path, &FRONTIER_HEADER, &rows)?;
+        csvio::write_csv(&epath, &EVALUATIONS_HEADER, &evals)?;
     }
     bar.finish_and_clear();
-    let path = args.out.join("frontier.csv");
     csvio::write_csv(&path, &FRONTIER_HEADER, &rows)?;
-    let epath = args.out.join("frontier_evaluations.csv");
     csvio::write_csv(&epath, &EVALUATIONS_HEADER, &evals)?;
     let body: Vec<Vec<String>> = rows
         .iter()
@@ -315,7 +319,6 @@ pub fn cmd_frontier(args: &FrontierArgs) -> Result<()> {
             0
         )
     );
-    crate::provenance::record(&args.out, &base)?;
     println!(
         "wrote {}, {}, scenario.toml and provenance.json",
         path.display(),
