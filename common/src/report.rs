@@ -68,4 +68,9 @@ pub struct SideReport {
     /// The trigger rule (controller only).
     #[serde(default)]
     pub trigger: Option<String>,
+    /// [`wire::fingerprint`](crate::wire::fingerprint) of the effective scenario's TOML
+    /// the node ran (null in-process), so that assembling its outputs with another
+    /// scenario is refused.
+    #[serde(default)]
+    pub scenario_hash: Option<u64>,
 }

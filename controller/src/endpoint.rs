@@ -264,6 +264,7 @@ impl ControllerEndpoint {
             zenoh_bytes,
             rejects: Default::default(),
             trigger: Some(self.trigger_name()),
+            scenario_hash: None,
         }
     }
 

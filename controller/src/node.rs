@@ -105,7 +105,7 @@ pub fn run(args: &ControllerArgs) -> Result<Exit, NodeError> {
             (Exit::Complete, Some(*e), false)
         }
     };
-    let written = driver.write(&out);
+    let written = driver.write(&out, loaded.hash);
     if linger
         && !driver
             .node
@@ -244,8 +244,9 @@ impl Driver {
         }
     }
 
-    fn write(&mut self, dir: &std::path::Path) -> Result<(), NetError> {
+    fn write(&mut self, dir: &std::path::Path, scenario_hash: u64) -> Result<(), NetError> {
         let mut report = self.ctl.report(Some(self.node.link_bytes()));
+        report.scenario_hash = Some(scenario_hash);
         report.rejects = net::rejects_by_name(self.node.rejects());
         net::write_csv(&dir.join("controller.csv"), self.ctl.rows())?;
         net::write_json(&dir.join("controller.json"), &report)

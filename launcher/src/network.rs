@@ -315,6 +315,19 @@ pub fn collect(s: &Scenario, dir: &Path) -> Result<Collected> {
     let ctl_rows: Vec<ControllerRow> = read_csv(&dir.join("controller.csv"))?;
     let plant: SideReport = read_json(&dir.join("plant.json"))?;
     let controller: SideReport = read_json(&dir.join("controller.json"))?;
+    let want = murmur_common::wire::fingerprint(s.to_toml().as_bytes());
+    for (file, r) in [("plant.json", &plant), ("controller.json", &controller)] {
+        if let Some(got) = r.scenario_hash {
+            if got != want {
+                bail!(
+                    "{}: written for another scenario (hash {got:#018x}, not {want:#018x}); \
+                     give the scenario and the --channel, --sensor-channel and --seed the \
+                     nodes ran with",
+                    dir.join(file).display()
+                );
+            }
+        }
+    }
     let run = assemble(s, &plant_rows, &ctl_rows, &plant, &controller);
     Ok(Collected {
         run,

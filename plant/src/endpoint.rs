@@ -337,6 +337,7 @@ impl PlantEndpoint {
             zenoh_bytes,
             rejects: Default::default(),
             trigger: None,
+            scenario_hash: None,
         }
     }
 

@@ -126,7 +126,7 @@ pub fn run(args: &PlantArgs) -> Result<Exit, NodeError> {
             (Exit::Complete, Some(*e), false)
         }
     };
-    let written = driver.write(&out);
+    let written = driver.write(&out, loaded.hash);
     if ack && written.is_ok() {
         driver.await_ack();
     }
@@ -326,8 +326,9 @@ impl Driver {
         }
     }
 
-    fn write(&mut self, dir: &std::path::Path) -> Result<(), NetError> {
+    fn write(&mut self, dir: &std::path::Path, scenario_hash: u64) -> Result<(), NetError> {
         let mut report = self.plant.report(Some(self.node.link_bytes()));
+        report.scenario_hash = Some(scenario_hash);
         report.rejects = net::rejects_by_name(self.node.rejects());
         let csv: PathBuf = dir.join("plant.csv");
         net::write_csv(&csv, self.plant.rows())?;

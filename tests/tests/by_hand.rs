@@ -1,6 +1,7 @@
 //! The README's by-hand recipe: start `murmur-plant` (listening) and `murmur-controller`
 //! (connecting) as two separate commands, then `murmur collect` their folder. The result
-//! equals the in-process run of the same scenario, and bad input to `collect` is named.
+//! equals the in-process run of the same scenario; `collect` refuses another scenario than
+//! the nodes ran, and names missing files.
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // tests may panic
 
@@ -61,6 +62,24 @@ fn nodes_started_by_hand_then_collected_equal_the_in_process_run() {
     assert!(stdout.contains("status complete"), "{stdout}");
     assert!(stdout.contains("bytes handed to Zenoh"), "{stdout}");
     assert_same_run("collected by hand", &read_run_files(&out), &want);
+
+    // Collecting with another scenario than the nodes ran (here another seed) is refused.
+    let o = Command::new(bin("murmur"))
+        .args([
+            "collect",
+            out.to_str().unwrap(),
+            "-c",
+            cfg.to_str().unwrap(),
+        ])
+        .args(["--seed", "99", "--no-plot"])
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(
+        e.contains("plant.json") && e.contains("another scenario"),
+        "{e}"
+    );
 
     // A folder without the node outputs is named in the error.
     let empty = tmp.sub("empty");
