@@ -184,17 +184,7 @@ fn run() -> Result<()> {
             let s = load_with_overrides(&scenario, overrides)?;
             if in_process {
                 let run = inprocess::run(&s).context("starting the run")?;
-                output::write_run(&out, &s, &run)
-                    .with_context(|| format!("writing {}", out.display()))?;
-                print!("{}", report::tracking_table(&run.summary));
-                print!("{}", report::bandwidth_table(&run.summary));
-                println!(
-                    "wrote {}/trace.csv, summary.json, scenario.toml",
-                    out.display()
-                );
-                if !no_plot {
-                    plot_figures(&out)?;
-                }
+                write_and_report(&out, &s, &run, !no_plot)?;
             } else {
                 let mut o = NetOptions::new(Binaries::locate(bin_dir.as_deref())?);
                 o.realtime = realtime;
@@ -240,17 +230,7 @@ fn run() -> Result<()> {
             let s = load_with_overrides(&config, overrides)?;
             let c = network::collect(&s, &dir)
                 .with_context(|| format!("assembling the node outputs in {}", dir.display()))?;
-            output::write_run(&dir, &s, &c.run)
-                .with_context(|| format!("writing {}", dir.display()))?;
-            print!("{}", report::tracking_table(&c.run.summary));
-            print!("{}", report::bandwidth_table(&c.run.summary));
-            println!(
-                "wrote {}/trace.csv, summary.json, scenario.toml",
-                dir.display()
-            );
-            if !no_plot {
-                plot_figures(&dir)?;
-            }
+            write_and_report(&dir, &s, &c.run, !no_plot)?;
         }
         Command::Report { dir } => {
             let path = dir.join("summary.json");
@@ -333,6 +313,26 @@ fn run_networked(s: &Scenario, out: &Path, o: &NetOptions, plot: bool) -> Result
         }
     }
     bail!("{}", problems.join("; "))
+}
+
+/// Write a run's folder, print its tables, and draw its figures if `plot`.
+fn write_and_report(
+    out: &Path,
+    s: &Scenario,
+    run: &murmur_launcher::assemble::Run,
+    plot: bool,
+) -> Result<()> {
+    output::write_run(out, s, run).with_context(|| format!("writing {}", out.display()))?;
+    print!("{}", report::tracking_table(&run.summary));
+    print!("{}", report::bandwidth_table(&run.summary));
+    println!(
+        "wrote {}/trace.csv, summary.json, scenario.toml, provenance.json",
+        out.display()
+    );
+    if plot {
+        plot_figures(out)?;
+    }
+    Ok(())
 }
 
 /// Draw a written run's figures into `out/figures/` and say where they went. Called after
