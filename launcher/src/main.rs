@@ -255,11 +255,8 @@ fn run_networked(s: &Scenario, out: &Path, o: &NetOptions, plot: bool) -> Result
     let net = network::run(s, out, o)?;
     let mut wrote = false;
     if let Ok(c) = &net.collected {
-        output::write_run(out, &net.scenario, &c.run)
-            .with_context(|| format!("writing {}", out.display()))?;
+        write_and_report(out, &net.scenario, &c.run, false)?;
         wrote = true;
-        print!("{}", report::tracking_table(&c.run.summary));
-        print!("{}", report::bandwidth_table(&c.run.summary));
         for (role, rejects) in c.rejects() {
             let kinds: Vec<String> = rejects
                 .iter()
@@ -277,12 +274,10 @@ fn run_networked(s: &Scenario, out: &Path, o: &NetOptions, plot: bool) -> Result
         net.plant,
         net.controller
     );
-    if wrote {
-        println!(
-            "wrote {}/trace.csv, summary.json, scenario.toml (and plant.*, controller.*, *.log)",
-            out.display()
-        );
-    }
+    println!(
+        "the nodes' own outputs and logs: {}/plant.*, controller.*, *.log",
+        out.display()
+    );
     let problems = net.problems();
     if wrote && plot {
         match plot_figures(out) {

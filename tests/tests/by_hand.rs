@@ -7,10 +7,23 @@
 
 use murmur_common::keys::Role;
 use murmur_tests::*;
-use std::process::Command;
+use std::path::Path;
+use std::process::{Command, Output};
 use std::time::Duration;
 
 const RUN_TIMEOUT: Duration = Duration::from_secs(300);
+
+/// `murmur collect DIR -c CFG EXTRA…`.
+fn collect(dir: &Path, cfg: &Path, extra: &[&str]) -> Output {
+    Command::new(bin("murmur"))
+        .arg("collect")
+        .arg(dir)
+        .arg("-c")
+        .arg(cfg)
+        .args(extra)
+        .output()
+        .unwrap()
+}
 
 #[test]
 fn nodes_started_by_hand_then_collected_equal_the_in_process_run() {
@@ -43,16 +56,7 @@ fn nodes_started_by_hand_then_collected_equal_the_in_process_run() {
         assert!(st.success(), "a node failed ({st}):\n{}", p.log_tail(30));
     }
 
-    let o = Command::new(bin("murmur"))
-        .args([
-            "collect",
-            out.to_str().unwrap(),
-            "-c",
-            cfg.to_str().unwrap(),
-        ])
-        .arg("--no-plot")
-        .output()
-        .unwrap();
+    let o = collect(&out, &cfg, &["--no-plot"]);
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(
         o.status.success(),
@@ -64,16 +68,7 @@ fn nodes_started_by_hand_then_collected_equal_the_in_process_run() {
     assert_same_run("collected by hand", &read_run_files(&out), &want);
 
     // Collecting with another scenario than the nodes ran (here another seed) is refused.
-    let o = Command::new(bin("murmur"))
-        .args([
-            "collect",
-            out.to_str().unwrap(),
-            "-c",
-            cfg.to_str().unwrap(),
-        ])
-        .args(["--seed", "99", "--no-plot"])
-        .output()
-        .unwrap();
+    let o = collect(&out, &cfg, &["--seed", "99", "--no-plot"]);
     let e = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{e}");
     assert!(
@@ -83,15 +78,7 @@ fn nodes_started_by_hand_then_collected_equal_the_in_process_run() {
 
     // A folder without the node outputs is named in the error.
     let empty = tmp.sub("empty");
-    let o = Command::new(bin("murmur"))
-        .args([
-            "collect",
-            empty.to_str().unwrap(),
-            "-c",
-            cfg.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
+    let o = collect(&empty, &cfg, &[]);
     let e = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{e}");
     assert!(e.contains("plant.csv"), "{e}");

@@ -284,8 +284,6 @@ pub fn cmd_frontier(args: &FrontierArgs) -> Result<()> {
         csvio::write_csv(&epath, &EVALUATIONS_HEADER, &evals)?;
     }
     bar.finish_and_clear();
-    csvio::write_csv(&path, &FRONTIER_HEADER, &rows)?;
-    csvio::write_csv(&epath, &EVALUATIONS_HEADER, &evals)?;
     let body: Vec<Vec<String>> = rows
         .iter()
         .map(|r| {

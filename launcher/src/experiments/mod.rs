@@ -128,11 +128,6 @@ impl LinkPoint {
     }
 }
 
-/// The git revision murmur was built from ([`crate::provenance::GIT_REVISION`]).
-pub fn git_revision() -> String {
-    crate::provenance::GIT_REVISION.to_string()
-}
-
 /// The median of `values` (the mean of the two middle ones for an even count); `None`
 /// when empty.
 pub fn median(mut values: Vec<f64>) -> Option<f64> {

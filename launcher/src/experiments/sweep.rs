@@ -36,8 +36,8 @@ use super::pool::{default_jobs, parse_jobs, run_jobs};
 use super::ranges::{parse_list, parse_range};
 use super::table::{opt, opt_e, render};
 use super::{
-    actuator_link, create_dir, git_revision, load_scenario, median, progress_bar, succeeded,
-    Distance, LinkPoint, Transport, BITRATE_DOMAIN, DELAY_DOMAIN, LOSS_DOMAIN, RANGE_DOMAIN,
+    actuator_link, create_dir, load_scenario, median, progress_bar, succeeded, Distance, LinkPoint,
+    Transport, BITRATE_DOMAIN, DELAY_DOMAIN, LOSS_DOMAIN, RANGE_DOMAIN,
 };
 use anyhow::{bail, Context, Result};
 use murmur_common::config::Scenario;
@@ -704,8 +704,8 @@ pub fn cmd_sweep(args: &SweepArgs) -> Result<()> {
             .with_context(|| format!("grid point delay {} s, loss {}", p.delay_s, p.loss))?;
     }
     let record = SweepRecord {
-        murmur_version: env!("CARGO_PKG_VERSION").to_string(),
-        git_revision: git_revision(),
+        murmur_version: crate::provenance::MURMUR_VERSION.to_string(),
+        git_revision: crate::provenance::GIT_REVISION.to_string(),
         scenario_file: args.scenario.display().to_string(),
         options: SweepOptions {
             delay: args.delay.clone(),
