@@ -1,0 +1,379 @@
+//! The scenario configuration: one TOML file describes a whole experiment.
+//!
+//! Every table uses `deny_unknown_fields`, so a misspelt key is an error, and
+//! [`Scenario::validate`] checks every value, naming the field and the allowed range.
+//! `scenarios/paper.toml` is the paper's Section 4.
+
+mod controller;
+mod links;
+mod time;
+mod trigger;
+mod validator;
+mod vehicle;
+
+pub use controller::{
+    AdaptationConfig, BetaInit, ControllerConfig, ControllerUpdate, PerformanceConfig, RbfConfig,
+    RbfInput,
+};
+pub use links::{LinkId, LinkSpec, LinksConfig};
+pub use time::TimeConfig;
+pub use trigger::{TriggerConfig, TriggerRule};
+pub use vehicle::{InitialConfig, VehicleConfig};
+
+use crate::channel::LinkConfig;
+use crate::funnel::Funnel;
+use crate::reference::Reference;
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::path::Path;
+use validator::Validator;
+
+/// A configuration problem: the field (dotted TOML path) and what is wrong with it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FieldError {
+    /// Dotted path of the offending field, e.g. `controller.performance.delta_1[2]`.
+    pub field: String,
+    /// What is allowed, and what was found.
+    pub message: String,
+}
+
+impl fmt::Display for FieldError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}: {}", self.field, self.message)
+    }
+}
+
+/// Why a scenario could not be loaded.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error("cannot read scenario file {path}: {source}")]
+    Io {
+        /// The path given.
+        path: String,
+        /// The underlying error.
+        source: std::io::Error,
+    },
+    /// The TOML is malformed or has unknown or mistyped fields.
+    #[error("invalid scenario TOML: {0}")]
+    Parse(#[from] toml::de::Error),
+    /// One or more values are out of range.
+    #[error("invalid scenario:\n{}", .0.iter().map(|e| format!("  - {e}")).collect::<Vec<_>>().join("\n"))]
+    Invalid(Vec<FieldError>),
+}
+
+impl ConfigError {
+    /// The field errors, if this is a validation error.
+    pub fn fields(&self) -> &[FieldError] {
+        match self {
+            ConfigError::Invalid(v) => v,
+            _ => &[],
+        }
+    }
+}
+
+/// A complete experiment: vehicle, reference, initial state, controller, trigger and time.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// A short name, used in reports.
+    pub name: String,
+    /// Seed of every random draw of the run (channel loss, jitter).
+    #[serde(default)]
+    pub seed: u64,
+    /// Sample time, horizon, plant step, steady-state window.
+    pub time: TimeConfig,
+    /// Vehicle parameter set and per-field overrides.
+    #[serde(default)]
+    pub vehicle: VehicleConfig,
+    /// The desired trajectory η_d(t).
+    #[serde(default)]
+    pub reference: Reference,
+    /// The plant state at t = 0.
+    pub initial: InitialConfig,
+    /// Every gain and design constant of the control law.
+    pub controller: ControllerConfig,
+    /// The event-triggering rule.
+    #[serde(default)]
+    pub trigger: TriggerConfig,
+    /// The acoustic channel of each link (default: both ideal).
+    #[serde(default)]
+    pub links: LinksConfig,
+}
+
+impl Scenario {
+    /// Parse and validate a scenario from TOML text.
+    pub fn from_toml_str(text: &str) -> Result<Self, ConfigError> {
+        let s: Scenario = toml::from_str(text)?;
+        s.validate()?;
+        Ok(s)
+    }
+
+    /// Read, parse and validate a scenario file.
+    pub fn from_file(path: impl AsRef<Path>) -> Result<Self, ConfigError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
+        Self::from_toml_str(&text)
+    }
+
+    /// The scenario as TOML (written into every output folder).
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(self)
+            .unwrap_or_else(|e| format!("# cannot serialise scenario: {e}\n"))
+    }
+
+    /// The resolved channel configuration of one link.
+    pub fn link(&self, id: LinkId) -> Result<LinkConfig, FieldError> {
+        match id {
+            LinkId::Sensor => self.links.sensor.resolve("links.sensor"),
+            LinkId::Actuator => self.links.actuator.resolve("links.actuator"),
+        }
+    }
+
+    /// The seed of one link's random draws, derived from the scenario seed so the two
+    /// links draw independent streams (SplitMix64 of the seed and a per-link constant).
+    pub fn link_seed(&self, id: LinkId) -> u64 {
+        let salt = match id {
+            LinkId::Sensor => 0x5e50_0000_0000_0001u64,
+            LinkId::Actuator => 0xac70_0000_0000_0002u64,
+        };
+        let mut z = self.seed ^ salt;
+        z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    }
+
+    /// The funnel of the performance settings.
+    pub fn funnel(&self) -> Funnel {
+        Funnel::new(&self.controller.performance)
+    }
+
+    /// Check every value, collecting every problem with its field and allowed range.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let mut v = Validator::default();
+        self.validate_time(&mut v);
+        match self.vehicle.params() {
+            Ok(p) => {
+                for f in p.non_finite_fields() {
+                    v.err(format!("vehicle.overrides.{f}"), "must be finite");
+                }
+                if p.weight_n <= 0.0 {
+                    v.err(
+                        "vehicle.overrides.weight_n",
+                        format!("must be > 0, got {}", p.weight_n),
+                    );
+                }
+                if p.mass_matrix().cholesky().is_none() {
+                    v.err(
+                        "vehicle",
+                        "the mass matrix M = M1 + M2 must be symmetric positive definite",
+                    );
+                }
+            }
+            Err(e) => v.0.push(e),
+        }
+        for (name, x) in self.reference.numeric_fields() {
+            v.finite(name, x);
+        }
+        self.validate_initial(&mut v);
+        self.validate_controller(&mut v);
+        for id in [LinkId::Sensor, LinkId::Actuator] {
+            if let Err(e) = self.link(id) {
+                v.0.push(e);
+            }
+        }
+        match &self.trigger.rule {
+            TriggerRule::Paper => {}
+            TriggerRule::TimeTriggered { every } => {
+                if *every == 0 {
+                    v.err(
+                        "trigger.rule.every",
+                        "must be ≥ 1 (samples between sends), got 0",
+                    );
+                }
+            }
+            TriggerRule::FixedThreshold { m } => {
+                v.positive("trigger.rule.m", *m);
+            }
+            TriggerRule::RelativeThreshold { delta, m } => {
+                if !(*delta > 0.0 && *delta < 1.0) {
+                    v.err(
+                        "trigger.rule.delta",
+                        format!("must be in (0, 1), got {delta}"),
+                    );
+                }
+                v.positive("trigger.rule.m", *m);
+            }
+            TriggerRule::SendOnDelta { delta } => {
+                for (k, d) in delta.iter().enumerate() {
+                    v.positive(&format!("trigger.rule.delta[{k}]"), *d);
+                }
+            }
+        }
+        v.finish()
+    }
+
+    fn validate_time(&self, v: &mut Validator) {
+        let t = &self.time;
+        let ok_ts = v.positive("time.sample_s", t.sample_s);
+        let ok_h = v.positive("time.plant_step_s", t.plant_step_s);
+        let ok_hz = v.positive("time.horizon_s", t.horizon_s);
+        if ok_ts && ok_h {
+            let (ts, h) = (t.sample().as_nanos(), t.plant_step().as_nanos());
+            if h == 0 || ts % h != 0 {
+                v.err(
+                    "time.sample_s",
+                    format!(
+                        "must be an integer multiple of time.plant_step_s ({} s), got {} s",
+                        t.plant_step_s, t.sample_s
+                    ),
+                );
+            }
+        }
+        if ok_ts && ok_hz {
+            let (ts, hz) = (t.sample().as_nanos(), t.horizon().as_nanos());
+            if ts == 0 || hz % ts != 0 {
+                v.err(
+                    "time.horizon_s",
+                    format!(
+                        "must be an integer multiple of time.sample_s ({} s), got {} s",
+                        t.sample_s, t.horizon_s
+                    ),
+                );
+            }
+        }
+        if !(t.steady_state_from_s.is_finite()
+            && t.steady_state_from_s >= 0.0
+            && t.steady_state_from_s < t.horizon_s)
+        {
+            v.err(
+                "time.steady_state_from_s",
+                format!(
+                    "must be in [0, time.horizon_s = {}), got {}",
+                    t.horizon_s, t.steady_state_from_s
+                ),
+            );
+        }
+    }
+
+    fn validate_initial(&self, v: &mut Validator) {
+        let i = &self.initial;
+        for (k, x) in i.eta_m.iter().enumerate() {
+            v.finite(&format!("initial.eta_m[{k}]"), *x);
+        }
+        for (k, x) in i.zeta_rad.iter().enumerate() {
+            v.finite(&format!("initial.zeta_rad[{k}]"), *x);
+        }
+        for (k, x) in i.varpi.iter().enumerate() {
+            v.finite(&format!("initial.varpi[{k}]"), *x);
+        }
+        let theta = i.zeta_rad[1];
+        if theta.abs() >= std::f64::consts::FRAC_PI_2 {
+            v.err(
+                "initial.zeta_rad[1]",
+                format!("pitch must be in (−π/2, π/2) where R2 is defined, got {theta}"),
+            );
+        }
+    }
+
+    fn validate_controller(&self, v: &mut Validator) {
+        let c = &self.controller;
+        for (k, x) in c.gamma_1.iter().enumerate() {
+            v.positive(&format!("controller.gamma_1[{k}]"), *x);
+        }
+        for (k, x) in c.gamma_2.iter().enumerate() {
+            v.positive(&format!("controller.gamma_2[{k}]"), *x);
+        }
+        v.positive("controller.xi_s", c.xi_s);
+        v.positive("controller.vartheta", c.vartheta);
+        v.positive("controller.kappa_1", c.kappa_1);
+        v.positive("controller.kappa_2", c.kappa_2);
+        if !(c.varrho_m.is_finite() && c.varrho_m != 0.0) {
+            v.err(
+                "controller.varrho_m",
+                format!(
+                    "must be finite and non-zero (det N = H11 ϱ²), got {}",
+                    c.varrho_m
+                ),
+            );
+        }
+        let p = &c.performance;
+        let mut funnel_ok = true;
+        for k in 0..3 {
+            for (name, d) in [("delta_1", p.delta_1[k]), ("delta_2", p.delta_2[k])] {
+                if !(d > 0.0 && d <= 1.0) {
+                    v.err(
+                        format!("controller.performance.{name}[{k}]"),
+                        format!("must be in (0, 1], got {d}"),
+                    );
+                    funnel_ok = false;
+                }
+            }
+            funnel_ok &= v.positive(&format!("controller.performance.g[{k}]"), p.g[k]);
+            if !(p.mu_inf[k] > 0.0 && p.mu_inf[k].is_finite()) {
+                v.err(
+                    format!("controller.performance.mu_inf[{k}]"),
+                    format!("must be > 0, got {}", p.mu_inf[k]),
+                );
+                funnel_ok = false;
+            }
+            if !(p.mu_0[k] > p.mu_inf[k] && p.mu_0[k].is_finite()) {
+                v.err(
+                    format!("controller.performance.mu_0[{k}]"),
+                    format!("must be > mu_inf[{k}] = {}, got {}", p.mu_inf[k], p.mu_0[k]),
+                );
+                funnel_ok = false;
+            }
+        }
+        if funnel_ok {
+            let f = self.funnel();
+            let s0 = Vector3::from(self.initial.eta_m) - self.reference.at(0.0).eta_d;
+            let (lo, hi) = (f.lower(0.0), f.upper(0.0));
+            for k in 0..3 {
+                if !(lo[k] < s0[k] && s0[k] < hi[k]) {
+                    v.err(
+                        format!("initial.eta_m[{k}]"),
+                        format!(
+                            "the initial error s{}(0) = {:.4} m must lie inside the funnel (−δ1 μ(0), δ2 μ(0)) = ({:.4}, {:.4}) m",
+                            k + 1,
+                            s0[k],
+                            lo[k],
+                            hi[k]
+                        ),
+                    );
+                }
+            }
+        }
+        let a = &c.adaptation;
+        v.positive("controller.adaptation.varsigma", a.varsigma);
+        v.positive("controller.adaptation.iota", a.iota);
+        v.positive("controller.adaptation.sigma_1", a.sigma_1);
+        v.positive("controller.adaptation.sigma_2", a.sigma_2);
+        v.finite("controller.adaptation.w_hat_0", a.w_hat_0);
+        v.finite("controller.adaptation.epsilon_hat_0", a.epsilon_hat_0);
+        let r = &c.rbf;
+        if r.nodes == 0 || r.nodes > 4096 {
+            v.err(
+                "controller.rbf.nodes",
+                format!("must be in [1, 4096], got {}", r.nodes),
+            );
+        }
+        v.positive("controller.rbf.width", r.width);
+        v.finite("controller.rbf.centre_min", r.centre_min);
+        v.finite("controller.rbf.centre_max", r.centre_max);
+        if r.nodes > 1 && r.centre_min >= r.centre_max {
+            v.err(
+                "controller.rbf.centre_max",
+                format!(
+                    "must be > centre_min = {} when nodes > 1, got {}",
+                    r.centre_min, r.centre_max
+                ),
+            );
+        }
+    }
+}
