@@ -17,7 +17,7 @@
 //! The nodes only move messages; all simulation logic stays in the endpoints (see
 //! [the protocol](crate::wire#lockstep-protocol)).
 
-use crate::config::{ConfigError, LinkSpec, Scenario};
+use crate::config::{ConfigError, LinkSpec, Scenario, Setting};
 use crate::cosim::Delivery;
 use crate::keys::{KeyError, Keys, Role};
 use crate::wire::{self, LinkFrame, LinkMessage, RejectCounts, RejectKind, SyncMsg, WireError};
@@ -71,6 +71,11 @@ pub struct NodeArgs {
     /// Seed of the channel's random draws, overriding the scenario's.
     #[arg(long, value_name = "N")]
     pub seed: Option<u64>,
+    /// Change one scenario field, KEY=VALUE: a dotted path and a TOML value, e.g.
+    /// `--set controller.kappa_1=50` (repeatable, applied in order before the other
+    /// overrides). Give both nodes the same settings.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<Setting>,
 }
 
 /// Parses a positive, finite number of seconds (at most 1e6).
@@ -100,6 +105,7 @@ impl NodeArgs {
             channel: None,
             sensor_channel: None,
             seed: None,
+            set: Vec::new(),
         }
     }
 
@@ -190,8 +196,8 @@ pub enum NetError {
     /// The two nodes loaded different scenarios.
     #[error(
         "scenario mismatch: this {role}'s effective scenario has hash {ours:#018x}, the \
-         {peer}'s has {theirs:#018x}; give both nodes the same --config, --channel, \
-         --sensor-channel and --seed"
+         {peer}'s has {theirs:#018x}; give both nodes the same --config, --set, \
+         --channel, --sensor-channel and --seed"
     )]
     HashMismatch {
         /// This node's role.
@@ -266,14 +272,15 @@ pub struct LoadedScenario {
     pub hash: u64,
 }
 
-/// Loads `--config`, applies `--channel`, `--sensor-channel` and `--seed` as
+/// Loads `--config`, applies `--set`, `--channel`, `--sensor-channel` and `--seed` as
 /// `murmur run` does, validates, and hashes the result.
 pub fn load_scenario(args: &NodeArgs) -> Result<LoadedScenario, NetError> {
     let path = args.config.display().to_string();
-    let mut s = Scenario::from_file(&args.config).map_err(|source| NetError::Scenario {
-        path: path.clone(),
-        source: Box::new(source),
-    })?;
+    let mut s =
+        Scenario::from_file_with(&args.config, &args.set).map_err(|source| NetError::Scenario {
+            path: path.clone(),
+            source: Box::new(source),
+        })?;
     if let Some(p) = &args.channel {
         s.links.actuator = LinkSpec::from_preset(p);
     }
@@ -1002,6 +1009,11 @@ mod tests {
         let over = load_scenario(&b).unwrap();
         assert_ne!(over.hash, base.hash);
         assert_eq!(over.scenario.links.actuator.label(), "whoi-fsk80");
+        let mut k = a.clone();
+        k.set = vec!["controller.kappa_1=50".parse().unwrap()];
+        let set = load_scenario(&k).unwrap();
+        assert_ne!(set.hash, base.hash, "--set is part of the hash");
+        assert_eq!(set.scenario.controller.kappa_1, 50.0);
         let mut c = a.clone();
         c.seed = Some(99);
         assert_eq!(load_scenario(&c).unwrap().scenario.seed, 99);

@@ -128,6 +128,12 @@ struct Overrides {
     /// Seed of the channel's random draws, overriding the scenario's.
     #[arg(long)]
     seed: Option<u64>,
+    /// Change one scenario field, KEY=VALUE: a dotted path and a TOML value, e.g.
+    /// `--set controller.kappa_1=50` or `--set medium.kind='"half-duplex-pair"'`
+    /// (repeatable, applied in order before --channel/--sensor-channel/--seed; validated
+    /// like the file).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<murmur_common::config::Setting>,
 }
 
 fn positive(name: &str, x: Option<f64>) -> Result<()> {
@@ -348,9 +354,11 @@ fn plot_figures(out: &Path) -> Result<()> {
     Ok(())
 }
 
-/// The scenario at `path` with the command line's channel and seed overrides, validated.
+/// The scenario at `path` with the command line's settings, channel and seed overrides,
+/// validated.
 fn load_with_overrides(path: &Path, o: Overrides) -> Result<Scenario> {
-    let mut s = Scenario::from_file(path).with_context(|| format!("loading {}", path.display()))?;
+    let mut s = Scenario::from_file_with(path, &o.set)
+        .with_context(|| format!("loading {}", path.display()))?;
     if let Some(p) = o.channel {
         s.links.actuator = LinkSpec::from_preset(&p);
     }

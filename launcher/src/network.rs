@@ -321,7 +321,7 @@ pub fn collect(s: &Scenario, dir: &Path) -> Result<Collected> {
             if got != want {
                 bail!(
                     "{}: written for another scenario (hash {got:#018x}, not {want:#018x}); \
-                     give the scenario and the --channel, --sensor-channel and --seed the \
+                     give the scenario and the --set, --channel, --sensor-channel and --seed the \
                      nodes ran with",
                     dir.join(file).display()
                 );

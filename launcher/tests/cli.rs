@@ -195,3 +195,64 @@ fn no_plot_skips_the_figures() {
     assert!(!out.join("figures").exists());
     let _ = std::fs::remove_dir_all(&d);
 }
+
+#[test]
+fn set_overrides_are_validated_and_named() {
+    for cmd in ["run", "bandwidth", "sweep", "frontier"] {
+        let mut args = vec![cmd, paper_static(), "--set", "controller.kapa_1=50"];
+        match cmd {
+            "run" => args.push("--in-process"),
+            "sweep" => args.extend(["--delay", "0", "--loss", "0"]),
+            "frontier" => args.extend(["--loss", "0"]),
+            _ => {}
+        }
+        let o = murmur(&args);
+        assert_fails_with(
+            &o,
+            &["--set controller.kapa_1=50", "unknown field `kapa_1`"],
+        );
+    }
+    let o = murmur(&[
+        "run",
+        paper_static(),
+        "--in-process",
+        "--set",
+        "controller.kappa_1=-1",
+    ]);
+    assert_fails_with(&o, &["controller.kappa_1", "must be finite and > 0"]);
+    let o = murmur(&["run", paper_static(), "--in-process", "--set", "kappa"]);
+    assert_eq!(o.status.code(), Some(2), "a usage error");
+    assert!(stderr(&o).contains("expected KEY=VALUE"), "{}", stderr(&o));
+}
+
+#[test]
+fn a_set_override_changes_the_run() {
+    let dir = temp("set");
+    let out = dir.join("run");
+    let o = murmur(&[
+        "run",
+        paper_static(),
+        "--in-process",
+        "--no-plot",
+        "--set",
+        "time.horizon_s=1.0",
+        "--set",
+        "time.steady_state_from_s=0.5",
+        "--set",
+        "trigger.rule={ kind = \"time-triggered\" }",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["samples"], 200);
+    assert_eq!(summary["events"], 200, "time-triggered: every sample");
+    let scen = std::fs::read_to_string(out.join("scenario.toml")).unwrap();
+    assert!(scen.contains("horizon_s = 1.0"), "{scen}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn paper_static() -> &'static str {
+    Box::leak(paper().into_boxed_str())
+}

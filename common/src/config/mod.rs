@@ -6,6 +6,7 @@
 
 mod controller;
 mod links;
+mod overrides;
 mod time;
 mod trigger;
 mod validator;
@@ -16,6 +17,7 @@ pub use controller::{
     RbfInput,
 };
 pub use links::{LinkId, LinkSpec, LinksConfig};
+pub use overrides::{Setting, SettingError};
 pub use time::TimeConfig;
 pub use trigger::{TriggerConfig, TriggerRule};
 pub use vehicle::{InitialConfig, VehicleConfig};
@@ -58,6 +60,9 @@ pub enum ConfigError {
     /// The TOML is malformed or has unknown or mistyped fields.
     #[error("invalid scenario TOML: {0}")]
     Parse(#[from] toml::de::Error),
+    /// A `--set KEY=VALUE` setting is malformed, or names a field that does not exist.
+    #[error(transparent)]
+    Setting(SettingError),
     /// One or more values are out of range.
     #[error("invalid scenario:\n{}", .0.iter().map(|e| format!("  - {e}")).collect::<Vec<_>>().join("\n"))]
     Invalid(Vec<FieldError>),

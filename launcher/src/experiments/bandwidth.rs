@@ -55,6 +55,11 @@ pub const BANDWIDTH_HEADER: [&str; 23] = [
 pub struct BandwidthArgs {
     /// The scenario TOML file (e.g. scenarios/paper.toml).
     pub scenario: PathBuf,
+    /// Change one scenario field, KEY=VALUE: a dotted path and a TOML value, e.g.
+    /// `--set controller.kappa_1=50` or `--set medium.kind='"half-duplex-pair"'`
+    /// (repeatable; validated like the file).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<murmur_common::config::Setting>,
     /// Trigger rules, comma-separated: paper | time | time:N | fixed:M | relative:D:M |
     /// sod:D | sod:DX:DM:DN.
     #[arg(long, value_name = "RULES", default_value = DEFAULT_RULES)]
@@ -261,7 +266,7 @@ pub fn bandwidth_table(rows: &[BandwidthRow]) -> String {
 
 /// Run `murmur bandwidth`.
 pub fn cmd_bandwidth(args: &BandwidthArgs) -> Result<()> {
-    let base = load_scenario(&args.scenario)?;
+    let base = load_scenario(&args.scenario, &args.set)?;
     let rules = parse_rules(&args.rules).context("--rules")?;
     let channels = parse_channels(&args.channel)?;
     let pairs: Vec<Pair> = rules

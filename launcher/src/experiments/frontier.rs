@@ -44,6 +44,11 @@ pub const EVALUATIONS_HEADER: [&str; 5] =
 pub struct FrontierArgs {
     /// The scenario TOML file (e.g. scenarios/paper.toml).
     pub scenario: PathBuf,
+    /// Change one scenario field, KEY=VALUE: a dotted path and a TOML value, e.g.
+    /// `--set controller.kappa_1=50` or `--set medium.kind='"half-duplex-pair"'`
+    /// (repeatable; validated like the file).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<murmur_common::config::Setting>,
     /// Actuator-link Bernoulli loss probabilities, comma-separated.
     #[arg(long, value_name = "LIST")]
     pub loss: String,
@@ -195,7 +200,7 @@ fn check_args(args: &FrontierArgs) -> Result<()> {
 /// Run `murmur frontier`.
 pub fn cmd_frontier(args: &FrontierArgs) -> Result<()> {
     check_args(args)?;
-    let base = load_scenario(&args.scenario)?;
+    let base = load_scenario(&args.scenario, &args.set)?;
     let losses = parse_list("--loss", &args.loss, LOSS_DOMAIN)?;
     let bitrates: Vec<Option<f64>> = match &args.bitrate {
         Some(b) => parse_list("--bitrate", b, BITRATE_DOMAIN)?

@@ -33,7 +33,7 @@ use murmur_common::channel::{
     LinkConfig, LossModel, Propagation, DEFAULT_SOUND_SPEED_M_S, MAX_BITRATE_BPS, MAX_DELAY_S,
     MAX_RANGE_M,
 };
-use murmur_common::config::{LinkId, LinkSpec, Scenario};
+use murmur_common::config::{LinkId, LinkSpec, Scenario, Setting};
 use murmur_common::trace::{RunStatus, Summary};
 use ranges::Domain;
 use std::path::Path;
@@ -47,9 +47,9 @@ pub const BITRATE_DOMAIN: Domain = Domain::left_open(0.0, MAX_BITRATE_BPS);
 /// Allowed ranges, m.
 pub const RANGE_DOMAIN: Domain = Domain::closed(0.0, MAX_RANGE_M);
 
-/// Load and validate a scenario file.
-pub fn load_scenario(path: &Path) -> Result<Scenario> {
-    Scenario::from_file(path).with_context(|| format!("loading {}", path.display()))
+/// Load a scenario file, apply `--set` settings, and validate.
+pub fn load_scenario(path: &Path, settings: &[Setting]) -> Result<Scenario> {
+    Scenario::from_file_with(path, settings).with_context(|| format!("loading {}", path.display()))
 }
 
 /// The scenario's actuator link (controller → plant), resolved.

@@ -105,6 +105,11 @@ pub const GRID_HEADER: [&str; 10] = [
 pub struct SweepArgs {
     /// The scenario TOML file (e.g. scenarios/paper.toml).
     pub scenario: PathBuf,
+    /// Change one scenario field, KEY=VALUE: a dotted path and a TOML value, e.g.
+    /// `--set controller.kappa_1=50` or `--set medium.kind='"half-duplex-pair"'`
+    /// (repeatable; validated like the file).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<murmur_common::config::Setting>,
     /// Actuator-link propagation delays, s: A:B:STEP (B included) or one value.
     #[arg(
         long,
@@ -694,7 +699,7 @@ fn grid_table(rows: &[GridRow]) -> String {
 /// Run `murmur sweep`.
 pub fn cmd_sweep(args: &SweepArgs) -> Result<()> {
     let started = Instant::now();
-    let base = load_scenario(&args.scenario)?;
+    let base = load_scenario(&args.scenario, &args.set)?;
     let def = SweepDefinition::from_args(args)?;
     let points = def.points(&base)?;
     // Check every point's link before touching the folder.
