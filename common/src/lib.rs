@@ -21,6 +21,7 @@ pub mod report;
 pub mod state;
 pub mod time;
 pub mod trace;
+pub mod trigger;
 pub mod wire;
 
 pub use state::{Actuation, VehicleState};

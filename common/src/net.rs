@@ -421,7 +421,7 @@ impl From<NetError> for Stop {
 pub const HELLO_PERIOD: Duration = Duration::from_millis(100);
 
 /// What the peer sent, decoded.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum Event<R> {
     /// The peer's liveliness token appeared (or was there when this node subscribed).
     PeerUp,
@@ -1122,6 +1122,7 @@ mod tests {
                 plant_ns: 0,
                 until_ns: 9,
                 sensor_published: 1,
+                tx: Default::default(),
             })
             .unwrap();
             // The controller's Done, after its garbage.
@@ -1130,7 +1131,8 @@ mod tests {
                 ev,
                 Event::Sync(SyncMsg::Done {
                     until_ns: 7,
-                    actuator_published: 0
+                    actuator_published: 0,
+                    tx: Default::default(),
                 })
             );
             assert!(n.wait_peer_gone(Duration::from_secs(10)), "controller left");
@@ -1186,6 +1188,7 @@ mod tests {
         c.send_sync(&SyncMsg::Done {
             until_ns: 7,
             actuator_published: 0,
+            tx: Default::default(),
         })
         .unwrap();
         // Give the plant time to read the Done before this node leaves.

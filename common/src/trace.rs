@@ -4,7 +4,7 @@
 //! compared byte for byte. The CSV columns and the JSON keys are a public interface
 //! (scripts and later tools read them): change them only with care.
 
-use crate::channel::LinkReport;
+use crate::channel::{DropCause, Fate, LinkReport, LossCause, Outcome};
 use crate::funnel::{Funnel, Side};
 use crate::time::SimTime;
 use nalgebra::Vector3;
@@ -173,6 +173,92 @@ pub fn merge(plant: &[PlantRow], controller: &[ControllerRow]) -> Vec<TraceRow> 
         .zip(controller)
         .map(|(p, c)| TraceRow::join(p, c))
         .collect()
+}
+
+/// What became of one message on a link: one row of `links.csv`.
+///
+/// Times are simulation time in seconds; the empty cells are values that do not exist
+/// (no transmission, no arrival).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LinkEvent {
+    /// `sensor` or `actuator`.
+    pub link: String,
+    /// The sender's sequence number (sensor: the sample index).
+    pub id: u64,
+    /// When it was handed to the modem, s.
+    pub offered_s: f64,
+    /// When its transmission started, s.
+    pub tx_start_s: Option<f64>,
+    /// When its transmission ended, s.
+    pub tx_end_s: Option<f64>,
+    /// `delivered`, `lost`, `dropped` (by the queue) or `unsent` (still queued at the end).
+    pub fate: String,
+    /// Why it was lost or dropped: `bernoulli`, `good_state`, `bad_state`, `deaf`,
+    /// `overflow`, `replaced`.
+    pub cause: Option<String>,
+    /// When it reached the receiver's modem, s.
+    pub arrive_s: Option<f64>,
+    /// Arrival − offer, s.
+    pub latency_s: Option<f64>,
+    /// Payload, bytes.
+    pub payload_bytes: u64,
+    /// Bits on the air (0 if never transmitted).
+    pub air_bits: u64,
+}
+
+impl LinkEvent {
+    /// The row of outcome `o` on the link called `link`.
+    pub fn from_outcome(link: &str, o: &Outcome) -> Self {
+        let secs = |t: crate::time::SimTime| t.as_secs_f64();
+        let (fate, cause, arrive) = match o.fate {
+            Fate::Delivered { at } => ("delivered", None, Some(at)),
+            Fate::Lost(c) => (
+                "lost",
+                Some(match c {
+                    LossCause::Bernoulli => "bernoulli",
+                    LossCause::GoodState => "good_state",
+                    LossCause::BadState => "bad_state",
+                    LossCause::Deaf => "deaf",
+                }),
+                None,
+            ),
+            Fate::QueueDropped(c) => (
+                "dropped",
+                Some(match c {
+                    DropCause::Overflow => "overflow",
+                    DropCause::Replaced => "replaced",
+                }),
+                None,
+            ),
+            Fate::Unsent => ("unsent", None, None),
+        };
+        LinkEvent {
+            link: link.to_string(),
+            id: o.id,
+            offered_s: secs(o.offered_at),
+            tx_start_s: o.tx_start.map(secs),
+            tx_end_s: o.tx_end.map(secs),
+            fate: fate.to_string(),
+            cause: cause.map(str::to_string),
+            arrive_s: arrive.map(secs),
+            latency_s: arrive.map(|a| secs(a.saturating_sub(o.offered_at))),
+            payload_bytes: o.payload_bytes as u64,
+            air_bits: o.air_bits,
+        }
+    }
+}
+
+/// Both links' events in one list, ordered by offer time, then sensor before actuator,
+/// then sequence number: the order of `links.csv`.
+pub fn merge_link_events(sensor: &[LinkEvent], actuator: &[LinkEvent]) -> Vec<LinkEvent> {
+    let mut all: Vec<LinkEvent> = sensor.iter().chain(actuator).cloned().collect();
+    all.sort_by(|a, b| {
+        a.offered_s
+            .total_cmp(&b.offered_s)
+            .then_with(|| b.link.cmp(&a.link)) // "sensor" > "actuator": sensor first
+            .then_with(|| a.id.cmp(&b.id))
+    });
+    all
 }
 
 /// How a run ended.

@@ -8,15 +8,16 @@
 //! on and sends nothing.
 
 use crate::{ControlError, EventTriggeredController};
-use murmur_common::channel::{AcousticLink, ChannelError, Fate, LinkReport};
+use murmur_common::channel::{AcousticLink, ChannelError, Fate, LinkReport, Outcome, TxReport};
 use murmur_common::config::{LinkId, Scenario};
-use murmur_common::cosim::{known_before, Delivery, Inbox};
+use murmur_common::cosim::{Delivery, Inbox};
 use murmur_common::report::{SideEnd, SideReport};
 use murmur_common::state::{Actuation, VehicleState};
 use murmur_common::time::SimTime;
 use murmur_common::trace::ControllerRow;
 use murmur_common::trace::RunStatus;
 use murmur_common::wire::{ActuatorCommand, SensorSample};
+use std::collections::BTreeMap;
 
 /// Why the controller endpoint could not be built.
 #[derive(Debug, thiserror::Error)]
@@ -60,13 +61,18 @@ pub struct ControllerEndpoint {
     sample: SimTime,
     samples: u64,
     downlink: AcousticLink,
-    downlink_lookahead: SimTime,
+    payload_bytes: usize,
     next: u64,
     inbox: Inbox<VehicleState>,
     latest: Option<VehicleState>,
     rows: Vec<ControllerRow>,
-    /// Commands offered to the link, indexed by sequence number (to publish on delivery).
-    sent: Vec<ActuatorCommand>,
+    /// Commands offered to the link whose fate is not yet decided, by sequence number
+    /// (to publish on delivery).
+    pending: BTreeMap<u64, ActuatorCommand>,
+    /// Commands offered so far (the next sequence number).
+    offered: u64,
+    /// Every decided outcome of the downlink, in decision order.
+    link_log: Vec<Outcome>,
     stop: Option<ControllerStop>,
 }
 
@@ -74,23 +80,39 @@ impl ControllerEndpoint {
     /// Build the controller side of a validated scenario.
     pub fn new(s: &Scenario) -> Result<Self, EndpointError> {
         let ctl = EventTriggeredController::from_scenario(s)?;
-        let cfg = s
-            .link(LinkId::Actuator)
+        let downlink = s
+            .link_model(LinkId::Actuator)
             .map_err(|e| EndpointError::Scenario(e.to_string()))?;
-        let downlink = AcousticLink::new(&cfg, s.link_seed(LinkId::Actuator))?;
         Ok(Self {
             ctl,
             sample: s.time.sample(),
             samples: s.time.samples(),
-            downlink_lookahead: downlink.lookahead(),
             downlink,
+            payload_bytes: s.payload_bytes(LinkId::Actuator),
             next: 0,
             inbox: Inbox::default(),
             latest: None,
             rows: Vec::with_capacity(s.time.samples() as usize),
-            sent: Vec::new(),
+            pending: BTreeMap::new(),
+            offered: 0,
+            link_log: Vec::new(),
             stop: None,
         })
+    }
+
+    /// On an ALOHA pair: the vehicle modem's transmissions, for the deafness of actuator
+    /// messages (see [`AcousticLink::peer_transmissions`]). Call before
+    /// [`advance`](Self::advance).
+    pub fn peer_tx(&mut self, report: &TxReport) {
+        self.downlink.peer_transmissions(report);
+    }
+
+    /// On an ALOHA pair: the controller modem's transmissions for the plant's side, every
+    /// one that starts before the next sample (empty off an ALOHA pair). Call after
+    /// [`advance`](Self::advance).
+    pub fn tx_report(&mut self) -> TxReport {
+        let until = self.t(self.next);
+        self.downlink.tx_report(until)
     }
 
     /// A sensor sample the sensor link delivered (in any order).
@@ -114,6 +136,10 @@ impl ControllerEndpoint {
         sensor_known_before: SimTime,
         out: &mut Vec<Delivery<ActuatorCommand>>,
     ) -> ControllerProgress {
+        // Deliveries decided since the last call (on an ALOHA pair, by the peer's report).
+        if let Some(k) = self.next.checked_sub(1) {
+            self.take_outcomes(self.t(k), out);
+        }
         while self.stop.is_none() {
             if self.next == self.samples {
                 self.stop = Some(ControllerStop::Horizon);
@@ -134,7 +160,7 @@ impl ControllerEndpoint {
             SimTime::MAX
         } else {
             let last = self.next.checked_sub(1).map(|k| self.t(k));
-            known_before(last, self.downlink_lookahead)
+            self.downlink.known_before(last)
         };
         ControllerProgress {
             actuator_known_before,
@@ -168,10 +194,11 @@ impl ControllerEndpoint {
                     row.epsilon_hat = l.epsilon_hat;
                     if let Some(tau) = step.send {
                         row.event = 1;
-                        let seq = self.sent.len() as u64;
+                        let seq = self.offered;
+                        self.offered += 1;
                         let cmd = ActuatorCommand::new(seq, t, &Actuation::from_vector(&tau));
-                        self.sent.push(cmd);
-                        if let Err(e) = self.downlink.offer(t, seq, ActuatorCommand::ENCODED_LEN) {
+                        self.pending.insert(seq, cmd);
+                        if let Err(e) = self.downlink.offer(t, seq, self.payload_bytes) {
                             self.stop = Some(ControllerStop::Failed(format!("actuator link: {e}")));
                             return;
                         }
@@ -183,17 +210,25 @@ impl ControllerEndpoint {
                 }
             }
         }
+        self.take_outcomes(t, out);
+        self.rows.push(row);
+        self.next += 1;
+    }
+
+    /// Hands out the downlink's outcomes decided by `t`: logs each, and pushes the
+    /// deliveries into `out`.
+    fn take_outcomes(&mut self, t: SimTime, out: &mut Vec<Delivery<ActuatorCommand>>) {
         for o in self.downlink.advance(t) {
-            if let (Fate::Delivered { at }, Some(cmd)) = (o.fate, self.sent.get(o.id as usize)) {
+            self.link_log.push(o);
+            let cmd = self.pending.remove(&o.id);
+            if let (Fate::Delivered { at }, Some(msg)) = (o.fate, cmd) {
                 out.push(Delivery {
                     arrive: at,
                     seq: o.id,
-                    msg: *cmd,
+                    msg,
                 });
             }
         }
-        self.rows.push(row);
-        self.next += 1;
     }
 
     /// The plant stopped early after `plant_samples` samples: process the samples it
@@ -230,9 +265,16 @@ impl ControllerEndpoint {
     /// Close the actuator link at the end of the run and report it.
     pub fn link_report(&mut self, duration: SimTime) -> LinkReport {
         if let Ok(rest) = self.downlink.finish(duration) {
-            rest.for_each(drop);
+            self.link_log.extend(rest);
         }
-        self.downlink.stats().summary(duration)
+        self.pending.clear();
+        self.downlink.report(duration)
+    }
+
+    /// Every decided outcome of the actuator link so far, in decision order (complete
+    /// after [`link_report`](Self::link_report)).
+    pub fn link_log(&self) -> &[Outcome] {
+        &self.link_log
     }
 
     /// How the controller ended, as a report entry.

@@ -14,6 +14,7 @@ use murmur_common::cosim::Delivery;
 use murmur_common::keys::Role;
 use murmur_common::net::{self, Event, NetError, Node, NodeArgs, PeerLost, Stop};
 use murmur_common::time::SimTime;
+use murmur_common::trace::LinkEvent;
 use murmur_common::wire::{ActuatorCommand, FinishReason, SensorSample, SyncMsg};
 use std::time::Duration;
 
@@ -27,7 +28,7 @@ pub const LINGER: Duration = Duration::from_secs(2);
     version,
     about = "The murmur controller node: the adaptive event-triggered law and the actuator \
              downlink's channel model, in lockstep with murmur-plant over Zenoh",
-    after_help = "Writes controller.csv and controller.json into --out. Exit code 0 when \
+    after_help = "Writes controller.csv, controller.links.csv and controller.json into --out. Exit code 0 when \
                   the run reached its end (also after a funnel violation or a \
                   divergence), 2 when the plant was lost or timed out, 1 on a setup \
                   error. Logging: RUST_LOG (default warn), on stderr."
@@ -148,10 +149,11 @@ impl Driver {
         SimTime::from_nanos(k.saturating_mul(self.sample_ns))
     }
 
-    fn done(&self, until: SimTime) -> SyncMsg {
+    fn done(&mut self, until: SimTime) -> SyncMsg {
         SyncMsg::Done {
             until_ns: until.as_nanos(),
             actuator_published: self.node.published(),
+            tx: self.ctl.tx_report(),
         }
     }
 
@@ -167,7 +169,8 @@ impl Driver {
         self.node.handshake(hash)?;
         let cp = self.ctl.advance(SimTime::ZERO, &mut self.out);
         self.node.publish(&mut self.out)?;
-        self.node.send_sync(&self.done(cp.actuator_known_before))?;
+        let done = self.done(cp.actuator_known_before);
+        self.node.send_sync(&done)?;
         let mut last: Option<SimTime> = None;
         loop {
             match self.wait_order(last)? {
@@ -180,7 +183,8 @@ impl Driver {
                         self.node.send_sync(&self.finish(FinishReason::Diverged))?;
                         return Ok(Exit::Complete);
                     }
-                    self.node.send_sync(&self.done(cp.actuator_known_before))?;
+                    let done = self.done(cp.actuator_known_before);
+                    self.node.send_sync(&done)?;
                     if bound == SimTime::MAX {
                         // The plant reached the horizon; advance(MAX) finished this side.
                         return Ok(Exit::Complete);
@@ -219,8 +223,11 @@ impl Driver {
                 Event::Sync(SyncMsg::Grant {
                     until_ns,
                     sensor_published,
+                    tx,
                     ..
                 }) => {
+                    // Transmission reports are idempotent: apply even a repeated one.
+                    self.ctl.peer_tx(&tx);
                     let bound = SimTime::from_nanos(until_ns);
                     if last.is_some_and(|l| bound <= l) || order.is_some() {
                         tracing::warn!(until_ns, "ignoring a stale or repeated Grant");
@@ -249,6 +256,13 @@ impl Driver {
         report.scenario_hash = Some(scenario_hash);
         report.rejects = net::rejects_by_name(self.node.rejects());
         net::write_csv(&dir.join("controller.csv"), self.ctl.rows())?;
+        let events: Vec<LinkEvent> = self
+            .ctl
+            .link_log()
+            .iter()
+            .map(|o| LinkEvent::from_outcome("actuator", o))
+            .collect();
+        net::write_csv(&dir.join("controller.links.csv"), &events)?;
         net::write_json(&dir.join("controller.json"), &report)
     }
 }

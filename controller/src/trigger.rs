@@ -76,15 +76,16 @@ impl Trigger {
                 let s_tau = x.tau_check - x.tau_sent;
                 s_tau.norm() >= kappa_1 * x.e.norm() + kappa_2
             }
-            Trigger::TimeTriggered { every } => x.sample % every == 0,
+            Trigger::TimeTriggered { every } => murmur_common::trigger::periodic(x.sample, every),
             Trigger::FixedThreshold { m } => (x.tau_check - x.tau_sent).norm() >= m,
             Trigger::RelativeThreshold { delta, m } => {
                 (x.tau_check - x.tau_sent).norm() >= delta * x.tau_sent.norm() + m
             }
-            Trigger::SendOnDelta { delta } => (x.tau_check - x.tau_sent)
-                .iter()
-                .zip(delta.iter())
-                .any(|(s, d)| s.abs() >= *d),
+            Trigger::SendOnDelta { delta } => murmur_common::trigger::delta_exceeded(
+                x.tau_check.as_slice(),
+                x.tau_sent.as_slice(),
+                delta.as_slice(),
+            ),
         }
     }
 

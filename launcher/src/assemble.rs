@@ -7,8 +7,8 @@ use murmur_common::funnel::Side;
 use murmur_common::report::SideReport;
 use murmur_common::time::SimTime;
 use murmur_common::trace::{
-    merge, ControllerRow, LinkSummary, LinksSummary, PlantRow, RunStatus, Summary, SummaryBuilder,
-    TraceRow,
+    merge, ControllerRow, LinkEvent, LinkSummary, LinksSummary, PlantRow, RunStatus, Summary,
+    SummaryBuilder, TraceRow,
 };
 
 /// A finished (or stopped) run: the per-sample trace and its summary.
@@ -18,6 +18,10 @@ pub struct Run {
     pub trace: Vec<TraceRow>,
     /// The summary, with the status saying how the run ended.
     pub summary: Summary,
+    /// Every message on both links (`links.csv`), in [`merge_link_events`] order.
+    ///
+    /// [`merge_link_events`]: murmur_common::trace::merge_link_events
+    pub links: Vec<LinkEvent>,
 }
 
 /// Merge the two sides into the run's trace and summary.
@@ -74,5 +78,9 @@ pub fn assemble(
         sensor: link(plant, controller, s.links.sensor.label()),
         actuator: link(controller, plant, s.links.actuator.label()),
     });
-    Run { trace, summary }
+    Run {
+        trace,
+        summary,
+        links: Vec::new(),
+    }
 }

@@ -5,6 +5,7 @@
 use crate::assemble::{assemble, Run};
 use murmur_common::config::Scenario;
 use murmur_common::time::SimTime;
+use murmur_common::trace::{merge_link_events, LinkEvent};
 use murmur_controller::endpoint::{ControllerEndpoint, ControllerStop, EndpointError as CtlError};
 use murmur_plant::endpoint::{EndpointError as PlantError, PlantEndpoint, PlantStop};
 
@@ -27,10 +28,14 @@ pub fn run(scenario: &Scenario) -> Result<Run, RunError> {
     let mut ctl = ControllerEndpoint::new(scenario)?;
     let mut sensor_out = Vec::new();
     let mut actuator_out = Vec::new();
+    // The same exchange as the nodes' lockstep: the controller's Done (bound and, on an
+    // ALOHA pair, its transmissions) then the plant's Grant, and so on.
     let mut actuator_bound = ctl
         .advance(SimTime::ZERO, &mut actuator_out)
         .actuator_known_before;
+    let mut ctl_tx = ctl.tx_report();
     loop {
+        plant.peer_tx(&ctl_tx);
         let pp = plant.advance(actuator_bound, &mut sensor_out);
         for d in sensor_out.drain(..) {
             ctl.deliver(d);
@@ -39,7 +44,9 @@ pub fn run(scenario: &Scenario) -> Result<Run, RunError> {
             ctl.finish_after_plant(plant.rows().len() as u64, &mut actuator_out);
             break;
         }
+        ctl.peer_tx(&plant.tx_report());
         let cp = ctl.advance(pp.sensor_known_before, &mut actuator_out);
+        ctl_tx = ctl.tx_report();
         for d in actuator_out.drain(..) {
             plant.deliver(d);
         }
@@ -59,5 +66,15 @@ pub fn run(scenario: &Scenario) -> Result<Run, RunError> {
 pub fn finish(scenario: &Scenario, plant: &mut PlantEndpoint, ctl: &mut ControllerEndpoint) -> Run {
     let p = plant.report(None);
     let c = ctl.report(None);
-    assemble(scenario, plant.rows(), ctl.rows(), &p, &c)
+    let events = |link: &str, log: &[murmur_common::channel::Outcome]| -> Vec<LinkEvent> {
+        log.iter()
+            .map(|o| LinkEvent::from_outcome(link, o))
+            .collect()
+    };
+    let mut run = assemble(scenario, plant.rows(), ctl.rows(), &p, &c);
+    run.links = merge_link_events(
+        &events("sensor", plant.link_log()),
+        &events("actuator", ctl.link_log()),
+    );
+    run
 }

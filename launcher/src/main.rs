@@ -327,7 +327,7 @@ fn write_and_report(
     print!("{}", report::tracking_table(&run.summary));
     print!("{}", report::bandwidth_table(&run.summary));
     println!(
-        "wrote {}/trace.csv, summary.json, scenario.toml, provenance.json",
+        "wrote {}/trace.csv, links.csv, summary.json, scenario.toml, provenance.json",
         out.display()
     );
     if plot {

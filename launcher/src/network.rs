@@ -18,7 +18,7 @@ use anyhow::{bail, Context, Result};
 use murmur_common::config::Scenario;
 use murmur_common::keys::{Keys, Role};
 use murmur_common::report::SideReport;
-use murmur_common::trace::{ControllerRow, PlantRow};
+use murmur_common::trace::{merge_link_events, ControllerRow, LinkEvent, PlantRow};
 use serde::de::DeserializeOwned;
 use std::collections::BTreeMap;
 use std::fmt;
@@ -308,13 +308,16 @@ fn read_csv<T: DeserializeOwned>(path: &Path) -> Result<Vec<T>> {
         .collect()
 }
 
-/// Read `plant.csv`, `plant.json`, `controller.csv` and `controller.json` from `dir` and
-/// assemble them into the run's trace and summary.
+/// Read `plant.csv`, `plant.links.csv`, `plant.json`, `controller.csv`,
+/// `controller.links.csv` and `controller.json` from `dir` and assemble them into the run's
+/// trace, link log and summary.
 pub fn collect(s: &Scenario, dir: &Path) -> Result<Collected> {
     let plant_rows: Vec<PlantRow> = read_csv(&dir.join("plant.csv"))?;
     let ctl_rows: Vec<ControllerRow> = read_csv(&dir.join("controller.csv"))?;
     let plant: SideReport = read_json(&dir.join("plant.json"))?;
     let controller: SideReport = read_json(&dir.join("controller.json"))?;
+    let sensor_events: Vec<LinkEvent> = read_csv(&dir.join("plant.links.csv"))?;
+    let actuator_events: Vec<LinkEvent> = read_csv(&dir.join("controller.links.csv"))?;
     let want = murmur_common::wire::fingerprint(s.to_toml().as_bytes());
     for (file, r) in [("plant.json", &plant), ("controller.json", &controller)] {
         if let Some(got) = r.scenario_hash {
@@ -328,7 +331,8 @@ pub fn collect(s: &Scenario, dir: &Path) -> Result<Collected> {
             }
         }
     }
-    let run = assemble(s, &plant_rows, &ctl_rows, &plant, &controller);
+    let mut run = assemble(s, &plant_rows, &ctl_rows, &plant, &controller);
+    run.links = merge_link_events(&sensor_events, &actuator_events);
     Ok(Collected {
         run,
         plant,
@@ -451,8 +455,10 @@ pub fn run(s: &Scenario, out: &Path, o: &NetOptions) -> Result<NetRun> {
     let (scenario_path, scenario) = write_scenario(out, s)?;
     for f in [
         "plant.csv",
+        "plant.links.csv",
         "plant.json",
         "controller.csv",
+        "controller.links.csv",
         "controller.json",
     ] {
         let p = out.join(f);

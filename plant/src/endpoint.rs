@@ -3,17 +3,19 @@
 //!
 //! Per sample k at t = k T_s, in two phases (see [`murmur_common::cosim`]):
 //! - **A** (needs nothing): measure x(t), check the funnel on the true error s(t), record
-//!   the row, offer the sample to the sensor link and advance that link to t;
+//!   the row, offer the sample to the sensor link if the sensor rule sends it (encoded as
+//!   `[sensor] encoding` says) and advance that link to t;
 //! - **B** (needs every command arriving at or before t): apply the newest command that
 //!   has arrived (zero-order hold; τ = 0 before the first), then integrate [t, t + T_s).
 //!
 //! The in-process runner and the Zenoh node drive the same struct, so the two give the
 //! same trace.
 
+use crate::sensor::SensorGate;
 use crate::{Dynamics, PlantError, PlantSim};
-use murmur_common::channel::{AcousticLink, ChannelError, Fate, LinkReport};
-use murmur_common::config::{LinkId, Scenario};
-use murmur_common::cosim::{known_before, Delivery, Inbox};
+use murmur_common::channel::{AcousticLink, ChannelError, Fate, LinkReport, Outcome, TxReport};
+use murmur_common::config::{Encoding, LinkId, Scenario};
+use murmur_common::cosim::{Delivery, Inbox};
 use murmur_common::funnel::{Funnel, Side};
 use murmur_common::reference::Reference;
 use murmur_common::report::{FunnelExit, SideEnd, SideReport};
@@ -22,6 +24,7 @@ use murmur_common::time::SimTime;
 use murmur_common::trace::PlantRow;
 use murmur_common::trace::RunStatus;
 use murmur_common::wire::{ActuatorCommand, SensorSample};
+use std::collections::BTreeMap;
 
 /// Why the plant endpoint could not be built.
 #[derive(Debug, thiserror::Error)]
@@ -75,7 +78,14 @@ pub struct PlantEndpoint {
     sample: SimTime,
     samples: u64,
     uplink: AcousticLink,
-    uplink_lookahead: SimTime,
+    /// Which samples are offered to the uplink.
+    gate: SensorGate,
+    encoding: Encoding,
+    payload_bytes: usize,
+    /// Offered sensor messages whose fate is not yet decided, by sequence number.
+    pending: BTreeMap<u64, SensorSample>,
+    /// Every decided outcome of the uplink, in decision order.
+    link_log: Vec<Outcome>,
     /// Next sample index for phase A.
     next_a: u64,
     /// Next sample index for phase B (`next_b < next_a` means B of `next_b` is pending).
@@ -84,7 +94,6 @@ pub struct PlantEndpoint {
     tau: Actuation,
     rows: Vec<PlantRow>,
     stop: Option<PlantStop>,
-    sensor_seq: u64,
 }
 
 impl PlantEndpoint {
@@ -99,26 +108,43 @@ impl PlantEndpoint {
             s.initial.state(),
             s.time.plant_step(),
         )?;
-        let link_cfg = s
-            .link(LinkId::Sensor)
+        let uplink = s
+            .link_model(LinkId::Sensor)
             .map_err(|e| EndpointError::Scenario(e.to_string()))?;
-        let uplink = AcousticLink::new(&link_cfg, s.link_seed(LinkId::Sensor))?;
         Ok(Self {
             sim,
             funnel: s.funnel(),
             reference: s.reference.clone(),
             sample: s.time.sample(),
             samples: s.time.samples(),
-            uplink_lookahead: uplink.lookahead(),
             uplink,
+            gate: SensorGate::new(&s.sensor.trigger),
+            encoding: s.sensor.encoding,
+            payload_bytes: s.payload_bytes(LinkId::Sensor),
+            pending: BTreeMap::new(),
+            link_log: Vec::new(),
             next_a: 0,
             next_b: 0,
             inbox: Inbox::default(),
             tau: Actuation::default(),
             rows: Vec::with_capacity(s.time.samples() as usize),
             stop: None,
-            sensor_seq: 0,
         })
+    }
+
+    /// On an ALOHA pair: the controller modem's transmissions, for the deafness of sensor
+    /// messages (see [`AcousticLink::peer_transmissions`]). Call before
+    /// [`advance`](Self::advance).
+    pub fn peer_tx(&mut self, report: &TxReport) {
+        self.uplink.peer_transmissions(report);
+    }
+
+    /// On an ALOHA pair: the vehicle modem's transmissions for the controller's side,
+    /// every one that starts before the next sample (empty off an ALOHA pair). Call after
+    /// [`advance`](Self::advance).
+    pub fn tx_report(&mut self) -> TxReport {
+        let until = self.t(self.next_a);
+        self.uplink.tx_report(until)
     }
 
     /// A command the actuator link delivered (in any order; duplicates are harmless).
@@ -142,6 +168,10 @@ impl PlantEndpoint {
         actuator_known_before: SimTime,
         out: &mut Vec<Delivery<SensorSample>>,
     ) -> PlantProgress {
+        // Deliveries decided since the last call (on an ALOHA pair, by the peer's report).
+        if let Some(k) = self.next_a.checked_sub(1) {
+            self.take_outcomes(self.t(k), out);
+        }
         while self.stop.is_none() {
             if self.next_b < self.next_a {
                 let k = self.next_b;
@@ -166,7 +196,7 @@ impl PlantEndpoint {
             SimTime::MAX
         } else {
             let last = self.next_a.checked_sub(1).map(|k| self.t(k));
-            known_before(last, self.uplink_lookahead)
+            self.uplink.known_before(last)
         };
         PlantProgress {
             sensor_known_before,
@@ -214,43 +244,33 @@ impl PlantEndpoint {
             tau_m: 0.0,
             tau_n: 0.0,
         });
-        let seq = self.sensor_seq;
-        self.sensor_seq += 1;
-        if let Err(e) = self.uplink.offer(t, seq, SensorSample::ENCODED_LEN) {
-            self.stop = Some(PlantStop::Diverged(format!("sensor link: {e}")));
-            return;
+        // Sensor sequence numbers are sample indices.
+        if self.gate.fires(k, t, &x) {
+            let msg = SensorSample::new(k, t, &x).quantised(self.encoding);
+            self.pending.insert(k, msg);
+            if let Err(e) = self.uplink.offer(t, k, self.payload_bytes) {
+                self.stop = Some(PlantStop::Diverged(format!("sensor link: {e}")));
+                return;
+            }
         }
-        // Outcomes decided now: this sample if the link was idle, or a queued older one
-        // whose transmission starts now (sensor sequence numbers are sample indices).
-        let decided: Vec<(u64, SimTime)> = self
-            .uplink
-            .advance(t)
-            .filter_map(|o| match o.fate {
-                Fate::Delivered { at } => Some((o.id, at)),
-                _ => None,
-            })
-            .collect();
-        for (id, at) in decided {
-            if let Some(msg) = self.sample_message(id) {
+        self.take_outcomes(t, out);
+        self.next_a = k + 1;
+    }
+
+    /// Hands out the uplink's outcomes decided by `t`: logs each, and pushes the
+    /// deliveries into `out`.
+    fn take_outcomes(&mut self, t: SimTime, out: &mut Vec<Delivery<SensorSample>>) {
+        for o in self.uplink.advance(t) {
+            self.link_log.push(o);
+            let msg = self.pending.remove(&o.id);
+            if let (Fate::Delivered { at }, Some(msg)) = (o.fate, msg) {
                 out.push(Delivery {
                     arrive: at,
-                    seq: id,
+                    seq: o.id,
                     msg,
                 });
             }
         }
-        self.next_a = k + 1;
-    }
-
-    /// The sensor message of sample `seq` (sensor sequence numbers are sample indices).
-    fn sample_message(&self, seq: u64) -> Option<SensorSample> {
-        let row = self.rows.get(usize::try_from(seq).ok()?)?;
-        let state = murmur_common::VehicleState {
-            eta: nalgebra::Vector3::new(row.x, row.y, row.z),
-            zeta: nalgebra::Vector3::new(row.phi, row.theta, row.psi),
-            varpi: nalgebra::Vector6::new(row.u, row.v, row.w, row.p, row.q, row.r),
-        };
-        Some(SensorSample::new(seq, self.t(seq), &state))
     }
 
     fn phase_b(&mut self, k: u64, t: SimTime) {
@@ -290,9 +310,16 @@ impl PlantEndpoint {
     /// simulated time covered.
     pub fn link_report(&mut self, duration: SimTime) -> LinkReport {
         if let Ok(rest) = self.uplink.finish(duration) {
-            rest.for_each(drop);
+            self.link_log.extend(rest);
         }
-        self.uplink.stats().summary(duration)
+        self.pending.clear();
+        self.uplink.report(duration)
+    }
+
+    /// Every decided outcome of the sensor link so far, in decision order (complete after
+    /// [`link_report`](Self::link_report)).
+    pub fn link_log(&self) -> &[Outcome] {
+        &self.link_log
     }
 
     /// How the plant ended, as a report entry (`None` stop: cut short).

@@ -40,6 +40,7 @@ pub mod error;
 pub mod forces;
 pub mod integrator;
 pub mod node;
+pub mod sensor;
 
 pub use dynamics::{Dynamics, ForceModel, StateDerivative, VectorField};
 pub use error::PlantError;

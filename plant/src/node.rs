@@ -13,6 +13,7 @@ use murmur_common::cosim::Delivery;
 use murmur_common::keys::Role;
 use murmur_common::net::{self, Event, NetError, Node, NodeArgs, PeerLost, Stop};
 use murmur_common::time::SimTime;
+use murmur_common::trace::LinkEvent;
 use murmur_common::wire::{ActuatorCommand, FinishReason, SensorSample, SyncMsg};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -24,7 +25,7 @@ use std::time::{Duration, Instant};
     version,
     about = "The murmur plant node: the REMUS 100 AUV dynamics and the sensor uplink's \
              channel model, in lockstep with murmur-controller over Zenoh",
-    after_help = "Writes plant.csv and plant.json into --out. Exit code 0 when the run \
+    after_help = "Writes plant.csv, plant.links.csv and plant.json into --out. Exit code 0 when the run \
                   reached its end (also after a funnel violation or a divergence), 2 when \
                   the controller was lost or timed out, 1 on a setup error. Logging: \
                   RUST_LOG (default warn), on stderr."
@@ -211,6 +212,7 @@ impl Driver {
                         plant_ns: self.plant.simulated().as_nanos(),
                         until_ns: SimTime::MAX.as_nanos(),
                         sensor_published: n,
+                        tx: self.plant.tx_report(),
                     },
                     Some(stop) => SyncMsg::Finish {
                         at_ns: self.t(self.plant.rows().len() as u64).as_nanos(),
@@ -225,10 +227,12 @@ impl Driver {
                 self.node.send_sync(&msg)?;
                 return Ok(Ending::AwaitAck);
             }
+            let tx = self.plant.tx_report();
             self.node.send_sync(&SyncMsg::Grant {
                 plant_ns: self.plant.simulated().as_nanos(),
                 until_ns: pp.sensor_known_before.as_nanos(),
                 sensor_published: n,
+                tx,
             })?;
         }
     }
@@ -264,7 +268,10 @@ impl Driver {
                 Event::Sync(SyncMsg::Done {
                     until_ns,
                     actuator_published,
+                    tx,
                 }) => {
+                    // Transmission reports are idempotent: apply even a repeated one.
+                    self.plant.peer_tx(&tx);
                     let bound = SimTime::from_nanos(until_ns);
                     if last.is_some_and(|l| bound <= l) || done.is_some() {
                         tracing::warn!(until_ns, "ignoring a stale or repeated Done");
@@ -332,6 +339,13 @@ impl Driver {
         report.rejects = net::rejects_by_name(self.node.rejects());
         let csv: PathBuf = dir.join("plant.csv");
         net::write_csv(&csv, self.plant.rows())?;
+        let events: Vec<LinkEvent> = self
+            .plant
+            .link_log()
+            .iter()
+            .map(|o| LinkEvent::from_outcome("sensor", o))
+            .collect();
+        net::write_csv(&dir.join("plant.links.csv"), &events)?;
         net::write_json(&dir.join("plant.json"), &report)
     }
 }

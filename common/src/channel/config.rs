@@ -76,6 +76,25 @@ pub struct LinkConfig {
     pub jitter: Jitter,
     /// Packet loss model.
     pub loss: LossModel,
+    /// The modems' electrical power, for the energy report (absent: no energy reported).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub power: Option<ModemPower>,
+}
+
+/// Largest accepted modem power, W.
+pub const MAX_POWER_W: f64 = 10_000.0;
+
+/// A modem's electrical power in each state (`shared/channel-facts.md`, "Energy"). Both
+/// ends of a link are taken to be the same modem.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModemPower {
+    /// Transmitting, W.
+    pub tx_w: f64,
+    /// Receiving, W.
+    pub rx_w: f64,
+    /// Idle (listening for a preamble), W.
+    pub idle_w: f64,
 }
 
 impl Default for LinkConfig {
@@ -91,6 +110,7 @@ impl Default for LinkConfig {
             queue: QueuePolicy::Fifo { capacity: None },
             jitter: Jitter::None,
             loss: LossModel::None,
+            power: None,
         }
     }
 }
@@ -423,6 +443,11 @@ impl LinkConfig {
         check_f64(p, "guard_s", self.guard_s, 0.0, MAX_GUARD_S)?;
         if let Jitter::Uniform { max_s } = self.jitter {
             check_f64(p, "jitter.max_s", max_s, 0.0, MAX_DELAY_S)?;
+        }
+        if let Some(pw) = &self.power {
+            check_f64(p, "power.tx_w", pw.tx_w, 0.0, MAX_POWER_W)?;
+            check_f64(p, "power.rx_w", pw.rx_w, 0.0, MAX_POWER_W)?;
+            check_f64(p, "power.idle_w", pw.idle_w, 0.0, MAX_POWER_W)?;
         }
         match self.loss {
             LossModel::None => {}

@@ -1,14 +1,15 @@
 //! The pure, seeded model of one half-duplex acoustic link.
 
-use super::config::{Jitter, LinkConfig, QueuePolicy};
+use super::config::{Jitter, LinkConfig, ModemPower, QueuePolicy};
 use super::loss::LossProcess;
-use super::stats::LinkStats;
+use super::medium::{SlotGate, TxReport};
+use super::stats::{LinkReport, LinkStats};
 use super::ChannelError;
 use crate::time::{SimTime, NANOS_PER_SEC};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
-use std::collections::VecDeque;
+use std::collections::{BTreeMap, VecDeque};
 
 /// Why a transmitted message was lost (the cause of its first lost packet).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
@@ -20,6 +21,9 @@ pub enum LossCause {
     GoodState,
     /// A Gilbert–Elliott draw in the bad state.
     BadState,
+    /// The receiving modem of a half-duplex pair was transmitting during the reception
+    /// (see [`medium`](super::medium)).
+    Deaf,
 }
 
 /// Why a message was dropped by the queue before it was transmitted.
@@ -58,8 +62,45 @@ pub struct Outcome {
     pub offered_at: SimTime,
     /// When its transmission started (`None` if it was never transmitted).
     pub tx_start: Option<SimTime>,
+    /// When its transmission ended (`None` if it was never transmitted).
+    pub tx_end: Option<SimTime>,
+    /// Its payload, bytes.
+    pub payload_bytes: usize,
+    /// Bits it put on the air (0 if never transmitted).
+    pub air_bits: u64,
     /// What became of it.
     pub fate: Fate,
+}
+
+impl Outcome {
+    fn untransmitted(m: &Pending, fate: Fate) -> Self {
+        Outcome {
+            id: m.id,
+            offered_at: m.offered_at,
+            tx_start: None,
+            tx_end: None,
+            payload_bytes: m.payload_bytes,
+            air_bits: 0,
+            fate,
+        }
+    }
+}
+
+/// The deafness bookkeeping of a link on an ALOHA pair: the receiving modem's
+/// transmissions as reported by its side, and the deliveries that wait for them.
+#[derive(Debug, Clone, Default)]
+struct Deafness {
+    /// The receiving modem's transmissions, start → end (they never overlap).
+    peer_tx: BTreeMap<SimTime, SimTime>,
+    /// Every transmission of the receiving modem starting before this is in `peer_tx`.
+    peer_known_until: SimTime,
+    /// Candidate deliveries whose reception the peer's transmissions may still overlap:
+    /// (outcome, airtime).
+    held: Vec<(Outcome, SimTime)>,
+    /// Outcomes decided by [`AcousticLink::peer_transmissions`], not yet handed out.
+    resolved: VecDeque<Outcome>,
+    /// This modem's own transmissions not yet reported to the peer.
+    unreported: Vec<[u64; 2]>,
 }
 
 /// A message waiting for the channel.
@@ -110,6 +151,11 @@ pub struct AcousticLink {
     jitter_max_ns: u64,
     policy: QueuePolicy,
     lookahead: SimTime,
+    /// The TDMA gate of this link's direction, on a TDMA pair.
+    gate: Option<SlotGate>,
+    /// Deafness bookkeeping, on an ALOHA pair.
+    deaf: Option<Deafness>,
+    power: Option<ModemPower>,
 
     rng: ChaCha8Rng,
     loss: LossProcess,
@@ -151,6 +197,9 @@ impl AcousticLink {
             jitter_max_ns,
             policy: cfg.queue,
             lookahead: SimTime::ZERO,
+            gate: None,
+            deaf: None,
+            power: cfg.power,
             rng,
             loss,
             now: SimTime::ZERO,
@@ -168,6 +217,40 @@ impl AcousticLink {
         let (_, min_ns) = link.frame(0);
         link.lookahead = prop + SimTime::from_nanos(min_ns);
         Ok(link)
+    }
+
+    /// This link on a TDMA pair: its transmissions start only where `gate` lets them (see
+    /// [`medium`](super::medium)). Build the gate with this link's
+    /// [`reception_tail`](Self::reception_tail).
+    pub fn with_tdma(mut self, gate: SlotGate) -> Self {
+        self.gate = Some(gate);
+        self
+    }
+
+    /// This link on an ALOHA pair: a delivery's fate waits until the receiving modem's
+    /// transmissions up to its arrival are known
+    /// ([`peer_transmissions`](Self::peer_transmissions)), and a reception that overlaps one
+    /// is lost as [`LossCause::Deaf`].
+    pub fn with_deafness(mut self) -> Self {
+        self.deaf = Some(Deafness::default());
+        self
+    }
+
+    /// How long after a transmission ends its reception may still go on: the propagation
+    /// delay plus the jitter bound.
+    pub fn reception_tail(&self) -> SimTime {
+        self.prop + SimTime::from_nanos(self.jitter_max_ns)
+    }
+
+    /// Whether a message of `payload_bytes` fits the TDMA slot of this link (always true
+    /// off TDMA).
+    pub fn fits_slot(&self, payload_bytes: usize) -> bool {
+        match &self.gate {
+            None => true,
+            Some(g) => g
+                .next_start(SimTime::ZERO, self.airtime(payload_bytes))
+                .is_some(),
+        }
     }
 
     /// Bits and airtime (ns) of one packet carrying `chunk` payload bytes.
@@ -226,11 +309,55 @@ impl AcousticLink {
         self.lookahead
     }
 
+    /// The strict bound a sender announces after handing the link every offer up to
+    /// `last_offer` (`None`: none yet) and taking every outcome decided by then: every
+    /// message still to be handed out as delivered arrives at or after it.
+    ///
+    /// Off a pair this is [`cosim::known_before`](crate::cosim::known_before) with the
+    /// [`lookahead`](Self::lookahead). Under TDMA a transmission can only start in the
+    /// link's next slot window, which pushes the bound out to that window; on an ALOHA pair
+    /// it is also at most the arrival of any delivery still waiting for the peer's
+    /// transmissions.
+    pub fn known_before(&self, last_offer: Option<SimTime>) -> SimTime {
+        let earliest_start = match last_offer {
+            None => SimTime::ZERO,
+            Some(t) => t.saturating_add(SimTime::from_nanos(1)),
+        };
+        let (_, min_ns) = self.frame(0);
+        let min_air = SimTime::from_nanos(min_ns);
+        let start = match &self.gate {
+            None => Some(earliest_start),
+            Some(g) => g.next_start(earliest_start, min_air),
+        };
+        let mut bound = match start {
+            Some(s) => s.saturating_add(min_air).saturating_add(self.prop),
+            None => SimTime::MAX,
+        };
+        if let Some(d) = &self.deaf {
+            for (o, _) in &d.held {
+                if let Fate::Delivered { at } = o.fate {
+                    bound = bound.min(at);
+                }
+            }
+        }
+        bound
+    }
+
     /// When the next queued transmission will start, if any message is waiting.
     pub fn next_event_time(&self) -> Option<SimTime> {
-        self.queue
-            .front()
-            .map(|m| self.busy_until.max(m.offered_at))
+        self.queue.front().map(|m| self.start_of(m))
+    }
+
+    /// When `m`, at the head of the queue, may start: once the channel is free and, under
+    /// TDMA, in a slot it fits (`SimTime::MAX` if it fits none; validation prevents that).
+    fn start_of(&self, m: &Pending) -> SimTime {
+        let ready = self.busy_until.max(m.offered_at);
+        match &self.gate {
+            None => ready,
+            Some(g) => g
+                .next_start(ready, self.airtime(m.payload_bytes))
+                .unwrap_or(SimTime::MAX),
+        }
     }
 
     /// The end of the latest transmission (the channel is free from then on).
@@ -269,7 +396,7 @@ impl AcousticLink {
             offered_at: t,
             payload_bytes,
         };
-        if self.queue.is_empty() && self.busy_until <= t {
+        if self.queue.is_empty() && self.start_of(&msg) == t {
             self.transmit(msg, t);
             return Ok(());
         }
@@ -304,7 +431,14 @@ impl AcousticLink {
         self.start_due(t);
         self.prune_arrivals();
         let k = self.decided.partition_point(|(d, _)| *d <= t);
-        self.decided.drain(..k).map(|(_, o)| o)
+        let resolved = self
+            .deaf
+            .as_mut()
+            .map(|d| std::mem::take(&mut d.resolved))
+            .unwrap_or_default();
+        resolved
+            .into_iter()
+            .chain(self.decided.drain(..k).map(|(_, o)| o))
     }
 
     /// Closes the run at `t_end`: starts the transmissions due by then, marks every message
@@ -328,15 +462,18 @@ impl AcousticLink {
         self.start_due(t_end);
         while let Some(m) = self.queue.pop_front() {
             self.stats.unsent += 1;
-            self.decided.push_back((
-                t_end,
-                Outcome {
-                    id: m.id,
-                    offered_at: m.offered_at,
-                    tx_start: None,
-                    fate: Fate::Unsent,
-                },
-            ));
+            self.decided
+                .push_back((t_end, Outcome::untransmitted(&m, Fate::Unsent)));
+        }
+        // Deliveries still waiting for the peer's transmissions are decided on what is
+        // known: the peer has stopped, so nothing it did not report can overlap them.
+        if let Some(mut d) = self.deaf.take() {
+            d.peer_known_until = SimTime::MAX;
+            self.resolve(&mut d);
+            for o in d.resolved.drain(..) {
+                self.decided.push_back((t_end, o));
+            }
+            self.deaf = Some(d);
         }
         self.stats.in_flight = self.arrivals.iter().filter(|a| **a > t_end).count() as u64;
         self.arrivals.clear();
@@ -347,7 +484,7 @@ impl AcousticLink {
     /// Starts, in order, every queued transmission whose start time is at or before `t`.
     fn start_due(&mut self, t: SimTime) {
         while let Some(head) = self.queue.front() {
-            let start = self.busy_until.max(head.offered_at);
+            let start = self.start_of(head);
             if start > t {
                 break;
             }
@@ -359,24 +496,21 @@ impl AcousticLink {
 
     fn drop_msg(&mut self, m: Pending, t: SimTime, cause: DropCause) {
         self.stats.queue_dropped.add(cause);
-        self.decided.push_back((
-            t,
-            Outcome {
-                id: m.id,
-                offered_at: m.offered_at,
-                tx_start: None,
-                fate: Fate::QueueDropped(cause),
-            },
-        ));
+        self.decided
+            .push_back((t, Outcome::untransmitted(&m, Fate::QueueDropped(cause))));
     }
 
-    /// Puts `m` on the air at `start` and decides its fate.
+    /// Puts `m` on the air at `start` and decides its fate (on an ALOHA pair a delivery
+    /// may wait for the peer's transmissions).
     fn transmit(&mut self, m: Pending, start: SimTime) {
         let shape = self.shape(m.payload_bytes);
         let end = start + shape.airtime;
         self.busy_until = end;
         self.stats
             .record_transmission(start, end, &shape, m.payload_bytes);
+        if let Some(d) = &mut self.deaf {
+            d.unreported.push([start.as_nanos(), end.as_nanos()]);
+        }
 
         let mut cause = None;
         if !self.loss.is_none() {
@@ -386,34 +520,155 @@ impl AcousticLink {
                 }
             }
         }
-        let fate = match cause {
+        let mut outcome = Outcome {
+            id: m.id,
+            offered_at: m.offered_at,
+            tx_start: Some(start),
+            tx_end: Some(end),
+            payload_bytes: m.payload_bytes,
+            air_bits: shape.air_bits,
+            fate: Fate::Unsent,
+        };
+        match cause {
             Some(c) => {
                 self.stats.lost.add(c);
-                Fate::Lost(c)
+                outcome.fate = Fate::Lost(c);
             }
             None => {
+                // The jitter is drawn for every message the channel does not lose, so the
+                // random stream never depends on the peer's transmissions.
                 let jitter = if self.jitter_max_ns > 0 {
                     self.rng.random_range(0..=self.jitter_max_ns)
                 } else {
                     0
                 };
                 let at = end + self.prop + SimTime::from_nanos(jitter);
-                self.stats.record_delivery(at - m.offered_at);
-                if at > self.now {
-                    self.arrivals.push_back(at);
+                outcome.fate = Fate::Delivered { at };
+                if let Some(mut d) = self.deaf.take() {
+                    d.held.push((outcome, shape.airtime));
+                    self.resolve(&mut d);
+                    let now: Vec<Outcome> = d.resolved.drain(..).collect();
+                    self.deaf = Some(d);
+                    for o in now {
+                        self.decided.push_back((start, o));
+                    }
+                    return;
                 }
-                Fate::Delivered { at }
+                self.deliver(at, m.offered_at);
             }
+        }
+        self.decided.push_back((start, outcome));
+    }
+
+    /// Counts a delivery arriving at `at` of a message offered at `offered_at`.
+    fn deliver(&mut self, at: SimTime, offered_at: SimTime) {
+        self.stats.record_delivery(at - offered_at);
+        if at > self.now {
+            self.arrivals.push_back(at);
+        }
+    }
+
+    /// Decides every held delivery whose arrival the peer's known transmissions cover,
+    /// into `d.resolved`, in hold order.
+    fn resolve(&mut self, d: &mut Deafness) {
+        let mut keep = Vec::with_capacity(d.held.len());
+        for (mut o, airtime) in std::mem::take(&mut d.held) {
+            let Fate::Delivered { at } = o.fate else {
+                continue;
+            };
+            if at > d.peer_known_until {
+                keep.push((o, airtime));
+                continue;
+            }
+            // The peer's transmissions never overlap, so the one starting last before
+            // the arrival is the only candidate.
+            let rx_start = at.saturating_sub(airtime);
+            let deaf = d
+                .peer_tx
+                .range(..at)
+                .next_back()
+                .is_some_and(|(_, end)| *end > rx_start);
+            if deaf {
+                self.stats.lost.add(LossCause::Deaf);
+                self.stats.deaf_airtime += airtime;
+                o.fate = Fate::Lost(LossCause::Deaf);
+            } else {
+                self.deliver(at, o.offered_at);
+            }
+            d.resolved.push_back(o);
+        }
+        d.held = keep;
+        // Peer transmissions that end before any reception still to be checked can go:
+        // receptions of held deliveries, and of transmissions yet to start (at or after
+        // the queue head's start, or now).
+        let next_own_start = self
+            .queue
+            .front()
+            .map_or(self.now, |m| self.start_of(m))
+            .min(self.now);
+        let horizon = d
+            .held
+            .iter()
+            .filter_map(|(o, air)| match o.fate {
+                Fate::Delivered { at } => Some(at.saturating_sub(*air)),
+                _ => None,
+            })
+            .fold(next_own_start.saturating_add(self.prop), SimTime::min);
+        while let Some((&s, &e)) = d.peer_tx.first_key_value() {
+            if e > horizon {
+                break;
+            }
+            d.peer_tx.remove(&s);
+        }
+    }
+
+    /// On an ALOHA pair: the receiving modem's side reports its transmissions
+    /// ([`TxReport`]). Decides the held deliveries the report covers; they are handed out
+    /// by the next [`advance`](Self::advance). Off an ALOHA pair this does nothing.
+    pub fn peer_transmissions(&mut self, report: &TxReport) {
+        let Some(mut d) = self.deaf.take() else {
+            return;
         };
-        self.decided.push_back((
-            start,
-            Outcome {
-                id: m.id,
-                offered_at: m.offered_at,
-                tx_start: Some(start),
-                fate,
-            },
-        ));
+        for [s, e] in &report.intervals {
+            d.peer_tx
+                .insert(SimTime::from_nanos(*s), SimTime::from_nanos(*e));
+        }
+        d.peer_known_until = d.peer_known_until.max(SimTime::from_nanos(report.until_ns));
+        self.resolve(&mut d);
+        self.deaf = Some(d);
+    }
+
+    /// On an ALOHA pair: this modem's transmissions for the peer, after the sender has
+    /// offered everything up to (excluding) `until`: starts every queued transmission due
+    /// before `until` (no later offer can change them) and reports each transmission not
+    /// reported before. Off an ALOHA pair: an empty report.
+    pub fn tx_report(&mut self, until: SimTime) -> TxReport {
+        if self.deaf.is_none() {
+            return TxReport::default();
+        }
+        if until > SimTime::ZERO {
+            self.start_due(until - SimTime::from_nanos(1));
+        }
+        let intervals = self
+            .deaf
+            .as_mut()
+            .map(|d| std::mem::take(&mut d.unreported))
+            .unwrap_or_default();
+        TxReport {
+            intervals,
+            until_ns: until.as_nanos(),
+        }
+    }
+
+    /// The modem's power figures, if the link config gives them.
+    pub fn power(&self) -> Option<ModemPower> {
+        self.power
+    }
+
+    /// The report for a run of `duration`: [`LinkStats::summary`] with the energy the
+    /// modems spent, if the link has power figures.
+    pub fn report(&self, duration: SimTime) -> LinkReport {
+        self.stats.summary_with_power(duration, self.power.as_ref())
     }
 
     /// Forgets arrivals at or before `now` at the front (arrivals may be out of order

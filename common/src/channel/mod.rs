@@ -24,6 +24,7 @@
 mod config;
 mod link;
 mod loss;
+pub mod medium;
 mod presets;
 mod stats;
 
@@ -31,12 +32,14 @@ mod stats;
 mod tests;
 
 pub use config::{
-    Jitter, LinkConfig, LossModel, Propagation, QueuePolicy, DEFAULT_SOUND_SPEED_M_S,
-    MAX_BITRATE_BPS, MAX_DELAY_S, MAX_FRAME_BYTES, MAX_GUARD_S, MAX_RANGE_M, SOUND_SPEED_RANGE_M_S,
+    Jitter, LinkConfig, LossModel, ModemPower, Propagation, QueuePolicy, DEFAULT_SOUND_SPEED_M_S,
+    MAX_BITRATE_BPS, MAX_DELAY_S, MAX_FRAME_BYTES, MAX_GUARD_S, MAX_POWER_W, MAX_RANGE_M,
+    SOUND_SPEED_RANGE_M_S,
 };
 pub use link::{AcousticLink, DropCause, Fate, LossCause, Outcome, Shape};
+pub use medium::{Direction, MacConfig, MediumConfig, SlotGate, TdmaSchedule, TxReport};
 pub use presets::{preset, preset_names, Preset, PRESET_RANGE_M};
-pub use stats::{DropCounts, LatencySummary, LinkReport, LinkStats, LossCounts};
+pub use stats::{DropCounts, Energy, LatencySummary, LinkReport, LinkStats, LossCounts};
 
 use crate::time::SimTime;
 use thiserror::Error;

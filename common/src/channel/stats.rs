@@ -1,5 +1,6 @@
 //! Per-link counts for a run, and the summary report derived from them.
 
+use super::config::ModemPower;
 use super::link::{DropCause, LossCause, Shape};
 use crate::time::{SimTime, NANOS_PER_SEC};
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
@@ -15,6 +16,9 @@ pub struct LossCounts {
     pub good_state: u64,
     /// Lost in the Gilbert–Elliott bad state.
     pub bad_state: u64,
+    /// Lost because the receiving modem of a half-duplex pair was transmitting.
+    #[serde(default)]
+    pub deaf: u64,
 }
 
 impl LossCounts {
@@ -24,6 +28,7 @@ impl LossCounts {
             LossCause::Bernoulli => self.bernoulli += 1,
             LossCause::GoodState => self.good_state += 1,
             LossCause::BadState => self.bad_state += 1,
+            LossCause::Deaf => self.deaf += 1,
         }
     }
 }
@@ -156,6 +161,10 @@ pub struct LinkStats {
         deserialize_with = "from_secs"
     )]
     pub airtime: SimTime,
+    /// Airtime of the transmissions lost to deafness (the receiver was transmitting, so it
+    /// spent no receive energy on them).
+    #[serde(skip)]
+    pub deaf_airtime: SimTime,
     #[serde(skip)]
     latency: LatencyAcc,
     #[serde(skip)]
@@ -210,8 +219,15 @@ impl LinkStats {
     }
 
     /// The report for a run of `duration`: the counts plus utilisation, mean and peak bit
-    /// rate and latency. A zero duration gives zero rates.
+    /// rate and latency. A zero duration gives zero rates. No energy (see
+    /// [`summary_with_power`](Self::summary_with_power)).
     pub fn summary(&self, duration: SimTime) -> LinkReport {
+        self.summary_with_power(duration, None)
+    }
+
+    /// [`summary`](Self::summary) with the energy of the link's transmissions and
+    /// receptions from the modem's `power` figures (see [`Energy`]).
+    pub fn summary_with_power(&self, duration: SimTime, power: Option<&ModemPower>) -> LinkReport {
         let d = duration.as_secs_f64();
         let per = |x: f64| if d > 0.0 { x / d } else { 0.0 };
         LinkReport {
@@ -221,6 +237,7 @@ impl LinkStats {
             mean_bps: per(self.air_bits as f64),
             peak_bps_1s: self.peak_bps_1s(),
             latency_s: self.latency(),
+            energy_j: power.map(|p| Energy::of(p, self.airtime, self.deaf_airtime)),
         }
     }
 }
@@ -254,4 +271,35 @@ pub struct LinkReport {
     pub peak_bps_1s: f64,
     /// Latency of delivered messages; `null` if nothing was delivered.
     pub latency_s: Option<LatencySummary>,
+    /// Energy the two modems spent on this link; `null` if the link has no power figures.
+    #[serde(default)]
+    pub energy_j: Option<Energy>,
+}
+
+/// Energy spent on one link's messages, joules: what an AUV pays for each message
+/// (`shared/channel-facts.md`, "Energy").
+///
+/// - `tx` = P_tx × airtime of every transmission (guards included): the sender's modem;
+/// - `rx` = P_rx × airtime of every transmission not lost to deafness: the receiver's
+///   modem listens to each message for its airtime, decoded or not, except while it is
+///   transmitting itself.
+///
+/// Idle power is not attributed to a link (a modem idles between both links' messages).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Energy {
+    /// Transmit energy, J.
+    pub tx: f64,
+    /// Receive energy, J.
+    pub rx: f64,
+}
+
+impl Energy {
+    /// The energy of `airtime` on the air, of which `deaf_airtime` fell on a receiver that
+    /// was transmitting.
+    pub fn of(p: &ModemPower, airtime: SimTime, deaf_airtime: SimTime) -> Self {
+        Energy {
+            tx: p.tx_w * airtime.as_secs_f64(),
+            rx: p.rx_w * airtime.saturating_sub(deaf_airtime).as_secs_f64(),
+        }
+    }
 }

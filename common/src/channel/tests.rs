@@ -1010,6 +1010,7 @@ mod props {
                     queue,
                     jitter,
                     loss,
+                    power: None,
                 },
             )
     }

@@ -6,18 +6,23 @@
 
 mod controller;
 mod links;
+mod medium;
 mod overrides;
+mod sensor;
 mod time;
 mod trigger;
 mod validator;
 mod vehicle;
 
+pub use crate::channel::MediumConfig;
 pub use controller::{
     AdaptationConfig, BetaInit, ControllerConfig, ControllerUpdate, PerformanceConfig, RbfConfig,
     RbfInput,
 };
 pub use links::{LinkId, LinkSpec, LinksConfig};
+pub use medium::Medium;
 pub use overrides::{Setting, SettingError};
+pub use sensor::{Encoding, SensorConfig, SensorTrigger};
 pub use time::TimeConfig;
 pub use trigger::{TriggerConfig, TriggerRule};
 pub use vehicle::{InitialConfig, VehicleConfig};
@@ -105,6 +110,12 @@ pub struct Scenario {
     /// The acoustic channel of each link (default: both ideal).
     #[serde(default)]
     pub links: LinksConfig,
+    /// How the two links share the water (default: independent links).
+    #[serde(default, skip_serializing_if = "MediumConfig::is_independent")]
+    pub medium: MediumConfig,
+    /// What the sensor link sends (default: every sample, f64).
+    #[serde(default, skip_serializing_if = "SensorConfig::is_default")]
+    pub sensor: SensorConfig,
 }
 
 impl Scenario {
@@ -187,11 +198,19 @@ impl Scenario {
         }
         self.validate_initial(&mut v);
         self.validate_controller(&mut v);
+        let mut links_ok = true;
         for id in [LinkId::Sensor, LinkId::Actuator] {
             if let Err(e) = self.link(id) {
                 v.0.push(e);
+                links_ok = false;
             }
         }
+        if links_ok {
+            if let Err(e) = self.medium() {
+                v.0.push(e);
+            }
+        }
+        self.validate_sensor(&mut v);
         match &self.trigger.rule {
             TriggerRule::Paper => {}
             TriggerRule::TimeTriggered { every } => {
@@ -221,6 +240,46 @@ impl Scenario {
             }
         }
         v.finish()
+    }
+
+    fn validate_sensor(&self, v: &mut Validator) {
+        match &self.sensor.trigger {
+            SensorTrigger::Every {} => {}
+            SensorTrigger::Period { n } => {
+                if *n == 0 {
+                    v.err(
+                        "sensor.trigger.n",
+                        "must be ≥ 1 (samples between sends), got 0",
+                    );
+                }
+            }
+            SensorTrigger::SendOnDelta {
+                position_m,
+                attitude_rad,
+                velocity,
+                max_interval_s,
+            } => {
+                let groups: [(&str, Option<&[f64]>); 3] = [
+                    ("position_m", position_m.as_ref().map(|a| &a[..])),
+                    ("attitude_rad", attitude_rad.as_ref().map(|a| &a[..])),
+                    ("velocity", velocity.as_ref().map(|a| &a[..])),
+                ];
+                if groups.iter().all(|(_, g)| g.is_none()) {
+                    v.err(
+                        "sensor.trigger",
+                        "send-on-delta needs at least one of position_m, attitude_rad, velocity",
+                    );
+                }
+                for (name, g) in groups {
+                    for (k, d) in g.unwrap_or(&[]).iter().enumerate() {
+                        v.positive(&format!("sensor.trigger.{name}[{k}]"), *d);
+                    }
+                }
+                if let Some(m) = max_interval_s {
+                    v.positive("sensor.trigger.max_interval_s", *m);
+                }
+            }
+        }
     }
 
     fn validate_time(&self, v: &mut Validator) {

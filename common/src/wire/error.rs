@@ -57,6 +57,15 @@ pub enum WireError {
         /// The field and component, e.g. `varpi[4]`.
         field: &'static str,
     },
+    /// A value that decodes but breaks a rule of its message (e.g. a transmission
+    /// interval that ends before it starts).
+    #[error("invalid {message}: {reason}")]
+    Invalid {
+        /// The message type.
+        message: &'static str,
+        /// The rule broken.
+        reason: &'static str,
+    },
 }
 
 impl WireError {
@@ -69,6 +78,7 @@ impl WireError {
             WireError::Malformed { .. } => RejectKind::Malformed,
             WireError::TrailingBytes { .. } => RejectKind::Trailing,
             WireError::NonFinite { .. } => RejectKind::NonFinite,
+            WireError::Invalid { .. } => RejectKind::Invalid,
         }
     }
 
@@ -80,7 +90,8 @@ impl WireError {
             | WireError::Truncated { message }
             | WireError::Malformed { message, .. }
             | WireError::TrailingBytes { message, .. }
-            | WireError::NonFinite { message, .. } => message,
+            | WireError::NonFinite { message, .. }
+            | WireError::Invalid { message, .. } => message,
         }
     }
 }
@@ -102,11 +113,13 @@ pub enum RejectKind {
     Trailing,
     /// [`WireError::NonFinite`].
     NonFinite,
+    /// [`WireError::Invalid`].
+    Invalid,
 }
 
 impl RejectKind {
     /// Number of kinds.
-    pub const COUNT: usize = 6;
+    pub const COUNT: usize = 7;
 
     /// Every kind, in [`index`](RejectKind::index) order.
     pub const ALL: [RejectKind; RejectKind::COUNT] = [
@@ -116,9 +129,11 @@ impl RejectKind {
         RejectKind::Malformed,
         RejectKind::Trailing,
         RejectKind::NonFinite,
+        RejectKind::Invalid,
     ];
 
-    /// `empty`, `version`, `truncated`, `malformed`, `trailing` or `non_finite`.
+    /// `empty`, `version`, `truncated`, `malformed`, `trailing`, `non_finite` or
+    /// `invalid`.
     pub const fn as_str(self) -> &'static str {
         match self {
             RejectKind::Empty => "empty",
@@ -127,6 +142,7 @@ impl RejectKind {
             RejectKind::Malformed => "malformed",
             RejectKind::Trailing => "trailing",
             RejectKind::NonFinite => "non_finite",
+            RejectKind::Invalid => "invalid",
         }
     }
 

@@ -52,6 +52,29 @@ impl SensorSample {
     /// Bytes on the wire, version byte included: 1 + 8 + 8 + 12 × 8 = 113.
     pub const ENCODED_LEN: usize = 1 + 8 + 8 + 12 * 8;
 
+    /// The modelled payload of a sample with the state encoded as `encoding`, bytes: what
+    /// the channel model charges (113 for f64, 65 for f32). The Zenoh frame always carries
+    /// f64 values, already rounded to f32 for an f32 link ([`quantised`](Self::quantised)),
+    /// so the controller sees exactly what the modem would have delivered.
+    pub fn modelled_len(encoding: crate::config::Encoding) -> usize {
+        match encoding {
+            crate::config::Encoding::F64 => Self::ENCODED_LEN,
+            crate::config::Encoding::F32 => 1 + 8 + 8 + 12 * 4,
+        }
+    }
+
+    /// This sample with its state values rounded to `encoding` (f32: to the nearest
+    /// single-precision value; f64: unchanged).
+    pub fn quantised(mut self, encoding: crate::config::Encoding) -> Self {
+        if encoding == crate::config::Encoding::F32 {
+            let q = |v: &mut f64| *v = f64::from(*v as f32);
+            self.eta.iter_mut().for_each(q);
+            self.zeta.iter_mut().for_each(q);
+            self.varpi.iter_mut().for_each(q);
+        }
+        self
+    }
+
     /// The sample numbered `seq` of `state`, measured at `t_sample`.
     pub fn new(seq: u64, t_sample: SimTime, state: &VehicleState) -> Self {
         Self {

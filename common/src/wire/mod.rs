@@ -11,7 +11,7 @@
 //! | --- | --- | --- |
 //! | [`SensorFrame`] (a delivered [`SensorSample`]) | `link/sensor` | [`SensorFrame::ENCODED_LEN`] = 121, always |
 //! | [`ActuatorFrame`] (a delivered [`ActuatorCommand`]) | `link/actuator` | [`ActuatorFrame::ENCODED_LEN`] = 49, always |
-//! | [`SyncMsg`] | `sync/to_*` | 4 to 32 (postcard varints; never link traffic) |
+//! | [`SyncMsg`] | `sync/to_*` | 6 or more (postcard varints; a transmission report on an ALOHA pair adds its intervals; never link traffic) |
 //!
 //! A link key carries only what the sender's channel model delivered, one
 //! [`LinkFrame`] per delivery: the simulated arrival time `t_arrive_ns` (fixed-width
@@ -94,7 +94,7 @@ mod tests;
 pub use error::{RejectCounts, RejectKind, WireError};
 pub use frame::{ActuatorFrame, LinkFrame, LinkMessage, SensorFrame};
 pub use messages::{ActuatorCommand, SensorSample};
-pub use sync::{FinishReason, SyncMsg};
+pub use sync::{FinishReason, SyncMsg, MAX_TX_REPORT};
 
 use serde::de::DeserializeOwned;
 use serde::Serialize;
@@ -103,8 +103,9 @@ use serde::Serialize;
 /// change to the bytes of any message.
 ///
 /// 1: the first format. 2: link frames ([`LinkFrame`]), `Finish.published`,
-/// [`FinishReason::FunnelViolation`].
-pub const WIRE_VERSION: u8 = 2;
+/// [`FinishReason::FunnelViolation`]. 3: `Grant.tx` and `Done.tx`, the modems'
+/// transmissions on an ALOHA pair ([`TxReport`](crate::channel::TxReport)).
+pub const WIRE_VERSION: u8 = 3;
 
 mod sealed {
     /// Only the messages of this module go on the wire.

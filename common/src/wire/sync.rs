@@ -2,6 +2,7 @@
 //! [the protocol](super#lockstep-protocol).
 
 use super::{sealed, WireError, WireMessage};
+use crate::channel::TxReport;
 use crate::keys::Role;
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -13,7 +14,7 @@ use std::fmt;
 /// message is idempotent: a repeated or stale one changes nothing, and a node may resend
 /// its latest one at will. All times are simulation time in integer ns (as
 /// [`SimTime`](crate::time::SimTime)).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub enum SyncMsg {
     /// Handshake, both directions. The controller sends it, repeating it (in wall time)
     /// until the plant answers, once it has declared its subscribers and seen the plant's
@@ -41,6 +42,9 @@ pub enum SyncMsg {
         /// waits until it has received that many: Zenoh does not order the sensor key
         /// against the sync key.
         sensor_published: u64,
+        /// On an ALOHA pair, the vehicle modem's transmissions since the last report (for
+        /// deafness of actuator messages); empty otherwise.
+        tx: TxReport,
     },
     /// Controller → plant: the controller has processed every sample before the last
     /// grant's `until_ns` (or, first, nothing at all).
@@ -54,6 +58,9 @@ pub enum SyncMsg {
         /// How many actuator frames the controller has published on the actuator key so
         /// far, in total. The plant waits until it has received that many.
         actuator_published: u64,
+        /// On an ALOHA pair, the controller modem's transmissions since the last report
+        /// (for deafness of sensor messages); empty otherwise.
+        tx: TxReport,
     },
     /// Either direction: the sender's side of the run is over; it publishes nothing more.
     /// The plant sends it when it stopped before the horizon (funnel violation,
@@ -110,14 +117,33 @@ impl fmt::Display for FinishReason {
     }
 }
 
+/// The most transmission intervals one [`TxReport`] in a sync message may carry.
+pub const MAX_TX_REPORT: usize = 100_000;
+
 impl sealed::Sealed for SyncMsg {}
 
 impl WireMessage for SyncMsg {
     const NAME: &'static str = "SyncMsg";
 
-    /// No codec-level constraint: ordering rules (monotone bounds, roles) are the
-    /// protocol's to enforce.
+    /// A transmission report holds at most [`MAX_TX_REPORT`] intervals, each with
+    /// start ≤ end. Ordering rules (monotone bounds, roles) are the protocol's to enforce.
     fn check(&self) -> Result<(), WireError> {
+        let tx = match self {
+            SyncMsg::Grant { tx, .. } | SyncMsg::Done { tx, .. } => tx,
+            _ => return Ok(()),
+        };
+        if tx.intervals.len() > MAX_TX_REPORT {
+            return Err(WireError::Invalid {
+                message: Self::NAME,
+                reason: "a transmission report with more than MAX_TX_REPORT intervals",
+            });
+        }
+        if tx.intervals.iter().any(|[s, e]| s > e) {
+            return Err(WireError::Invalid {
+                message: Self::NAME,
+                reason: "a transmission interval that ends before it starts",
+            });
+        }
         Ok(())
     }
 }

@@ -1,0 +1,313 @@
+//! The medium the two links share: two independent links, or one half-duplex modem pair.
+//!
+//! A vehicle modem and a controller modem form **one half-duplex pair**: the sensor uplink
+//! and the actuator downlink share the same water, and a modem cannot receive while it
+//! transmits (`shared/channel-facts.md`, "One medium, two directions"). On a pair:
+//!
+//! - a message whose reception interval at the receiving modem, `[arrival − airtime,
+//!   arrival)`, overlaps a transmission `[start, end)` of that modem is lost, with the loss
+//!   cause `deaf` ([`LossCause::Deaf`](super::LossCause::Deaf));
+//! - a MAC decides when each modem may transmit:
+//!   - **TDMA** ([`TdmaSchedule`]): a cycle with one slot per direction, the sensor slot
+//!     first from t = 0. A transmission may start at `s` only if
+//!     `s + airtime + propagation + jitter bound` lies in the same slot of its direction,
+//!     so every reception ends before the other modem's slot begins: no message is ever
+//!     lost to deafness (the link log property test checks it). A message waits in its
+//!     modem's queue for a slot it fits. A slot's length is given, or derived as
+//!     `airtime(the direction's message) + propagation + jitter bound + guard`.
+//!   - **ALOHA**: a modem sends as soon as its own transmitter is idle (the queue rules of
+//!     [`AcousticLink`](super::AcousticLink)); deafness losses happen and are counted.
+//!
+//! The links keep their own modem settings (preset or custom). Deafness needs the
+//! receiver's transmissions, which only the receiver's side knows: on an ALOHA pair each
+//! side reports its own transmissions to the other through the co-simulation's clock
+//! messages ([`TxReport`]), and a sender decides a message's fate once it knows every
+//! transmission of the receiving modem that starts before the message's arrival (see
+//! [`AcousticLink::peer_transmissions`](super::AcousticLink::peer_transmissions)). Under
+//! TDMA no report is needed.
+//!
+//! ```
+//! use murmur_common::channel::TdmaSchedule;
+//! use murmur_common::SimTime;
+//!
+//! // 1.2 s sensor slot, then 1.2 s actuator slot: the loop closes every 2.4 s.
+//! let tdma = TdmaSchedule::new(SimTime::from_millis(1200), SimTime::from_millis(1200));
+//! let sensor = tdma.sensor_gate(SimTime::from_millis(667));
+//! // A 0.41 s message offered at 0.5 s still fits: 0.5 + 0.41 + 0.667 ≤ 1.2.
+//! assert_eq!(sensor.next_start(SimTime::from_millis(100), SimTime::from_millis(410)),
+//!            Some(SimTime::from_millis(100)));
+//! // Offered at 0.2 s it no longer fits, and waits for the next sensor slot at 2.4 s.
+//! assert_eq!(sensor.next_start(SimTime::from_millis(200), SimTime::from_millis(410)),
+//!            Some(SimTime::from_millis(2400)));
+//! ```
+
+use crate::time::SimTime;
+use serde::{Deserialize, Serialize};
+
+/// The default guard added to a derived TDMA slot, s.
+pub const DEFAULT_TDMA_GUARD_S: f64 = 0.05;
+
+/// Largest accepted TDMA slot or guard, s.
+pub const MAX_SLOT_S: f64 = 3600.0;
+
+fn default_guard() -> f64 {
+    DEFAULT_TDMA_GUARD_S
+}
+
+/// `[medium]`: how the two links share the water.
+///
+/// The variants without fields are written `Independent {}` so that serde rejects extra
+/// keys on them (an internally tagged unit variant would ignore them).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum MediumConfig {
+    /// Two independent links: both directions may be on the air at once (the default,
+    /// and murmur's behaviour before the pair existed).
+    Independent {},
+    /// One half-duplex modem pair shared by both directions.
+    HalfDuplexPair {
+        /// The medium access control (default: TDMA with derived slots).
+        #[serde(default)]
+        mac: MacConfig,
+    },
+}
+
+impl Default for MediumConfig {
+    fn default() -> Self {
+        MediumConfig::Independent {}
+    }
+}
+
+impl MediumConfig {
+    /// True for [`MediumConfig::Independent`].
+    pub fn is_independent(&self) -> bool {
+        matches!(self, MediumConfig::Independent {})
+    }
+}
+
+/// `[medium.mac]`: when each modem of a pair may transmit.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum MacConfig {
+    /// A cycle of one sensor slot then one actuator slot.
+    Tdma {
+        /// Guard added to a derived slot, s (default [`DEFAULT_TDMA_GUARD_S`]).
+        #[serde(default = "default_guard")]
+        guard_s: f64,
+        /// Length of the sensor (vehicle → controller) slot, s; derived if absent.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        sensor_slot_s: Option<f64>,
+        /// Length of the actuator (controller → vehicle) slot, s; derived if absent.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        actuator_slot_s: Option<f64>,
+    },
+    /// Send when the own modem is idle; receptions that overlap the receiver's own
+    /// transmissions are lost (`deaf`).
+    Aloha {},
+}
+
+impl Default for MacConfig {
+    fn default() -> Self {
+        MacConfig::Tdma {
+            guard_s: DEFAULT_TDMA_GUARD_S,
+            sensor_slot_s: None,
+            actuator_slot_s: None,
+        }
+    }
+}
+
+/// Which direction of the pair a link carries.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Direction {
+    /// Vehicle → controller (the sensor link).
+    Sensor,
+    /// Controller → vehicle (the actuator link).
+    Actuator,
+}
+
+/// A TDMA cycle: the sensor slot `[k C, k C + S)` then the actuator slot
+/// `[k C + S, (k + 1) C)`, with `C = S + A`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TdmaSchedule {
+    /// Sensor slot length S.
+    pub sensor_slot: SimTime,
+    /// Actuator slot length A.
+    pub actuator_slot: SimTime,
+}
+
+impl TdmaSchedule {
+    /// A schedule with these slot lengths.
+    pub fn new(sensor_slot: SimTime, actuator_slot: SimTime) -> Self {
+        Self {
+            sensor_slot,
+            actuator_slot,
+        }
+    }
+
+    /// The cycle length C = S + A.
+    pub fn cycle(&self) -> SimTime {
+        self.sensor_slot + self.actuator_slot
+    }
+
+    /// The gate of the sensor direction, for a link whose receptions end `tail` after its
+    /// transmissions (propagation plus the jitter bound).
+    pub fn sensor_gate(&self, tail: SimTime) -> SlotGate {
+        SlotGate {
+            cycle_ns: self.cycle().as_nanos(),
+            offset_ns: 0,
+            len_ns: self.sensor_slot.as_nanos(),
+            tail_ns: tail.as_nanos(),
+        }
+    }
+
+    /// The gate of the actuator direction (see [`sensor_gate`](Self::sensor_gate)).
+    pub fn actuator_gate(&self, tail: SimTime) -> SlotGate {
+        SlotGate {
+            cycle_ns: self.cycle().as_nanos(),
+            offset_ns: self.sensor_slot.as_nanos(),
+            len_ns: self.actuator_slot.as_nanos(),
+            tail_ns: tail.as_nanos(),
+        }
+    }
+
+    /// The gate of `dir`.
+    pub fn gate(&self, dir: Direction, tail: SimTime) -> SlotGate {
+        match dir {
+            Direction::Sensor => self.sensor_gate(tail),
+            Direction::Actuator => self.actuator_gate(tail),
+        }
+    }
+
+    /// The slot `[start, end)` of `dir` that contains `t`, if `t` is in one.
+    pub fn slot_of(&self, dir: Direction, t: SimTime) -> Option<(SimTime, SimTime)> {
+        let g = self.gate(dir, SimTime::ZERO);
+        let start = g.slot_start_at_or_before(t.as_nanos())?;
+        let end = start.saturating_add(g.len_ns);
+        (t.as_nanos() < end).then(|| (SimTime::from_nanos(start), SimTime::from_nanos(end)))
+    }
+}
+
+/// When a link's modem may start a transmission under TDMA: inside its own slot, early
+/// enough that the reception ends inside the same slot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SlotGate {
+    cycle_ns: u64,
+    offset_ns: u64,
+    len_ns: u64,
+    tail_ns: u64,
+}
+
+impl SlotGate {
+    /// Start of the latest own slot that starts at or before `t`, if any.
+    fn slot_start_at_or_before(&self, t: u64) -> Option<u64> {
+        if t < self.offset_ns || self.cycle_ns == 0 {
+            return (t >= self.offset_ns).then_some(self.offset_ns);
+        }
+        let k = (t - self.offset_ns) / self.cycle_ns;
+        Some(self.offset_ns + k * self.cycle_ns)
+    }
+
+    /// The earliest time at or after `t` at which a transmission of `airtime` may start:
+    /// `t` itself if `[t, t + airtime + tail]` lies in one own slot, else the start of the
+    /// next own slot. `None` if it fits in no slot at all.
+    pub fn next_start(&self, t: SimTime, airtime: SimTime) -> Option<SimTime> {
+        let need = airtime.as_nanos().saturating_add(self.tail_ns);
+        if need > self.len_ns {
+            return None;
+        }
+        let t = t.as_nanos();
+        let start = match self.slot_start_at_or_before(t) {
+            Some(s) if t.saturating_add(need) <= s.saturating_add(self.len_ns) => t,
+            Some(s) => s.saturating_add(self.cycle_ns),
+            None => self.offset_ns,
+        };
+        Some(SimTime::from_nanos(start))
+    }
+}
+
+/// One side's report of its own modem's transmissions, for deafness on an ALOHA pair:
+/// every transmission that starts before `until_ns` and was not in an earlier report.
+/// Reports are idempotent (an interval given twice counts once).
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct TxReport {
+    /// `[start_ns, end_ns)` of each transmission, in start order.
+    pub intervals: Vec<[u64; 2]>,
+    /// Every transmission of the sender that starts before this is reported, ns.
+    pub until_ns: u64,
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    fn ms(x: u64) -> SimTime {
+        SimTime::from_millis(x)
+    }
+
+    #[test]
+    fn gates_alternate_and_never_let_a_reception_cross_into_the_other_slot() {
+        let tdma = TdmaSchedule::new(ms(1000), ms(500));
+        let prop = ms(300);
+        let (s, a) = (tdma.sensor_gate(prop), tdma.actuator_gate(prop));
+        // Sensor slots [0, 1000), [1500, 2500), ...; actuator [1000, 1500), [2500, 3000).
+        assert_eq!(s.next_start(ms(0), ms(700)), Some(ms(0)));
+        assert_eq!(s.next_start(ms(1), ms(700)), Some(ms(1500)));
+        assert_eq!(s.next_start(ms(1200), ms(100)), Some(ms(1500)));
+        assert_eq!(a.next_start(ms(0), ms(200)), Some(ms(1000)));
+        assert_eq!(a.next_start(ms(1000), ms(200)), Some(ms(1000)));
+        assert_eq!(a.next_start(ms(1001), ms(200)), Some(ms(2500)));
+        assert_eq!(a.next_start(ms(2600), ms(100)), Some(ms(2600)));
+        // Too long for its slot: never.
+        assert_eq!(a.next_start(ms(0), ms(201)), None);
+        assert_eq!(
+            tdma.slot_of(Direction::Actuator, ms(1499)),
+            Some((ms(1000), ms(1500)))
+        );
+        assert_eq!(tdma.slot_of(Direction::Actuator, ms(1500)), None);
+        assert_eq!(
+            tdma.slot_of(Direction::Sensor, ms(1500)),
+            Some((ms(1500), ms(2500)))
+        );
+    }
+
+    #[test]
+    fn medium_config_parses_with_defaults_and_rejects_unknowns() {
+        #[derive(Deserialize)]
+        struct W {
+            medium: MediumConfig,
+        }
+        let w: W = toml::from_str("[medium]\nkind = \"half-duplex-pair\"").unwrap();
+        assert_eq!(
+            w.medium,
+            MediumConfig::HalfDuplexPair {
+                mac: MacConfig::default()
+            }
+        );
+        let w: W = toml::from_str(
+            "[medium]\nkind = \"half-duplex-pair\"\nmac = { kind = \"tdma\", sensor_slot_s = 1.2 }",
+        )
+        .unwrap();
+        assert!(matches!(
+            w.medium,
+            MediumConfig::HalfDuplexPair {
+                mac: MacConfig::Tdma {
+                    sensor_slot_s: Some(_),
+                    actuator_slot_s: None,
+                    ..
+                }
+            }
+        ));
+        let w: W = toml::from_str("[medium]\nkind = \"independent\"").unwrap();
+        assert!(w.medium.is_independent());
+        for bad in [
+            "[medium]\nkind = \"half-duplex-pair\"\nmac = { kind = \"csma\" }",
+            "[medium]\nkind = \"independent\"\nmac = { kind = \"aloha\" }",
+            "[medium]\nkind = \"shared\"",
+            "[medium]\nkind = \"half-duplex-pair\"\nmac = { kind = \"aloha\", guard_s = 1 }",
+        ] {
+            assert!(toml::from_str::<W>(bad).is_err(), "{bad}");
+        }
+    }
+}

@@ -1,0 +1,138 @@
+//! Resolving `[medium]` against the two links: the TDMA slots (given or derived), and the
+//! channel model of each link on the scenario's medium.
+
+use super::{FieldError, LinkId, Scenario};
+use crate::channel::medium::MAX_SLOT_S;
+use crate::channel::{AcousticLink, Direction, MacConfig, MediumConfig, TdmaSchedule};
+use crate::time::SimTime;
+
+/// The scenario's medium, resolved.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Medium {
+    /// Two independent links.
+    Independent,
+    /// A half-duplex pair under TDMA with these slots.
+    Tdma(TdmaSchedule),
+    /// A half-duplex pair under ALOHA.
+    Aloha,
+}
+
+impl LinkId {
+    /// The direction of the pair this link carries.
+    pub fn direction(self) -> Direction {
+        match self {
+            LinkId::Sensor => Direction::Sensor,
+            LinkId::Actuator => Direction::Actuator,
+        }
+    }
+
+    /// `sensor` or `actuator`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            LinkId::Sensor => "sensor",
+            LinkId::Actuator => "actuator",
+        }
+    }
+}
+
+fn secs(field: &str, x: f64) -> Result<SimTime, FieldError> {
+    if !(x.is_finite() && x > 0.0 && x <= MAX_SLOT_S) {
+        return Err(FieldError {
+            field: field.into(),
+            message: format!("must be in (0, {MAX_SLOT_S}] s, got {x}"),
+        });
+    }
+    SimTime::from_secs_f64(x).ok_or_else(|| FieldError {
+        field: field.into(),
+        message: format!("must be a time in s, got {x}"),
+    })
+}
+
+impl Scenario {
+    /// The modelled payload of one message on `id`, bytes.
+    pub fn payload_bytes(&self, id: LinkId) -> usize {
+        match id {
+            LinkId::Sensor => self.sensor.payload_bytes(),
+            LinkId::Actuator => crate::wire::ActuatorCommand::ENCODED_LEN,
+        }
+    }
+
+    /// The link of `id` alone, off any medium, seeded for this scenario.
+    fn bare_link(&self, id: LinkId) -> Result<AcousticLink, FieldError> {
+        let field = format!("links.{}", id.as_str());
+        let cfg = self.link(id)?;
+        AcousticLink::new(&cfg, self.link_seed(id)).map_err(|e| FieldError {
+            field,
+            message: e.to_string(),
+        })
+    }
+
+    /// The scenario's medium with its TDMA slots, validated: a given slot must hold one
+    /// message of its direction (airtime + propagation + jitter bound); a derived one is
+    /// exactly that plus the guard.
+    pub fn medium(&self) -> Result<Medium, FieldError> {
+        let mac = match &self.medium {
+            MediumConfig::Independent {} => return Ok(Medium::Independent),
+            MediumConfig::HalfDuplexPair { mac } => mac,
+        };
+        let (guard_s, given) = match mac {
+            MacConfig::Aloha {} => return Ok(Medium::Aloha),
+            MacConfig::Tdma {
+                guard_s,
+                sensor_slot_s,
+                actuator_slot_s,
+            } => (*guard_s, [*sensor_slot_s, *actuator_slot_s]),
+        };
+        if !(guard_s.is_finite() && (0.0..=MAX_SLOT_S).contains(&guard_s)) {
+            return Err(FieldError {
+                field: "medium.mac.guard_s".into(),
+                message: format!("must be in [0, {MAX_SLOT_S}] s, got {guard_s}"),
+            });
+        }
+        let guard = SimTime::from_secs_f64(guard_s).unwrap_or(SimTime::ZERO);
+        let mut slots = [SimTime::ZERO; 2];
+        for (k, id) in [LinkId::Sensor, LinkId::Actuator].into_iter().enumerate() {
+            let link = self.bare_link(id)?;
+            let bytes = self.payload_bytes(id);
+            let air = link.airtime(bytes);
+            let tail = link.reception_tail();
+            let need = air + tail;
+            let field = format!("medium.mac.{}_slot_s", id.as_str());
+            slots[k] = match given[k] {
+                None => need + guard,
+                Some(x) => {
+                    let slot = secs(&field, x)?;
+                    if slot < need {
+                        return Err(FieldError {
+                            field,
+                            message: format!(
+                                "must hold one {} message: at least its airtime {:.4} s ({bytes} bytes) + \
+                                 propagation and jitter bound {:.4} s = {:.4} s, got {x} s",
+                                id.as_str(),
+                                air.as_secs_f64(),
+                                tail.as_secs_f64(),
+                                need.as_secs_f64()
+                            ),
+                        });
+                    }
+                    slot
+                }
+            };
+        }
+        Ok(Medium::Tdma(TdmaSchedule::new(slots[0], slots[1])))
+    }
+
+    /// The channel model of link `id` on the scenario's medium (gated by its TDMA slot, or
+    /// deciding deafness on an ALOHA pair), seeded for this scenario.
+    pub fn link_model(&self, id: LinkId) -> Result<AcousticLink, FieldError> {
+        let link = self.bare_link(id)?;
+        Ok(match self.medium()? {
+            Medium::Independent => link,
+            Medium::Aloha => link.with_deafness(),
+            Medium::Tdma(tdma) => {
+                let gate = tdma.gate(id.direction(), link.reception_tail());
+                link.with_tdma(gate)
+            }
+        })
+    }
+}

@@ -1,0 +1,96 @@
+//! `[sensor]`: what the sensor link (vehicle → controller) sends, and how it is encoded.
+//!
+//! The paper samples the full state every T_s = 5 ms and sends all of it: 113 bytes ×
+//! 200 Hz = 180 kbit/s, far beyond any acoustic modem. A sensor rule decides which samples
+//! the vehicle's modem is offered; between samples the controller holds the last state it
+//! received.
+
+use crate::wire::SensorSample;
+use serde::{Deserialize, Serialize};
+
+/// `[sensor]`.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorConfig {
+    /// How the state is encoded in a sample (the modelled payload follows it).
+    #[serde(default)]
+    pub encoding: Encoding,
+    /// Which samples are sent.
+    #[serde(default)]
+    pub trigger: SensorTrigger,
+}
+
+impl SensorConfig {
+    /// True for the defaults (every sample, f64): the paper's sensor link.
+    pub fn is_default(&self) -> bool {
+        *self == SensorConfig::default()
+    }
+
+    /// The modelled payload of one sensor sample, bytes (what the channel charges for):
+    /// version (1) + sequence (8) + sample time (8) + the 12 state values at 8 or 4 bytes.
+    pub fn payload_bytes(&self) -> usize {
+        SensorSample::modelled_len(self.encoding)
+    }
+}
+
+/// The number format of the twelve state values of a sensor sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Encoding {
+    /// IEEE-754 double precision (8 bytes each; 113-byte samples).
+    #[default]
+    F64,
+    /// Single precision (4 bytes each; 65-byte samples). The controller receives the
+    /// state rounded to f32: positions to about 4 mm at 45 km, angles to 1e-7 rad.
+    F32,
+}
+
+/// `[sensor.trigger]`: which samples the vehicle offers to its modem.
+///
+/// Field-less kinds are written `Every {}` so that serde rejects extra keys on them.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum SensorTrigger {
+    /// Every sample (the paper).
+    Every {},
+    /// Every n-th sample: samples 0, n, 2n, …
+    Period {
+        /// Samples between sends, ≥ 1.
+        n: u32,
+    },
+    /// Per-axis send-on-delta: a sample is sent when any component differs from the last
+    /// sample sent by at least its threshold (the first sample is always sent). A group
+    /// left out never fires on its own.
+    SendOnDelta {
+        /// Thresholds on [x, y, z], m.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        position_m: Option<[f64; 3]>,
+        /// Thresholds on [φ, θ, ψ], rad.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        attitude_rad: Option<[f64; 3]>,
+        /// Thresholds on [u, v, w] (m/s) and [p, q, r] (rad/s).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        velocity: Option<[f64; 6]>,
+        /// Send at the latest this long after the last sample sent, s (a heartbeat);
+        /// absent: never on time alone.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        max_interval_s: Option<f64>,
+    },
+}
+
+impl Default for SensorTrigger {
+    fn default() -> Self {
+        SensorTrigger::Every {}
+    }
+}
+
+impl SensorTrigger {
+    /// A short name for reports: `every`, `period:N`, `sod`.
+    pub fn name(&self) -> String {
+        match self {
+            SensorTrigger::Every {} => "every".into(),
+            SensorTrigger::Period { n } => format!("period:{n}"),
+            SensorTrigger::SendOnDelta { .. } => "sod".into(),
+        }
+    }
+}
