@@ -348,6 +348,10 @@ pub struct LinkSummary {
 /// Both links of the loop.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LinksSummary {
+    /// How the links share the water: `independent`, `half-duplex-pair/tdma (S s + A s)`
+    /// or `half-duplex-pair/aloha`.
+    #[serde(default)]
+    pub medium: String,
     /// Plant → controller.
     pub sensor: LinkSummary,
     /// Controller → plant.

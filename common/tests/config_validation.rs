@@ -257,3 +257,96 @@ fn trigger_rule_parameters_are_checked() {
     let msgs = rejected_field(&unknown);
     assert!(msgs.iter().any(|m| m.contains("sometimes")), "{msgs:?}");
 }
+
+/// The paper scenario with `--set`-style settings applied.
+fn with_settings(settings: &[&str]) -> Result<Scenario, ConfigError> {
+    let s = Scenario::from_toml_str(PAPER).expect("paper.toml validates");
+    let settings: Vec<murmur_common::config::Setting> = settings
+        .iter()
+        .map(|s| s.parse().expect("setting"))
+        .collect();
+    s.with_settings(&settings)
+}
+
+fn err_of(settings: &[&str]) -> String {
+    match with_settings(settings) {
+        Ok(_) => panic!("accepted {settings:?}"),
+        Err(e) => e.to_string(),
+    }
+}
+
+#[test]
+fn medium_errors_name_the_field() {
+    let e = err_of(&[
+        "medium.kind=\"half-duplex-pair\"",
+        "medium.mac.kind=\"csma\"",
+    ]);
+    assert!(
+        e.contains("unknown variant `csma`") && e.contains("tdma"),
+        "{e}"
+    );
+    let e = err_of(&["medium.kind=\"shared\""]);
+    assert!(e.contains("unknown variant `shared`"), "{e}");
+    // A slot shorter than one message's airtime plus propagation.
+    let e = err_of(&[
+        "links.sensor.preset=whoi-psk5000",
+        "links.actuator.preset=whoi-psk5000",
+        "medium.kind=\"half-duplex-pair\"",
+        "medium.mac={ kind = \"tdma\", sensor_slot_s = 1.0 }",
+    ]);
+    assert!(
+        e.contains("medium.mac.sensor_slot_s") && e.contains("1.0763"),
+        "names the field and the minimum: {e}"
+    );
+    let e = err_of(&[
+        "medium.kind=\"half-duplex-pair\"",
+        "medium.mac={ kind = \"tdma\", guard_s = -1.0 }",
+    ]);
+    assert!(e.contains("medium.mac.guard_s"), "{e}");
+    // The example works on its own: TDMA with derived slots.
+    let s = with_settings(&["medium.kind=\"half-duplex-pair\""]).unwrap();
+    assert!(matches!(
+        s.medium().unwrap(),
+        murmur_common::config::Medium::Tdma(_)
+    ));
+}
+
+#[test]
+fn tdma_slots_are_derived_from_airtime_propagation_and_guard() {
+    let s = with_settings(&[
+        "links.sensor.preset=whoi-psk5000",
+        "links.actuator.preset=whoi-psk5000",
+        "medium.kind=\"half-duplex-pair\"",
+        "medium.mac={ kind = \"tdma\", guard_s = 0.1 }",
+    ])
+    .unwrap();
+    let murmur_common::config::Medium::Tdma(t) = s.medium().unwrap() else {
+        panic!("tdma")
+    };
+    // One 256-byte frame (0.4096 s) + 1000 m / 1500 m/s + 0.1 s, each way.
+    let want = 0.4096 + 1000.0 / 1500.0 + 0.1;
+    assert!((t.sensor_slot.as_secs_f64() - want).abs() < 1e-8, "{t:?}");
+    assert!((t.actuator_slot.as_secs_f64() - want).abs() < 1e-8, "{t:?}");
+}
+
+#[test]
+fn sensor_rules_are_validated() {
+    let e = err_of(&["sensor.trigger={ kind = \"sometimes\" }"]);
+    assert!(
+        e.contains("unknown variant `sometimes`") && e.contains("period"),
+        "{e}"
+    );
+    let e = err_of(&["sensor.trigger={ kind = \"period\", n = 0 }"]);
+    assert!(e.contains("sensor.trigger.n"), "{e}");
+    let e = err_of(&["sensor.trigger={ kind = \"send-on-delta\" }"]);
+    assert!(
+        e.contains("sensor.trigger") && e.contains("at least one"),
+        "{e}"
+    );
+    let e = err_of(&["sensor.trigger={ kind = \"send-on-delta\", position_m = [1.0, 0.0, 1.0] }"]);
+    assert!(e.contains("sensor.trigger.position_m[1]"), "{e}");
+    let e = err_of(&["sensor.encoding=\"f16\""]);
+    assert!(e.contains("unknown variant `f16`"), "{e}");
+    let s = with_settings(&["sensor.encoding=\"f32\""]).unwrap();
+    assert_eq!(s.sensor.payload_bytes(), 65);
+}

@@ -264,11 +264,30 @@ impl ControllerEndpoint {
 
     /// Close the actuator link at the end of the run and report it.
     pub fn link_report(&mut self, duration: SimTime) -> LinkReport {
-        if let Ok(rest) = self.downlink.finish(duration) {
-            self.link_log.extend(rest);
+        self.close_link(duration, &mut Vec::new());
+        self.downlink.report(duration)
+    }
+
+    /// Close the link at `duration` (once; later calls do nothing): every message still
+    /// queued becomes unsent, and the deliveries decided only now (on an ALOHA pair, those
+    /// that waited for the peer's last transmissions; they arrive after the end) are
+    /// pushed into `out`, so that a node can still publish them.
+    pub fn close_link(&mut self, duration: SimTime, out: &mut Vec<Delivery<ActuatorCommand>>) {
+        let Ok(rest) = self.downlink.finish(duration) else {
+            return;
+        };
+        for o in rest {
+            self.link_log.push(o);
+            let msg = self.pending.remove(&o.id);
+            if let (Fate::Delivered { at }, Some(msg)) = (o.fate, msg) {
+                out.push(Delivery {
+                    arrive: at,
+                    seq: o.id,
+                    msg,
+                });
+            }
         }
         self.pending.clear();
-        self.downlink.report(duration)
     }
 
     /// Every decided outcome of the actuator link so far, in decision order (complete
@@ -297,7 +316,7 @@ impl ControllerEndpoint {
     /// The controller's end-of-run report. Closes the actuator link at the end of the
     /// processed span. `zenoh_bytes` is what the node published on the actuator key.
     pub fn report(&mut self, zenoh_bytes: Option<u64>) -> SideReport {
-        let span = self.t(self.rows.len() as u64);
+        let span = self.simulated();
         SideReport {
             role: "controller".into(),
             end: self.side_end(),
@@ -308,6 +327,11 @@ impl ControllerEndpoint {
             trigger: Some(self.trigger_name()),
             scenario_hash: None,
         }
+    }
+
+    /// Simulated time covered so far (the end of the last processed sample).
+    pub fn simulated(&self) -> SimTime {
+        self.t(self.rows.len() as u64)
     }
 
     /// Sensor samples discarded as stale or superseded before use.

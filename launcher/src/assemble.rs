@@ -74,7 +74,18 @@ pub fn assemble(
         zenoh_bytes: sender.zenoh_bytes,
         stale_discarded: receiver.stale_received,
     };
+    let medium = match s.medium() {
+        Ok(murmur_common::config::Medium::Independent) => "independent".to_string(),
+        Ok(murmur_common::config::Medium::Aloha) => "half-duplex-pair/aloha".to_string(),
+        Ok(murmur_common::config::Medium::Tdma(t)) => format!(
+            "half-duplex-pair/tdma ({:.4} s + {:.4} s)",
+            t.sensor_slot.as_secs_f64(),
+            t.actuator_slot.as_secs_f64()
+        ),
+        Err(e) => format!("invalid: {e}"),
+    };
     summary.links = Some(LinksSummary {
+        medium,
         sensor: link(plant, controller, s.links.sensor.label()),
         actuator: link(controller, plant, s.links.actuator.label()),
     });

@@ -113,6 +113,9 @@ pub fn bandwidth_table(s: &Summary) -> String {
         let _ = writeln!(o, "{name:<30} {x:>18} {y:>18}");
     };
     row(&mut o, "channel", a.channel.clone(), b.channel.clone());
+    if !links.medium.is_empty() && links.medium != "independent" {
+        let _ = writeln!(o, "{:<30} {:>37}", "medium", links.medium);
+    }
     let n = |v: u64| v.to_string();
     row(
         &mut o,
@@ -138,6 +141,14 @@ pub fn bandwidth_table(s: &Summary) -> String {
         n(a.report.stats.lost.total),
         n(b.report.stats.lost.total),
     );
+    if !links.medium.is_empty() && links.medium != "independent" {
+        row(
+            &mut o,
+            "  of which deaf (half-duplex)",
+            n(a.report.stats.lost.deaf),
+            n(b.report.stats.lost.deaf),
+        );
+    }
     row(
         &mut o,
         "queue-dropped (overflow/replaced)",
@@ -210,6 +221,16 @@ pub fn bandwidth_table(s: &Summary) -> String {
         "latency min/mean/max [s]",
         lat(&a.report.latency_s),
         lat(&b.report.latency_s),
+    );
+    let energy = |e: &Option<murmur_common::channel::Energy>| {
+        e.as_ref()
+            .map_or("-".to_string(), |e| format!("{:.1} / {:.2}", e.tx, e.rx))
+    };
+    row(
+        &mut o,
+        "energy tx / rx [J]",
+        energy(&a.report.energy_j),
+        energy(&b.report.energy_j),
     );
     let z = |v: Option<u64>| v.map_or("-".to_string(), |v| v.to_string());
     row(

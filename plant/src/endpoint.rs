@@ -309,11 +309,30 @@ impl PlantEndpoint {
     /// Close the sensor link at the end of the run and report it. `duration` is the
     /// simulated time covered.
     pub fn link_report(&mut self, duration: SimTime) -> LinkReport {
-        if let Ok(rest) = self.uplink.finish(duration) {
-            self.link_log.extend(rest);
+        self.close_link(duration, &mut Vec::new());
+        self.uplink.report(duration)
+    }
+
+    /// Close the link at `duration` (once; later calls do nothing): every message still
+    /// queued becomes unsent, and the deliveries decided only now (on an ALOHA pair, those
+    /// that waited for the peer's last transmissions; they arrive after the end) are
+    /// pushed into `out`, so that a node can still publish them.
+    pub fn close_link(&mut self, duration: SimTime, out: &mut Vec<Delivery<SensorSample>>) {
+        let Ok(rest) = self.uplink.finish(duration) else {
+            return;
+        };
+        for o in rest {
+            self.link_log.push(o);
+            let msg = self.pending.remove(&o.id);
+            if let (Fate::Delivered { at }, Some(msg)) = (o.fate, msg) {
+                out.push(Delivery {
+                    arrive: at,
+                    seq: o.id,
+                    msg,
+                });
+            }
         }
         self.pending.clear();
-        self.uplink.report(duration)
     }
 
     /// Every decided outcome of the sensor link so far, in decision order (complete after

@@ -334,6 +334,13 @@ impl Driver {
     }
 
     fn write(&mut self, dir: &std::path::Path, scenario_hash: u64) -> Result<(), NetError> {
+        // Deliveries decided only when the link closes (they arrive after the end) still
+        // cross Zenoh, so that a tap on the link keys counts every delivered message.
+        let span = self.plant.simulated();
+        self.plant.close_link(span, &mut self.out);
+        if let Err(e) = self.node.publish(&mut self.out) {
+            tracing::warn!(error = %e, "publishing the deliveries decided at the end");
+        }
         let mut report = self.plant.report(Some(self.node.link_bytes()));
         report.scenario_hash = Some(scenario_hash);
         report.rejects = net::rejects_by_name(self.node.rejects());

@@ -117,7 +117,7 @@ impl Default for MacConfig {
 }
 
 /// Which direction of the pair a link carries.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Direction {
     /// Vehicle → controller (the sensor link).

@@ -30,6 +30,8 @@ mod stats;
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_medium;
 
 pub use config::{
     Jitter, LinkConfig, LossModel, ModemPower, Propagation, QueuePolicy, DEFAULT_SOUND_SPEED_M_S,
