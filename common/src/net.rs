@@ -61,7 +61,7 @@ pub struct NodeArgs {
     #[arg(long, value_name = "SECS", default_value_t = DEFAULT_PEER_TIMEOUT_S, value_parser = parse_secs)]
     pub peer_timeout: f64,
     /// Channel preset of the actuator link (controller → plant), overriding the scenario:
-    /// ideal, whoi-fsk80, whoi-psk5000, nanomodem, sonardyne-9000, desert-ge. Give both
+    /// ideal, whoi-fsk80, whoi-psk5000, nanomodem, sonardyne-9000, evologics-s2cr, desert-ge. Give both
     /// nodes the same overrides.
     #[arg(long, value_name = "PRESET")]
     pub channel: Option<String>,

@@ -2,7 +2,9 @@
 //! over Zenoh on loopback, side by side, with a check that both give the same trace.
 //!
 //! The cases are the 60 s paper scenario (`scenarios/paper.toml`, with both links forced
-//! to ideal) and `scenarios/bench-1km.toml` (a 1 km actuator link). The in-process time
+//! to ideal), `scenarios/bench-1km.toml` (a 1 km actuator link), `scenarios/pair-1km.toml`
+//! (the paper's loop on a 1 km half-duplex modem pair with TDMA; it leaves the funnel at
+//! 0.69 s) and `scenarios/bench-pair-1km.toml` (60 s on that pair, detuned). The in-process time
 //! is [`inprocess::run`] alone; the two-process time is from
 //! spawning the first node to the exit of the last (Zenoh sessions, handshake, the run
 //! and the nodes' output files included; the launcher's assembling afterwards is not).
@@ -34,7 +36,7 @@ pub struct Case {
 }
 
 /// The cases `murmur bench` runs.
-pub const CASES: [Case; 2] = [
+pub const CASES: [Case; 4] = [
     Case {
         name: "paper",
         file: "paper.toml",
@@ -44,6 +46,20 @@ pub const CASES: [Case; 2] = [
     Case {
         name: "bench-1km",
         file: "bench-1km.toml",
+        ideal_links: false,
+        two_process_target_s: 0.5,
+    },
+    // The paper's loop on a 1 km modem pair: it leaves the funnel at 0.69 s (a result).
+    Case {
+        name: "pair-1km",
+        file: "pair-1km.toml",
+        ideal_links: false,
+        two_process_target_s: 0.5,
+    },
+    // A whole 60 s on the same pair (detuned, wide funnel): the lookahead under TDMA.
+    Case {
+        name: "bench-pair-1km",
+        file: "bench-pair-1km.toml",
         ideal_links: false,
         two_process_target_s: 0.5,
     },

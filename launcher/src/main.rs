@@ -61,13 +61,13 @@ enum Command {
         #[arg(long)]
         no_plot: bool,
     },
-    /// Time the paper scenario and bench-1km, in-process and as two processes over
+    /// Time the paper scenario, bench-1km, pair-1km and bench-pair-1km, in-process and as two processes over
     /// Zenoh, and check that both give the same trace (use a release build).
     Bench {
         /// Timed runs per scenario and mode.
         #[arg(long, default_value_t = 5)]
         runs: usize,
-        /// Folder holding paper.toml and bench-1km.toml [default: ./scenarios, else the
+        /// Folder holding the bench scenarios (paper.toml, bench-1km.toml, …) [default: ./scenarios, else the
         /// source tree's].
         #[arg(long, value_name = "DIR")]
         scenarios: Option<PathBuf>,
@@ -119,7 +119,7 @@ enum Command {
 #[derive(clap::Args, Debug)]
 struct Overrides {
     /// Channel preset of the actuator link (controller → plant), overriding the
-    /// scenario: ideal, whoi-fsk80, whoi-psk5000, nanomodem, sonardyne-9000, desert-ge.
+    /// scenario: ideal, whoi-fsk80, whoi-psk5000, nanomodem, sonardyne-9000, evologics-s2cr, desert-ge.
     #[arg(long, value_name = "PRESET")]
     channel: Option<String>,
     /// Channel preset of the sensor link (plant → controller), overriding the scenario.

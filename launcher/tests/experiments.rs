@@ -81,7 +81,7 @@ const FRONTIER: &str = "loss,bitrate_bps,max_delay_s,seeds,success_rate_at_max";
 const BANDWIDTH: &str = "rule,channel,status,funnel_held,simulated_s,samples,events,sent,\
 percent_of_time_triggered,payload_bytes,air_bits,mean_bps,peak_bps_1s,min_inter_event_s,\
 mean_inter_event_s,mse_s1,mse_s2,mse_s3,peak_tau_x,peak_tau_m,peak_tau_n,\
-min_bitrate_no_queue_bps,min_bitrate_stable_bps";
+min_bitrate_no_queue_bps,min_bitrate_stable_bps,fit_closed_loop_bps,energy_tx_j,energy_rx_j";
 
 #[test]
 fn csv_schemas_are_exactly_the_published_columns() {
@@ -92,7 +92,16 @@ fn csv_schemas_are_exactly_the_published_columns() {
         tmp.path().join("sw"),
         tmp.path().join("fr"),
     );
-    murmur(&["bandwidth", s(&scen), "--rules", "time:4", "--out", s(&bw)]).unwrap();
+    murmur(&[
+        "bandwidth",
+        s(&scen),
+        "--rules",
+        "time:4",
+        "--no-fit",
+        "--out",
+        s(&bw),
+    ])
+    .unwrap();
     murmur(&[
         "sweep",
         s(&scen),
@@ -149,7 +158,7 @@ fn csv_schemas_are_exactly_the_published_columns() {
         bw_row.starts_with("time:4,ideal,complete,true,2.0,400,100,100,25.0,4100,32800,"),
         "{bw_row}"
     );
-    assert!(bw_row.ends_with(",16400.0,16400.0"), "{bw_row}");
+    assert!(bw_row.ends_with(",16400.0,16400.0,,,"), "{bw_row}");
 }
 
 fn sweep_2x2x2(scen: &Path, out: &Path) -> anyhow::Result<()> {

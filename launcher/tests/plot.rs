@@ -64,13 +64,14 @@ fn run_dir() -> &'static Path {
     .path()
 }
 
-const RUN_FIGURES: [(&str, (u32, u32)); 6] = [
+const RUN_FIGURES: [(&str, (u32, u32)); 7] = [
     ("fig2_path", (1050, 1000)),
     ("fig3_errors", (1050, 1350)),
     ("fig4_nn", (1050, 1200)),
     ("fig5_tau", (1050, 1350)),
     ("fig6_events", (1050, 900)),
     ("fig7_roll_pitch", (1050, 900)),
+    ("fig8_link_timeline", (1050, 420)),
 ];
 
 #[test]
@@ -84,7 +85,9 @@ fn run_folder_gets_the_paper_figures_in_png_and_svg() {
 fn width_px_scales_every_figure_and_format_selects_files() {
     let src = run_dir();
     let dir = tempfile::tempdir().unwrap();
-    std::fs::copy(src.join("trace.csv"), dir.path().join("trace.csv")).unwrap();
+    for f in ["trace.csv", "links.csv"] {
+        std::fs::copy(src.join(f), dir.path().join(f)).unwrap();
+    }
     cmd_plot(&PlotArgs {
         dir: dir.path().to_path_buf(),
         format: Format::Png,

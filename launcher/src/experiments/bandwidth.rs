@@ -4,10 +4,13 @@
 //! replaced by the rule and its actuator link (controller → plant) replaced by the preset;
 //! the sensor link stays as in the scenario. One row per pair is printed and written to
 //! `DIR/bandwidth.csv` ([`BANDWIDTH_HEADER`]), with the run's actuator traffic, tracking
-//! figures and the two slowest bit rates its traffic fits on that preset's framing
-//! (defined in [`fit`](super::fit)).
+//! figures, its energy, the two closed-form bounds on the bit rate its traffic needs on
+//! that preset's framing (defined in [`fit`](super::fit)), and the slowest bit rate at
+//! which the loop actually holds its funnel, measured in closed loop by bisection
+//! ([`modem`](super::modem)).
 
 use super::fit::{fit_rates, MessageShape};
+use super::modem::{bisect_min_bitrate, with_bitrate, RateBracket, RateLinks, SeedRuns};
 use super::pool::{default_jobs, parse_jobs, run_jobs};
 use super::rules::{parse_rules, rule_spec};
 use super::table::{opt, opt_e, render};
@@ -24,7 +27,7 @@ use std::path::PathBuf;
 pub const DEFAULT_RULES: &str = "paper,time,fixed:10,relative:0.1:1,sod:5:5:5";
 
 /// The columns of `bandwidth.csv`, in order (the fields of [`BandwidthRow`]).
-pub const BANDWIDTH_HEADER: [&str; 23] = [
+pub const BANDWIDTH_HEADER: [&str; 26] = [
     "rule",
     "channel",
     "status",
@@ -48,6 +51,9 @@ pub const BANDWIDTH_HEADER: [&str; 23] = [
     "peak_tau_n",
     "min_bitrate_no_queue_bps",
     "min_bitrate_stable_bps",
+    "fit_closed_loop_bps",
+    "energy_tx_j",
+    "energy_rx_j",
 ];
 
 /// Arguments of `murmur bandwidth`.
@@ -65,7 +71,7 @@ pub struct BandwidthArgs {
     #[arg(long, value_name = "RULES", default_value = DEFAULT_RULES)]
     pub rules: String,
     /// Channel presets of the actuator link, comma-separated: ideal, whoi-fsk80,
-    /// whoi-psk5000, nanomodem, sonardyne-9000, desert-ge.
+    /// whoi-psk5000, nanomodem, sonardyne-9000, evologics-s2cr, desert-ge.
     #[arg(long, value_name = "PRESETS", default_value = "ideal")]
     pub channel: String,
     /// Output folder for bandwidth.csv and scenario.toml.
@@ -74,6 +80,29 @@ pub struct BandwidthArgs {
     /// Runs in parallel (default: the number of cores).
     #[arg(short, long, default_value_t = default_jobs(), value_parser = parse_jobs)]
     pub jobs: usize,
+    /// Skip the closed-loop bisection of the slowest bit rate (fit_closed_loop_bps).
+    #[arg(long)]
+    pub no_fit: bool,
+    /// Runs per bit rate tried in the closed-loop fit; seed i is the scenario's seed + i.
+    #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u32).range(1..))]
+    pub fit_seeds: u32,
+    /// Success rate a bit rate needs to pass in the closed-loop fit.
+    #[arg(long, value_name = "RATE", default_value_t = 0.95)]
+    pub min_success: f64,
+    /// Slowest bit rate the closed-loop fit tries, bit/s.
+    #[arg(long, value_name = "BPS", default_value_t = 10.0)]
+    pub fit_min_bitrate: f64,
+    /// Fastest bit rate the closed-loop fit tries, bit/s.
+    #[arg(long, value_name = "BPS", default_value_t = 1e6)]
+    pub fit_max_bitrate: f64,
+    /// Relative tolerance of the closed-loop fit: it stops when the passing and failing
+    /// rates are within this ratio.
+    #[arg(long, value_name = "R", default_value_t = 0.02)]
+    pub fit_rel_tol: f64,
+    /// Which links' bit rate the closed-loop fit varies (auto: the actuator link, or
+    /// both on a half-duplex pair).
+    #[arg(long, value_enum, default_value_t = RateLinks::Auto)]
+    pub fit_links: RateLinks,
 }
 
 /// One row of `bandwidth.csv`: one rule on one actuator channel.
@@ -133,6 +162,16 @@ pub struct BandwidthRow {
     /// Slowest bit rate at which the FIFO backlog stays bounded (see
     /// [`fit`](super::fit)), bits per second.
     pub min_bitrate_stable_bps: Option<f64>,
+    /// Slowest bit rate at which the funnel holds in ≥ `--min-success` of
+    /// `--fit-seeds` runs, measured by bisection in closed loop
+    /// ([`modem`](super::modem)); empty when not measured (`--no-fit`) or when even
+    /// `--fit-max-bitrate` fails.
+    pub fit_closed_loop_bps: Option<f64>,
+    /// Energy the modems spent transmitting the actuator link's messages, J (empty: the
+    /// channel has no power figures).
+    pub energy_tx_j: Option<f64>,
+    /// Energy the receiving modem spent on them, J.
+    pub energy_rx_j: Option<f64>,
 }
 
 /// One (rule, channel) pair to run.
@@ -143,13 +182,41 @@ struct Pair {
     link: LinkConfig,
 }
 
-/// Run one rule on one channel and measure it.
-fn measure(base: &Scenario, pair: &Pair) -> Result<BandwidthRow> {
+/// What the closed-loop fit needs.
+#[derive(Debug, Clone, Copy)]
+struct FitOptions {
+    bracket: RateBracket,
+    seeds: u32,
+    min_success: f64,
+    links: RateLinks,
+}
+
+/// Run one rule on one channel and measure it (and, with `fit`, bisect the slowest bit
+/// rate at which it holds).
+fn measure(base: &Scenario, pair: &Pair, fit: Option<FitOptions>) -> Result<BandwidthRow> {
     let mut s = base.clone();
     s.trigger.rule = pair.rule.clone();
     s.links.actuator = LinkSpec::from_preset(&pair.channel);
     let what = || format!("rule {} on channel {}", rule_spec(&pair.rule), pair.channel);
     s.validate().with_context(what)?;
+    let fit_closed_loop_bps = match fit {
+        None => None,
+        Some(f) => {
+            let runs = SeedRuns {
+                seeds: f.seeds,
+                jobs: 1,
+                transport: Transport::InProcess,
+                out: std::path::Path::new(""),
+                tag: "bandwidth-fit",
+            };
+            let links = f.links.links(&s);
+            bisect_min_bitrate(f.bracket, f.min_success, |bps| {
+                runs.success_rate(&with_bitrate(&s, links, bps)?, || {})
+            })
+            .with_context(|| format!("{}: closed-loop fit", what()))?
+            .min_bps
+        }
+    };
     let run = Transport::InProcess
         .run(&s, std::path::Path::new(""), "bandwidth")
         .with_context(what)?;
@@ -168,7 +235,7 @@ fn measure(base: &Scenario, pair: &Pair) -> Result<BandwidthRow> {
         .map(|(k, _)| k as u64 * sample_ns)
         .collect();
     let shape = MessageShape::of(&pair.link, ActuatorCommand::ENCODED_LEN).with_context(what)?;
-    let fit = fit_rates(&times, &shape);
+    let bounds = fit_rates(&times, &shape);
     Ok(BandwidthRow {
         rule: rule_spec(&pair.rule),
         channel: pair.channel.clone(),
@@ -191,8 +258,11 @@ fn measure(base: &Scenario, pair: &Pair) -> Result<BandwidthRow> {
         peak_tau_x: sum.peak_tau[0],
         peak_tau_m: sum.peak_tau[1],
         peak_tau_n: sum.peak_tau[2],
-        min_bitrate_no_queue_bps: fit.no_queue_bps,
-        min_bitrate_stable_bps: fit.stable_bps,
+        min_bitrate_no_queue_bps: bounds.no_queue_bps,
+        min_bitrate_stable_bps: bounds.stable_bps,
+        fit_closed_loop_bps,
+        energy_tx_j: act.report.energy_j.map(|e| e.tx),
+        energy_rx_j: act.report.energy_j.map(|e| e.rx),
     })
 }
 
@@ -230,8 +300,10 @@ pub fn bandwidth_table(rows: &[BandwidthRow]) -> String {
         "|tauX|",
         "|tauM|",
         "|tauN|",
-        "fit noqueue bps",
-        "fit stable bps",
+        "tx J",
+        "bound noqueue bps",
+        "bound stable bps",
+        "closed-loop bps",
     ];
     let body: Vec<Vec<String>> = rows
         .iter()
@@ -254,10 +326,13 @@ pub fn bandwidth_table(rows: &[BandwidthRow]) -> String {
                 format!("{:.0}", r.peak_tau_x),
                 format!("{:.0}", r.peak_tau_m),
                 format!("{:.0}", r.peak_tau_n),
+                r.energy_tx_j.map_or("-".into(), |v| format!("{v:.1}")),
                 r.min_bitrate_no_queue_bps
                     .map_or("none".into(), |v| format!("{v:.0}")),
                 r.min_bitrate_stable_bps
                     .map_or("none".into(), |v| format!("{v:.0}")),
+                r.fit_closed_loop_bps
+                    .map_or("-".into(), |v| format!("{v:.0}")),
             ]
         })
         .collect();
@@ -267,6 +342,25 @@ pub fn bandwidth_table(rows: &[BandwidthRow]) -> String {
 /// Run `murmur bandwidth`.
 pub fn cmd_bandwidth(args: &BandwidthArgs) -> Result<()> {
     let base = load_scenario(&args.scenario, &args.set)?;
+    let fit = if args.no_fit {
+        None
+    } else {
+        let bracket = RateBracket {
+            min_bps: args.fit_min_bitrate,
+            max_bps: args.fit_max_bitrate,
+            rel_tol: args.fit_rel_tol,
+        };
+        bracket.check("fit-")?;
+        if !(args.min_success > 0.0 && args.min_success <= 1.0) {
+            anyhow::bail!("--min-success must be in (0, 1], got {}", args.min_success);
+        }
+        Some(FitOptions {
+            bracket,
+            seeds: args.fit_seeds,
+            min_success: args.min_success,
+            links: args.fit_links,
+        })
+    };
     let rules = parse_rules(&args.rules).context("--rules")?;
     let channels = parse_channels(&args.channel)?;
     let pairs: Vec<Pair> = rules
@@ -286,7 +380,7 @@ pub fn cmd_bandwidth(args: &BandwidthArgs) -> Result<()> {
     run_jobs(
         &indexed,
         args.jobs,
-        |(_, pair)| measure(&base, pair),
+        |(_, pair)| measure(&base, pair, fit),
         |(i, _), row| {
             rows[*i] = Some(row);
             bar.inc(1);
@@ -306,8 +400,19 @@ pub fn cmd_bandwidth(args: &BandwidthArgs) -> Result<()> {
     );
     print!("{}", bandwidth_table(&rows));
     println!(
-        "fit noqueue: slowest rate at which no command waits for the channel; fit stable: slowest rate at which a FIFO backlog stays bounded (both from the run's send times and the channel's framing)"
+        "bound noqueue: slowest rate at which no command waits for the channel; bound stable: slowest rate at which a FIFO backlog stays bounded (both closed-form bounds from the run's send times and the channel's framing)"
     );
+    if let Some(f) = fit {
+        println!(
+            "closed-loop: slowest bit rate of the {} link(s), on the channel's framing, at which the funnel holds in >= {:.0}% of {} seeds (bisected in [{}, {}] bit/s to {:.0}%; '-': fails even at the top)",
+            f.links.label(&base),
+            100.0 * f.min_success,
+            f.seeds,
+            f.bracket.min_bps,
+            f.bracket.max_bps,
+            100.0 * f.bracket.rel_tol
+        );
+    }
     println!("wrote {}, scenario.toml and provenance.json", csv.display());
     Ok(())
 }
@@ -342,6 +447,9 @@ mod tests {
             peak_tau_n: 3.0,
             min_bitrate_no_queue_bps: None,
             min_bitrate_stable_bps: Some(0.0),
+            fit_closed_loop_bps: Some(9000.0),
+            energy_tx_j: None,
+            energy_rx_j: Some(0.5),
         };
         let mut w = csv::Writer::from_writer(Vec::new());
         w.serialize(&row).unwrap();

@@ -39,6 +39,16 @@ pub const FRONTIER_HEADER: [&str; 5] = [
 pub const EVALUATIONS_HEADER: [&str; 5] =
     ["loss", "bitrate_bps", "delay_s", "seeds", "success_rate"];
 
+/// What `murmur frontier` bisects.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Over {
+    /// The largest actuator delay at which the funnel holds, per loss (× bit rate).
+    Delay,
+    /// The slowest bit rate at which the funnel holds, per loss (× delay): the slowest
+    /// modem, measured in closed loop ([`modem`](super::modem)).
+    Bitrate,
+}
+
 /// Arguments of `murmur frontier`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct FrontierArgs {
@@ -49,13 +59,36 @@ pub struct FrontierArgs {
     /// (repeatable; validated like the file).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<murmur_common::config::Setting>,
-    /// Actuator-link Bernoulli loss probabilities, comma-separated.
+    /// What to bisect: the largest delay, or the slowest bit rate.
+    #[arg(long, value_enum, default_value_t = Over::Delay)]
+    pub over: Over,
+    /// Bernoulli loss probabilities, comma-separated (actuator link; with --over bitrate,
+    /// the links of --links). Required with --over delay; with --over bitrate the
+    /// default is the scenario's loss.
     #[arg(long, value_name = "LIST")]
-    pub loss: String,
-    /// Actuator-link bit rates, bits per second, comma-separated (default: the
-    /// scenario's).
+    pub loss: Option<String>,
+    /// Actuator-link bit rates, bits per second, comma-separated (--over delay only;
+    /// default: the scenario's).
     #[arg(long, value_name = "LIST")]
     pub bitrate: Option<String>,
+    /// Fixed one-way delays, s, comma-separated, of the links of --links (--over bitrate
+    /// only; default: the scenario's propagation).
+    #[arg(long, value_name = "LIST")]
+    pub delay: Option<String>,
+    /// Slowest bit rate tried (--over bitrate), bit/s.
+    #[arg(long, value_name = "BPS", default_value_t = 10.0)]
+    pub min_bitrate: f64,
+    /// Fastest bit rate tried (--over bitrate), bit/s.
+    #[arg(long, value_name = "BPS", default_value_t = 1e6)]
+    pub max_bitrate: f64,
+    /// Relative tolerance of --over bitrate: the result is within this ratio of the
+    /// threshold.
+    #[arg(long, value_name = "R", default_value_t = 0.02)]
+    pub rel_tol: f64,
+    /// Which links' bit rate --over bitrate varies (auto: the actuator link, or both on a
+    /// half-duplex pair).
+    #[arg(long, value_enum, default_value_t = super::modem::RateLinks::Auto)]
+    pub links: super::modem::RateLinks,
     /// Runs per delay tried; seed i uses the scenario's seed + i.
     #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u32).range(1..))]
     pub seeds: u32,
@@ -181,7 +214,7 @@ fn max_evaluations(max_delay: f64, tol: f64) -> u64 {
     2 + (max_delay / tol).log2().ceil().max(0.0) as u64
 }
 
-fn check_args(args: &FrontierArgs) -> Result<()> {
+pub(super) fn check_args(args: &FrontierArgs) -> Result<()> {
     if !(args.max_delay > 0.0 && args.max_delay <= MAX_DELAY_S) {
         bail!(
             "--max-delay must be in (0, {MAX_DELAY_S}] s, got {}",
@@ -199,9 +232,15 @@ fn check_args(args: &FrontierArgs) -> Result<()> {
 
 /// Run `murmur frontier`.
 pub fn cmd_frontier(args: &FrontierArgs) -> Result<()> {
+    if args.over == Over::Bitrate {
+        return super::frontier_rate::cmd_frontier_bitrate(args);
+    }
     check_args(args)?;
     let base = load_scenario(&args.scenario, &args.set)?;
-    let losses = parse_list("--loss", &args.loss, LOSS_DOMAIN)?;
+    let Some(loss) = &args.loss else {
+        bail!("--loss is required with --over delay (e.g. --loss 0,0.1,0.2)");
+    };
+    let losses = parse_list("--loss", loss, LOSS_DOMAIN)?;
     let bitrates: Vec<Option<f64>> = match &args.bitrate {
         Some(b) => parse_list("--bitrate", b, BITRATE_DOMAIN)?
             .into_iter()

@@ -18,6 +18,8 @@ pub mod bandwidth;
 pub mod csvio;
 pub mod fit;
 pub mod frontier;
+pub mod frontier_rate;
+pub mod modem;
 pub mod pool;
 pub mod ranges;
 pub mod rules;

@@ -33,6 +33,7 @@ mod run;
 pub mod style;
 mod sweep;
 mod table;
+mod timeline;
 
 pub use run::plot_run;
 pub use sweep::plot_sweep;

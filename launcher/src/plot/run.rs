@@ -1,4 +1,5 @@
-//! The figures of one run, from `trace.csv`: the paper's Figures 2–6 and roll/pitch.
+//! The figures of one run, from `trace.csv`: the paper's Figures 2–6 and roll/pitch; and
+//! from `links.csv`, the link timeline ([`super::timeline`]).
 
 use super::panel::{envelope, legend_line, tick, Mark, Panel, Series};
 use super::style::{Style, BLUE, GREEN, GREY, INK, VERMILLION};
@@ -41,6 +42,9 @@ pub(super) fn plot_run_styled(dir: &Path, format: Format, st: &Style) -> Result<
     for fig in panels {
         let fig = fig?;
         files.extend(render(&fig, &out, format, st).with_context(|| fig.stem.clone())?);
+    }
+    if let Some(fig) = super::timeline::TimelineFigure::of_run(dir)? {
+        files.extend(render(&fig, &out, format, st).context("fig8_link_timeline")?);
     }
     Ok(files)
 }
