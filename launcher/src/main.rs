@@ -109,7 +109,9 @@ enum Command {
     /// Each trigger rule over each actuator channel preset: traffic, tracking, and the
     /// slowest bit rate the traffic fits.
     Bandwidth(bandwidth::BandwidthArgs),
-    /// A resumable grid of actuator-link delay × loss (× bit rate) × seeds.
+    /// A resumable grid of actuator-link delay × loss (× bit rate), of any scenario field
+    /// (--vary) or Monte-Carlo draws (--sample) × seeds; --shard K/N runs one slice, and
+    /// `murmur sweep merge OUT DIR…` combines the slices.
     Sweep(sweep::SweepArgs),
     /// The largest actuator delay at which the funnel holds, per loss (× bit rate).
     Frontier(frontier::FrontierArgs),

@@ -190,13 +190,13 @@ fn sweep_2_delays_2_losses_2_seeds_end_to_end() {
     assert_eq!(runs.len(), 8);
     let mut keys: Vec<(u64, u64, u32)> = runs
         .iter()
-        .map(|r| (r.delay_s.to_bits(), r.loss.to_bits(), r.seed_index))
+        .map(|r| (r.delay_s.to_bits(), r.loss.unwrap().to_bits(), r.seed_index))
         .collect();
     keys.sort_unstable();
     keys.dedup();
     assert_eq!(keys.len(), 8, "every (point, seed) exactly once");
     for r in &runs {
-        assert!([0.0, 0.02].contains(&r.delay_s) && [0.0, 0.2].contains(&r.loss));
+        assert!([0.0, 0.02].contains(&r.delay_s) && [Some(0.0), Some(0.2)].contains(&r.loss));
         assert_eq!(
             r.seed,
             1 + u64::from(r.seed_index),
@@ -205,14 +205,14 @@ fn sweep_2_delays_2_losses_2_seeds_end_to_end() {
         assert!(r.samples > 0 && r.samples <= 400);
         assert!(r.event_ratio > 0.0 && r.event_ratio <= 1.0);
         assert_eq!(r.act_offered, r.events);
-        if r.loss == 0.0 {
+        if r.loss == Some(0.0) {
             assert_eq!(r.act_lost, 0);
         }
         assert_eq!(r.success, r.funnel_held && r.samples == 400);
     }
     let lossy: u64 = runs
         .iter()
-        .filter(|r| r.loss > 0.0)
+        .filter(|r| r.loss > Some(0.0))
         .map(|r| r.act_lost)
         .sum();
     assert!(lossy > 0, "20% loss loses something");
@@ -220,7 +220,7 @@ fn sweep_2_delays_2_losses_2_seeds_end_to_end() {
     let grid = read_grid(&out);
     assert_eq!(grid.len(), 4);
     let ideal = &grid[0];
-    assert_eq!((ideal.delay_s, ideal.loss, ideal.runs), (0.0, 0.0, 2));
+    assert_eq!((ideal.delay_s, ideal.loss, ideal.runs), (0.0, Some(0.0), 2));
     assert_eq!(ideal.funnel_success_rate, Some(1.0));
     for m in [
         ideal.median_mse_s1,
@@ -234,7 +234,7 @@ fn sweep_2_delays_2_losses_2_seeds_end_to_end() {
     // Zero loss: both seeds give the same run.
     let zero: Vec<_> = runs
         .iter()
-        .filter(|r| r.delay_s == 0.0 && r.loss == 0.0)
+        .filter(|r| r.delay_s == 0.0 && r.loss == Some(0.0))
         .collect();
     assert_eq!(zero[0].events, zero[1].events);
     assert_eq!(zero[0].mse_s1, zero[1].mse_s1);

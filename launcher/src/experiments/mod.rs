@@ -2,8 +2,9 @@
 //!
 //! - [`bandwidth`]: each trigger rule over each channel preset, with its traffic and the
 //!   slowest bit rate its traffic fits ([`fit`]);
-//! - [`sweep`]: a grid of actuator-link delay × loss (× bit rate) × seeds, resumable,
-//!   with per-run and per-point CSV files;
+//! - [`sweep`]: a grid of actuator-link delay × loss (× bit rate), of any scenario field
+//!   (`--vary`) or Monte-Carlo draws (`--sample`) × seeds, resumable and shardable, with
+//!   per-run and per-point CSV files;
 //! - [`frontier`]: for each loss (× bit rate), the largest actuator delay at which the
 //!   funnel still holds, by bisection.
 //!
