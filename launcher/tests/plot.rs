@@ -89,6 +89,8 @@ fn width_px_scales_every_figure_and_format_selects_files() {
         dir: dir.path().to_path_buf(),
         format: Format::Png,
         width_px: Some(700),
+        x: None,
+        y: None,
     })
     .expect("cmd_plot");
     for (stem, (w, h)) in RUN_FIGURES {
@@ -105,6 +107,8 @@ fn width_px_scales_every_figure_and_format_selects_files() {
         dir: dir.path().to_path_buf(),
         format: Format::Png,
         width_px: Some(10),
+        x: None,
+        y: None,
     });
     assert!(format!("{:#}", too_small.unwrap_err()).contains("--width-px"));
 }
@@ -197,6 +201,8 @@ fn bad_folders_give_errors_that_name_the_problem() {
             dir: empty.path().to_path_buf(),
             format: Format::Both,
             width_px: None,
+            x: None,
+            y: None,
         })
         .unwrap_err()
     );
@@ -207,6 +213,8 @@ fn bad_folders_give_errors_that_name_the_problem() {
             dir: empty.path().join("nope"),
             format: Format::Both,
             width_px: None,
+            x: None,
+            y: None,
         })
         .unwrap_err()
     );

@@ -17,25 +17,29 @@
 //!
 //! | file | content | size |
 //! |---|---|---|
-//! | `heatmap_success[_GROUP]` | funnel success rate over delay × loss | 1050 × 900 |
+//! | `heatmap_success[_GROUP]` | funnel success rate over delay × loss (or `--x` × `--y`) | 1050 × 900 |
 //! | `heatmap_mse[_GROUP]` | mean of median_mse_s1..3, log colour scale | 1050 × 900 |
 //! | `heatmap_events[_GROUP]` | median event ratio | 1050 × 900 |
+//! | `scatter_success[_GROUP]` | a Monte-Carlo sweep instead of heatmaps: each draw over the two most influential sampled keys (or `--x`/`--y`), held / left / invalid | 1050 × 900 |
+//! | `influence.csv` | a Monte-Carlo sweep's sampled keys ranked by influence on success | – |
 //! | `frontier` | largest delay that holds the funnel, against loss, per bitrate | 1050 × 750 |
 //!
-//! `GROUP` (e.g. `_5000bps`, `_5000bps_1000m`) is added when `grid.csv` holds several
-//! bitrates or ranges: one heatmap per bitrate and range.
+//! `GROUP` (e.g. `_5000bps`, `_5000bps_1000m`, `_controller.kappa_1=50`) is added when
+//! `grid.csv` holds several values of a point column off the axes: one figure per
+//! combination ([`sweep`] says how axes are chosen, [`scatter`] how influence is ranked).
 //!
 //! 1050 px is 3.5 in, a single paper column, at 300 dpi; fonts are sized for that
 //! ([`style`]). Text uses an embedded font, so no system font is needed.
 
 mod panel;
 mod run;
+pub mod scatter;
 pub mod style;
-mod sweep;
+pub mod sweep;
 mod table;
 
 pub use run::plot_run;
-pub use sweep::plot_sweep;
+pub use sweep::{plot_sweep, Axes};
 
 use anyhow::{bail, Context, Result};
 use plotters::coord::Shift;
@@ -78,13 +82,26 @@ pub struct PlotArgs {
     /// [default: 1050, 3.5 in at 300 dpi].
     #[arg(long, value_name = "PX")]
     pub width_px: Option<u32>,
+    /// A sweep's x axis: a point column of grid.csv (delay_s, loss, bitrate_bps,
+    /// range_m or a --vary/--sample key) [default: delay_s, or the first that varies;
+    /// a Monte-Carlo sweep: its most influential sampled key].
+    #[arg(long, value_name = "KEY")]
+    pub x: Option<String>,
+    /// A sweep's y axis, as --x [default: loss, or the next that varies; a Monte-Carlo
+    /// sweep: the next most influential sampled key].
+    #[arg(long, value_name = "KEY")]
+    pub y: Option<String>,
 }
 
 /// `murmur plot`: draw every figure that `args.dir` has data for and print the files
 /// written. A folder with neither `trace.csv` nor `grid.csv`/`frontier.csv` is an error.
 pub fn cmd_plot(args: &PlotArgs) -> Result<()> {
     let st = Style::new(args.width_px)?;
-    let files = plot_dir(&args.dir, args.format, &st)?;
+    let axes = Axes {
+        x: args.x.clone(),
+        y: args.y.clone(),
+    };
+    let files = plot_dir(&args.dir, args.format, &st, &axes)?;
     for f in &files {
         println!("wrote {}", f.display());
     }
@@ -93,7 +110,7 @@ pub fn cmd_plot(args: &PlotArgs) -> Result<()> {
 
 /// Draw whatever `dir` holds: run figures for `trace.csv`, sweep figures for `grid.csv`
 /// and `frontier.csv`.
-fn plot_dir(dir: &Path, format: Format, st: &Style) -> Result<Vec<PathBuf>> {
+fn plot_dir(dir: &Path, format: Format, st: &Style, axes: &Axes) -> Result<Vec<PathBuf>> {
     if !dir.is_dir() {
         bail!("{} is not a folder", dir.display());
     }
@@ -106,12 +123,18 @@ fn plot_dir(dir: &Path, format: Format, st: &Style) -> Result<Vec<PathBuf>> {
             dir.display()
         );
     }
+    if !sweep && (axes.x.is_some() || axes.y.is_some()) {
+        bail!(
+            "--x and --y pick a sweep's axes, and {} is a run folder",
+            dir.display()
+        );
+    }
     let mut files = Vec::new();
     if run {
         files.extend(run::plot_run_styled(dir, format, st)?);
     }
     if sweep {
-        files.extend(sweep::plot_sweep_styled(dir, format, st)?);
+        files.extend(sweep::plot_sweep_styled(dir, format, st, axes)?);
     }
     Ok(files)
 }

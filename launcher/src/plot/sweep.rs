@@ -1,16 +1,30 @@
-//! The figures of a sweep folder: heatmaps over delay × loss from `grid.csv`, and the
-//! frontier (largest delay that holds the funnel, against loss) from `frontier.csv`.
+//! The figures of a sweep folder: heatmaps over two point columns (delay × loss by
+//! default) from `grid.csv`, a scatter of success over the sampled keys for a
+//! Monte-Carlo sweep ([`super::scatter`]), and the frontier (largest delay that holds the
+//! funnel, against loss) from `frontier.csv`.
 //!
 //! Columns are read by header name; extra columns are ignored. `grid.csv` needs
-//! `delay_s`, `loss`, `funnel_success_rate`, `median_mse_s1..3` and `median_event_ratio`;
-//! `bitrate_bps` and `range_m` are optional (and may be empty), and split the heatmaps
-//! into one per bitrate and range. `frontier.csv` needs `loss` and `max_delay_s`, with an
-//! optional `bitrate_bps` (one curve per bitrate).
+//! `funnel_success_rate`, `median_mse_s1..3` and `median_event_ratio`, and its point
+//! columns: `delay_s`, `loss`, the optional `bitrate_bps` and `range_m` (may be empty),
+//! and the `--vary` / `--sample` key columns that the folder's `sweep.toml` names (without
+//! a `sweep.toml`, the point columns are the first four alone).
+//!
+//! # Heatmap axes
+//!
+//! `--x KEY` and `--y KEY` pick any two point columns. By default a sweep without keys
+//! draws delay (x) × loss (y), as it always has; a sweep with `--vary` keys draws the
+//! first two point columns that take more than one value (in column order: link columns,
+//! then keys), and a one-dimensional sweep gets a single row. Every other point column
+//! splits the heatmaps into one per combination of its values (`_GROUP` in the file
+//! name, e.g. `_5000bps`, `_5000bps_1000m`, `_controller.kappa_1=50`). `frontier.csv`
+//! needs `loss` and `max_delay_s`, with an optional `bitrate_bps` (one curve per bitrate).
 
 use super::panel::{padded, tick, Mark, Panel, Series};
+use super::scatter;
 use super::style::{Style, CYCLE, GREY, INK};
 use super::table::Table;
 use super::{figures_dir, render, Figure, Format};
+use crate::experiments::sweep::{read_record, SweepRecord};
 use anyhow::{bail, Result};
 use plotters::coord::ranged1d::{DefaultFormatting, KeyPointHint, ValueFormatter};
 use plotters::coord::types::RangedCoordf64;
@@ -21,6 +35,15 @@ use std::collections::BTreeMap;
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 
+/// The axes asked for with `murmur plot --x KEY --y KEY` (`None`: the default).
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Axes {
+    /// The x column.
+    pub x: Option<String>,
+    /// The y column.
+    pub y: Option<String>,
+}
+
 /// Whether `dir` holds a sweep's `grid.csv` or `frontier.csv`.
 pub(super) fn has_sweep(dir: &Path) -> bool {
     dir.join("grid.csv").is_file() || dir.join("frontier.csv").is_file()
@@ -29,21 +52,51 @@ pub(super) fn has_sweep(dir: &Path) -> bool {
 /// Draw the sweep figures of `dir` (its `grid.csv` and/or `frontier.csv`) into
 /// `dir/figures/` at the default width, and return the files written.
 pub fn plot_sweep(dir: &Path, format: Format) -> Result<Vec<PathBuf>> {
-    plot_sweep_styled(dir, format, &Style::default())
+    plot_sweep_styled(dir, format, &Style::default(), &Axes::default())
 }
 
-/// [`plot_sweep`] at the size of `st`.
-pub(super) fn plot_sweep_styled(dir: &Path, format: Format, st: &Style) -> Result<Vec<PathBuf>> {
+/// [`plot_sweep`] at the size of `st`, on `axes`.
+pub(super) fn plot_sweep_styled(
+    dir: &Path,
+    format: Format,
+    st: &Style,
+    axes: &Axes,
+) -> Result<Vec<PathBuf>> {
     if !has_sweep(dir) {
         bail!("{} has neither grid.csv nor frontier.csv", dir.display());
     }
+    let record: Option<SweepRecord> = if dir.join("sweep.toml").is_file() {
+        Some(read_record(dir)?)
+    } else {
+        None
+    };
+    let keys = record.as_ref().map(|r| r.sweep.keys()).unwrap_or_default();
+    let sampled: Vec<String> = record
+        .as_ref()
+        .and_then(|r| r.sweep.sample.as_ref())
+        .map(|s| s.keys.iter().map(|k| k.key.clone()).collect())
+        .unwrap_or_default();
     let out = figures_dir(dir)?;
     let mut files = Vec::new();
     let grid = dir.join("grid.csv");
     if grid.is_file() {
-        for h in heatmaps(&Table::read(&grid)?)? {
-            files.extend(render(&h, &out, format, st)?);
+        let table = Table::read(&grid)?;
+        if sampled.is_empty() {
+            for h in heatmaps(&table, &keys, axes)? {
+                files.extend(render(&h, &out, format, st)?);
+            }
+        } else {
+            let (figures, influence) = scatter::scatters(&table, &keys, &sampled, axes)?;
+            files.push(scatter::write_influence(&out, &influence)?);
+            for f in &figures {
+                files.extend(render(f, &out, format, st)?);
+            }
         }
+    } else if axes.x.is_some() || axes.y.is_some() {
+        bail!(
+            "--x and --y pick the axes of grid.csv, and {} has none",
+            dir.display()
+        );
     }
     let frontier = dir.join("frontier.csv");
     if frontier.is_file() {
@@ -57,17 +110,171 @@ pub(super) fn plot_sweep_styled(dir: &Path, format: Format, st: &Style) -> Resul
     Ok(files)
 }
 
+/// The link columns of `grid.csv`, in order.
+const LINK_COLUMNS: [&str; 4] = ["delay_s", "loss", "bitrate_bps", "range_m"];
+
+/// The point columns of `grid`: the link columns it has, then the keys it has.
+pub(super) fn point_columns(grid: &Table, keys: &[String]) -> Vec<String> {
+    LINK_COLUMNS
+        .iter()
+        .map(|c| c.to_string())
+        .chain(keys.iter().cloned())
+        .filter(|c| grid.has(c))
+        .collect()
+}
+
+/// An axis description for a point column.
+pub(super) fn axis_desc(column: &str) -> String {
+    match column {
+        "delay_s" => "one-way delay [s]".into(),
+        "loss" => "loss probability".into(),
+        "bitrate_bps" => "bit rate [bit/s]".into(),
+        "range_m" => "range [m]".into(),
+        key => key.into(),
+    }
+}
+
+/// Check that `--x`/`--y` name point columns, and different ones.
+pub(super) fn check_axes(axes: &Axes, columns: &[String], path: &Path) -> Result<()> {
+    for (flag, c) in [("--x", &axes.x), ("--y", &axes.y)] {
+        if let Some(c) = c {
+            if !columns.contains(c) {
+                bail!(
+                    "{flag} {c}: {} has no such point column; choose one of {}",
+                    path.display(),
+                    columns.join(", ")
+                );
+            }
+        }
+    }
+    if axes.x.is_some() && axes.x == axes.y {
+        bail!(
+            "--x and --y name the same column {:?}",
+            axes.x.as_deref().unwrap_or("")
+        );
+    }
+    Ok(())
+}
+
+/// The text of column `c` (normalised numbers), or empty cells when absent.
+pub(super) fn texts(grid: &Table, c: &str) -> Vec<String> {
+    grid.strs(c)
+        .unwrap_or_else(|| vec![String::new(); grid.len()])
+        .iter()
+        .map(|t| key_text(t))
+        .collect()
+}
+
+/// Whether column `c` takes more than one value.
+pub(super) fn varies(grid: &Table, c: &str) -> bool {
+    let t = texts(grid, c);
+    t.iter().any(|v| *v != t[0])
+}
+
+/// Rows of `grid` grouped by the values of `columns`, with each group's file-name suffix
+/// and title note (see the module docs); suffixes only when there are several groups.
+pub(super) fn groups(grid: &Table, columns: &[String]) -> Vec<(String, String, Vec<usize>)> {
+    let cols: Vec<(String, Vec<String>, bool)> = columns
+        .iter()
+        .map(|c| (c.clone(), texts(grid, c), varies(grid, c)))
+        .collect();
+    let mut by: BTreeMap<Vec<String>, Vec<usize>> = BTreeMap::new();
+    for k in 0..grid.len() {
+        by.entry(cols.iter().map(|(_, t, _)| t[k].clone()).collect())
+            .or_default()
+            .push(k);
+    }
+    let several = by.len() > 1;
+    by.into_iter()
+        .map(|(values, rows)| {
+            let mut suffix = String::new();
+            let mut note = Vec::new();
+            for ((c, _, varying), v) in cols.iter().zip(&values) {
+                if v.is_empty() {
+                    continue;
+                }
+                match c.as_str() {
+                    "bitrate_bps" => {
+                        suffix += &format!("_{v}bps");
+                        note.push(format!("{v} bit/s"));
+                    }
+                    "range_m" => {
+                        suffix += &format!("_{v}m");
+                        note.push(format!("range {v} m"));
+                    }
+                    _ if !varying => {}
+                    "delay_s" => {
+                        suffix += &format!("_{v}s");
+                        note.push(format!("delay {v} s"));
+                    }
+                    "loss" => {
+                        suffix += &format!("_loss{v}");
+                        note.push(format!("loss {v}"));
+                    }
+                    key => {
+                        suffix += &format!("_{}", file_safe(&format!("{key}={v}")));
+                        note.push(format!("{key} = {v}"));
+                    }
+                }
+            }
+            (
+                if several { suffix } else { String::new() },
+                note.join(", "),
+                rows,
+            )
+        })
+        .collect()
+}
+
+/// `text` with every character that is awkward in a file name replaced by `_`.
+fn file_safe(text: &str) -> String {
+    let s: String = text
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || "._=-".contains(c) {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    s.trim_end_matches('_').to_string()
+}
+
 /// A number from a CSV key column, printed without trailing zeros ("5000", "0.5").
 fn key_text(raw: &str) -> String {
     raw.parse::<f64>()
         .map_or_else(|_| raw.to_string(), |v| v.to_string())
 }
 
-/// The sorted distinct finite values of `v`.
-fn levels(v: &[f64]) -> Vec<f64> {
-    let mut l: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
-    l.sort_by(f64::total_cmp);
-    l.dedup();
+/// One level of a heatmap axis: a cell value's text, and its number if it is one.
+#[derive(Debug, Clone, PartialEq)]
+struct Level {
+    text: String,
+    value: Option<f64>,
+}
+
+impl Level {
+    fn label(&self) -> String {
+        self.value.map_or_else(|| self.text.clone(), |v| tick(&v))
+    }
+}
+
+/// The distinct non-empty values of `texts`: sorted as numbers when they all are, else
+/// in order of appearance.
+fn levels(texts: &[&String]) -> Vec<Level> {
+    let mut l: Vec<Level> = Vec::new();
+    for t in texts {
+        if !t.is_empty() && !l.iter().any(|x| x.text == **t) {
+            l.push(Level {
+                text: (*t).clone(),
+                value: t.parse::<f64>().ok().filter(|v| v.is_finite()),
+            });
+        }
+    }
+    if l.iter().all(|x| x.value.is_some()) {
+        l.sort_by(|a, b| a.value.unwrap_or(0.0).total_cmp(&b.value.unwrap_or(0.0)));
+    }
     l
 }
 
@@ -120,16 +327,21 @@ fn viridis(u: f64) -> RGBColor {
     RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
 }
 
-/// One heatmap: a metric over delay (x) × loss (y) for one bitrate and range.
+/// One heatmap: a metric over two point columns (delay × loss by default) for one
+/// combination of the other point columns.
 #[derive(Debug, Clone)]
 struct Heatmap {
     stem: String,
     title: String,
     /// What the colour shows, with unit.
     bar_desc: String,
-    delays: Vec<f64>,
-    losses: Vec<f64>,
-    /// `cells[i][j]` at `delays[i]`, `losses[j]`; NaN where the grid has no value.
+    /// The x axis: its description and levels.
+    x_desc: String,
+    xs: Vec<Level>,
+    /// The y axis (one empty level for a one-dimensional sweep).
+    y_desc: String,
+    ys: Vec<Level>,
+    /// `cells[i][j]` at `xs[i]`, `ys[j]`; NaN where the grid has no value.
     cells: Vec<Vec<f64>>,
     scale: Scale,
     /// Cell annotation.
@@ -172,8 +384,6 @@ const METRICS: [Metric; 3] = [
 /// The per-row value of each metric in [`METRICS`] order.
 fn metric_values(grid: &Table) -> Result<[Vec<f64>; 3]> {
     grid.require(&[
-        "delay_s",
-        "loss",
         "funnel_success_rate",
         "median_mse_s1",
         "median_mse_s2",
@@ -201,58 +411,82 @@ fn metric_values(grid: &Table) -> Result<[Vec<f64>; 3]> {
     ])
 }
 
-/// One heatmap per metric and per (bitrate, range) group of `grid`.
-fn heatmaps(grid: &Table) -> Result<Vec<Heatmap>> {
-    let values = metric_values(grid)?;
-    let delay = grid.f64s("delay_s")?;
-    let loss = grid.f64s("loss")?;
-    let blank = vec![String::new(); grid.len()];
-    let bitrate = grid.strs("bitrate_bps").unwrap_or_else(|| blank.clone());
-    let range = grid.strs("range_m").unwrap_or(blank);
-    let mut groups: BTreeMap<(String, String), Vec<usize>> = BTreeMap::new();
-    for k in 0..grid.len() {
-        groups
-            .entry((key_text(&bitrate[k]), key_text(&range[k])))
-            .or_default()
-            .push(k);
+/// The heatmap axes of `grid`: the ones asked for, else the defaults (module docs).
+fn heatmap_axes(grid: &Table, keys: &[String], axes: &Axes) -> Result<(String, Option<String>)> {
+    let columns = point_columns(grid, keys);
+    check_axes(axes, &columns, grid.path())?;
+    if keys.is_empty() && axes.x.is_none() && axes.y.is_none() {
+        grid.require(&["delay_s", "loss"])?;
+        return Ok(("delay_s".into(), Some("loss".into())));
     }
+    let mut candidates: Vec<&String> = columns.iter().filter(|c| varies(grid, c)).collect();
+    // Without two varying columns, fall back on constant ones that have values.
+    candidates.extend(
+        columns
+            .iter()
+            .filter(|c| !varies(grid, c) && texts(grid, c).iter().any(|t| !t.is_empty())),
+    );
+    let x = match &axes.x {
+        Some(x) => x.clone(),
+        None => candidates
+            .iter()
+            .find(|c| Some(**c) != axes.y.as_ref())
+            .map(|c| (*c).clone())
+            .unwrap_or_else(|| "delay_s".into()),
+    };
+    let y = match &axes.y {
+        Some(y) => Some(y.clone()),
+        None => candidates
+            .iter()
+            .find(|c| ***c != x && varies(grid, c))
+            .map(|c| (*c).clone()),
+    };
+    Ok((x, y))
+}
+
+/// One heatmap per metric and per combination of the point columns off the axes.
+fn heatmaps(grid: &Table, keys: &[String], axes: &Axes) -> Result<Vec<Heatmap>> {
+    let values = metric_values(grid)?;
+    let (xc, yc) = heatmap_axes(grid, keys, axes)?;
+    let xt = texts(grid, &xc);
+    let yt = match &yc {
+        Some(y) => texts(grid, y),
+        None => vec!["-".to_string(); grid.len()],
+    };
+    let others: Vec<String> = point_columns(grid, keys)
+        .into_iter()
+        .filter(|c| *c != xc && Some(c) != yc.as_ref())
+        .collect();
+    let groups = groups(grid, &others);
     if groups.is_empty() {
         bail!("{}: no rows", grid.path().display());
     }
-    let several = groups.len() > 1;
     let mut out = Vec::new();
-    for ((b, r), rows) in &groups {
-        let mut suffix = String::new();
-        let mut note = Vec::new();
-        if !b.is_empty() {
-            suffix += &format!("_{b}bps");
-            note.push(format!("{b} bit/s"));
-        }
-        if !r.is_empty() {
-            suffix += &format!("_{r}m");
-            note.push(format!("range {r} m"));
-        }
-        let delays = levels(&rows.iter().map(|&k| delay[k]).collect::<Vec<_>>());
-        let losses = levels(&rows.iter().map(|&k| loss[k]).collect::<Vec<_>>());
-        if delays.is_empty() || losses.is_empty() {
+    for (suffix, note, rows) in &groups {
+        let xs = levels(&rows.iter().map(|&k| &xt[k]).collect::<Vec<_>>());
+        let ys = levels(&rows.iter().map(|&k| &yt[k]).collect::<Vec<_>>());
+        if xs.is_empty() || ys.is_empty() {
             bail!(
-                "{}: no numeric delay_s and loss values",
-                grid.path().display()
+                "{}: no values of {xc}{} to draw",
+                grid.path().display(),
+                yc.as_ref().map_or(String::new(), |y| format!(" and {y}"))
             );
         }
         for (metric, vals) in METRICS.iter().zip(&values) {
-            let mut cells = vec![vec![f64::NAN; losses.len()]; delays.len()];
-            let mut seen = vec![vec![false; losses.len()]; delays.len()];
+            let mut cells = vec![vec![f64::NAN; ys.len()]; xs.len()];
+            let mut seen = vec![vec![false; ys.len()]; xs.len()];
             for &k in rows {
-                let i = delays.iter().position(|d| *d == delay[k]);
-                let j = losses.iter().position(|l| *l == loss[k]);
+                let i = xs.iter().position(|l| l.text == xt[k]);
+                let j = ys.iter().position(|l| l.text == yt[k]);
                 if let (Some(i), Some(j)) = (i, j) {
                     if seen[i][j] && metric.stem == METRICS[0].stem {
                         tracing::warn!(
-                            "{}: several rows for delay {} s, loss {}{}; the last one is drawn",
+                            "{}: several rows for {xc} = {}{}{}; the last one is drawn \
+                             (use --x/--y, or the other point columns split the heatmaps)",
                             grid.path().display(),
-                            delay[k],
-                            loss[k],
+                            xt[k],
+                            yc.as_ref()
+                                .map_or(String::new(), |y| format!(", {y} = {}", yt[k])),
                             suffix
                         );
                     }
@@ -286,15 +520,17 @@ fn heatmaps(grid: &Table) -> Result<Vec<Heatmap>> {
                 Scale::Linear(0.0, if hi > 0.0 { hi } else { 1.0 })
             };
             out.push(Heatmap {
-                stem: format!("{}{}", metric.stem, if several { &suffix } else { "" }),
+                stem: format!("{}{suffix}", metric.stem),
                 title: if note.is_empty() {
                     metric.title.to_string()
                 } else {
-                    format!("{}, {}", metric.title, note.join(", "))
+                    format!("{}, {note}", metric.title)
                 },
                 bar_desc: metric.bar_desc.to_string(),
-                delays: delays.clone(),
-                losses: losses.clone(),
+                x_desc: axis_desc(&xc),
+                xs: xs.clone(),
+                y_desc: yc.as_deref().map_or(String::new(), axis_desc),
+                ys: ys.clone(),
                 cells,
                 scale,
                 fmt: metric.fmt,
@@ -319,7 +555,7 @@ impl Figure for Heatmap {
     {
         let (w, _) = root.dim_in_pixel();
         let (main, bar) = root.split_horizontally(w.saturating_sub(st.px(200.0)));
-        let (nx, ny) = (self.delays.len(), self.losses.len());
+        let (nx, ny) = (self.xs.len(), self.ys.len());
         let mut chart = ChartBuilder::on(&main)
             .caption(self.title.as_str(), st.label_font())
             .margin(st.px(14.0))
@@ -327,18 +563,24 @@ impl Figure for Heatmap {
             .y_label_area_size(st.px(120.0))
             .build_cartesian_2d(Cells(nx), Cells(ny))?;
         // Cell i spans [i, i + 1]; its tick sits at i + 0.5 and prints the i-th level.
-        let level = |levels: &[f64], v: f64| {
+        let level = |levels: &[Level], v: f64| {
             levels
                 .get(v.floor().max(0.0) as usize)
-                .map_or(String::new(), tick)
+                .map_or(String::new(), |l| {
+                    if l.text == "-" {
+                        String::new()
+                    } else {
+                        l.label()
+                    }
+                })
         };
-        let xl = |v: &f64| level(&self.delays, *v);
-        let yl = |v: &f64| level(&self.losses, *v);
+        let xl = |v: &f64| level(&self.xs, *v);
+        let yl = |v: &f64| level(&self.ys, *v);
         chart
             .configure_mesh()
             .disable_mesh()
-            .x_desc("one-way delay [s]")
-            .y_desc("loss probability")
+            .x_desc(self.x_desc.as_str())
+            .y_desc(self.y_desc.as_str())
             .x_labels(nx)
             .y_labels(ny)
             .x_label_formatter(&xl)
