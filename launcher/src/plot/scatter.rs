@@ -260,13 +260,16 @@ impl Figure for Scatter {
         };
         let (x0, x1) = extent(|p| p.0);
         let (y0, y1) = extent(|p| p.1);
+        // Headroom above the points for the legend, so it hides none of them.
+        let yr = padded(y0, y1);
+        let yr = yr.start..yr.end + 0.22 * (yr.end - yr.start);
         let mut chart = ChartBuilder::on(root)
             .caption(self.title.as_str(), st.label_font())
             .margin(st.px(14.0))
             .margin_right(st.px(28.0))
             .x_label_area_size(st.px(80.0))
             .y_label_area_size(st.px(118.0))
-            .build_cartesian_2d(padded(x0, x1), padded(y0, y1))?;
+            .build_cartesian_2d(padded(x0, x1), yr)?;
         chart
             .configure_mesh()
             .x_desc(self.x_desc.as_str())
