@@ -227,11 +227,6 @@ impl SweepDefinition {
         }
     }
 
-    /// Whether the link grid (`--delay`/`--range` × `--loss`) is given.
-    pub fn has_link_grid(&self) -> bool {
-        self.losses.is_some()
-    }
-
     fn point_count(&self) -> u64 {
         let len = |v: &Option<Vec<f64>>| v.as_ref().map_or(1, |v| v.len() as u64);
         let distances = match (&self.delays_s, &self.ranges_m) {

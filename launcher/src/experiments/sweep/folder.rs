@@ -240,6 +240,10 @@ pub(super) fn read_runs(dir: &Path, columns: &Columns) -> Result<Vec<RunRow>> {
     let path = dir.join("runs.csv");
     let header = columns.runs_header();
     let header: Vec<&str> = header.iter().map(String::as_str).collect();
+    if !path.exists() {
+        // A sweep stopped between writing sweep.toml and its first row: no runs yet.
+        return Ok(Vec::new());
+    }
     let bytes = std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
     // A torn last line (an interrupted write) is not a row.
     let keep = bytes.iter().rposition(|b| *b == b'\n').map_or(0, |i| i + 1);
