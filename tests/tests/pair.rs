@@ -224,3 +224,45 @@ fn the_python_zenoh_client_counts_the_delivered_messages_on_an_aloha_pair() {
     let (summary, sensor, actuator) = two_processes_equal_one("aloha", Tap::Python);
     assert!(sensor > 0 && actuator > 0, "{summary}");
 }
+
+/// The link log of a whole run under TDMA (links.csv, as the run writes it): every
+/// transmission lies in a slot of its direction with its reception ending in the same
+/// slot, and the two modems' transmissions never overlap.
+#[test]
+fn the_link_log_of_a_tdma_run_keeps_every_transmission_in_its_slot() {
+    let s = must(
+        Scenario::from_file(workspace_root().join("scenarios/bench-pair-1km.toml")),
+        "scenarios/bench-pair-1km.toml",
+    );
+    let murmur_common::config::Medium::Tdma(tdma) = s.medium().unwrap() else {
+        panic!("bench-pair-1km is a TDMA pair")
+    };
+    let run = murmur_launcher::inprocess::run(&s).unwrap();
+    assert_eq!(run.summary.status, murmur_common::trace::RunStatus::Complete);
+    let prop = 1000.0 / 1500.0;
+    let mut tx: Vec<(f64, f64)> = Vec::new();
+    for e in &run.links {
+        let (Some(a), Some(b)) = (e.tx_start_s, e.tx_end_s) else {
+            continue;
+        };
+        let dir = if e.link == "sensor" {
+            murmur_common::channel::Direction::Sensor
+        } else {
+            murmur_common::channel::Direction::Actuator
+        };
+        let start = murmur_common::SimTime::from_secs_f64(a).unwrap();
+        let (lo, hi) = tdma
+            .slot_of(dir, start)
+            .unwrap_or_else(|| panic!("{e:?} starts outside its slots"));
+        assert!(a >= lo.as_secs_f64() && b + prop <= hi.as_secs_f64() + 1e-9, "{e:?}");
+        if let Some(at) = e.arrive_s {
+            assert!(at <= hi.as_secs_f64() + 1e-9, "{e:?} is received after its slot");
+        }
+        tx.push((a, b));
+    }
+    assert!(tx.len() > 40, "both modems transmitted every cycle");
+    tx.sort_by(|x, y| x.0.total_cmp(&y.0));
+    for w in tx.windows(2) {
+        assert!(w[0].1 <= w[1].0, "overlapping transmissions {w:?}");
+    }
+}
