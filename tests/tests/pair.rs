@@ -238,7 +238,10 @@ fn the_link_log_of_a_tdma_run_keeps_every_transmission_in_its_slot() {
         panic!("bench-pair-1km is a TDMA pair")
     };
     let run = murmur_launcher::inprocess::run(&s).unwrap();
-    assert_eq!(run.summary.status, murmur_common::trace::RunStatus::Complete);
+    assert_eq!(
+        run.summary.status,
+        murmur_common::trace::RunStatus::Complete
+    );
     let prop = 1000.0 / 1500.0;
     let mut tx: Vec<(f64, f64)> = Vec::new();
     for e in &run.links {
@@ -254,9 +257,15 @@ fn the_link_log_of_a_tdma_run_keeps_every_transmission_in_its_slot() {
         let (lo, hi) = tdma
             .slot_of(dir, start)
             .unwrap_or_else(|| panic!("{e:?} starts outside its slots"));
-        assert!(a >= lo.as_secs_f64() && b + prop <= hi.as_secs_f64() + 1e-9, "{e:?}");
+        assert!(
+            a >= lo.as_secs_f64() && b + prop <= hi.as_secs_f64() + 1e-9,
+            "{e:?}"
+        );
         if let Some(at) = e.arrive_s {
-            assert!(at <= hi.as_secs_f64() + 1e-9, "{e:?} is received after its slot");
+            assert!(
+                at <= hi.as_secs_f64() + 1e-9,
+                "{e:?} is received after its slot"
+            );
         }
         tx.push((a, b));
     }

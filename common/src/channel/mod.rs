@@ -40,7 +40,7 @@ pub use config::{
 };
 pub use link::{AcousticLink, DropCause, Fate, LossCause, Outcome, Shape};
 pub use medium::{Direction, MacConfig, MediumConfig, SlotGate, TdmaSchedule, TxReport};
-pub use presets::{preset, preset_names, Preset, PRESET_RANGE_M};
+pub use presets::{preset, preset_names, Preset, EVOLOGICS_POWER, PRESET_RANGE_M, WHOI_POWER};
 pub use stats::{DropCounts, Energy, LatencySummary, LinkReport, LinkStats, LossCounts};
 
 use crate::time::SimTime;
