@@ -9,13 +9,16 @@
 //! | `murmur/<id>/sync/to_controller` | plant | [`SyncMsg`](crate::wire::SyncMsg): clock grants, finish |
 //! | `murmur/<id>/sync/to_plant` | controller | [`SyncMsg`](crate::wire::SyncMsg): hello, done, finish |
 //! | `murmur/<id>/alive/plant`, `…/alive/controller` | each node | a liveliness token |
+//! | `murmur/<id>/telemetry/plant`, `…/telemetry/controller` | each node, with `--telemetry` | [`PlantTelemetry`](crate::wire::PlantTelemetry), [`ControllerTelemetry`](crate::wire::ControllerTelemetry): batches of rows for a live view |
 //!
 //! Only the two `link/` keys are the simulated acoustic channel: they are what the channel
 //! model delays and drops, and the only traffic ever counted as link traffic (a tap on
 //! [`Keys::links`] sees exactly that). The `sync/` keys are co-simulation machinery that
 //! keeps the two processes in lockstep on simulation time; they have no physical
 //! counterpart, are never delayed, dropped or counted, and must use reliable, blocking
-//! Zenoh QoS. The `alive/` tokens let each node notice that its peer has died.
+//! Zenoh QoS. The `alive/` tokens let each node notice that its peer has died. The
+//! `telemetry/` keys are an opt-in copy of what each node records, for an observer (the
+//! launcher's live view); like `sync/` they are never link traffic.
 //!
 //! A run id is 1 to [`MAX_RUN_ID_LEN`] characters from `[A-Za-z0-9_-]`, so it is always
 //! exactly one key chunk without wildcards or separators: the keys of two different runs
@@ -207,6 +210,19 @@ impl Keys {
         Role::ALL.into_iter().find(|r| self.liveliness(*r) == key)
     }
 
+    /// `murmur/<id>/telemetry/<role>`: the batches of rows `role` publishes with
+    /// `--telemetry` ([`PlantTelemetry`](crate::wire::PlantTelemetry) or
+    /// [`ControllerTelemetry`](crate::wire::ControllerTelemetry)). An observer's copy, never
+    /// link traffic.
+    pub fn telemetry(&self, role: Role) -> String {
+        format!("{}/telemetry/{}", self.prefix, role.as_str())
+    }
+
+    /// `murmur/<id>/telemetry/*`: both nodes' telemetry.
+    pub fn telemetry_all(&self) -> String {
+        format!("{}/telemetry/*", self.prefix)
+    }
+
     /// `murmur/<id>/**`: every key of this run and of no other run.
     pub fn all(&self) -> String {
         format!("{}/**", self.prefix)
@@ -221,6 +237,8 @@ impl Keys {
             self.sync_to_plant(),
             self.liveliness(Role::Plant),
             self.liveliness(Role::Controller),
+            self.telemetry(Role::Plant),
+            self.telemetry(Role::Controller),
         ]
     }
 }
@@ -289,6 +307,12 @@ mod tests {
             k.liveliness(Role::Controller),
             "murmur/run-01_a/alive/controller"
         );
+        assert_eq!(k.telemetry(Role::Plant), "murmur/run-01_a/telemetry/plant");
+        assert_eq!(
+            k.telemetry(Role::Controller),
+            "murmur/run-01_a/telemetry/controller"
+        );
+        assert_eq!(k.telemetry_all(), "murmur/run-01_a/telemetry/*");
         assert_eq!(k.all(), "murmur/run-01_a/**");
         assert_eq!(k.links(), "murmur/run-01_a/link/*");
         assert_eq!(k.to_string(), "murmur/run-01_a");
@@ -327,8 +351,13 @@ mod tests {
             k.sync_to_plant(),
             k.liveliness(Role::Plant),
             k.liveliness(Role::Controller),
+            k.telemetry(Role::Plant),
+            k.telemetry(Role::Controller),
         ] {
             assert!(!matches(&k.links(), &key), "{key} must not be link traffic");
+        }
+        for key in [k.sensor(), k.actuator()] {
+            assert!(!matches(&k.telemetry_all(), &key), "{key} is not telemetry");
         }
     }
 

@@ -5,7 +5,9 @@
 //! simulation clock ([`time`]), the scenario configuration ([`config`]), the funnel
 //! ([`funnel`]), the reference trajectories ([`mod@reference`]), the trace and summary records
 //! ([`trace`]), the acoustic channel model ([`channel`]), the co-simulation time rules
-//! ([`cosim`]), the wire codec ([`wire`]) and the Zenoh key expressions ([`keys`]).
+//! ([`cosim`]), the wire codec ([`wire`]) and the Zenoh key expressions ([`keys`]); with
+//! the `net` feature, the nodes' Zenoh layer (`net`) and their opt-in telemetry
+//! (`telemetry`).
 
 pub mod channel;
 pub mod config;
@@ -19,6 +21,8 @@ pub mod params;
 pub mod reference;
 pub mod report;
 pub mod state;
+#[cfg(feature = "net")]
+pub mod telemetry;
 pub mod time;
 pub mod trace;
 pub mod trigger;

@@ -76,6 +76,11 @@ pub struct NodeArgs {
     /// overrides). Give both nodes the same settings.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<Setting>,
+    /// Also publish batches of the rows and link events this node records on
+    /// murmur/ID/telemetry/ROLE, for a live view (`murmur run --live` sets it). Never
+    /// link traffic; off by default, and then nothing is published.
+    #[arg(long)]
+    pub telemetry: bool,
 }
 
 /// Parses a positive, finite number of seconds (at most 1e6).
@@ -106,6 +111,7 @@ impl NodeArgs {
             sensor_channel: None,
             seed: None,
             set: Vec::new(),
+            telemetry: false,
         }
     }
 
@@ -601,6 +607,11 @@ impl<T: LinkMessage, R: LinkMessage> Node<T, R> {
     /// The peer timeout.
     pub fn peer_timeout(&self) -> Duration {
         self.peer_timeout
+    }
+
+    /// The Zenoh session (for extra publishers such as the telemetry's).
+    pub fn session(&self) -> &zenoh::Session {
+        &self.session
     }
 
     /// The "nothing arrived in time" error for this node's peer.

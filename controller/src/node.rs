@@ -13,8 +13,9 @@ use crate::endpoint::{ControllerEndpoint, ControllerStop, EndpointError};
 use murmur_common::cosim::Delivery;
 use murmur_common::keys::Role;
 use murmur_common::net::{self, Event, NetError, Node, NodeArgs, PeerLost, Stop};
+use murmur_common::telemetry::TelemetryPublisher;
 use murmur_common::time::SimTime;
-use murmur_common::trace::LinkEvent;
+use murmur_common::trace::{ControllerRow, LinkEvent};
 use murmur_common::wire::{ActuatorCommand, FinishReason, SensorSample, SyncMsg};
 use std::time::Duration;
 
@@ -88,11 +89,13 @@ pub fn run(args: &ControllerArgs) -> Result<Exit, NodeError> {
     })?;
     let ctl = ControllerEndpoint::new(&loaded.scenario)?;
     let node = Node::open(&args.node, Role::Controller)?;
+    let telemetry = TelemetryPublisher::open(args.node.telemetry, &node)?;
     let mut driver = Driver {
         ctl,
         node,
         out: Vec::new(),
         sample_ns: loaded.scenario.time.sample().as_nanos(),
+        telemetry,
     };
     let (exit, error, linger) = match driver.drive(loaded.hash) {
         Ok(exit) => (exit, None, true),
@@ -107,6 +110,9 @@ pub fn run(args: &ControllerArgs) -> Result<Exit, NodeError> {
         }
     };
     let written = driver.write(&out, loaded.hash);
+    if let Some(t) = &mut driver.telemetry {
+        t.finish(driver.ctl.rows(), driver.ctl.link_log());
+    }
     if linger
         && !driver
             .node
@@ -129,6 +135,7 @@ struct Driver {
     node: Node<ActuatorCommand, SensorSample>,
     out: Vec<Delivery<ActuatorCommand>>,
     sample_ns: u64,
+    telemetry: Option<TelemetryPublisher<ControllerRow>>,
 }
 
 /// What the controller waits for each round, with every frame it announces delivered.
@@ -178,6 +185,9 @@ impl Driver {
                     last = Some(bound);
                     let cp = self.ctl.advance(bound, &mut self.out);
                     self.node.publish(&mut self.out)?;
+                    if let Some(t) = &mut self.telemetry {
+                        t.poll(self.ctl.rows(), self.ctl.link_log());
+                    }
                     if let Some(ControllerStop::Failed(why)) = self.ctl.stop() {
                         tracing::warn!(reason = %why, "the control law failed");
                         self.node.send_sync(&self.finish(FinishReason::Diverged))?;

@@ -24,6 +24,16 @@ pub enum RunError {
 /// Run a validated scenario to its horizon, or until the funnel is left or a state
 /// diverges.
 pub fn run(scenario: &Scenario) -> Result<Run, RunError> {
+    run_with(scenario, |_, _| {})
+}
+
+/// [`run`], calling `on_round` with both endpoints after each round of the exchange (the
+/// live view reads their rows and link logs there). The hook only reads: the run is the
+/// same with any hook.
+pub fn run_with(
+    scenario: &Scenario,
+    mut on_round: impl FnMut(&PlantEndpoint, &ControllerEndpoint),
+) -> Result<Run, RunError> {
     let mut plant = PlantEndpoint::new(scenario)?;
     let mut ctl = ControllerEndpoint::new(scenario)?;
     let mut sensor_out = Vec::new();
@@ -55,6 +65,7 @@ pub fn run(scenario: &Scenario) -> Result<Run, RunError> {
             break;
         }
         actuator_bound = cp.actuator_known_before;
+        on_round(&plant, &ctl);
         if pp.finished && cp.finished {
             break;
         }

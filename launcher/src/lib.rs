@@ -5,7 +5,8 @@
 //! sides' results; [`output`] writes a run's folder; [`report`] prints it against the
 //! paper; [`bench`](mod@bench) times both modes side by side;
 //! [`plot`] draws a run's or a sweep's figures; [`experiments`] runs many (bandwidth per rule,
-//! sweeps, delay frontiers); [`provenance`] records what made each output folder.
+//! sweeps, delay frontiers); [`provenance`] records what made each output folder;
+//! [`record`] writes `run.mcap`, serves the live view and replays a recording (Foxglove).
 
 pub mod assemble;
 pub mod bench;
@@ -15,4 +16,5 @@ pub mod network;
 pub mod output;
 pub mod plot;
 pub mod provenance;
+pub mod record;
 pub mod report;

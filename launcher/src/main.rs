@@ -5,7 +5,8 @@ use clap::{Parser, Subcommand};
 use murmur_common::config::{LinkSpec, Scenario};
 use murmur_launcher::experiments::{bandwidth, frontier, sweep};
 use murmur_launcher::network::{self, Binaries, NetOptions};
-use murmur_launcher::{bench, inprocess, output, report};
+use murmur_launcher::{bench, inprocess, output, record, report};
+use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Duration;
@@ -41,10 +42,20 @@ enum Command {
         #[command(flatten)]
         overrides: Overrides,
         /// Pace the plant at FACTOR times real time (1 without a value; write
-        /// --realtime=F before the scenario). Never changes results.
-        #[arg(long, value_name = "FACTOR", num_args = 0..=1, default_missing_value = "1",
-              conflicts_with = "in_process")]
+        /// --realtime=F before the scenario). Never changes results. With --in-process it
+        /// needs --live (the in-process runner paces only its live view).
+        #[arg(long, value_name = "FACTOR", num_args = 0..=1, default_missing_value = "1")]
         realtime: Option<f64>,
+        /// Serve the run live over the Foxglove WebSocket protocol on ADDR while it runs
+        /// (127.0.0.1:8765 without a value; write --live=ADDR before the scenario). Open
+        /// it in Foxglove with "Open connection", ws://ADDR.
+        #[arg(long, value_name = "ADDR", num_args = 0..=1,
+              default_missing_value = murmur_launcher::record::DEFAULT_LIVE_ADDR,
+              value_parser = murmur_launcher::record::parse_live_addr)]
+        live: Option<SocketAddr>,
+        /// Do not write the Foxglove recording OUT/run.mcap.
+        #[arg(long)]
+        no_mcap: bool,
         /// Seconds each node waits for its peer (to appear, or for its next message)
         /// before giving up [nodes' default: 5].
         #[arg(long, value_name = "SECS", conflicts_with = "in_process")]
@@ -96,6 +107,31 @@ enum Command {
         /// Skip the figures.
         #[arg(long)]
         no_plot: bool,
+        /// Do not write the Foxglove recording DIR/run.mcap.
+        #[arg(long)]
+        no_mcap: bool,
+    },
+    /// Serve a run's recording (DIR/run.mcap) over the Foxglove WebSocket protocol, as
+    /// `murmur run --live` serves a running one.
+    ///
+    /// Waits for a client to subscribe, then sends every message at its log time
+    /// (simulation time) times --speed; after the last message it waits 2 s and exits.
+    Replay {
+        /// A run folder holding run.mcap (or the .mcap file itself).
+        dir: PathBuf,
+        /// Where to serve [default: 127.0.0.1:8765].
+        #[arg(long, value_name = "ADDR", num_args = 0..=1,
+              default_value = murmur_launcher::record::DEFAULT_LIVE_ADDR,
+              default_missing_value = murmur_launcher::record::DEFAULT_LIVE_ADDR,
+              value_parser = murmur_launcher::record::parse_live_addr)]
+        live: SocketAddr,
+        /// Multiple of real time (the recording's log times are simulation time).
+        #[arg(long, value_name = "F", default_value_t = 1.0)]
+        speed: f64,
+        /// Give up (exit 0, nothing sent) if no client has subscribed after SECS
+        /// [default: wait until interrupted].
+        #[arg(long, value_name = "SECS")]
+        wait: Option<f64>,
     },
     /// Print the tracking and bandwidth tables of a run folder again, from its
     /// summary.json alone.
@@ -183,21 +219,46 @@ fn run() -> Result<()> {
             timeout,
             bin_dir,
             no_plot,
+            live,
+            no_mcap,
         } => {
             positive("--realtime", realtime)?;
             positive("--peer-timeout", peer_timeout)?;
             positive("--timeout", timeout)?;
+            if in_process && realtime.is_some() && live.is_none() {
+                bail!(
+                    "--realtime with --in-process needs --live (the in-process runner paces \
+                     only its live view)"
+                );
+            }
             let s = load_with_overrides(&scenario, overrides)?;
+            let live = live
+                .map(|addr| start_live(addr, &s, realtime.filter(|_| in_process)))
+                .transpose()?;
+            let options = output::WriteOptions { mcap: !no_mcap };
             if in_process {
-                let run = inprocess::run(&s).context("starting the run")?;
-                write_and_report(&out, &s, &run, !no_plot)?;
+                let (run, live) = match live {
+                    Some(mut l) => {
+                        let run = inprocess::run_with(&s, |p, c| {
+                            l.round(p.rows(), c.rows(), p.link_log(), c.link_log())
+                        });
+                        (run, Some(l))
+                    }
+                    None => (inprocess::run(&s), None),
+                };
+                let run = run.context("starting the run")?;
+                let written = write_and_report(&out, &s, &run, !no_plot, options);
+                if let Some(l) = live {
+                    l.finish(&run);
+                }
+                written?;
             } else {
                 let mut o = NetOptions::new(Binaries::locate(bin_dir.as_deref())?);
                 o.realtime = realtime;
                 o.peer_timeout = peer_timeout;
                 o.timeout = timeout.map(Duration::from_secs_f64);
                 o.progress = true;
-                run_networked(&s, &out, &o, !no_plot)?;
+                run_networked(&s, &out, o, !no_plot, options, live)?;
             }
         }
         Command::Bench {
@@ -232,11 +293,43 @@ fn run() -> Result<()> {
             config,
             overrides,
             no_plot,
+            no_mcap,
         } => {
             let s = load_with_overrides(&config, overrides)?;
             let c = network::collect(&s, &dir)
                 .with_context(|| format!("assembling the node outputs in {}", dir.display()))?;
-            write_and_report(&dir, &s, &c.run, !no_plot)?;
+            let options = output::WriteOptions { mcap: !no_mcap };
+            write_and_report(&dir, &s, &c.run, !no_plot, options)?;
+        }
+        Command::Replay {
+            dir,
+            live,
+            speed,
+            wait,
+        } => {
+            positive("--speed", Some(speed))?;
+            positive("--wait", wait)?;
+            let o = murmur_launcher::record::ReplayOptions {
+                dir: dir.clone(),
+                addr: live,
+                speed,
+                wait_for_client: wait.map(Duration::from_secs_f64),
+            };
+            let r = murmur_launcher::record::replay(&o, |url| {
+                eprintln!(
+                    "replaying {} on ws://{live}, waiting for a client (Foxglove: Open connection; {url})",
+                    dir.display()
+                )
+            })
+            .with_context(|| format!("replaying {}", dir.display()))?;
+            if r.played {
+                println!(
+                    "replayed {} messages on {} channels: {:.2} s of simulation in {:.2} s",
+                    r.messages, r.channels, r.span_s, r.wall_s
+                );
+            } else {
+                println!("no client subscribed within --wait; nothing replayed");
+            }
         }
         Command::Report { dir } => {
             let path = dir.join("summary.json");
@@ -257,11 +350,48 @@ fn run() -> Result<()> {
 
 /// The networked `murmur run`: spawn, wait, assemble, write, print; an error naming the
 /// failed process(es) after writing whatever exists.
-fn run_networked(s: &Scenario, out: &Path, o: &NetOptions, plot: bool) -> Result<()> {
-    let net = network::run(s, out, o)?;
+fn run_networked(
+    s: &Scenario,
+    out: &Path,
+    mut o: NetOptions,
+    plot: bool,
+    options: output::WriteOptions,
+    live: Option<record::Live>,
+) -> Result<()> {
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let feed = live.map(|mut l| {
+        let (tx, rx) = std::sync::mpsc::channel();
+        o.telemetry = Some(tx);
+        let stop = stop.clone();
+        std::thread::spawn(move || {
+            use std::sync::mpsc::RecvTimeoutError;
+            loop {
+                match rx.recv_timeout(Duration::from_millis(50)) {
+                    Ok(batch) => l.telemetry(batch),
+                    Err(RecvTimeoutError::Disconnected) => break,
+                    Err(RecvTimeoutError::Timeout) => {
+                        if stop.load(std::sync::atomic::Ordering::Relaxed) {
+                            break;
+                        }
+                    }
+                }
+            }
+            l
+        })
+    });
+    let net = network::run(s, out, &o);
+    // Whatever the feed has not received by now, Live::finish sends from the outputs.
+    o.telemetry = None;
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    let live = feed.and_then(|f| f.join().ok());
+    let net = net?;
     let mut wrote = false;
+    let mut recording = Ok(());
     if let Ok(c) = &net.collected {
-        write_and_report(out, &net.scenario, &c.run, false)?;
+        recording = write_and_report(out, &net.scenario, &c.run, false, options);
+        if let Some(l) = live {
+            l.finish(&c.run);
+        }
         wrote = true;
         for (role, rejects) in c.rejects() {
             let kinds: Vec<String> = rejects
@@ -284,6 +414,7 @@ fn run_networked(s: &Scenario, out: &Path, o: &NetOptions, plot: bool) -> Result
         "the nodes' own outputs and logs: {}/plant.*, controller.*, *.log",
         out.display()
     );
+    recording?;
     let problems = net.problems();
     if wrote && plot {
         match plot_figures(out) {
@@ -316,24 +447,46 @@ fn run_networked(s: &Scenario, out: &Path, o: &NetOptions, plot: bool) -> Result
     bail!("{}", problems.join("; "))
 }
 
-/// Write a run's folder, print its tables, and draw its figures if `plot`.
+/// Write a run's folder, print its tables, and draw its figures if `plot`. A failed
+/// recording is returned after the tables and figures (the run's data is on disk).
 fn write_and_report(
     out: &Path,
     s: &Scenario,
     run: &murmur_launcher::assemble::Run,
     plot: bool,
+    options: output::WriteOptions,
 ) -> Result<()> {
-    output::write_run(out, s, run).with_context(|| format!("writing {}", out.display()))?;
+    let recording = match output::write_run_with(out, s, run, options) {
+        Ok(()) => Ok(()),
+        Err(e @ output::OutputError::Recording { .. }) => Err(e),
+        Err(e) => return Err(anyhow::Error::new(e).context(format!("writing {}", out.display()))),
+    };
     print!("{}", report::tracking_table(&run.summary));
     print!("{}", report::bandwidth_table(&run.summary));
     println!(
-        "wrote {}/trace.csv, links.csv, summary.json, scenario.toml, provenance.json",
-        out.display()
+        "wrote {}/trace.csv, links.csv, summary.json, scenario.toml, provenance.json{}",
+        out.display(),
+        if options.mcap && recording.is_ok() {
+            ", run.mcap"
+        } else {
+            ""
+        }
     );
     if plot {
         plot_figures(out)?;
     }
-    Ok(())
+    recording.context("the run's recording (--no-mcap skips it)")
+}
+
+/// Start the live view on `addr` and say where it is.
+fn start_live(addr: SocketAddr, s: &Scenario, realtime: Option<f64>) -> Result<record::Live> {
+    let live = record::Live::start(addr, s, realtime).context("--live")?;
+    eprintln!(
+        "live view on ws://{} (Foxglove: Open connection; {})",
+        live.addr(),
+        live.app_url()
+    );
+    Ok(live)
 }
 
 /// Draw a written run's figures into `out/figures/` and say where they went. Called after

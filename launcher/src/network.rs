@@ -12,6 +12,12 @@
 //! A failed process is not an error of [`run`]: it returns a [`NetRun`] saying how each
 //! process ended and whatever could be assembled, so the caller can still write the
 //! outputs that exist before reporting the failure.
+//!
+//! With [`NetOptions::telemetry`] (the live view), the nodes get `--telemetry` and the
+//! launcher opens a third Zenoh session (connecting to the plant's loopback endpoint, no
+//! multicast scouting) that subscribes to both nodes' telemetry keys and hands each decoded
+//! batch ([`Telemetry`]) to the channel given. It only listens: it publishes nothing and
+//! the run's results do not depend on it.
 
 use crate::assemble::{assemble, Run};
 use anyhow::{bail, Context, Result};
@@ -27,7 +33,9 @@ use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use zenoh::Wait;
 
 /// The environment variable naming the folder of the node binaries (like `--bin-dir`).
 pub const BIN_DIR_ENV: &str = "MURMUR_BIN_DIR";
@@ -121,6 +129,66 @@ pub struct NetOptions {
     pub run_id: Option<String>,
     /// Show the elapsed wall time on stderr while waiting (only if stderr is a terminal).
     pub progress: bool,
+    /// Start the nodes with `--telemetry` and send their batches here (the live view).
+    pub telemetry: Option<mpsc::Sender<Telemetry>>,
+}
+
+/// One telemetry batch from a node, decoded.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Telemetry {
+    /// From the plant.
+    Plant(murmur_common::wire::PlantTelemetry),
+    /// From the controller.
+    Controller(murmur_common::wire::ControllerTelemetry),
+}
+
+/// The launcher's telemetry subscriber: a third Zenoh session on the run's loopback
+/// endpoint.
+struct Observer {
+    session: zenoh::Session,
+    _sub: zenoh::pubsub::Subscriber<()>,
+}
+
+impl Observer {
+    /// Connects to `tcp/127.0.0.1:port` (listening on a loopback port of its own, no
+    /// multicast scouting) and forwards the run's telemetry batches to `tx`; batches that
+    /// do not decode are counted in the log and dropped.
+    fn open(keys: &Keys, port: u16, tx: mpsc::Sender<Telemetry>) -> Result<Self> {
+        let mut args = murmur_common::net::NodeArgs::new("unused.toml");
+        args.connect = vec![format!("tcp/127.0.0.1:{port}")];
+        args.listen = vec!["tcp/127.0.0.1:0".into()];
+        args.no_multicast_scouting = true;
+        let config = murmur_common::net::zenoh_config(&args)?;
+        let session = zenoh::open(config)
+            .wait()
+            .map_err(|e| anyhow::anyhow!("opening the telemetry session: {e}"))?;
+        let plant_key = keys.telemetry(Role::Plant);
+        let key = keys.telemetry_all();
+        let sub = session
+            .declare_subscriber(key.clone())
+            .callback(move |sample| {
+                let bytes = sample.payload().to_bytes();
+                let batch = if sample.key_expr().as_str() == plant_key {
+                    murmur_common::wire::decode(&bytes).map(Telemetry::Plant)
+                } else {
+                    murmur_common::wire::decode(&bytes).map(Telemetry::Controller)
+                };
+                match batch {
+                    // A send fails only once the receiver is gone: nothing to do then.
+                    Ok(b) => drop(tx.send(b)),
+                    Err(e) => tracing::warn!(key = %sample.key_expr(), error = %e, "a telemetry batch did not decode"),
+                }
+            })
+            .wait()
+            .map_err(|e| anyhow::anyhow!("subscribing to {key}: {e}"))?;
+        Ok(Self { session, _sub: sub })
+    }
+
+    fn close(self) {
+        if let Err(e) = self.session.close().wait() {
+            tracing::warn!(error = %e, "closing the telemetry session");
+        }
+    }
 }
 
 impl NetOptions {
@@ -134,6 +202,7 @@ impl NetOptions {
             timeout: None,
             run_id: None,
             progress: false,
+            telemetry: None,
         }
     }
 }
@@ -410,6 +479,9 @@ fn node_args(
     if let (Role::Plant, Some(f)) = (role, o.realtime) {
         a.push(format!("--realtime={f}"));
     }
+    if o.telemetry.is_some() {
+        a.push("--telemetry".into());
+    }
     a
 }
 
@@ -467,8 +539,12 @@ pub fn run(s: &Scenario, out: &Path, o: &NetOptions) -> Result<NetRun> {
         }
     }
     let run_id = o.run_id.clone().unwrap_or_else(fresh_run_id);
-    Keys::new(run_id.as_str()).with_context(|| format!("run id {run_id:?}"))?;
+    let keys = Keys::new(run_id.as_str()).with_context(|| format!("run id {run_id:?}"))?;
     let port = free_port()?;
+    let observer = match &o.telemetry {
+        Some(tx) => Some(Observer::open(&keys, port, tx.clone())?),
+        None => None,
+    };
     let timeout = o
         .timeout
         .unwrap_or_else(|| default_timeout(&scenario, o.realtime));
@@ -540,6 +616,9 @@ pub fn run(s: &Scenario, out: &Path, o: &NetOptions) -> Result<NetRun> {
         .map_or(Duration::ZERO, |t| t.duration_since(start));
     if progress {
         let _ = write!(std::io::stderr(), "\r\x1b[K");
+    }
+    if let Some(obs) = observer {
+        obs.close();
     }
     let end = |n: &Node| {
         n.end

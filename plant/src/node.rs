@@ -12,8 +12,9 @@ use crate::endpoint::{EndpointError, PlantEndpoint, PlantProgress, PlantStop};
 use murmur_common::cosim::Delivery;
 use murmur_common::keys::Role;
 use murmur_common::net::{self, Event, NetError, Node, NodeArgs, PeerLost, Stop};
+use murmur_common::telemetry::TelemetryPublisher;
 use murmur_common::time::SimTime;
-use murmur_common::trace::LinkEvent;
+use murmur_common::trace::{LinkEvent, PlantRow};
 use murmur_common::wire::{ActuatorCommand, FinishReason, SensorSample, SyncMsg};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -100,6 +101,7 @@ pub fn run(args: &PlantArgs) -> Result<Exit, NodeError> {
     })?;
     let plant = PlantEndpoint::new(&loaded.scenario)?;
     let node = Node::open(&args.node, Role::Plant)?;
+    let telemetry = TelemetryPublisher::open(args.node.telemetry, &node)?;
     let sample_ns = loaded.scenario.time.sample().as_nanos();
     let samples = loaded.scenario.time.samples();
     let mut driver = Driver {
@@ -112,6 +114,7 @@ pub fn run(args: &PlantArgs) -> Result<Exit, NodeError> {
             factor,
             start: Instant::now(),
         }),
+        telemetry,
     };
     let ended = driver.drive(loaded.hash);
     let (exit, error, ack) = match ended {
@@ -128,6 +131,9 @@ pub fn run(args: &PlantArgs) -> Result<Exit, NodeError> {
         }
     };
     let written = driver.write(&out, loaded.hash);
+    if let Some(t) = &mut driver.telemetry {
+        t.finish(driver.plant.rows(), driver.plant.link_log());
+    }
     if ack && written.is_ok() {
         driver.await_ack();
     }
@@ -174,6 +180,7 @@ struct Driver {
     sample_ns: u64,
     samples: u64,
     pace: Option<Pace>,
+    telemetry: Option<TelemetryPublisher<PlantRow>>,
 }
 
 /// What the plant waits for each round.
@@ -205,6 +212,9 @@ impl Driver {
             last = Some(bound);
             let pp = self.advance(bound)?;
             self.node.publish(&mut self.out)?;
+            if let Some(t) = &mut self.telemetry {
+                t.poll(self.plant.rows(), self.plant.link_log());
+            }
             let n = self.node.published();
             if pp.finished {
                 let msg = match self.plant.stop() {
@@ -305,6 +315,9 @@ impl Driver {
                 pace.wait_for(self.t(k));
                 self.plant.advance(bound.min(self.t(k)), &mut self.out);
                 self.node.publish(&mut self.out)?;
+                if let Some(t) = &mut self.telemetry {
+                    t.poll(self.plant.rows(), self.plant.link_log());
+                }
                 if self.plant.rows().len() as u64 == k {
                     break;
                 }

@@ -5,13 +5,15 @@
 //! Every encoded message is `[WIRE_VERSION][postcard bytes of the message]`. The key it
 //! travels on ([`crate::keys`]) says which type it is. The messages are plain structs of
 //! fixed-size `f64` arrays and integers (no nalgebra types), so the format depends only
-//! on this file:
+//! on this file (the telemetry batches, an observer's copy, carry the row types of
+//! [`crate::trace`] as they are; their golden bytes pin those too):
 //!
 //! | message | key | bytes |
 //! | --- | --- | --- |
 //! | [`SensorFrame`] (a delivered [`SensorSample`]) | `link/sensor` | [`SensorFrame::ENCODED_LEN`] = 121, always |
 //! | [`ActuatorFrame`] (a delivered [`ActuatorCommand`]) | `link/actuator` | [`ActuatorFrame::ENCODED_LEN`] = 49, always |
 //! | [`SyncMsg`] | `sync/to_*` | 6 or more (postcard varints; a transmission report on an ALOHA pair adds its intervals; never link traffic) |
+//! | [`PlantTelemetry`], [`ControllerTelemetry`] | `telemetry/*` | any (batches of trace rows and link events, only with `--telemetry`; never link traffic) |
 //!
 //! A link key carries only what the sender's channel model delivered, one
 //! [`LinkFrame`] per delivery: the simulated arrival time `t_arrive_ns` (fixed-width
@@ -87,6 +89,7 @@ mod error;
 mod frame;
 mod messages;
 mod sync;
+mod telemetry;
 
 #[cfg(test)]
 mod tests;
@@ -95,6 +98,9 @@ pub use error::{RejectCounts, RejectKind, WireError};
 pub use frame::{ActuatorFrame, LinkFrame, LinkMessage, SensorFrame};
 pub use messages::{ActuatorCommand, SensorSample};
 pub use sync::{FinishReason, SyncMsg, MAX_TX_REPORT};
+pub use telemetry::{
+    ControllerTelemetry, PlantTelemetry, Telemetry, MAX_TELEMETRY_LINKS, MAX_TELEMETRY_ROWS,
+};
 
 use serde::de::DeserializeOwned;
 use serde::Serialize;
@@ -113,7 +119,7 @@ mod sealed {
 }
 
 /// A message type of the wire format: [`SensorSample`], [`ActuatorCommand`], their
-/// [`LinkFrame`]s, or [`SyncMsg`] (the trait is sealed).
+/// [`LinkFrame`]s, [`SyncMsg`], or a [`Telemetry`] batch (the trait is sealed).
 pub trait WireMessage: Serialize + DeserializeOwned + sealed::Sealed {
     /// The type's name, used in errors.
     const NAME: &'static str;

@@ -1116,3 +1116,113 @@ fn sync_tx_reports_are_checked() {
     let huge = [WIRE_VERSION, 0x02, 0x05, 0x00, 0xff, 0xff, 0xff, 0xff, 0x0f];
     assert!(decode_sync(&huge).is_err());
 }
+
+// ---------------------------------------------------------------------------------------
+// Telemetry batches (golden bytes, same rule as above).
+// ---------------------------------------------------------------------------------------
+
+fn golden_controller_telemetry() -> ControllerTelemetry {
+    use crate::trace::{ControllerRow, LinkEvent};
+    Telemetry {
+        first_row: 2,
+        rows: vec![ControllerRow {
+            t_s: 0.5,
+            tau_check_x: 1.0,
+            tau_check_m: -2.0,
+            tau_check_n: 0.25,
+            event: 1,
+            nn6: 4.0,
+            epsilon_hat: 0.125,
+            ..Default::default()
+        }],
+        first_link: 1,
+        links: vec![LinkEvent {
+            link: "actuator".into(),
+            id: 3,
+            offered_s: 0.5,
+            tx_start_s: Some(0.5),
+            tx_end_s: None,
+            fate: "lost".into(),
+            cause: Some("deaf".into()),
+            arrive_s: None,
+            latency_s: None,
+            payload_bytes: 41,
+            air_bits: 328,
+        }],
+        last: false,
+    }
+}
+
+fn golden_plant_telemetry() -> PlantTelemetry {
+    let mut row: crate::trace::PlantRow = serde_json::from_value(serde_json::json!({
+        "t_s": 0.0, "x": 0.0, "y": 0.0, "z": 0.0, "phi": 0.0, "theta": 0.0, "psi": 0.0,
+        "u": 0.0, "v": 0.0, "w": 0.0, "p": 0.0, "q": 0.0, "r": 0.0,
+        "x_d": 0.0, "y_d": 0.0, "z_d": 0.0, "s1": 0.0, "s2": 0.0, "s3": 0.0,
+        "lower1": 0.0, "lower2": 0.0, "lower3": 0.0, "upper1": 0.0, "upper2": 0.0,
+        "upper3": 0.0, "tau_x": 0.0, "tau_m": 0.0, "tau_n": 0.0
+    }))
+    .unwrap();
+    row.t_s = 0.5;
+    row.x = 45.0;
+    row.tau_n = -1.0;
+    Telemetry {
+        first_row: 300,
+        rows: vec![row],
+        first_link: 0,
+        links: Vec::new(),
+        last: true,
+    }
+}
+
+#[rustfmt::skip]
+const GOLDEN_CONTROLLER_TELEMETRY: &[u8] = &[];
+
+#[rustfmt::skip]
+const GOLDEN_PLANT_TELEMETRY: &[u8] = &[];
+
+#[test]
+fn golden_bytes_telemetry() {
+    let c = encode(&golden_controller_telemetry()).unwrap();
+    let p = encode(&golden_plant_telemetry()).unwrap();
+    println!("CONTROLLER {c:02x?}");
+    println!("PLANT {p:02x?}");
+    assert_eq!(c, GOLDEN_CONTROLLER_TELEMETRY);
+    assert_eq!(
+        decode::<ControllerTelemetry>(GOLDEN_CONTROLLER_TELEMETRY).unwrap(),
+        golden_controller_telemetry()
+    );
+    assert_eq!(p, GOLDEN_PLANT_TELEMETRY);
+    assert_eq!(
+        decode::<PlantTelemetry>(GOLDEN_PLANT_TELEMETRY).unwrap(),
+        golden_plant_telemetry()
+    );
+}
+
+#[test]
+fn telemetry_rejects_like_every_message() {
+    let bytes = encode(&golden_controller_telemetry()).unwrap();
+    for cut in 1..bytes.len() {
+        assert!(
+            decode::<ControllerTelemetry>(&bytes[..cut]).is_err(),
+            "a batch cut at {cut} bytes decoded"
+        );
+    }
+    let mut extra = bytes.clone();
+    extra.push(0);
+    assert!(matches!(
+        decode::<ControllerTelemetry>(&extra),
+        Err(WireError::TrailingBytes { .. })
+    ));
+    let mut old = bytes;
+    old[0] = 2;
+    assert!(matches!(
+        decode::<ControllerTelemetry>(&old),
+        Err(WireError::WrongVersion { got: 2, .. })
+    ));
+    assert!(decode::<PlantTelemetry>(&[]).is_err());
+    // A diverged run's rows may hold NaN: telemetry carries them.
+    let mut nan = golden_plant_telemetry();
+    nan.rows[0].z = f64::NAN;
+    let back = decode::<PlantTelemetry>(&encode(&nan).unwrap()).unwrap();
+    assert!(back.rows[0].z.is_nan());
+}

@@ -1,0 +1,98 @@
+//! The recording, live view and replay of a build without the `foxglove` feature: the
+//! same entry points, each failing with [`RecordError::Disabled`].
+
+use super::RecordError;
+use crate::assemble::Run;
+use crate::network::Telemetry;
+use murmur_common::channel::Outcome;
+use murmur_common::config::Scenario;
+use murmur_common::trace::{ControllerRow, PlantRow};
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+/// Fails: no recording without the Foxglove SDK.
+pub fn write_mcap(_path: &Path, _scenario: &Scenario, _run: &Run) -> Result<(), RecordError> {
+    Err(RecordError::Disabled { what: "run.mcap" })
+}
+
+/// How to replay (unused without the `foxglove` feature).
+#[derive(Debug, Clone)]
+pub struct ReplayOptions {
+    /// The run folder.
+    pub dir: PathBuf,
+    /// Where to listen.
+    pub addr: SocketAddr,
+    /// Multiple of real time.
+    pub speed: f64,
+    /// Give up waiting for a client after this long.
+    pub wait_for_client: Option<Duration>,
+}
+
+/// What a replay did (never made without the `foxglove` feature).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReplayReport {
+    /// The file replayed.
+    pub path: PathBuf,
+    /// Messages sent.
+    pub messages: u64,
+    /// Channels advertised.
+    pub channels: usize,
+    /// Log time from the first to the last message, s.
+    pub span_s: f64,
+    /// Wall time from the first to the last message, s.
+    pub wall_s: f64,
+    /// Whether a client subscribed.
+    pub played: bool,
+}
+
+/// Fails: no replay without the Foxglove SDK.
+pub fn replay(
+    _o: &ReplayOptions,
+    _on_listening: impl FnMut(&str),
+) -> Result<ReplayReport, RecordError> {
+    Err(RecordError::Disabled {
+        what: "murmur replay",
+    })
+}
+
+/// A live view that cannot start without the Foxglove SDK.
+#[derive(Debug)]
+pub struct Live(());
+
+impl Live {
+    /// Fails: no live view without the Foxglove SDK.
+    pub fn start(
+        _addr: SocketAddr,
+        _scenario: &Scenario,
+        _realtime: Option<f64>,
+    ) -> Result<Self, RecordError> {
+        Err(RecordError::Disabled { what: "--live" })
+    }
+
+    /// Never listens.
+    pub fn addr(&self) -> SocketAddr {
+        SocketAddr::from(([127, 0, 0, 1], 0))
+    }
+
+    /// No URL.
+    pub fn app_url(&self) -> String {
+        String::new()
+    }
+
+    /// Does nothing.
+    pub fn round(
+        &mut self,
+        _plant: &[PlantRow],
+        _ctl: &[ControllerRow],
+        _sensor_log: &[Outcome],
+        _actuator_log: &[Outcome],
+    ) {
+    }
+
+    /// Does nothing.
+    pub fn telemetry(&mut self, _batch: Telemetry) {}
+
+    /// Does nothing.
+    pub fn finish(self, _run: &Run) {}
+}

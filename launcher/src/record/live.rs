@@ -1,0 +1,276 @@
+//! The live view: the run's channels served over the Foxglove WebSocket protocol while the
+//! run goes (the Foxglove SDK's server).
+//!
+//! Two feeds, one set of messages:
+//! - **in-process** ([`Live::round`]): called by the in-process runner after each round
+//!   with the endpoints' rows and link logs; rows are sent once neither side will change
+//!   them (the plant's last row waits for its τ), and with `--realtime` the call sleeps
+//!   until the newest row's simulation time has come on the wall clock;
+//! - **two processes** ([`Live::telemetry`]): the nodes' telemetry batches
+//!   ([`crate::network::Telemetry`]), joined row by row as both sides' rows arrive.
+//!
+//! [`Live::finish`] then sends whatever the feed has not (from the finished [`Run`]: rows,
+//! link events decided at the end, a batch that never arrived), the summary, waits
+//! [`LINGER`] for the clients' queues to drain and stops the server. Sending never blocks
+//! the run: a client that cannot keep up loses the oldest messages of its queue.
+
+use super::topics::{Topics, SCENE_PERIOD_NS};
+use super::RecordError;
+use crate::assemble::Run;
+use crate::network::Telemetry;
+use foxglove::websocket::Capability;
+use foxglove::{Context, FoxgloveError, WebSocketServerHandle};
+use murmur_common::channel::Outcome;
+use murmur_common::config::Scenario;
+use murmur_common::trace::{ControllerRow, LinkEvent, PlantRow, TraceRow};
+use std::collections::HashSet;
+use std::net::SocketAddr;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// How long the server stays up after the run's last message.
+pub const LINGER: Duration = Duration::from_secs(2);
+
+/// Messages each client's queue holds before the oldest are dropped.
+pub const CLIENT_BACKLOG: usize = 1 << 16;
+
+/// A running live view.
+pub struct Live {
+    _ctx: Arc<Context>,
+    server: Option<WebSocketServerHandle>,
+    topics: Topics,
+    addr: SocketAddr,
+    rows_sent: usize,
+    sensor_seen: usize,
+    actuator_seen: usize,
+    emitted: HashSet<(bool, u64)>,
+    plant_rows: Vec<PlantRow>,
+    ctl_rows: Vec<ControllerRow>,
+    gaps: u64,
+    pace: Option<(Instant, f64)>,
+    last_time_ns: u64,
+}
+
+impl std::fmt::Debug for Live {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Live")
+            .field("addr", &self.addr)
+            .field("rows_sent", &self.rows_sent)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Live {
+    /// Starts the server on `addr` for a run of `scenario`. `realtime`: pace the
+    /// in-process feed at this multiple of real time.
+    pub fn start(
+        addr: SocketAddr,
+        scenario: &Scenario,
+        realtime: Option<f64>,
+    ) -> Result<Self, RecordError> {
+        let ctx = Context::new();
+        let server = ctx
+            .websocket_server()
+            .name(format!("murmur {}", scenario.name))
+            .bind(addr.ip().to_string(), addr.port())
+            .capabilities([Capability::Time])
+            .message_backlog_size(CLIENT_BACKLOG)
+            .start_blocking()
+            .map_err(|e| match e {
+                FoxgloveError::Bind(io) => RecordError::Bind {
+                    addr,
+                    reason: io.to_string(),
+                },
+                other => RecordError::Sdk {
+                    context: format!("starting the live view on {addr}"),
+                    reason: other.to_string(),
+                },
+            })?;
+        let topics = Topics::new(&ctx, scenario)?;
+        let addr = SocketAddr::new(addr.ip(), server.port());
+        tracing::info!(%addr, "live view listening");
+        Ok(Self {
+            _ctx: ctx,
+            server: Some(server),
+            topics,
+            addr,
+            rows_sent: 0,
+            sensor_seen: 0,
+            actuator_seen: 0,
+            emitted: HashSet::new(),
+            plant_rows: Vec::new(),
+            ctl_rows: Vec::new(),
+            gaps: 0,
+            pace: realtime
+                .filter(|f| f.is_finite() && *f > 0.0)
+                .map(|f| (Instant::now(), f)),
+            last_time_ns: 0,
+        })
+    }
+
+    /// The address the server listens on.
+    pub fn addr(&self) -> SocketAddr {
+        self.addr
+    }
+
+    /// The Foxglove app's URL that opens this live view.
+    pub fn app_url(&self) -> String {
+        self.server
+            .as_ref()
+            .map(|s| s.app_url().to_string())
+            .unwrap_or_default()
+    }
+
+    fn send_rows(&mut self, plant: &[PlantRow], ctl: &[ControllerRow], upto: usize) {
+        let upto = upto.min(plant.len()).min(ctl.len());
+        for k in self.rows_sent..upto {
+            self.topics
+                .row(k as u64, &TraceRow::join(&plant[k], &ctl[k]));
+        }
+        if upto > self.rows_sent {
+            self.rows_sent = upto;
+            self.tick(self.topics.sample_ns(upto as u64 - 1));
+        }
+    }
+
+    fn send_link(&mut self, e: &LinkEvent) {
+        if self.emitted.insert((e.link == "sensor", e.id)) {
+            self.topics.link(e);
+        }
+    }
+
+    fn tick(&mut self, ns: u64) {
+        if ns > self.last_time_ns || self.last_time_ns == 0 {
+            self.last_time_ns = ns;
+            if let Some(s) = &self.server {
+                s.broadcast_time(ns);
+            }
+        }
+    }
+
+    /// The in-process feed: called after each round with both endpoints' rows and link
+    /// logs so far.
+    pub fn round(
+        &mut self,
+        plant: &[PlantRow],
+        ctl: &[ControllerRow],
+        sensor_log: &[Outcome],
+        actuator_log: &[Outcome],
+    ) {
+        // The plant's newest row still waits for the τ applied over its sample.
+        self.send_rows(plant, ctl, plant.len().saturating_sub(1));
+        for o in &sensor_log[self.sensor_seen.min(sensor_log.len())..] {
+            self.send_link(&LinkEvent::from_outcome("sensor", o));
+        }
+        self.sensor_seen = sensor_log.len();
+        for o in &actuator_log[self.actuator_seen.min(actuator_log.len())..] {
+            self.send_link(&LinkEvent::from_outcome("actuator", o));
+        }
+        self.actuator_seen = actuator_log.len();
+        if let Some((start, factor)) = self.pace {
+            let due = start + Duration::from_secs_f64(self.last_time_ns as f64 * 1e-9 / factor);
+            let now = Instant::now();
+            if due > now {
+                std::thread::sleep(due - now);
+            }
+        }
+    }
+
+    /// The two-process feed: one telemetry batch from a node.
+    pub fn telemetry(&mut self, batch: Telemetry) {
+        match batch {
+            Telemetry::Plant(b) => {
+                if !self.append_plant(b.first_row, b.rows) {
+                    self.gap("plant", b.first_row);
+                }
+                for e in &b.links {
+                    self.send_link(e);
+                }
+            }
+            Telemetry::Controller(b) => {
+                if !self.append_ctl(b.first_row, b.rows) {
+                    self.gap("controller", b.first_row);
+                }
+                for e in &b.links {
+                    self.send_link(e);
+                }
+            }
+        }
+        let plant = std::mem::take(&mut self.plant_rows);
+        let ctl = std::mem::take(&mut self.ctl_rows);
+        self.send_rows(&plant, &ctl, usize::MAX);
+        self.plant_rows = plant;
+        self.ctl_rows = ctl;
+    }
+
+    fn append_plant(&mut self, first: u64, rows: Vec<PlantRow>) -> bool {
+        append(&mut self.plant_rows, first, rows)
+    }
+
+    fn append_ctl(&mut self, first: u64, rows: Vec<ControllerRow>) -> bool {
+        append(&mut self.ctl_rows, first, rows)
+    }
+
+    fn gap(&mut self, role: &str, first_row: u64) {
+        self.gaps += 1;
+        if self.gaps == 1 {
+            tracing::warn!(
+                role,
+                first_row,
+                "a telemetry batch is missing; the live view continues once the run ends"
+            );
+        }
+    }
+
+    /// Sends what the live feed has not sent of the finished `run` and its summary, waits
+    /// [`LINGER`] and stops the server.
+    pub fn finish(mut self, run: &Run) {
+        for (k, row) in run.trace.iter().enumerate().skip(self.rows_sent) {
+            self.topics.row(k as u64, row);
+        }
+        self.rows_sent = self.rows_sent.max(run.trace.len());
+        for e in &run.links {
+            self.send_link(e);
+        }
+        self.topics.summary(&run.summary);
+        let end = self
+            .topics
+            .sample_ns(run.trace.len() as u64)
+            .max(self.last_time_ns);
+        self.topics
+            .scene_at(end.saturating_sub(end % SCENE_PERIOD_NS));
+        self.tick(end);
+        std::thread::sleep(LINGER);
+        if let Some(s) = self.server.take() {
+            s.stop().wait_blocking();
+        }
+    }
+}
+
+/// Appends a batch's rows that start at `first` to `rows`; `false` if rows are missing
+/// in between (the batch is then dropped).
+fn append<R>(rows: &mut Vec<R>, first: u64, batch: Vec<R>) -> bool {
+    let have = rows.len() as u64;
+    if first > have {
+        return false;
+    }
+    let skip = (have - first) as usize;
+    rows.extend(batch.into_iter().skip(skip));
+    true
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::append;
+
+    #[test]
+    fn batches_append_without_gaps_or_repeats() {
+        let mut rows = vec![0, 1, 2];
+        assert!(append(&mut rows, 3, vec![3, 4]));
+        assert!(append(&mut rows, 4, vec![4, 5]), "an overlap is skipped");
+        assert_eq!(rows, [0, 1, 2, 3, 4, 5]);
+        assert!(!append(&mut rows, 9, vec![9]), "a gap is refused");
+        assert_eq!(rows.len(), 6);
+    }
+}

@@ -1,0 +1,363 @@
+//! The channels of a run, on one Foxglove context: the same for `run.mcap`, the live view
+//! and (by construction) a replay.
+//!
+//! [`Topics::row`] logs one trace row, [`Topics::link`] one link event and
+//! [`Topics::summary`] the summary, each with **log time = simulation time** in ns
+//! (sample k at k·T_s; a link event at its offer; the summary at the end of the simulated
+//! time). Poses are converted to Foxglove's ENU/FLU frames by [`super::frames`].
+
+use super::frames::{orientation_enu_flu, position_enu, zeta_along};
+use super::schema::{self, ControlTau, LinkMessage, TrackingErrors, TriggerEvent};
+use super::RecordError;
+use foxglove::messages::{
+    Color, CylinderPrimitive, FrameTransform, LinePrimitive, Point3, Pose, PoseInFrame, Quaternion,
+    SceneEntity, SceneUpdate, SpherePrimitive, Timestamp, Vector3,
+};
+use foxglove::{Channel, Context, PartialMetadata, RawChannel, Schema};
+use murmur_common::config::Scenario;
+use murmur_common::reference::Reference;
+use murmur_common::time::SimTime;
+use murmur_common::trace::{LinkEvent, Summary, TraceRow};
+use std::sync::Arc;
+
+/// The world frame: ENU, origin at murmur's NED origin.
+pub const WORLD: &str = "world";
+/// The vehicle's body frame: FLU, origin at the centre of buoyancy.
+pub const VEHICLE: &str = "vehicle";
+
+/// Every topic a recording holds, in a stable order.
+pub const TOPICS: [&str; 11] = [
+    "/tf",
+    "/vehicle/pose",
+    "/reference/pose",
+    "/scene",
+    "/tracking/errors",
+    "/control/tau",
+    "/trigger/events",
+    "/links/sensor",
+    "/links/actuator",
+    "/summary",
+    "/status",
+];
+
+/// REMUS 100: length overall, m.
+pub const VEHICLE_LENGTH_M: f64 = 1.6;
+/// REMUS 100: hull diameter, m.
+pub const VEHICLE_DIAMETER_M: f64 = 0.19;
+
+/// How often the scene (vehicle body and reference path) is logged again, ns of
+/// simulation time, so that a viewer that seeks or joins late still draws it.
+pub const SCENE_PERIOD_NS: u64 = 1_000_000_000;
+
+/// Points of the reference path line per second of simulation.
+pub const PATH_POINTS_PER_S: f64 = 10.0;
+
+/// The run's channels on one context, and the state of the messages that depend on the
+/// previous ones (inter-event times, the next scene).
+pub struct Topics {
+    tf: Channel<FrameTransform>,
+    vehicle_pose: Channel<PoseInFrame>,
+    reference_pose: Channel<PoseInFrame>,
+    scene: Channel<SceneUpdate>,
+    errors: Arc<RawChannel>,
+    tau: Arc<RawChannel>,
+    trigger: Arc<RawChannel>,
+    sensor: Arc<RawChannel>,
+    actuator: Arc<RawChannel>,
+    summary: Arc<RawChannel>,
+    reference: Reference,
+    path: Vec<Point3>,
+    sample_ns: u64,
+    next_scene_ns: u64,
+    last_event: Option<f64>,
+    buf: Vec<u8>,
+}
+
+fn json_channel(
+    ctx: &Arc<Context>,
+    topic: &str,
+    name: &str,
+    schema: Vec<u8>,
+) -> Result<Arc<RawChannel>, RecordError> {
+    ctx.channel_builder(topic)
+        .message_encoding("json")
+        .schema(Schema::new(name, "jsonschema", schema))
+        .build_raw()
+        .map_err(|e| RecordError::Channel {
+            topic: topic.to_string(),
+            reason: e.to_string(),
+        })
+}
+
+/// Simulation time in ns as a Foxglove timestamp.
+pub fn timestamp(ns: u64) -> Timestamp {
+    let sec = u32::try_from(ns / 1_000_000_000).unwrap_or(u32::MAX);
+    Timestamp::new(sec, (ns % 1_000_000_000) as u32)
+}
+
+/// Seconds of simulation time as ns (rounded, clamped at 0).
+pub fn secs_to_ns(t_s: f64) -> u64 {
+    SimTime::from_secs_f64(t_s.max(0.0)).map_or(0, |t| t.as_nanos())
+}
+
+fn pose(eta: [f64; 3], zeta: [f64; 3]) -> Pose {
+    let p = position_enu(eta);
+    let q = orientation_enu_flu(zeta);
+    Pose {
+        position: Some(Vector3 {
+            x: p[0],
+            y: p[1],
+            z: p[2],
+        }),
+        orientation: Some(Quaternion {
+            x: q.i,
+            y: q.j,
+            z: q.k,
+            w: q.w,
+        }),
+    }
+}
+
+fn color(r: f64, g: f64, b: f64, a: f64) -> Option<Color> {
+    Some(Color { r, g, b, a })
+}
+
+impl Topics {
+    /// Declares the channels of a run of `scenario` on `ctx`.
+    pub fn new(ctx: &Arc<Context>, scenario: &Scenario) -> Result<Self, RecordError> {
+        let horizon = scenario.time.horizon_s.max(0.0);
+        let n = ((horizon * PATH_POINTS_PER_S).ceil() as usize).clamp(1, 100_000);
+        let path = (0..=n)
+            .map(|i| {
+                let t = horizon * i as f64 / n as f64;
+                let p = position_enu(scenario.reference.at(t).eta_d.into());
+                Point3 {
+                    x: p[0],
+                    y: p[1],
+                    z: p[2],
+                }
+            })
+            .collect();
+        Ok(Self {
+            tf: ctx.channel_builder("/tf").build(),
+            vehicle_pose: ctx.channel_builder("/vehicle/pose").build(),
+            reference_pose: ctx.channel_builder("/reference/pose").build(),
+            scene: ctx.channel_builder("/scene").build(),
+            errors: json_channel(
+                ctx,
+                "/tracking/errors",
+                "murmur.TrackingErrors",
+                schema::tracking_errors(),
+            )?,
+            tau: json_channel(
+                ctx,
+                "/control/tau",
+                "murmur.ControlTau",
+                schema::control_tau(),
+            )?,
+            trigger: json_channel(
+                ctx,
+                "/trigger/events",
+                "murmur.TriggerEvent",
+                schema::trigger_event(),
+            )?,
+            sensor: json_channel(
+                ctx,
+                "/links/sensor",
+                "murmur.LinkEvent",
+                schema::link_event(),
+            )?,
+            actuator: json_channel(
+                ctx,
+                "/links/actuator",
+                "murmur.LinkEvent",
+                schema::link_event(),
+            )?,
+            summary: json_channel(ctx, "/summary", "murmur.Summary", schema::summary())?,
+            reference: scenario.reference.clone(),
+            path,
+            sample_ns: scenario.time.sample().as_nanos(),
+            next_scene_ns: 0,
+            last_event: None,
+            buf: Vec::with_capacity(512),
+        })
+    }
+
+    /// The simulation time of sample `k`, ns.
+    pub fn sample_ns(&self, k: u64) -> u64 {
+        k.saturating_mul(self.sample_ns)
+    }
+
+    fn log_json<T: serde::Serialize>(&mut self, which: Which, msg: &T, ns: u64) {
+        self.buf.clear();
+        // Serialising these plain structs of numbers and strings cannot fail.
+        if serde_json::to_writer(&mut self.buf, msg).is_ok() {
+            let ch = match which {
+                Which::Errors => &self.errors,
+                Which::Tau => &self.tau,
+                Which::Trigger => &self.trigger,
+                Which::Sensor => &self.sensor,
+                Which::Actuator => &self.actuator,
+                Which::Summary => &self.summary,
+            };
+            ch.log_with_meta(&self.buf, PartialMetadata::with_log_time(ns));
+        }
+    }
+
+    /// Logs trace row `k`: `/tf`, both poses, `/tracking/errors`, `/control/tau`, an event on
+    /// `/trigger/events` if the trigger fired, and `/scene` when due.
+    pub fn row(&mut self, k: u64, r: &TraceRow) {
+        let ns = self.sample_ns(k);
+        let stamp = Some(timestamp(ns));
+        if ns >= self.next_scene_ns {
+            self.scene_at(ns);
+            self.next_scene_ns = ns.saturating_add(SCENE_PERIOD_NS);
+        }
+        let vehicle = pose([r.x, r.y, r.z], [r.phi, r.theta, r.psi]);
+        self.tf.log_with_time(
+            &FrameTransform {
+                timestamp: stamp,
+                parent_frame_id: WORLD.into(),
+                child_frame_id: VEHICLE.into(),
+                translation: vehicle.position,
+                rotation: vehicle.orientation,
+            },
+            ns,
+        );
+        self.vehicle_pose.log_with_time(
+            &PoseInFrame {
+                timestamp: stamp,
+                frame_id: WORLD.into(),
+                pose: Some(vehicle),
+            },
+            ns,
+        );
+        let rp = self.reference.at(r.t_s);
+        self.reference_pose.log_with_time(
+            &PoseInFrame {
+                timestamp: stamp,
+                frame_id: WORLD.into(),
+                pose: Some(pose([r.x_d, r.y_d, r.z_d], zeta_along(rp.eta_d_dot))),
+            },
+            ns,
+        );
+        self.log_json(Which::Errors, &TrackingErrors::from(r), ns);
+        self.log_json(Which::Tau, &ControlTau::from(r), ns);
+        if r.event != 0 {
+            let ev = TriggerEvent {
+                t_s: r.t_s,
+                sample: k,
+                tau_check_x: r.tau_check_x,
+                tau_check_m: r.tau_check_m,
+                tau_check_n: r.tau_check_n,
+                inter_event_s: self.last_event.map(|t| r.t_s - t),
+            };
+            self.last_event = Some(r.t_s);
+            self.log_json(Which::Trigger, &ev, ns);
+        }
+    }
+
+    /// Logs one link event on `/links/<link>`, at its offer time.
+    pub fn link(&mut self, e: &LinkEvent) {
+        let which = if e.link == "sensor" {
+            Which::Sensor
+        } else {
+            Which::Actuator
+        };
+        self.log_json(which, &LinkMessage::from(e), secs_to_ns(e.offered_s));
+    }
+
+    /// Logs the summary on `/summary`, at the end of the simulated time.
+    pub fn summary(&mut self, s: &Summary) {
+        self.log_json(Which::Summary, s, secs_to_ns(s.simulated_s));
+    }
+
+    /// Logs the scene at `ns`: the vehicle's hull (a 1.6 m × 0.19 m capsule along body x,
+    /// frame-locked to `vehicle`) and the reference path (a line in `world`).
+    pub fn scene_at(&mut self, ns: u64) {
+        let stamp = Some(timestamp(ns));
+        let r = VEHICLE_DIAMETER_M / 2.0;
+        let body = VEHICLE_LENGTH_M - VEHICLE_DIAMETER_M;
+        let h = std::f64::consts::FRAC_1_SQRT_2;
+        let hull = color(0.95, 0.75, 0.1, 1.0);
+        let at = |x: f64, q: Quaternion| {
+            Some(Pose {
+                position: Some(Vector3 { x, y: 0.0, z: 0.0 }),
+                orientation: Some(q),
+            })
+        };
+        let identity = Quaternion {
+            x: 0.0,
+            y: 0.0,
+            z: 0.0,
+            w: 1.0,
+        };
+        // A cylinder's axis is its z: turn it 90° about y onto body x.
+        let along_x = Quaternion {
+            x: 0.0,
+            y: h,
+            z: 0.0,
+            w: h,
+        };
+        let sphere = |x: f64| SpherePrimitive {
+            pose: at(x, identity),
+            size: Some(Vector3 {
+                x: 2.0 * r,
+                y: 2.0 * r,
+                z: 2.0 * r,
+            }),
+            color: hull,
+        };
+        let vehicle = SceneEntity {
+            timestamp: stamp,
+            frame_id: VEHICLE.into(),
+            id: "vehicle".into(),
+            frame_locked: true,
+            cylinders: vec![CylinderPrimitive {
+                pose: at(0.0, along_x),
+                size: Some(Vector3 {
+                    x: 2.0 * r,
+                    y: 2.0 * r,
+                    z: body,
+                }),
+                bottom_scale: 1.0,
+                top_scale: 1.0,
+                color: hull,
+            }],
+            spheres: vec![sphere(body / 2.0), sphere(-body / 2.0)],
+            ..Default::default()
+        };
+        let path = SceneEntity {
+            timestamp: stamp,
+            frame_id: WORLD.into(),
+            id: "reference_path".into(),
+            lines: vec![LinePrimitive {
+                r#type: foxglove::messages::line_primitive::Type::LineStrip as i32,
+                pose: at(0.0, identity),
+                thickness: 0.15,
+                scale_invariant: false,
+                points: self.path.clone(),
+                color: color(0.2, 0.6, 1.0, 0.9),
+                ..Default::default()
+            }],
+            ..Default::default()
+        };
+        self.scene.log_with_time(
+            &SceneUpdate {
+                deletions: Vec::new(),
+                entities: vec![vehicle, path],
+            },
+            ns,
+        );
+    }
+}
+
+#[derive(Clone, Copy)]
+enum Which {
+    Errors,
+    Tau,
+    Trigger,
+    Sensor,
+    Actuator,
+    Summary,
+}
