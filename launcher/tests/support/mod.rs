@@ -1,0 +1,318 @@
+//! What the recording and live-view tests share: the `murmur` binary, a short scenario
+//! whose actuator link shows every fate, reading `run.mcap` back with the `mcap` crate, and
+//! a minimal Foxglove WebSocket client (tungstenite, subprotocol `foxglove.sdk.v1`).
+
+#![allow(dead_code, clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use std::collections::BTreeMap;
+use std::net::TcpStream;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+/// The workspace's `scenarios/paper.toml`.
+pub fn paper() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/paper.toml")
+}
+
+/// A 2 s run (steady state from 1 s) over the paper's ideal links.
+pub const SHORT: [&str; 4] = [
+    "--set",
+    "time.horizon_s=2",
+    "--set",
+    "time.steady_state_from_s=1",
+];
+
+/// A 2 s run (steady state from 1 s) whose actuator link delivers, loses (Bernoulli 30 %),
+/// drops (FIFO of 2 at 4 kbit/s) and leaves messages unsent.
+pub const SHORT_LOSSY: [&str; 6] = [
+    "--set",
+    "time.horizon_s=2",
+    "--set",
+    "time.steady_state_from_s=1",
+    "--set",
+    "links.actuator.custom={ propagation = { kind = \"fixed\", delay_s = 0.02 }, \
+     bitrate_bps = 4000.0, queue = { kind = \"fifo\", capacity = 2 }, \
+     loss = { kind = \"bernoulli\", p = 0.3 } }",
+];
+
+/// The `murmur` binary with `args`.
+pub fn murmur(args: &[&str]) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_murmur"));
+    c.args(args).stdin(Stdio::null());
+    c
+}
+
+/// Runs `murmur` to its end (at most `timeout`), returning its output.
+pub fn run_murmur(args: &[&str], timeout: Duration) -> Output {
+    let child = murmur(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start murmur");
+    wait_output(child, timeout)
+}
+
+/// Waits for `child` at most `timeout` (killing it then), and collects its output.
+pub fn wait_output(mut child: Child, timeout: Duration) -> Output {
+    let deadline = Instant::now() + timeout;
+    loop {
+        if child.try_wait().expect("try_wait").is_some() {
+            return child.wait_with_output().expect("output");
+        }
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            let out = child.wait_with_output().expect("output");
+            panic!(
+                "murmur did not finish within {timeout:?}\nstdout:\n{}\nstderr:\n{}",
+                String::from_utf8_lossy(&out.stdout),
+                String::from_utf8_lossy(&out.stderr)
+            );
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// Panics with murmur's output unless it succeeded.
+pub fn assert_ok(out: &Output, what: &str) {
+    assert!(
+        out.status.success(),
+        "{what} failed: {}\nstdout:\n{}\nstderr:\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// A fresh folder, removed on drop.
+pub fn tempdir() -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix("murmur-record-")
+        .tempdir()
+        .expect("tempdir")
+}
+
+/// A free TCP port on 127.0.0.1.
+pub fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// A recording read back with the `mcap` crate.
+pub struct Recording {
+    /// topic → (message encoding, schema name, schema encoding).
+    pub channels: BTreeMap<String, (String, String, String)>,
+    /// topic → (log time, data), in file order.
+    pub messages: BTreeMap<String, Vec<(u64, Vec<u8>)>>,
+    /// The summary section's message count.
+    pub summary_count: u64,
+}
+
+impl Recording {
+    pub fn read(path: &Path) -> Self {
+        let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let summary = mcap::Summary::read(&bytes)
+            .expect("a readable summary")
+            .expect("a summary section");
+        let channels = summary
+            .channels
+            .values()
+            .map(|c| {
+                let s = c.schema.as_ref().expect("every channel has a schema");
+                (
+                    c.topic.clone(),
+                    (
+                        c.message_encoding.clone(),
+                        s.name.clone(),
+                        s.encoding.clone(),
+                    ),
+                )
+            })
+            .collect();
+        let mut messages: BTreeMap<String, Vec<(u64, Vec<u8>)>> = BTreeMap::new();
+        for m in mcap::MessageStream::new(&bytes).expect("a message stream") {
+            let m = m.expect("a message");
+            messages
+                .entry(m.channel.topic.clone())
+                .or_default()
+                .push((m.log_time, m.data.into_owned()));
+        }
+        let summary_count = summary.stats.as_ref().map_or(0, |s| s.message_count);
+        Self {
+            channels,
+            messages,
+            summary_count,
+        }
+    }
+
+    pub fn count(&self, topic: &str) -> usize {
+        self.messages.get(topic).map_or(0, Vec::len)
+    }
+
+    pub fn json(&self, topic: &str) -> Vec<serde_json::Value> {
+        self.messages
+            .get(topic)
+            .map(|v| {
+                v.iter()
+                    .map(|(_, d)| serde_json::from_slice(d).expect("a JSON message"))
+                    .collect()
+            })
+            .unwrap_or_default()
+    }
+}
+
+/// A Foxglove WebSocket client (protocol `foxglove.sdk.v1`).
+pub struct WsClient {
+    ws: tungstenite::WebSocket<TcpStream>,
+    /// topic → channel id, from the server's `advertise`.
+    pub channels: BTreeMap<String, u64>,
+}
+
+impl WsClient {
+    /// Connects to `127.0.0.1:port`, retrying until `deadline`, and reads messages until
+    /// every topic in `want` has been advertised.
+    pub fn connect(port: u16, want: &[&str], deadline: Instant) -> Self {
+        let stream = loop {
+            match TcpStream::connect(("127.0.0.1", port)) {
+                Ok(s) => break s,
+                Err(e) => {
+                    assert!(Instant::now() < deadline, "no server on {port}: {e}");
+                    std::thread::sleep(Duration::from_millis(50));
+                }
+            }
+        };
+        stream
+            .set_read_timeout(Some(Duration::from_millis(200)))
+            .unwrap();
+        let mut req = tungstenite::client::IntoClientRequest::into_client_request(format!(
+            "ws://127.0.0.1:{port}"
+        ))
+        .unwrap();
+        req.headers_mut()
+            .insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse().unwrap());
+        let (ws, _) = tungstenite::client(req, stream).expect("WebSocket handshake");
+        let mut c = Self {
+            ws,
+            channels: BTreeMap::new(),
+        };
+        while !want.iter().all(|t| c.channels.contains_key(*t)) {
+            assert!(
+                Instant::now() < deadline,
+                "not advertised by the deadline: {want:?}; got {:?}",
+                c.channels
+            );
+            c.next(deadline);
+        }
+        c
+    }
+
+    /// Subscribes to `topic` with subscription id `sub`.
+    pub fn subscribe(&mut self, topic: &str, sub: u32) {
+        let id = self.channels[topic];
+        let msg = serde_json::json!({
+            "op": "subscribe",
+            "subscriptions": [{ "id": sub, "channelId": id }],
+        });
+        self.ws
+            .send(tungstenite::Message::Text(msg.to_string().into()))
+            .expect("send subscribe");
+    }
+
+    /// The next message data (subscription id, log time, payload), reading and noting
+    /// advertisements meanwhile; `None` if nothing came before `deadline` or the server
+    /// closed.
+    pub fn next(&mut self, deadline: Instant) -> Option<(u32, u64, Vec<u8>)> {
+        while Instant::now() < deadline {
+            match self.ws.read() {
+                Ok(tungstenite::Message::Text(t)) => {
+                    let v: serde_json::Value = serde_json::from_str(&t).expect("JSON op");
+                    if v["op"] == "advertise" {
+                        for ch in v["channels"].as_array().expect("channels") {
+                            self.channels.insert(
+                                ch["topic"].as_str().unwrap().to_string(),
+                                ch["id"].as_u64().unwrap(),
+                            );
+                        }
+                    }
+                }
+                Ok(tungstenite::Message::Binary(b)) if b.first() == Some(&1) && b.len() >= 13 => {
+                    let sub = u32::from_le_bytes(b[1..5].try_into().unwrap());
+                    let t = u64::from_le_bytes(b[5..13].try_into().unwrap());
+                    return Some((sub, t, b[13..].to_vec()));
+                }
+                Ok(tungstenite::Message::Close(_)) => return None,
+                Ok(_) => {}
+                Err(tungstenite::Error::Io(e))
+                    if matches!(
+                        e.kind(),
+                        std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                    ) => {}
+                Err(tungstenite::Error::ConnectionClosed | tungstenite::Error::AlreadyClosed) => {
+                    return None
+                }
+                Err(e) => panic!("WebSocket: {e}"),
+            }
+        }
+        None
+    }
+}
+
+/// Collects `/vehicle/pose` messages (log time, pose timestamp in ns) from a live view on
+/// `port` until `n` have arrived or `deadline`.
+pub fn vehicle_poses(port: u16, n: usize, deadline: Instant) -> Vec<(u64, u64)> {
+    use prost::Message;
+    let mut c = WsClient::connect(port, &["/vehicle/pose"], deadline);
+    c.subscribe("/vehicle/pose", 7);
+    let mut poses = Vec::new();
+    while poses.len() < n {
+        let Some((sub, t, data)) = c.next(deadline) else {
+            break;
+        };
+        assert_eq!(sub, 7, "only /vehicle/pose was subscribed");
+        let p = foxglove::messages::PoseInFrame::decode(data.as_slice()).expect("a PoseInFrame");
+        assert_eq!(p.frame_id, "world");
+        let stamp = p.timestamp.expect("a timestamp");
+        poses.push((t, stamp_ns(&stamp)));
+    }
+    poses
+}
+
+/// A Foxglove timestamp in ns.
+pub fn stamp_ns(t: &foxglove::messages::Timestamp) -> u64 {
+    t.total_nanos()
+}
+
+/// A source file newer than `exe` (from cargo's dep-info next to it), if any.
+pub fn stale_source(exe: &Path) -> Option<PathBuf> {
+    let built = std::fs::metadata(exe).and_then(|m| m.modified()).ok()?;
+    let mut dep = exe.as_os_str().to_owned();
+    dep.push(".d");
+    let text = std::fs::read_to_string(PathBuf::from(dep)).ok()?;
+    let (_, deps) = text.split_once(": ")?;
+    let deps = deps.replace("\\\n", " ").replace("\\ ", "\u{0}");
+    deps.split_whitespace()
+        .map(|s| PathBuf::from(s.replace('\u{0}', " ")))
+        .find(|src| {
+            std::fs::metadata(src)
+                .and_then(|m| m.modified())
+                .is_ok_and(|t| t > built)
+        })
+}
+
+/// Panics, saying how to build them, unless the node binaries next to `murmur` exist and
+/// are newer than their sources (`cargo test -p murmur-launcher` does not build them).
+pub fn require_node_binaries() {
+    let dir = Path::new(env!("CARGO_BIN_EXE_murmur")).parent().unwrap();
+    for name in ["murmur-plant", "murmur-controller"] {
+        let p = dir.join(format!("{name}{}", std::env::consts::EXE_SUFFIX));
+        let how = "the two-process tests need the node binaries built from the current sources: \
+                   run `cargo test --workspace`, or `cargo build --workspace` first";
+        assert!(p.is_file(), "{} not found; {how}", p.display());
+        if let Some(src) = stale_source(&p) {
+            panic!("{} is older than {}; {how}", p.display(), src.display());
+        }
+    }
+}
