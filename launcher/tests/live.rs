@@ -16,22 +16,29 @@ use support::*;
 /// The longest any one of these tests waits for anything.
 const DEADLINE: Duration = Duration::from_secs(120);
 
-/// Poses received, then the run's own exit: the log times advance sample by sample, the
-/// poses' own timestamps equal them, and they arrive spread over the wall clock.
-fn check_advancing(poses: &[(u64, u64)], started: Instant, what: &str) {
+/// Poses received until the server closed: the log times advance sample by sample, the
+/// poses' own timestamps equal them, and they arrived while the run went (spread over
+/// the wall clock as the simulation time advanced, not in one burst at the end).
+fn check_advancing(poses: &[(u64, u64, Instant)], what: &str) {
     assert!(poses.len() >= 50, "{what}: only {} poses", poses.len());
     for w in poses.windows(2) {
-        assert!(w[1].0 > w[0].0, "{what}: log times do not advance: {w:?}");
+        assert!(
+            w[1].0 > w[0].0,
+            "{what}: log times do not advance: {:?}",
+            (w[0].0, w[1].0)
+        );
     }
-    for (log, stamp) in poses {
+    for (log, stamp, _) in poses {
         assert_eq!(log, stamp, "{what}: log time = pose timestamp = sim time");
         assert_eq!(log % 5_000_000, 0, "{what}: a sample time");
     }
-    let span_s = (poses.last().unwrap().0 - poses[0].0) as f64 * 1e-9;
-    assert!(span_s > 0.5, "{what}: poses over {span_s} s of simulation");
+    let (first, last) = (poses[0], poses[poses.len() - 1]);
+    let sim_s = (last.0 - first.0) as f64 * 1e-9;
+    let wall_s = last.2.duration_since(first.2).as_secs_f64();
+    assert!(sim_s > 0.5, "{what}: poses over {sim_s} s of simulation");
     assert!(
-        started.elapsed() > Duration::from_secs_f64(span_s * 0.5),
-        "{what}: a --realtime run should take about its simulated time"
+        wall_s > 0.5 * sim_s,
+        "{what}: {sim_s:.2} s of simulation arrived within {wall_s:.2} s: not live at real speed"
     );
 }
 
@@ -56,10 +63,10 @@ fn a_client_receives_advancing_poses_during_an_in_process_realtime_run() {
     let port = free_port();
     let started = Instant::now();
     let child = live_run(port, &["--in-process"], dir.path());
-    let poses = vehicle_poses(port, 100, started + DEADLINE);
+    let poses = vehicle_poses(port, usize::MAX, started + DEADLINE);
     let out = wait_output(child, DEADLINE);
     assert_ok(&out, "murmur run --in-process --live");
-    check_advancing(&poses, started, "in-process");
+    check_advancing(&poses, "in-process");
 }
 
 #[test]
@@ -69,10 +76,10 @@ fn a_client_receives_advancing_poses_from_two_processes_through_their_telemetry(
     let port = free_port();
     let started = Instant::now();
     let child = live_run(port, &[], dir.path());
-    let poses = vehicle_poses(port, 100, started + DEADLINE);
+    let poses = vehicle_poses(port, usize::MAX, started + DEADLINE);
     let out = wait_output(child, DEADLINE);
     assert_ok(&out, "murmur run --live (two processes)");
-    check_advancing(&poses, started, "two processes");
+    check_advancing(&poses, "two processes");
     // The telemetry is not link traffic: the bytes handed to Zenoh are the frames only.
     let s: serde_json::Value =
         serde_json::from_slice(&std::fs::read(dir.path().join("summary.json")).unwrap()).unwrap();
@@ -138,6 +145,10 @@ fn replay_serves_a_recording_and_ends() {
     assert!(stdout.contains("replayed"), "{stdout}");
     // Every recorded pose, in order, at its recorded log time.
     let recorded: Vec<u64> = rec.messages["/vehicle/pose"].iter().map(|m| m.0).collect();
+    assert!(
+        poses.iter().all(|p| p.0 == p.1),
+        "pose stamps are their log times"
+    );
     let got: Vec<u64> = poses.iter().map(|p| p.0).collect();
     assert_eq!(got, recorded);
     let span_s = (recorded.last().unwrap() - recorded[0]) as f64 * 1e-9;

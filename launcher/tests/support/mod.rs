@@ -204,7 +204,9 @@ impl WsClient {
                 "not advertised by the deadline: {want:?}; got {:?}",
                 c.channels
             );
-            c.next(deadline);
+            if matches!(c.read_one(deadline), Step::Closed) {
+                panic!("the server closed before advertising {want:?}");
+            }
         }
         c
     }
@@ -221,10 +223,21 @@ impl WsClient {
             .expect("send subscribe");
     }
 
-    /// The next message data (subscription id, log time, payload), reading and noting
+    /// The next message data (subscription id, log time, payload), noting
     /// advertisements meanwhile; `None` if nothing came before `deadline` or the server
     /// closed.
     pub fn next(&mut self, deadline: Instant) -> Option<(u32, u64, Vec<u8>)> {
+        loop {
+            match self.read_one(deadline) {
+                Step::Data(d) => return Some(d),
+                Step::Other => {}
+                Step::Closed | Step::Timeout => return None,
+            }
+        }
+    }
+
+    /// Reads one WebSocket message (or times out at `deadline`).
+    fn read_one(&mut self, deadline: Instant) -> Step {
         while Instant::now() < deadline {
             match self.ws.read() {
                 Ok(tungstenite::Message::Text(t)) => {
@@ -237,32 +250,41 @@ impl WsClient {
                             );
                         }
                     }
+                    return Step::Other;
                 }
                 Ok(tungstenite::Message::Binary(b)) if b.first() == Some(&1) && b.len() >= 13 => {
                     let sub = u32::from_le_bytes(b[1..5].try_into().unwrap());
                     let t = u64::from_le_bytes(b[5..13].try_into().unwrap());
-                    return Some((sub, t, b[13..].to_vec()));
+                    return Step::Data((sub, t, b[13..].to_vec()));
                 }
-                Ok(tungstenite::Message::Close(_)) => return None,
-                Ok(_) => {}
+                Ok(tungstenite::Message::Close(_)) => return Step::Closed,
+                Ok(_) => return Step::Other,
                 Err(tungstenite::Error::Io(e))
                     if matches!(
                         e.kind(),
                         std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
                     ) => {}
                 Err(tungstenite::Error::ConnectionClosed | tungstenite::Error::AlreadyClosed) => {
-                    return None
+                    return Step::Closed
                 }
                 Err(e) => panic!("WebSocket: {e}"),
             }
         }
-        None
+        Step::Timeout
     }
 }
 
-/// Collects `/vehicle/pose` messages (log time, pose timestamp in ns) from a live view on
-/// `port` until `n` have arrived or `deadline`.
-pub fn vehicle_poses(port: u16, n: usize, deadline: Instant) -> Vec<(u64, u64)> {
+enum Step {
+    Data((u32, u64, Vec<u8>)),
+    Other,
+    Closed,
+    Timeout,
+}
+
+/// Collects `/vehicle/pose` messages (log time, pose timestamp in ns, wall time of
+/// arrival) from a live view on `port` until `n` have arrived, the server closes, or
+/// `deadline`.
+pub fn vehicle_poses(port: u16, n: usize, deadline: Instant) -> Vec<(u64, u64, Instant)> {
     use prost::Message;
     let mut c = WsClient::connect(port, &["/vehicle/pose"], deadline);
     c.subscribe("/vehicle/pose", 7);
@@ -275,7 +297,7 @@ pub fn vehicle_poses(port: u16, n: usize, deadline: Instant) -> Vec<(u64, u64)> 
         let p = foxglove::messages::PoseInFrame::decode(data.as_slice()).expect("a PoseInFrame");
         assert_eq!(p.frame_id, "world");
         let stamp = p.timestamp.expect("a timestamp");
-        poses.push((t, stamp_ns(&stamp)));
+        poses.push((t, stamp_ns(&stamp), Instant::now()));
     }
     poses
 }
