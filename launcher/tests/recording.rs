@@ -320,3 +320,94 @@ print(json.dumps({"counts": counts, "schemas": schemas}))
         assert_eq!(v["schemas"][topic], rec.channels[topic].1.as_str());
     }
 }
+
+#[test]
+fn the_layout_shows_only_topics_and_fields_the_recording_has() {
+    let dir = tempdir();
+    short_run(dir.path(), &[]);
+    let bytes = std::fs::read(dir.path().join("run.mcap")).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    // topic → the properties of its JSON schema (empty for protobuf channels).
+    let mut fields: std::collections::BTreeMap<String, Vec<String>> = Default::default();
+    for c in summary.channels.values() {
+        let s = c.schema.as_ref().unwrap();
+        let props = if s.encoding == "jsonschema" {
+            let v: serde_json::Value = serde_json::from_slice(&s.data).unwrap();
+            v["properties"]
+                .as_object()
+                .unwrap()
+                .keys()
+                .cloned()
+                .collect()
+        } else {
+            Vec::new()
+        };
+        fields.insert(c.topic.clone(), props);
+    }
+    let layout_path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/foxglove-layout.json");
+    let layout: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&layout_path).unwrap()).unwrap();
+    let configs = layout["configById"].as_object().unwrap();
+    let mut kinds: Vec<&str> = configs
+        .keys()
+        .map(|k| k.split('!').next().unwrap())
+        .collect();
+    kinds.sort();
+    kinds.dedup();
+    for kind in ["3D", "Plot", "StateTransitions"] {
+        assert!(
+            kinds.contains(&kind),
+            "no {kind} panel in {}",
+            layout_path.display()
+        );
+    }
+    let mut plotted = Vec::new();
+    for (id, cfg) in configs {
+        for p in cfg["paths"].as_array().into_iter().flatten() {
+            let value = p["value"].as_str().unwrap();
+            let (topic, field) = value.split_once('.').unwrap();
+            let props = fields
+                .get(topic)
+                .unwrap_or_else(|| panic!("{id}: {topic} is not in the recording"));
+            assert!(
+                props.iter().any(|f| f == field),
+                "{id}: {topic} has no field {field}"
+            );
+            plotted.push(topic.to_string());
+        }
+        for (topic, _) in cfg["topics"].as_object().into_iter().flatten() {
+            assert!(
+                fields.contains_key(topic),
+                "{id}: {topic} is not in the recording"
+            );
+        }
+    }
+    for topic in [
+        "/tracking/errors",
+        "/control/tau",
+        "/links/actuator",
+        "/links/sensor",
+    ] {
+        assert!(
+            plotted.iter().any(|t| t == topic),
+            "the layout plots nothing of {topic}"
+        );
+    }
+    // Every entry of the mosaic is a configured panel.
+    fn leaves<'a>(v: &'a serde_json::Value, out: &mut Vec<&'a str>) {
+        match v {
+            serde_json::Value::String(s) => out.push(s),
+            serde_json::Value::Object(o) => {
+                leaves(&o["first"], out);
+                leaves(&o["second"], out);
+            }
+            other => panic!("a mosaic node: {other}"),
+        }
+    }
+    let mut ids = Vec::new();
+    leaves(&layout["layout"], &mut ids);
+    assert_eq!(ids.len(), configs.len());
+    for id in ids {
+        assert!(configs.contains_key(id), "{id} has no config");
+    }
+}
