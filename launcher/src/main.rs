@@ -42,8 +42,8 @@ enum Command {
         #[command(flatten)]
         overrides: Overrides,
         /// Pace the plant at FACTOR times real time (1 without a value; write
-        /// --realtime=F before the scenario). Never changes results. With --in-process it
-        /// needs --live (the in-process runner paces only its live view).
+        /// --realtime=F before the scenario). Never changes results. With --in-process only
+        /// together with --live (the in-process runner paces only its live view).
         #[arg(long, value_name = "FACTOR", num_args = 0..=1, default_missing_value = "1")]
         realtime: Option<f64>,
         /// Serve the run live over the Foxglove WebSocket protocol on ADDR while it runs
@@ -227,8 +227,8 @@ fn run() -> Result<()> {
             positive("--timeout", timeout)?;
             if in_process && realtime.is_some() && live.is_none() {
                 bail!(
-                    "--realtime with --in-process needs --live (the in-process runner paces \
-                     only its live view)"
+                    "--realtime cannot be used with --in-process unless --live is given (the \
+                     in-process runner paces only its live view)"
                 );
             }
             let s = load_with_overrides(&scenario, overrides)?;

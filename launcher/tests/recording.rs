@@ -49,11 +49,15 @@ fn the_recording_has_every_channel_one_tf_per_row_and_link_counts_that_add_up() 
         ("/vehicle/pose", "protobuf", "foxglove.PoseInFrame"),
         ("/reference/pose", "protobuf", "foxglove.PoseInFrame"),
         ("/scene", "protobuf", "foxglove.SceneUpdate"),
-        ("/tracking/errors", "json", "murmur.TrackingErrors"),
-        ("/control/tau", "json", "murmur.ControlTau"),
-        ("/trigger/events", "json", "murmur.TriggerEvent"),
-        ("/links/sensor", "json", "murmur.LinkEvent"),
-        ("/links/actuator", "json", "murmur.LinkEvent"),
+        (
+            "/tracking/errors",
+            "protobuf",
+            "trackingerrors.TrackingErrors",
+        ),
+        ("/control/tau", "protobuf", "controltau.ControlTau"),
+        ("/trigger/events", "protobuf", "triggerevent.TriggerEvent"),
+        ("/links/sensor", "protobuf", "linkmessage.LinkMessage"),
+        ("/links/actuator", "protobuf", "linkmessage.LinkMessage"),
         ("/summary", "json", "murmur.Summary"),
     ];
     assert_eq!(
@@ -325,25 +329,12 @@ print(json.dumps({"counts": counts, "schemas": schemas}))
 fn the_layout_shows_only_topics_and_fields_the_recording_has() {
     let dir = tempdir();
     short_run(dir.path(), &[]);
-    let bytes = std::fs::read(dir.path().join("run.mcap")).unwrap();
-    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
-    // topic → the properties of its JSON schema (empty for protobuf channels).
-    let mut fields: std::collections::BTreeMap<String, Vec<String>> = Default::default();
-    for c in summary.channels.values() {
-        let s = c.schema.as_ref().unwrap();
-        let props = if s.encoding == "jsonschema" {
-            let v: serde_json::Value = serde_json::from_slice(&s.data).unwrap();
-            v["properties"]
-                .as_object()
-                .unwrap()
-                .keys()
-                .cloned()
-                .collect()
-        } else {
-            Vec::new()
-        };
-        fields.insert(c.topic.clone(), props);
-    }
+    let rec = Recording::read(&dir.path().join("run.mcap"));
+    let fields: std::collections::BTreeMap<String, Vec<String>> = rec
+        .channels
+        .keys()
+        .map(|t| (t.clone(), rec.fields(t)))
+        .collect();
     let layout_path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/foxglove-layout.json");
     let layout: serde_json::Value =
         serde_json::from_slice(&std::fs::read(&layout_path).unwrap()).unwrap();

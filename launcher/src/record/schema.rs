@@ -1,25 +1,29 @@
-//! The JSON messages of murmur's own channels and their JSON Schemas.
+//! murmur's own messages: the channels that have no well-known Foxglove schema.
 //!
 //! The poses, transforms and the scene use Foxglove's well-known protobuf schemas
-//! (`foxglove.FrameTransform`, `foxglove.PoseInFrame`, `foxglove.SceneUpdate`). What has no
-//! well-known schema is JSON (message encoding `json`, schema encoding `jsonschema`), one
-//! flat object per message so that a Plot panel reads a field as `/topic.field`:
+//! (`foxglove.FrameTransform`, `foxglove.PoseInFrame`, `foxglove.SceneUpdate`). The
+//! messages below are flat structs, so that a Plot panel reads a field as `/topic.field`,
+//! encoded as protobuf with the schema the SDK's `Encode` derive generates (package = the
+//! lower-cased struct name); only the one `/summary` message is JSON. Protobuf, not JSON,
+//! because formatting some 300,000 floats as JSON text was half of the recording's cost.
 //!
 //! | topic | schema | one message per |
 //! | --- | --- | --- |
-//! | `/tracking/errors` | `murmur.TrackingErrors` | trace row: `s1..s3`, `lower1..3` (−δ1μ), `upper1..3` (δ2μ), m |
-//! | `/control/tau` | `murmur.ControlTau` | trace row: `tau_check_*` (τ̌ computed), `tau_*` (τ applied), N and N m |
-//! | `/trigger/events` | `murmur.TriggerEvent` | trigger event: the τ̌ sent, the time since the previous event |
-//! | `/links/sensor`, `/links/actuator` | `murmur.LinkEvent` | message offered to the link: a row of `links.csv` plus 0/1 flags |
-//! | `/summary` | `murmur.Summary` | run: `summary.json` |
+//! | `/tracking/errors` | `trackingerrors.TrackingErrors` | trace row: `s1..s3`, `lower1..3` (−δ1μ), `upper1..3` (δ2μ), m |
+//! | `/control/tau` | `controltau.ControlTau` | trace row: `tau_check_*` (τ̌ computed), `tau_*` (τ applied), N and N m |
+//! | `/trigger/events` | `triggerevent.TriggerEvent` | trigger event: the τ̌ sent, the time since the previous event |
+//! | `/links/sensor`, `/links/actuator` | `linkmessage.LinkMessage` | message offered to the link: a row of `links.csv` plus 0/1 flags |
+//! | `/summary` | `murmur.Summary` (JSON) | run: `summary.json` |
 //!
-//! Field names are the columns of `trace.csv` and `links.csv`, with their units.
+//! Field names are the columns of `trace.csv` and `links.csv`, with their units. An absent
+//! optional field (`inter_event_s` of the first event, `tx_start_s` of a message never
+//! sent, …) is a null cell of the CSV.
 
 use murmur_common::trace::{LinkEvent, TraceRow};
 use serde::Serialize;
 
 /// `/tracking/errors`: s and the funnel bounds at one sample.
-#[derive(Debug, Clone, Copy, Serialize)]
+#[derive(Debug, Clone, Copy, Serialize, foxglove::Encode)]
 pub struct TrackingErrors {
     /// Sample time, s.
     pub t_s: f64,
@@ -61,7 +65,7 @@ impl From<&TraceRow> for TrackingErrors {
 }
 
 /// `/control/tau`: τ̌ computed and τ applied at one sample.
-#[derive(Debug, Clone, Copy, Serialize)]
+#[derive(Debug, Clone, Copy, Serialize, foxglove::Encode)]
 pub struct ControlTau {
     /// Sample time, s.
     pub t_s: f64,
@@ -97,7 +101,7 @@ impl From<&TraceRow> for ControlTau {
 }
 
 /// `/trigger/events`: one trigger event (a τ̌ handed to the actuator link).
-#[derive(Debug, Clone, Copy, Serialize)]
+#[derive(Debug, Clone, Copy, Serialize, foxglove::Encode)]
 pub struct TriggerEvent {
     /// Sample time, s.
     pub t_s: f64,
@@ -114,16 +118,16 @@ pub struct TriggerEvent {
 }
 
 /// `/links/sensor`, `/links/actuator`: what became of one offered message.
-#[derive(Debug, Clone, Serialize)]
-pub struct LinkMessage<'a> {
+#[derive(Debug, Clone, Serialize, foxglove::Encode)]
+pub struct LinkMessage {
     /// `sensor` or `actuator`.
-    pub link: &'a str,
+    pub link: String,
     /// The sender's sequence number.
     pub id: u64,
     /// `delivered`, `lost`, `dropped` or `unsent`.
-    pub fate: &'a str,
+    pub fate: String,
     /// Why it was lost or dropped (null otherwise).
-    pub cause: Option<&'a str>,
+    pub cause: Option<String>,
     /// Offered to the modem, s (the message's log time).
     pub offered_s: f64,
     /// Transmission start, s.
@@ -152,14 +156,14 @@ pub struct LinkMessage<'a> {
     pub unsent: u8,
 }
 
-impl<'a> From<&'a LinkEvent> for LinkMessage<'a> {
-    fn from(e: &'a LinkEvent) -> Self {
+impl From<&LinkEvent> for LinkMessage {
+    fn from(e: &LinkEvent) -> Self {
         let is = |f: &str| u8::from(e.fate == f);
         Self {
-            link: &e.link,
+            link: e.link.clone(),
             id: e.id,
-            fate: &e.fate,
-            cause: e.cause.as_deref(),
+            fate: e.fate.clone(),
+            cause: e.cause.clone(),
             offered_s: e.offered_s,
             tx_start_s: e.tx_start_s,
             tx_end_s: e.tx_end_s,
@@ -201,106 +205,6 @@ fn object_schema(title: &str, fields: &[(&str, &str, &str)]) -> Vec<u8> {
     schema.to_string().into_bytes()
 }
 
-const AXES: [&str; 3] = ["1", "2", "3"];
-
-/// The schema of [`TrackingErrors`].
-pub fn tracking_errors() -> Vec<u8> {
-    let mut f: Vec<(String, &str, String)> =
-        vec![("t_s".into(), "number", "sample time, s".into())];
-    for a in AXES {
-        f.push((
-            format!("s{a}"),
-            "number",
-            format!("s{a} = η{a} − η_d{a}, m"),
-        ));
-    }
-    for a in AXES {
-        f.push((
-            format!("lower{a}"),
-            "number",
-            format!("−δ1 μ on axis {a}, m"),
-        ));
-    }
-    for a in AXES {
-        f.push((
-            format!("upper{a}"),
-            "number",
-            format!("δ2 μ on axis {a}, m"),
-        ));
-    }
-    let fields: Vec<(&str, &str, &str)> = f
-        .iter()
-        .map(|(n, t, d)| (n.as_str(), *t, d.as_str()))
-        .collect();
-    object_schema("murmur.TrackingErrors", &fields)
-}
-
-/// The schema of [`ControlTau`].
-pub fn control_tau() -> Vec<u8> {
-    object_schema(
-        "murmur.ControlTau",
-        &[
-            ("t_s", "number", "sample time, s"),
-            ("event", "integer", "1 if the trigger fired"),
-            ("tau_check_x", "number", "τ̌X computed, N"),
-            ("tau_check_m", "number", "τ̌M computed, N m"),
-            ("tau_check_n", "number", "τ̌N computed, N m"),
-            ("tau_x", "number", "τX applied, N"),
-            ("tau_m", "number", "τM applied, N m"),
-            ("tau_n", "number", "τN applied, N m"),
-        ],
-    )
-}
-
-/// The schema of [`TriggerEvent`].
-pub fn trigger_event() -> Vec<u8> {
-    object_schema(
-        "murmur.TriggerEvent",
-        &[
-            ("t_s", "number", "sample time, s"),
-            ("sample", "integer", "sample index"),
-            ("tau_check_x", "number", "τ̌X sent, N"),
-            ("tau_check_m", "number", "τ̌M sent, N m"),
-            ("tau_check_n", "number", "τ̌N sent, N m"),
-            (
-                "inter_event_s",
-                "number?",
-                "time since the previous event, s",
-            ),
-        ],
-    )
-}
-
-/// The schema of [`LinkMessage`].
-pub fn link_event() -> Vec<u8> {
-    object_schema(
-        "murmur.LinkEvent",
-        &[
-            ("link", "string", "sensor or actuator"),
-            ("id", "integer", "the sender's sequence number"),
-            ("fate", "string", "delivered, lost, dropped or unsent"),
-            (
-                "cause",
-                "string?",
-                "bernoulli, good_state, bad_state, deaf, overflow, replaced",
-            ),
-            ("offered_s", "number", "offered to the modem, s"),
-            ("tx_start_s", "number?", "transmission start, s"),
-            ("tx_end_s", "number?", "transmission end, s"),
-            ("arrive_s", "number?", "arrival at the receiver's modem, s"),
-            ("latency_s", "number?", "arrival − offer, s"),
-            ("airtime_s", "number?", "transmission end − start, s"),
-            ("payload_bytes", "integer", "payload, bytes"),
-            ("air_bits", "integer", "bits on the air"),
-            ("sent", "integer", "1 if transmitted"),
-            ("delivered", "integer", "1 if delivered"),
-            ("lost", "integer", "1 if lost on the channel"),
-            ("dropped", "integer", "1 if dropped by the queue"),
-            ("unsent", "integer", "1 if still queued at the end"),
-        ],
-    )
-}
-
 /// The schema of `/summary`: `summary.json`'s object (its keys are documented with
 /// `murmur_common::trace::Summary`).
 pub fn summary() -> Vec<u8> {
@@ -323,31 +227,23 @@ pub fn summary() -> Vec<u8> {
 #[allow(clippy::unwrap_used, clippy::expect_used)]
 mod tests {
     use super::*;
+    use foxglove::Encode;
 
     #[test]
-    fn schemas_are_json_objects_naming_every_field() {
-        let row = TrackingErrors {
-            t_s: 0.0,
-            s1: 1.0,
-            s2: 2.0,
-            s3: 3.0,
-            lower1: -1.0,
-            lower2: -1.0,
-            lower3: -1.0,
-            upper1: 1.0,
-            upper2: 1.0,
-            upper3: 1.0,
-        };
-        let msg: serde_json::Value = serde_json::to_value(row).unwrap();
-        let schema: serde_json::Value = serde_json::from_slice(&tracking_errors()).unwrap();
-        assert_eq!(schema["type"], "object");
-        for key in msg.as_object().unwrap().keys() {
-            assert!(schema["properties"].get(key).is_some(), "{key}");
+    fn every_message_has_a_protobuf_schema_and_the_summary_a_json_one() {
+        for s in [
+            TrackingErrors::get_schema(),
+            ControlTau::get_schema(),
+            TriggerEvent::get_schema(),
+            LinkMessage::get_schema(),
+        ] {
+            let s = s.unwrap();
+            assert_eq!(s.encoding, "protobuf", "{}", s.name);
+            assert!(!s.data.is_empty());
         }
-        for s in [control_tau(), trigger_event(), link_event(), summary()] {
-            let v: serde_json::Value = serde_json::from_slice(&s).unwrap();
-            assert!(v["title"].as_str().unwrap().starts_with("murmur."));
-        }
+        let v: serde_json::Value = serde_json::from_slice(&summary()).unwrap();
+        assert_eq!(v["title"], "murmur.Summary");
+        assert_eq!(v["type"], "object");
     }
 
     #[test]
@@ -368,10 +264,6 @@ mod tests {
         let m = LinkMessage::from(&e);
         assert_eq!((m.sent, m.lost, m.delivered, m.dropped), (1, 1, 0, 0));
         assert_eq!(m.airtime_s, Some(0.5));
-        let v = serde_json::to_value(&m).unwrap();
-        let schema: serde_json::Value = serde_json::from_slice(&link_event()).unwrap();
-        for key in v.as_object().unwrap().keys() {
-            assert!(schema["properties"].get(key).is_some(), "{key}");
-        }
+        assert_eq!(m.cause.as_deref(), Some("bernoulli"));
     }
 }

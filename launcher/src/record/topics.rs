@@ -26,7 +26,7 @@ pub const WORLD: &str = "world";
 pub const VEHICLE: &str = "vehicle";
 
 /// Every topic a recording holds, in a stable order.
-pub const TOPICS: [&str; 11] = [
+pub const TOPICS: [&str; 10] = [
     "/tf",
     "/vehicle/pose",
     "/reference/pose",
@@ -37,7 +37,6 @@ pub const TOPICS: [&str; 11] = [
     "/links/sensor",
     "/links/actuator",
     "/summary",
-    "/status",
 ];
 
 /// REMUS 100: length overall, m.
@@ -59,11 +58,11 @@ pub struct Topics {
     vehicle_pose: Channel<PoseInFrame>,
     reference_pose: Channel<PoseInFrame>,
     scene: Channel<SceneUpdate>,
-    errors: Arc<RawChannel>,
-    tau: Arc<RawChannel>,
-    trigger: Arc<RawChannel>,
-    sensor: Arc<RawChannel>,
-    actuator: Arc<RawChannel>,
+    errors: Channel<TrackingErrors>,
+    tau: Channel<ControlTau>,
+    trigger: Channel<TriggerEvent>,
+    sensor: Channel<LinkMessage>,
+    actuator: Channel<LinkMessage>,
     summary: Arc<RawChannel>,
     reference: Reference,
     path: Vec<Point3>,
@@ -143,36 +142,11 @@ impl Topics {
             vehicle_pose: ctx.channel_builder("/vehicle/pose").build(),
             reference_pose: ctx.channel_builder("/reference/pose").build(),
             scene: ctx.channel_builder("/scene").build(),
-            errors: json_channel(
-                ctx,
-                "/tracking/errors",
-                "murmur.TrackingErrors",
-                schema::tracking_errors(),
-            )?,
-            tau: json_channel(
-                ctx,
-                "/control/tau",
-                "murmur.ControlTau",
-                schema::control_tau(),
-            )?,
-            trigger: json_channel(
-                ctx,
-                "/trigger/events",
-                "murmur.TriggerEvent",
-                schema::trigger_event(),
-            )?,
-            sensor: json_channel(
-                ctx,
-                "/links/sensor",
-                "murmur.LinkEvent",
-                schema::link_event(),
-            )?,
-            actuator: json_channel(
-                ctx,
-                "/links/actuator",
-                "murmur.LinkEvent",
-                schema::link_event(),
-            )?,
+            errors: ctx.channel_builder("/tracking/errors").build(),
+            tau: ctx.channel_builder("/control/tau").build(),
+            trigger: ctx.channel_builder("/trigger/events").build(),
+            sensor: ctx.channel_builder("/links/sensor").build(),
+            actuator: ctx.channel_builder("/links/actuator").build(),
             summary: json_channel(ctx, "/summary", "murmur.Summary", schema::summary())?,
             reference: scenario.reference.clone(),
             path,
@@ -188,19 +162,12 @@ impl Topics {
         k.saturating_mul(self.sample_ns)
     }
 
-    fn log_json<T: serde::Serialize>(&mut self, which: Which, msg: &T, ns: u64) {
+    fn log_json<T: serde::Serialize>(&mut self, msg: &T, ns: u64) {
         self.buf.clear();
-        // Serialising these plain structs of numbers and strings cannot fail.
+        // Serialising the summary (plain numbers, strings and options) cannot fail.
         if serde_json::to_writer(&mut self.buf, msg).is_ok() {
-            let ch = match which {
-                Which::Errors => &self.errors,
-                Which::Tau => &self.tau,
-                Which::Trigger => &self.trigger,
-                Which::Sensor => &self.sensor,
-                Which::Actuator => &self.actuator,
-                Which::Summary => &self.summary,
-            };
-            ch.log_with_meta(&self.buf, PartialMetadata::with_log_time(ns));
+            self.summary
+                .log_with_meta(&self.buf, PartialMetadata::with_log_time(ns));
         }
     }
 
@@ -241,8 +208,8 @@ impl Topics {
             },
             ns,
         );
-        self.log_json(Which::Errors, &TrackingErrors::from(r), ns);
-        self.log_json(Which::Tau, &ControlTau::from(r), ns);
+        self.errors.log_with_time(&TrackingErrors::from(r), ns);
+        self.tau.log_with_time(&ControlTau::from(r), ns);
         if r.event != 0 {
             let ev = TriggerEvent {
                 t_s: r.t_s,
@@ -253,23 +220,23 @@ impl Topics {
                 inter_event_s: self.last_event.map(|t| r.t_s - t),
             };
             self.last_event = Some(r.t_s);
-            self.log_json(Which::Trigger, &ev, ns);
+            self.trigger.log_with_time(&ev, ns);
         }
     }
 
     /// Logs one link event on `/links/<link>`, at its offer time.
     pub fn link(&mut self, e: &LinkEvent) {
-        let which = if e.link == "sensor" {
-            Which::Sensor
+        let ch = if e.link == "sensor" {
+            &self.sensor
         } else {
-            Which::Actuator
+            &self.actuator
         };
-        self.log_json(which, &LinkMessage::from(e), secs_to_ns(e.offered_s));
+        ch.log_with_time(&LinkMessage::from(e), secs_to_ns(e.offered_s));
     }
 
     /// Logs the summary on `/summary`, at the end of the simulated time.
     pub fn summary(&mut self, s: &Summary) {
-        self.log_json(Which::Summary, s, secs_to_ns(s.simulated_s));
+        self.log_json(s, secs_to_ns(s.simulated_s));
     }
 
     /// Logs the scene at `ns`: the vehicle's hull (a 1.6 m × 0.19 m capsule along body x,
@@ -350,14 +317,4 @@ impl Topics {
             ns,
         );
     }
-}
-
-#[derive(Clone, Copy)]
-enum Which {
-    Errors,
-    Tau,
-    Trigger,
-    Sensor,
-    Actuator,
-    Summary,
 }

@@ -105,6 +105,8 @@ pub fn free_port() -> u16 {
 pub struct Recording {
     /// topic → (message encoding, schema name, schema encoding).
     pub channels: BTreeMap<String, (String, String, String)>,
+    /// topic → its schema's bytes.
+    pub schemas: BTreeMap<String, Vec<u8>>,
     /// topic → (log time, data), in file order.
     pub messages: BTreeMap<String, Vec<(u64, Vec<u8>)>>,
     /// The summary section's message count.
@@ -117,21 +119,20 @@ impl Recording {
         let summary = mcap::Summary::read(&bytes)
             .expect("a readable summary")
             .expect("a summary section");
-        let channels = summary
-            .channels
-            .values()
-            .map(|c| {
-                let s = c.schema.as_ref().expect("every channel has a schema");
+        let mut channels = BTreeMap::new();
+        let mut schemas = BTreeMap::new();
+        for c in summary.channels.values() {
+            let s = c.schema.as_ref().expect("every channel has a schema");
+            channels.insert(
+                c.topic.clone(),
                 (
-                    c.topic.clone(),
-                    (
-                        c.message_encoding.clone(),
-                        s.name.clone(),
-                        s.encoding.clone(),
-                    ),
-                )
-            })
-            .collect();
+                    c.message_encoding.clone(),
+                    s.name.clone(),
+                    s.encoding.clone(),
+                ),
+            );
+            schemas.insert(c.topic.clone(), s.data.to_vec());
+        }
         let mut messages: BTreeMap<String, Vec<(u64, Vec<u8>)>> = BTreeMap::new();
         for m in mcap::MessageStream::new(&bytes).expect("a message stream") {
             let m = m.expect("a message");
@@ -143,6 +144,7 @@ impl Recording {
         let summary_count = summary.stats.as_ref().map_or(0, |s| s.message_count);
         Self {
             channels,
+            schemas,
             messages,
             summary_count,
         }
@@ -152,16 +154,114 @@ impl Recording {
         self.messages.get(topic).map_or(0, Vec::len)
     }
 
-    pub fn json(&self, topic: &str) -> Vec<serde_json::Value> {
-        self.messages
-            .get(topic)
-            .map(|v| {
-                v.iter()
-                    .map(|(_, d)| serde_json::from_slice(d).expect("a JSON message"))
-                    .collect()
-            })
-            .unwrap_or_default()
+    /// The field names of `topic`'s schema (JSON Schema properties, or the fields of a
+    /// flat protobuf message).
+    pub fn fields(&self, topic: &str) -> Vec<String> {
+        let (_, name, enc) = &self.channels[topic];
+        let data = &self.schemas[topic];
+        if enc == "jsonschema" {
+            let v: serde_json::Value = serde_json::from_slice(data).unwrap();
+            v["properties"]
+                .as_object()
+                .unwrap()
+                .keys()
+                .cloned()
+                .collect()
+        } else {
+            proto_fields(data, name)
+                .into_iter()
+                .map(|f| f.name().to_string())
+                .collect()
+        }
     }
+
+    /// `topic`'s messages as JSON values: JSON as it is, flat protobuf messages decoded
+    /// with their schema (an absent optional field is null).
+    pub fn json(&self, topic: &str) -> Vec<serde_json::Value> {
+        let Some(msgs) = self.messages.get(topic) else {
+            return Vec::new();
+        };
+        let (enc, name, _) = &self.channels[topic];
+        if enc == "json" {
+            return msgs
+                .iter()
+                .map(|(_, d)| serde_json::from_slice(d).expect("a JSON message"))
+                .collect();
+        }
+        let fields = proto_fields(&self.schemas[topic], name);
+        msgs.iter().map(|(_, d)| decode_flat(d, &fields)).collect()
+    }
+}
+
+/// The fields of message `full_name` (`package.Name`) in a serialised FileDescriptorSet.
+fn proto_fields(set: &[u8], full_name: &str) -> Vec<prost_types::FieldDescriptorProto> {
+    use prost::Message;
+    let set = prost_types::FileDescriptorSet::decode(set).expect("a FileDescriptorSet");
+    for file in &set.file {
+        for m in &file.message_type {
+            if format!("{}.{}", file.package(), m.name()) == full_name {
+                return m.field.clone();
+            }
+        }
+    }
+    panic!("no message {full_name} in its schema");
+}
+
+/// Decodes a protobuf message of scalar fields (doubles, unsigned varints, strings).
+fn decode_flat(mut b: &[u8], fields: &[prost_types::FieldDescriptorProto]) -> serde_json::Value {
+    use prost_types::field_descriptor_proto::Type;
+    fn varint(b: &mut &[u8]) -> u64 {
+        let mut v = 0u64;
+        for shift in (0..64).step_by(7) {
+            let byte = b[0];
+            *b = &b[1..];
+            v |= u64::from(byte & 0x7f) << shift;
+            if byte & 0x80 == 0 {
+                break;
+            }
+        }
+        v
+    }
+    let mut out = serde_json::Map::new();
+    while !b.is_empty() {
+        let key = varint(&mut b);
+        let (num, wire) = ((key >> 3) as i32, key & 7);
+        let f = fields
+            .iter()
+            .find(|f| f.number() == num)
+            .unwrap_or_else(|| panic!("field {num} is not in the schema"));
+        let v: serde_json::Value = match wire {
+            0 => varint(&mut b).into(),
+            1 => {
+                let x = f64::from_le_bytes(b[..8].try_into().unwrap());
+                b = &b[8..];
+                x.into()
+            }
+            2 => {
+                let n = varint(&mut b) as usize;
+                let s = std::str::from_utf8(&b[..n]).unwrap().to_string();
+                b = &b[n..];
+                s.into()
+            }
+            other => panic!("wire type {other}"),
+        };
+        out.insert(f.name().to_string(), v);
+    }
+    for f in fields {
+        if !out.contains_key(f.name()) {
+            let v = if f.proto3_optional() {
+                serde_json::Value::Null
+            } else {
+                match f.r#type() {
+                    Type::Double | Type::Float => 0.0.into(),
+                    Type::String => "".into(),
+                    _ => 0.into(),
+                }
+            };
+            out.insert(f.name().to_string(), v);
+        }
+    }
+    serde_json::Value::Object(out)
 }
 
 /// A Foxglove WebSocket client (protocol `foxglove.sdk.v1`).
