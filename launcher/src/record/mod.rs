@@ -4,7 +4,7 @@
 //! [`RecordError::Disabled`]).
 //!
 //! Contract:
-//! - **One set of channels** ([`topics`]) for the recording, the live view and the replay:
+//! - **One set of channels** (module `topics`) for the recording, the live view and the replay:
 //!   the same topics, schemas and messages, log time = simulation time in ns.
 //! - **The run is never changed.** A recording reads a finished [`Run`]; the live view
 //!   reads rows that neither side will change again. Results are byte-identical with or
@@ -22,19 +22,19 @@
 //! | `/tf` | `foxglove.FrameTransform` `world` → `vehicle` | each trace row |
 //! | `/vehicle/pose`, `/reference/pose` | `foxglove.PoseInFrame` in `world` | each trace row |
 //! | `/scene` | `foxglove.SceneUpdate`: the hull (1.6 m × 0.19 m capsule), the reference path | 0 s, then every 1 s |
-//! | `/tracking/errors`, `/control/tau` | JSON ([`schema`]) | each trace row |
-//! | `/trigger/events` | JSON | each event |
-//! | `/links/sensor`, `/links/actuator` | JSON, one per offered message | its offer |
+//! | `/tracking/errors`, `/control/tau` | protobuf, murmur's own (module `schema`) | each trace row |
+//! | `/trigger/events` | protobuf, murmur's own | each event |
+//! | `/links/sensor`, `/links/actuator` | protobuf, murmur's own, one per offered message | its offer |
 //! | `/summary` | JSON, `summary.json` | the end of the simulated time |
 
 pub mod frames;
 
 #[cfg(feature = "foxglove")]
-mod live;
+pub mod live;
 #[cfg(feature = "foxglove")]
-mod recording;
+pub mod recording;
 #[cfg(feature = "foxglove")]
-mod replay;
+pub mod replay;
 #[cfg(feature = "foxglove")]
 pub mod schema;
 #[cfg(feature = "foxglove")]

@@ -11,16 +11,8 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::Path;
 
-/// Bytes per MCAP chunk (each chunk is indexed).
+/// Uncompressed bytes per MCAP chunk (each chunk is LZ4-compressed and indexed).
 pub const CHUNK_BYTES: u64 = 4 * 1024 * 1024;
-
-/// The chunks' compression: LZ4 unless `MURMUR_MCAP_COMPRESSION=none` (for measuring).
-fn compression() -> Option<McapCompression> {
-    match std::env::var("MURMUR_MCAP_COMPRESSION").as_deref() {
-        Ok("none") => None,
-        _ => Some(McapCompression::Lz4),
-    }
-}
 
 fn sdk(context: &str) -> impl FnOnce(foxglove::FoxgloveError) -> RecordError + '_ {
     move |e| RecordError::Sdk {
@@ -43,7 +35,9 @@ pub fn write_mcap(path: &Path, scenario: &Scenario, run: &Run) -> Result<(), Rec
     let file = File::create(path).map_err(io)?;
     let ctx = Context::new();
     let options = McapWriteOptions::default()
-        .compression(compression())
+        // LZ4: the paper run's 11 MB of messages become 5.8 MB; without compression the
+        // recording used as much CPU (its larger writes cost as much system time).
+        .compression(Some(McapCompression::Lz4))
         .chunk_size(Some(CHUNK_BYTES))
         .profile("")
         .library(format!("murmur {}", env!("CARGO_PKG_VERSION")));

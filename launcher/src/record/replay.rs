@@ -6,7 +6,7 @@
 //! their schemas as recorded, and waits for a client to subscribe to one of them; from
 //! then on it sends every message at its log time, `speed` times real time (log times are
 //! simulation time, so 1 is the vehicle's real speed), and the server's time with them.
-//! After the last message it waits [`LINGER`](super::live::LINGER) and stops.
+//! After the last message it waits [`LINGER`] and stops.
 
 use super::live::{CLIENT_BACKLOG, LINGER};
 use super::RecordError;
