@@ -235,7 +235,7 @@ fn run() -> Result<()> {
             let live = live
                 .map(|addr| start_live(addr, &s, realtime.filter(|_| in_process)))
                 .transpose()?;
-            let options = output::WriteOptions { mcap: !no_mcap };
+            let options = write_options(no_mcap);
             if in_process {
                 let (run, live) = match live {
                     Some(mut l) => {
@@ -298,7 +298,7 @@ fn run() -> Result<()> {
             let s = load_with_overrides(&config, overrides)?;
             let c = network::collect(&s, &dir)
                 .with_context(|| format!("assembling the node outputs in {}", dir.display()))?;
-            let options = output::WriteOptions { mcap: !no_mcap };
+            let options = write_options(no_mcap);
             write_and_report(&dir, &s, &c.run, !no_plot, options)?;
         }
         Command::Replay {
@@ -476,6 +476,16 @@ fn write_and_report(
         plot_figures(out)?;
     }
     recording.context("the run's recording (--no-mcap skips it)")
+}
+
+/// The outputs to write: `run.mcap` unless `--no-mcap` (or this build has no `foxglove`
+/// feature, which is said once on stderr).
+fn write_options(no_mcap: bool) -> output::WriteOptions {
+    let mcap = !no_mcap && cfg!(feature = "foxglove");
+    if !no_mcap && !mcap {
+        eprintln!("note: this murmur was built without the `foxglove` feature: no run.mcap");
+    }
+    output::WriteOptions { mcap }
 }
 
 /// Start the live view on `addr` and say where it is.
