@@ -3,7 +3,7 @@
 //! two processes through the nodes' telemetry), a replay of a recording, and the errors:
 //! an address in use, a folder without a recording, a corrupt recording.
 //!
-//! Every wait has a deadline; every run is 2 s of simulation.
+//! Every wait has a deadline; every run is 2 s (4 s when paced) of simulation.
 
 #![cfg(feature = "foxglove")]
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // tests may panic

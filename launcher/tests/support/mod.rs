@@ -15,10 +15,11 @@ pub fn paper() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/paper.toml")
 }
 
-/// A 2 s run (steady state from 1 s) over the paper's ideal links.
+/// A 4 s run (steady state from 1 s) over the paper's ideal links: long enough, paced at
+/// real speed, for a client that connects a second late to see most of it live.
 pub const SHORT: [&str; 4] = [
     "--set",
-    "time.horizon_s=2",
+    "time.horizon_s=4",
     "--set",
     "time.steady_state_from_s=1",
 ];
