@@ -3,7 +3,7 @@
 
 /// Periodic sending: sample `k` is sent when `k` is a multiple of `every` (≥ 1).
 pub fn periodic(k: u64, every: u64) -> bool {
-    k % every.max(1) == 0
+    k.is_multiple_of(every.max(1))
 }
 
 /// Per-component send-on-delta: true when `|current_i − last_i| ≥ delta_i` for any

@@ -96,7 +96,7 @@ impl PlantSim {
             return Err(PlantError::TimeReversed { time, t_end });
         }
         let span_ns = t_end.as_nanos() - time.as_nanos();
-        if span_ns % step.as_nanos() != 0 {
+        if !span_ns.is_multiple_of(step.as_nanos()) {
             return Err(PlantError::NotMultipleOfStep { time, t_end, step });
         }
         if !tau.as_vector().iter().all(|x| x.is_finite()) {

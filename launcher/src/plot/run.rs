@@ -324,7 +324,7 @@ fn path_figure(trace: &Table) -> Result<PathFigure> {
     let c = columns(trace, &["x", "y", "z", "x_d", "y_d", "z_d"])?;
     let n = c[0].len();
     let stride = n.div_ceil(PATH_POINTS).max(1);
-    let keep = |k: usize| k % stride == 0 || k + 1 == n;
+    let keep = |k: usize| k.is_multiple_of(stride) || k + 1 == n;
     let pick = |a: usize| {
         (0..n)
             .filter(|&k| keep(k))
