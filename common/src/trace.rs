@@ -271,8 +271,11 @@ pub enum RunStatus {
     FunnelViolation,
     /// A state became non-finite, or the law could not be evaluated; the run stopped.
     Diverged,
-    /// The run was cut short (a peer died, or it was interrupted); what exists is kept.
+    /// The run was cut short (a peer died or stopped answering); what exists is kept.
     Incomplete,
+    /// The run was stopped by a signal (Ctrl-C, SIGTERM) or the death of its launcher;
+    /// what exists is kept.
+    Interrupted,
 }
 
 /// Where the funnel was left.

@@ -4,15 +4,21 @@
 use anyhow::Context;
 use clap::Parser;
 use murmur_plant::node::{self, PlantArgs};
+use std::io::IsTerminal;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
     tracing_subscriber::fmt()
         .with_env_filter(
-            // Zenoh warns when its scouting delay ends before the peer is up: routine here.
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| "warn,zenoh::net::runtime::orchestrator=error".into()),
+            // Zenoh warns when its scouting delay ends before the peer is up, and when
+            // gossip is off (docs/secure): routine here.
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| {
+                "warn,zenoh::net::runtime::orchestrator=error,zenoh::net::routing::hat::peer=error"
+                    .into()
+            }),
         )
+        // Colours only on a terminal: a run folder's log is a file.
+        .with_ansi(std::io::stderr().is_terminal())
         .with_writer(std::io::stderr)
         .init();
     // A usage error is a setup error: exit code 1 (2 means the peer was lost).
@@ -27,8 +33,14 @@ fn main() -> ExitCode {
     match node::run(&args).with_context(|| format!("murmur-plant ({})", args.node.config.display()))
     {
         Ok(exit) => {
-            if let node::Exit::PeerLost(why) = &exit {
-                eprintln!("murmur-plant: run incomplete: {why}");
+            match &exit {
+                node::Exit::PeerLost(why) | node::Exit::PeerInterrupted(why) => {
+                    eprintln!("murmur-plant: run incomplete: {why}");
+                }
+                node::Exit::Interrupted(why) => {
+                    eprintln!("murmur-plant: {why}: stopped at the current sample, partial outputs written");
+                }
+                node::Exit::Complete => {}
             }
             ExitCode::from(exit.code())
         }

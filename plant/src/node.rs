@@ -1,22 +1,28 @@
 //! The `murmur-plant` node: the plant endpoint driven over Zenoh.
 //!
-//! It only moves messages: it waits for the controller's `Done` and the actuator frames
-//! it announces, delivers them to [`PlantEndpoint`], advances it to the announced bound,
-//! publishes the sensor frames the uplink delivered and answers with a `Grant` (or a
-//! `Finish` when the plant stopped before the horizon), exactly as
+//! [`PlantDriver`] is the plant's logic in the shared node loop
+//! ([`murmur_common::net::event_loop`]): it waits for the controller's `Done` and the
+//! actuator frames it announces, delivers them to [`PlantEndpoint`], advances it to the
+//! announced bound, publishes the sensor frames the uplink delivered and answers with a
+//! `Grant` (or a `Finish` when the plant stopped before the horizon), exactly as
 //! `murmur_launcher::inprocess::run` drives the same endpoint (see
-//! [the protocol](murmur_common::wire#lockstep-protocol)). Outputs: `plant.csv` and
-//! `plant.json` in the output folder, always, also when the run is cut short.
+//! [the protocol](murmur_common::wire#lockstep-protocol)). With `--realtime` it paces
+//! each sample against the wall clock. Outputs: `plant.csv`, `plant.links.csv` and
+//! `plant.json` in the output folder, always, also when the run is cut short or
+//! interrupted.
 
-use crate::endpoint::{EndpointError, PlantEndpoint, PlantProgress, PlantStop};
+use crate::endpoint::{EndpointError, PlantEndpoint, PlantStop};
 use murmur_common::cosim::Delivery;
 use murmur_common::keys::Role;
-use murmur_common::net::{self, Event, NetError, Node, NodeArgs, PeerLost, Stop};
+use murmur_common::net::{self, End, Event, Linger, NetError, Node, NodeArgs, Step};
+use murmur_common::report::SideReport;
 use murmur_common::time::SimTime;
 use murmur_common::trace::LinkEvent;
 use murmur_common::wire::{ActuatorCommand, FinishReason, SensorSample, SyncMsg};
-use std::path::PathBuf;
+use std::path::Path;
 use std::time::{Duration, Instant};
+
+pub use murmur_common::net::Exit;
 
 /// The command line of `murmur-plant`.
 #[derive(Debug, Clone, PartialEq, clap::Parser)]
@@ -27,7 +33,9 @@ use std::time::{Duration, Instant};
              channel model, in lockstep with murmur-controller over Zenoh",
     after_help = "Writes plant.csv, plant.links.csv and plant.json into --out. Exit code 0 when the run \
                   reached its end (also after a funnel violation or a divergence), 2 when \
-                  the controller was lost or timed out, 1 on a setup error. Logging: \
+                  the controller was lost or timed out, 130 / 143 / 129 after SIGINT / \
+                  SIGTERM / SIGHUP or the death of --watch-parent (partial outputs, status \
+                  interrupted), 1 on a setup error. Logging: \
                   RUST_LOG (default warn), on stderr."
 )]
 pub struct PlantArgs {
@@ -71,25 +79,6 @@ pub enum NodeError {
     },
 }
 
-/// How a run of the node ended, when it could run.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub enum Exit {
-    /// The protocol ran to its end (whatever the experimental outcome): exit code 0.
-    Complete,
-    /// The controller was lost, timed out or stopped abnormally: exit code 2.
-    PeerLost(String),
-}
-
-impl Exit {
-    /// The process exit code.
-    pub fn code(&self) -> u8 {
-        match self {
-            Exit::Complete => 0,
-            Exit::PeerLost(_) => 2,
-        }
-    }
-}
-
 /// Runs the plant node to the end of the run and writes its outputs.
 pub fn run(args: &PlantArgs) -> Result<Exit, NodeError> {
     let loaded = net::load_scenario(&args.node)?;
@@ -98,47 +87,12 @@ pub fn run(args: &PlantArgs) -> Result<Exit, NodeError> {
         path: out.display().to_string(),
         source,
     })?;
-    let plant = PlantEndpoint::new(&loaded.scenario)?;
-    let node = Node::open(&args.node, Role::Plant)?;
-    let sample_ns = loaded.scenario.time.sample().as_nanos();
-    let samples = loaded.scenario.time.samples();
-    let mut driver = Driver {
-        plant,
-        node,
-        out: Vec::new(),
-        sample_ns,
-        samples,
-        pace: args.realtime.map(|factor| Pace {
-            factor,
-            start: Instant::now(),
-        }),
-    };
-    let ended = driver.drive(loaded.hash);
-    let (exit, error, ack) = match ended {
-        Ok(Ending::AwaitAck) => (Exit::Complete, None, true),
-        Ok(Ending::Closed(exit)) => (exit, None, false),
-        Err(Stop::Lost(lost)) => {
-            tracing::error!(peer = %lost.peer(), reason = %lost, "stopping the plant");
-            driver.plant.abort(&lost.to_string());
-            (Exit::PeerLost(lost.to_string()), None, false)
-        }
-        Err(Stop::Net(e)) => {
-            driver.plant.abort(&e.to_string());
-            (Exit::Complete, Some(*e), false)
-        }
-    };
-    let written = driver.write(&out, loaded.hash);
-    if ack && written.is_ok() {
-        driver.await_ack();
-    }
-    if let Err(e) = driver.node.close() {
-        tracing::warn!(error = %e, "closing the Zenoh session");
-    }
-    if let Some(e) = error {
-        return Err(e.into());
-    }
-    written?;
-    Ok(exit)
+    let driver = PlantDriver::new(
+        PlantEndpoint::new(&loaded.scenario)?,
+        &loaded.scenario,
+        args.realtime,
+    );
+    Ok(net::run(&args.node, loaded.hash, &out, driver)?)
 }
 
 /// Wall-clock pacing of phase A.
@@ -149,92 +103,52 @@ struct Pace {
 }
 
 impl Pace {
-    fn wait_for(&self, t: SimTime) {
-        let due = self.start + Duration::from_secs_f64(t.as_secs_f64() / self.factor);
-        let now = Instant::now();
-        if due > now {
-            std::thread::sleep(due - now);
-        }
+    /// When sample time `t` is due.
+    fn due(&self, t: SimTime) -> Instant {
+        self.start + Duration::from_secs_f64(t.as_secs_f64() / self.factor)
     }
 }
 
-/// How the protocol ended for the plant.
-enum Ending {
-    /// The plant sent its last message (a final `Grant` or a `Finish`); the controller's
-    /// answer is still to come.
-    AwaitAck,
-    /// The controller ended the run with a `Finish`.
-    Closed(Exit),
-}
-
-struct Driver {
+/// The plant's logic in the node loop: the endpoint and the round in progress.
+#[derive(Debug)]
+pub struct PlantDriver {
     plant: PlantEndpoint,
-    node: Node<SensorSample, ActuatorCommand>,
     out: Vec<Delivery<SensorSample>>,
     sample_ns: u64,
     samples: u64,
+    /// `--realtime`: the factor, and the start once the handshake is done.
+    realtime: Option<f64>,
     pace: Option<Pace>,
+    /// The last `Done` bound acted on.
+    last: Option<SimTime>,
+    /// A `Done` bound and the actuator frames it announces, not yet acted on.
+    done: Option<(SimTime, u64)>,
+    /// The bound being paced towards, sample by sample.
+    pacing: Option<SimTime>,
 }
 
-/// What the plant waits for each round.
-enum Answer {
-    /// The controller's `Done` bound, with every frame it announced delivered.
-    Done(SimTime),
-    /// The controller stopped.
-    Finish(FinishReason),
-}
-
-impl Driver {
-    fn t(&self, k: u64) -> SimTime {
-        SimTime::from_nanos(k.saturating_mul(self.sample_ns))
+impl PlantDriver {
+    /// The driver of `plant` for scenario `s`, paced at `realtime` × real time if given.
+    pub fn new(
+        plant: PlantEndpoint,
+        s: &murmur_common::config::Scenario,
+        realtime: Option<f64>,
+    ) -> Self {
+        Self {
+            plant,
+            out: Vec::new(),
+            sample_ns: s.time.sample().as_nanos(),
+            samples: s.time.samples(),
+            realtime,
+            pace: None,
+            last: None,
+            done: None,
+            pacing: None,
+        }
     }
 
-    fn drive(&mut self, hash: u64) -> Result<Ending, Stop> {
-        self.node.handshake(hash)?;
-        if let Some(p) = &mut self.pace {
-            p.start = Instant::now();
-        }
-        let mut last: Option<SimTime> = None;
-        loop {
-            let bound = match self.wait_done(last)? {
-                Answer::Done(bound) => bound,
-                Answer::Finish(reason) => {
-                    return Ok(Ending::Closed(self.controller_stopped(reason)))
-                }
-            };
-            last = Some(bound);
-            let pp = self.advance(bound)?;
-            self.node.publish(&mut self.out)?;
-            let n = self.node.published();
-            if pp.finished {
-                let msg = match self.plant.stop() {
-                    Some(PlantStop::Horizon) | None => SyncMsg::Grant {
-                        plant_ns: self.plant.simulated().as_nanos(),
-                        until_ns: SimTime::MAX.as_nanos(),
-                        sensor_published: n,
-                        tx: self.plant.tx_report(),
-                    },
-                    Some(stop) => SyncMsg::Finish {
-                        at_ns: self.t(self.plant.rows().len() as u64).as_nanos(),
-                        reason: match stop {
-                            PlantStop::Funnel { .. } => FinishReason::FunnelViolation,
-                            PlantStop::Diverged(_) => FinishReason::Diverged,
-                            _ => FinishReason::Interrupted,
-                        },
-                        published: n,
-                    },
-                };
-                self.node.send_sync(&msg)?;
-                return Ok(Ending::AwaitAck);
-            }
-            let tx = self.plant.tx_report();
-            self.node.send_sync(&SyncMsg::Grant {
-                plant_ns: self.plant.simulated().as_nanos(),
-                until_ns: pp.sensor_known_before.as_nanos(),
-                sensor_published: n,
-                tx,
-            })?;
-        }
+    fn t(&self, k: u64) -> SimTime {
+        SimTime::from_nanos(k.saturating_mul(self.sample_ns))
     }
 
     /// What the plant does when the controller sends `Finish` mid-run.
@@ -244,6 +158,11 @@ impl Driver {
                 self.plant.abort("the controller failed");
                 Exit::Complete
             }
+            FinishReason::Interrupted => {
+                let why = "the controller was interrupted".to_string();
+                self.plant.abort(&why);
+                Exit::PeerInterrupted(why)
+            }
             other => {
                 let why = format!("the controller stopped ({other})");
                 self.plant.abort(&why);
@@ -252,100 +171,175 @@ impl Driver {
         }
     }
 
-    /// Waits for a `Done` newer than `last` and every actuator frame it announces,
-    /// delivering frames as they come; or for the controller's `Finish`.
-    fn wait_done(&mut self, last: Option<SimTime>) -> Result<Answer, PeerLost> {
-        let mut done: Option<(SimTime, u64)> = None;
-        loop {
-            if let Some((bound, m)) = done {
-                if self.node.received() >= m {
-                    return Ok(Answer::Done(bound));
-                }
-            }
-            match self.node.next_event()? {
-                Event::PeerUp => {}
-                Event::Frame(f) => self.plant.deliver(f.into_delivery()),
-                Event::Sync(SyncMsg::Done {
-                    until_ns,
-                    actuator_published,
-                    tx,
-                }) => {
-                    // Transmission reports are idempotent: apply even a repeated one.
-                    self.plant.peer_tx(&tx);
-                    let bound = SimTime::from_nanos(until_ns);
-                    if last.is_some_and(|l| bound <= l) || done.is_some() {
-                        tracing::warn!(until_ns, "ignoring a stale or repeated Done");
-                    } else {
-                        done = Some((bound, actuator_published));
-                    }
-                }
-                Event::Sync(SyncMsg::Finish {
-                    reason, published, ..
-                }) => {
-                    tracing::info!(%reason, published, "the controller finished");
-                    return Ok(Answer::Finish(reason));
-                }
-                Event::Sync(other) => {
-                    tracing::warn!(msg = ?other, "ignoring an unexpected sync message");
-                }
-            }
+    /// Acts on a `Done` once every actuator frame it announces has been delivered.
+    fn try_round(
+        &mut self,
+        node: &mut Node<SensorSample, ActuatorCommand>,
+    ) -> Result<Step, NetError> {
+        let Some((bound, m)) = self.done else {
+            return Ok(Step::Wait);
+        };
+        if node.received() < m {
+            return Ok(Step::Wait);
         }
+        self.done = None;
+        self.last = Some(bound);
+        if self.pace.is_some() {
+            self.pacing = Some(bound);
+            return self.paced(node);
+        }
+        self.finish_round(bound, node)
     }
 
-    /// `PlantEndpoint::advance(bound)`, paced against the wall clock if asked (phase A
-    /// of sample k runs in its own call once its wall time has come; the endpoint gives
-    /// the same result however its advance is split).
-    fn advance(&mut self, bound: SimTime) -> Result<PlantProgress, NetError> {
-        if let Some(pace) = self.pace {
-            while self.plant.stop().is_none() {
-                let k = self.plant.rows().len() as u64;
-                if k >= self.samples || (k > 0 && bound <= self.t(k - 1)) {
-                    break;
-                }
-                pace.wait_for(self.t(k));
-                self.plant.advance(bound.min(self.t(k)), &mut self.out);
-                self.node.publish(&mut self.out)?;
-                if self.plant.rows().len() as u64 == k {
-                    break;
-                }
+    /// `PlantEndpoint::advance(bound)` one sample at a time, each once its wall time
+    /// has come (phase A of sample k runs in its own call; the endpoint gives the same
+    /// result however its advance is split): asks the loop to wake it when the next
+    /// sample is due.
+    fn paced(&mut self, node: &mut Node<SensorSample, ActuatorCommand>) -> Result<Step, NetError> {
+        let (Some(pace), Some(bound)) = (self.pace, self.pacing) else {
+            return Ok(Step::Wait);
+        };
+        while self.plant.stop().is_none() {
+            let k = self.plant.rows().len() as u64;
+            if k >= self.samples || (k > 0 && bound <= self.t(k - 1)) {
+                break;
+            }
+            let due = pace.due(self.t(k));
+            if due > Instant::now() {
+                return Ok(Step::WakeAt(due));
+            }
+            self.plant.advance(bound.min(self.t(k)), &mut self.out);
+            node.publish(&mut self.out)?;
+            if self.plant.rows().len() as u64 == k {
+                break;
             }
         }
-        Ok(self.plant.advance(bound, &mut self.out))
+        self.pacing = None;
+        self.finish_round(bound, node)
     }
 
-    /// After the plant's last message: waits (at most the peer timeout) for the
-    /// controller's answer, so that it is not left talking to nobody.
-    fn await_ack(&mut self) {
-        let deadline = Instant::now() + self.node.peer_timeout();
-        loop {
-            match self.node.recv(deadline) {
-                Ok(Some(Event::Sync(SyncMsg::Done { .. } | SyncMsg::Finish { .. }))) => return,
-                Ok(Some(_)) => {}
-                Ok(None) => {
-                    tracing::warn!("the controller did not acknowledge the end of the run");
-                    return;
-                }
-                Err(e) => {
-                    tracing::warn!(reason = %e, "the controller left before acknowledging the end of the run");
-                    return;
+    /// Advances to `bound`, publishes, and answers with a `Grant` (or the last message).
+    fn finish_round(
+        &mut self,
+        bound: SimTime,
+        node: &mut Node<SensorSample, ActuatorCommand>,
+    ) -> Result<Step, NetError> {
+        let pp = self.plant.advance(bound, &mut self.out);
+        node.publish(&mut self.out)?;
+        let n = node.published();
+        if pp.finished {
+            let msg = match self.plant.stop() {
+                Some(PlantStop::Horizon) | None => SyncMsg::Grant {
+                    plant_ns: self.plant.simulated().as_nanos(),
+                    until_ns: SimTime::MAX.as_nanos(),
+                    sensor_published: n,
+                    tx: self.plant.tx_report(),
+                },
+                Some(stop) => SyncMsg::Finish {
+                    at_ns: self.t(self.plant.rows().len() as u64).as_nanos(),
+                    reason: match stop {
+                        PlantStop::Funnel { .. } => FinishReason::FunnelViolation,
+                        PlantStop::Diverged(_) => FinishReason::Diverged,
+                        _ => FinishReason::Interrupted,
+                    },
+                    published: n,
+                },
+            };
+            node.send_sync(&msg)?;
+            return Ok(Step::End(End {
+                exit: Exit::Complete,
+                linger: Linger::ForAnswer,
+            }));
+        }
+        let tx = self.plant.tx_report();
+        node.send_sync(&SyncMsg::Grant {
+            plant_ns: self.plant.simulated().as_nanos(),
+            until_ns: pp.sensor_known_before.as_nanos(),
+            sensor_published: n,
+            tx,
+        })?;
+        Ok(Step::Round)
+    }
+}
+
+impl net::Driver for PlantDriver {
+    type Out = SensorSample;
+    type In = ActuatorCommand;
+    const ROLE: Role = Role::Plant;
+
+    fn start(&mut self, _node: &mut Node<SensorSample, ActuatorCommand>) -> Result<Step, NetError> {
+        self.pace = self.realtime.map(|factor| Pace {
+            factor,
+            start: Instant::now(),
+        });
+        Ok(Step::Wait)
+    }
+
+    fn on_event(
+        &mut self,
+        event: Event<ActuatorCommand>,
+        node: &mut Node<SensorSample, ActuatorCommand>,
+    ) -> Result<Step, NetError> {
+        match event {
+            Event::PeerUp => {}
+            Event::Frame(f) => self.plant.deliver(f.into_delivery()),
+            Event::Sync(SyncMsg::Done {
+                until_ns,
+                actuator_published,
+                tx,
+            }) => {
+                // Transmission reports are idempotent: apply even a repeated one.
+                self.plant.peer_tx(&tx);
+                let bound = SimTime::from_nanos(until_ns);
+                if self.last.is_some_and(|l| bound <= l) || self.done.is_some() {
+                    tracing::warn!(until_ns, "ignoring a stale or repeated Done");
+                } else {
+                    self.done = Some((bound, actuator_published));
                 }
             }
+            Event::Sync(SyncMsg::Finish {
+                reason, published, ..
+            }) => {
+                tracing::info!(%reason, published, "the controller finished");
+                return Ok(Step::End(End {
+                    exit: self.controller_stopped(reason),
+                    linger: Linger::No,
+                }));
+            }
+            Event::Sync(other) => {
+                tracing::warn!(msg = ?other, "ignoring an unexpected sync message");
+            }
         }
+        self.try_round(node)
     }
 
-    fn write(&mut self, dir: &std::path::Path, scenario_hash: u64) -> Result<(), NetError> {
-        let mut report = self.plant.report(Some(self.node.link_bytes()));
-        report.scenario_hash = Some(scenario_hash);
-        report.rejects = net::rejects_by_name(self.node.rejects());
-        let csv: PathBuf = dir.join("plant.csv");
-        net::write_csv(&csv, self.plant.rows())?;
+    fn on_wake(
+        &mut self,
+        node: &mut Node<SensorSample, ActuatorCommand>,
+    ) -> Result<Step, NetError> {
+        self.paced(node)
+    }
+
+    fn abort(&mut self, why: &str) {
+        self.plant.abort(why);
+    }
+
+    fn at_ns(&self) -> u64 {
+        self.t(self.plant.rows().len() as u64).as_nanos()
+    }
+
+    fn report(&mut self, zenoh_bytes: Option<u64>) -> SideReport {
+        self.plant.report(zenoh_bytes)
+    }
+
+    fn write_rows(&self, dir: &Path) -> Result<(), NetError> {
+        net::write_csv(&dir.join("plant.csv"), self.plant.rows())?;
         let events: Vec<LinkEvent> = self
             .plant
             .link_log()
             .iter()
             .map(|o| LinkEvent::from_outcome("sensor", o))
             .collect();
-        net::write_csv(&dir.join("plant.links.csv"), &events)?;
-        net::write_json(&dir.join("plant.json"), &report)
+        net::write_csv(&dir.join("plant.links.csv"), &events)
     }
 }
