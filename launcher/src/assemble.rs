@@ -57,10 +57,12 @@ pub fn assemble(
         );
     }
     // The plant's end explains the run, unless the plant merely stopped because the
-    // controller had failed.
+    // controller had failed; an interrupted side makes the run interrupted.
     let (p, c) = (&plant.end, &controller.end);
     let end = match (p.status, c.status) {
         (RunStatus::Complete, RunStatus::Complete) => p,
+        (RunStatus::Interrupted, _) => p,
+        (_, RunStatus::Interrupted) => c,
         (RunStatus::Complete, _) => c,
         (RunStatus::Incomplete, RunStatus::Diverged) => c,
         _ => p,

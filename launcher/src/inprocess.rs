@@ -5,7 +5,7 @@
 use crate::assemble::{assemble, Run};
 use murmur_common::config::Scenario;
 use murmur_common::time::SimTime;
-use murmur_common::trace::{merge_link_events, LinkEvent};
+use murmur_common::trace::{merge_link_events, LinkEvent, RunStatus};
 use murmur_controller::endpoint::{ControllerEndpoint, ControllerStop, EndpointError as CtlError};
 use murmur_plant::endpoint::{EndpointError as PlantError, PlantEndpoint, PlantStop};
 
@@ -22,7 +22,8 @@ pub enum RunError {
 }
 
 /// Run a validated scenario to its horizon, or until the funnel is left or a state
-/// diverges.
+/// diverges, or a signal arrives ([`crate::signals`]): then it stops at the current
+/// round and the run's status is `interrupted`.
 pub fn run(scenario: &Scenario) -> Result<Run, RunError> {
     let mut plant = PlantEndpoint::new(scenario)?;
     let mut ctl = ControllerEndpoint::new(scenario)?;
@@ -34,7 +35,15 @@ pub fn run(scenario: &Scenario) -> Result<Run, RunError> {
         .advance(SimTime::ZERO, &mut actuator_out)
         .actuator_known_before;
     let mut ctl_tx = ctl.tx_report();
+    let mut interrupted = None;
     loop {
+        // One relaxed-cost check per round: an uninterrupted run is unchanged.
+        if let Some(i) = crate::signals::interrupted() {
+            plant.abort(&i.to_string());
+            ctl.abort(&i.to_string());
+            interrupted = Some(i);
+            break;
+        }
         plant.peer_tx(&ctl_tx);
         let pp = plant.advance(actuator_bound, &mut sensor_out);
         for d in sensor_out.drain(..) {
@@ -59,7 +68,12 @@ pub fn run(scenario: &Scenario) -> Result<Run, RunError> {
             break;
         }
     }
-    Ok(finish(scenario, &mut plant, &mut ctl))
+    let mut run = finish(scenario, &mut plant, &mut ctl);
+    if let Some(i) = interrupted {
+        run.summary.status = RunStatus::Interrupted;
+        run.summary.status_detail = Some(format!("murmur: {i}"));
+    }
+    Ok(run)
 }
 
 /// Build the run from both endpoints.

@@ -5,7 +5,8 @@
 //! sides' results; [`output`] writes a run's folder; [`report`] prints it against the
 //! paper; [`bench`](mod@bench) times both modes side by side;
 //! [`plot`] draws a run's or a sweep's figures; [`experiments`] runs many (bandwidth per rule,
-//! sweeps, delay frontiers); [`provenance`] records what made each output folder.
+//! sweeps, delay frontiers); [`provenance`] records what made each output folder;
+//! [`signals`] turns Ctrl-C into a run that stops at the current sample and keeps its data.
 
 pub mod assemble;
 pub mod bench;
@@ -16,3 +17,5 @@ pub mod output;
 pub mod plot;
 pub mod provenance;
 pub mod report;
+pub mod secure;
+pub mod signals;

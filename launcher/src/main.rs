@@ -5,7 +5,8 @@ use clap::{Parser, Subcommand};
 use murmur_common::config::{LinkSpec, Scenario};
 use murmur_launcher::experiments::{bandwidth, frontier, sweep};
 use murmur_launcher::network::{self, Binaries, NetOptions};
-use murmur_launcher::{bench, inprocess, output, report};
+use murmur_launcher::{bench, inprocess, output, report, secure, signals};
+use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Duration;
@@ -60,6 +61,12 @@ enum Command {
         /// Skip the run's figures (otherwise drawn into OUT/figures/ as PNG and SVG).
         #[arg(long)]
         no_plot: bool,
+        /// Authenticate the controller to the plant and apply an access-control policy
+        /// (only the controller may steer the plant, only the plant may feed the
+        /// controller): fresh random credentials and Zenoh configurations are written
+        /// into OUT/secure/ (see docs/secure/README.md). Results are unchanged.
+        #[arg(long, conflicts_with = "in_process")]
+        secure: bool,
     },
     /// Time the paper scenario and bench-1km, in-process and as two processes over
     /// Zenoh, and check that both give the same trace (use a release build).
@@ -146,9 +153,17 @@ fn positive(name: &str, x: Option<f64>) -> Result<()> {
 }
 
 /// Print an error with its chain of causes (without a backtrace, whatever
-/// `RUST_BACKTRACE` says) and exit with status 1.
+/// `RUST_BACKTRACE` says) and exit with status 1, or 128 + the signal's number when a
+/// signal interrupted the command (its partial outputs are written).
 fn main() -> ExitCode {
-    match run() {
+    let result = run();
+    if let Some(i) = signals::interrupted() {
+        if let Err(e) = &result {
+            eprintln!("murmur: {e:#}");
+        }
+        return ExitCode::from(i.exit_code());
+    }
+    match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("Error: {e}");
@@ -169,9 +184,12 @@ fn run() -> Result<()> {
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()),
         )
+        // Colours only on a terminal.
+        .with_ansi(std::io::stderr().is_terminal())
         .with_writer(std::io::stderr)
         .init();
     let cli = Cli::parse();
+    signals::install().context("installing the signal handlers")?;
     match cli.command {
         Command::Run {
             scenario,
@@ -183,6 +201,7 @@ fn run() -> Result<()> {
             timeout,
             bin_dir,
             no_plot,
+            secure,
         } => {
             positive("--realtime", realtime)?;
             positive("--peer-timeout", peer_timeout)?;
@@ -190,13 +209,26 @@ fn run() -> Result<()> {
             let s = load_with_overrides(&scenario, overrides)?;
             if in_process {
                 let run = inprocess::run(&s).context("starting the run")?;
-                write_and_report(&out, &s, &run, !no_plot)?;
+                let plot = !no_plot && signals::interrupted().is_none();
+                write_and_report(&out, &s, &run, plot)?;
+                if let Some(i) = signals::interrupted() {
+                    bail!(
+                        "{i}: the run stopped at the current sample; its partial folder is {}",
+                        out.display()
+                    );
+                }
             } else {
                 let mut o = NetOptions::new(Binaries::locate(bin_dir.as_deref())?);
                 o.realtime = realtime;
                 o.peer_timeout = peer_timeout;
                 o.timeout = timeout.map(Duration::from_secs_f64);
                 o.progress = true;
+                if secure {
+                    let files = secure::generate(&out.join("secure"))
+                        .context("writing the run's credentials and Zenoh configurations")?;
+                    o.plant_zenoh_config = Some(files.plant_config);
+                    o.controller_zenoh_config = Some(files.controller_config);
+                }
                 run_networked(&s, &out, &o, !no_plot)?;
             }
         }
@@ -285,7 +317,7 @@ fn run_networked(s: &Scenario, out: &Path, o: &NetOptions, plot: bool) -> Result
         out.display()
     );
     let problems = net.problems();
-    if wrote && plot {
+    if wrote && plot && net.interrupted.is_none() {
         match plot_figures(out) {
             Err(e) if problems.is_empty() => return Err(e),
             // A failed run's own error matters more than its figures.

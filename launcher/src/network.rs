@@ -12,13 +12,21 @@
 //! A failed process is not an error of [`run`]: it returns a [`NetRun`] saying how each
 //! process ended and whatever could be assembled, so the caller can still write the
 //! outputs that exist before reporting the failure.
+//!
+//! The nodes run in their own process group (a Ctrl-C on the terminal reaches only the
+//! launcher) with `--watch-parent` (they stop by themselves if the launcher dies, even
+//! by SIGKILL). On a signal ([`crate::signals`]) [`run`] forwards it to both nodes, which
+//! stop at the current sample and write their partial outputs, waits for them at most
+//! [`INTERRUPT_GRACE`] (then kills them), and assembles what they wrote, marked
+//! `interrupted`.
 
 use crate::assemble::{assemble, Run};
 use anyhow::{bail, Context, Result};
 use murmur_common::config::Scenario;
 use murmur_common::keys::{Keys, Role};
+use murmur_common::net::Interrupt;
 use murmur_common::report::SideReport;
-use murmur_common::trace::{merge_link_events, ControllerRow, LinkEvent, PlantRow};
+use murmur_common::trace::{merge_link_events, ControllerRow, LinkEvent, PlantRow, RunStatus};
 use serde::de::DeserializeOwned;
 use std::collections::BTreeMap;
 use std::fmt;
@@ -41,6 +49,10 @@ pub const CONTROLLER_BIN: &str = "murmur-controller";
 /// How long the launcher lets a node outlive its failed peer before killing it, on top
 /// of the peer timeout (the node should notice the loss by itself well before).
 pub const SURVIVOR_GRACE: Duration = Duration::from_secs(5);
+
+/// How long the launcher waits for its nodes to write their partial outputs and exit
+/// after forwarding a signal, before it kills them.
+pub const INTERRUPT_GRACE: Duration = Duration::from_secs(10);
 
 /// The peer timeout the nodes use when none is given, s (the contract's default).
 pub const DEFAULT_PEER_TIMEOUT_S: f64 = 5.0;
@@ -121,6 +133,10 @@ pub struct NetOptions {
     pub run_id: Option<String>,
     /// Show the elapsed wall time on stderr while waiting (only if stderr is a terminal).
     pub progress: bool,
+    /// The plant's `--zenoh-config` (authentication, access control), if any.
+    pub plant_zenoh_config: Option<PathBuf>,
+    /// The controller's `--zenoh-config`, if any.
+    pub controller_zenoh_config: Option<PathBuf>,
 }
 
 impl NetOptions {
@@ -134,6 +150,8 @@ impl NetOptions {
             timeout: None,
             run_id: None,
             progress: false,
+            plant_zenoh_config: None,
+            controller_zenoh_config: None,
         }
     }
 }
@@ -233,23 +251,36 @@ pub struct NetRun {
     pub wall: Duration,
     /// The assembled run, the two side reports, or why they could not be read.
     pub collected: Result<Collected, String>,
+    /// The signal that interrupted the run, if one did (forwarded to the nodes).
+    pub interrupted: Option<Interrupt>,
 }
 
 impl NetRun {
     /// Whether both processes exited with status 0 and their outputs were assembled.
     pub fn ok(&self) -> bool {
-        self.plant.success() && self.controller.success() && self.collected.is_ok()
+        self.interrupted.is_none()
+            && self.plant.success()
+            && self.controller.success()
+            && self.collected.is_ok()
     }
 
-    /// One line per problem: each process that did not exit with status 0 (named, with
-    /// its status), and outputs that could not be read.
+    /// One line per problem: the interrupt, each process that did not exit with status
+    /// 0 (named, with its status), and outputs that could not be read.
     pub fn problems(&self) -> Vec<String> {
         let mut v = Vec::new();
+        if let Some(i) = self.interrupted {
+            v.push(format!(
+                "{i}: the run was stopped at the current sample (both nodes were told)"
+            ));
+        }
         for (role, end) in [
             (Role::Plant, &self.plant),
             (Role::Controller, &self.controller),
         ] {
-            if !end.success() {
+            // After an interrupt, a node that stopped as told is not a failure.
+            let as_told =
+                self.interrupted.is_some() && matches!(end.code(), Some(0 | 2 | 129 | 130 | 143));
+            if !end.success() && !as_told {
                 v.push(format!(
                     "the {role} process ({}) failed: {end}",
                     exe_name(role)
@@ -376,6 +407,7 @@ impl Node {
 impl Drop for Node {
     fn drop(&mut self) {
         self.kill("the launcher stopped".into());
+        crate::signals::unregister_child(self.child.id());
     }
 }
 
@@ -410,6 +442,17 @@ fn node_args(
     if let (Role::Plant, Some(f)) = (role, o.realtime) {
         a.push(format!("--realtime={f}"));
     }
+    let zenoh_config = match role {
+        Role::Plant => &o.plant_zenoh_config,
+        Role::Controller => &o.controller_zenoh_config,
+    };
+    if let Some(path) = zenoh_config {
+        a.push("--zenoh-config".into());
+        a.push(path.display().to_string());
+    }
+    // Never outlive the launcher (its thread that spawns and waits for the nodes).
+    a.push("--watch-parent".into());
+    a.push(std::process::id().to_string());
     a
 }
 
@@ -421,13 +464,16 @@ fn spawn(role: Role, args: &[String], out: &Path, o: &NetOptions) -> Result<Node
     let log2 = log
         .try_clone()
         .with_context(|| format!("duplicating {}", log_path.display()))?;
-    let child = Command::new(exe)
-        .args(args)
-        .stdin(Stdio::null())
-        .stdout(log)
-        .stderr(log2)
+    let mut cmd = Command::new(exe);
+    cmd.args(args).stdin(Stdio::null()).stdout(log).stderr(log2);
+    // Its own process group: a terminal's Ctrl-C reaches only the launcher, which
+    // forwards it once.
+    #[cfg(unix)]
+    std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
+    let child = cmd
         .spawn()
         .with_context(|| format!("starting {}", exe.display()))?;
+    crate::signals::register_child(child.id());
     Ok(Node {
         role,
         child,
@@ -489,6 +535,7 @@ pub fn run(s: &Scenario, out: &Path, o: &NetOptions) -> Result<NetRun> {
     let mut nodes = [plant_node, spawn_role(Role::Controller)?];
     let progress = o.progress && std::io::stderr().is_terminal();
     let mut last_progress = start;
+    let mut interrupted: Option<(Interrupt, Instant)> = None;
     loop {
         for n in nodes.iter_mut() {
             n.poll()?;
@@ -497,6 +544,26 @@ pub fn run(s: &Scenario, out: &Path, o: &NetOptions) -> Result<NetRun> {
             break;
         }
         let now = Instant::now();
+        if interrupted.is_none() {
+            if let Some(i) = crate::signals::interrupted() {
+                for n in nodes.iter().filter(|n| n.end.is_none()) {
+                    if let Err(e) = crate::signals::forward(n.child.id(), i) {
+                        tracing::warn!(role = %n.role, error = %e, "forwarding the signal");
+                    }
+                }
+                interrupted = Some((i, now));
+            }
+        }
+        if let Some((i, at)) = interrupted {
+            if now.duration_since(at) > INTERRUPT_GRACE {
+                for n in nodes.iter_mut() {
+                    n.kill(format!(
+                        "still running {:.0} s after {i} was forwarded to it",
+                        INTERRUPT_GRACE.as_secs_f64()
+                    ));
+                }
+            }
+        }
         // A node whose peer failed should stop by itself within the peer timeout.
         let failed = nodes
             .iter()
@@ -547,7 +614,14 @@ pub fn run(s: &Scenario, out: &Path, o: &NetOptions) -> Result<NetRun> {
             .unwrap_or_else(|| ProcessEnd::Killed("never reaped".into()))
     };
     let [plant, controller] = [end(&nodes[0]), end(&nodes[1])];
-    let collected = collect(&scenario, out).map_err(|e| format!("{e:#}"));
+    for n in &nodes {
+        crate::signals::unregister_child(n.child.id());
+    }
+    let interrupted = interrupted.map(|(i, _)| i);
+    let mut collected = collect(&scenario, out).map_err(|e| format!("{e:#}"));
+    if let (Some(i), Ok(c)) = (interrupted, &mut collected) {
+        mark_interrupted(&mut c.run, i);
+    }
     Ok(NetRun {
         run_id,
         port,
@@ -556,7 +630,22 @@ pub fn run(s: &Scenario, out: &Path, o: &NetOptions) -> Result<NetRun> {
         controller,
         wall,
         collected,
+        interrupted,
     })
+}
+
+/// Marks a run that a signal cut short as `interrupted` (one that had already ended by
+/// itself, complete or with a result such as a funnel violation, keeps its status).
+pub fn mark_interrupted(run: &mut Run, i: Interrupt) {
+    if matches!(
+        run.summary.status,
+        RunStatus::Incomplete | RunStatus::Interrupted
+    ) {
+        run.summary.status = RunStatus::Interrupted;
+        if run.summary.status_detail.is_none() {
+            run.summary.status_detail = Some(format!("murmur: {i}"));
+        }
+    }
 }
 
 #[cfg(test)]
