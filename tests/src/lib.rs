@@ -454,6 +454,156 @@ pub fn read_side_json(dir: &Path, role: Role) -> serde_json::Value {
     )
 }
 
+/// Open a test Zenoh session connected to `port`, and wait until `n` sensor frames of
+/// run `keys` have been seen on it (the run is then under way).
+pub fn tap_until_sensor_frames(
+    port: u16,
+    keys: &murmur_common::keys::Keys,
+    n: usize,
+    timeout: Duration,
+) -> zenoh::Session {
+    use zenoh::Wait;
+    let session = must(
+        zenoh::open(zenoh_config(&[endpoint(port)])).wait(),
+        "open a test session",
+    );
+    let sub = must(
+        session.declare_subscriber(keys.sensor()).wait(),
+        "subscribe to the sensor key",
+    );
+    let t0 = Instant::now();
+    let mut seen = 0;
+    while seen < n {
+        let left = timeout.saturating_sub(t0.elapsed());
+        if left.is_zero() {
+            panic!(
+                "saw only {seen} of {n} sensor frames on {} within {timeout:?}",
+                keys.sensor()
+            );
+        }
+        if let Ok(Some(s)) = sub.recv_timeout(left.min(Duration::from_millis(200))) {
+            assert_eq!(
+                s.payload().len(),
+                murmur_common::wire::SensorFrame::ENCODED_LEN,
+                "a sensor frame"
+            );
+            seen += 1;
+        }
+    }
+    drop(sub);
+    session
+}
+
+/// The pid of the child of `parent` whose command name starts with `name` (Linux /proc).
+pub fn child_pid(parent: u32, name: &str) -> Option<u32> {
+    for e in fs::read_dir("/proc").ok()?.flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let Some((comm, _, ppid)) = proc_stat(pid) else {
+            continue;
+        };
+        // The kernel truncates comm to 15 bytes.
+        if ppid == parent && name.starts_with(&comm) && !comm.is_empty() {
+            return Some(pid);
+        }
+    }
+    None
+}
+
+/// (command name, state, parent pid) of process `pid`, from /proc/PID/stat.
+pub fn proc_stat(pid: u32) -> Option<(String, char, u32)> {
+    let stat = fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    // pid (comm) state ppid …; comm may contain spaces, so split at the last ')'.
+    let (open, close) = (stat.find('(')?, stat.rfind(')')?);
+    let comm = stat[open + 1..close].to_string();
+    let mut rest = stat[close + 1..].split_whitespace();
+    let state = rest.next()?.chars().next()?;
+    let ppid = rest.next()?.parse().ok()?;
+    Some((comm, state, ppid))
+}
+
+/// Whether process `pid` still runs (exists and is not a zombie).
+pub fn running(pid: u32) -> bool {
+    proc_stat(pid).is_some_and(|(_, state, _)| state != 'Z' && state != 'X')
+}
+
+/// The value after `flag` on the command line of process `pid`.
+pub fn cmdline_arg(pid: u32, flag: &str) -> Option<String> {
+    let raw = fs::read(format!("/proc/{pid}/cmdline")).ok()?;
+    let args: Vec<String> = raw
+        .split(|b| *b == 0)
+        .map(|a| String::from_utf8_lossy(a).into_owned())
+        .collect();
+    args.iter()
+        .position(|a| a == flag)
+        .and_then(|i| args.get(i + 1).cloned())
+}
+
+/// `kill -SIG pid` (SIG as `INT`, `TERM`, `KILL`, `STOP`, `CONT`).
+pub fn send_signal(pid: u32, sig: &str) {
+    let st = must(
+        Command::new("kill")
+            .args([format!("-{sig}"), pid.to_string()])
+            .status(),
+        "running kill",
+    );
+    assert!(st.success(), "kill -{sig} {pid}");
+}
+
+/// The two nodes `murmur` (pid `launcher`) spawned, once both are up.
+pub fn nodes_of(launcher: &mut Proc, timeout: Duration) -> (u32, u32) {
+    let t0 = Instant::now();
+    loop {
+        if let (Some(p), Some(c)) = (
+            child_pid(launcher.pid(), "murmur-plant"),
+            child_pid(launcher.pid(), "murmur-controller"),
+        ) {
+            return (p, c);
+        }
+        if launcher.try_status().is_some() {
+            panic!(
+                "murmur exited before its nodes were seen:\n{}",
+                launcher.log()
+            );
+        }
+        if t0.elapsed() > timeout {
+            panic!("no nodes spawned within {timeout:?}:\n{}", launcher.log());
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// Taps the run of the nodes of `murmur` through the plant's listener until `n` sensor
+/// frames have been seen (the run is then under way).
+pub fn tap_launched_run(plant: u32, n: usize, timeout: Duration) -> zenoh::Session {
+    let listen = cmdline_arg(plant, "-l").unwrap_or_else(|| panic!("the plant's -l"));
+    let port: u16 = must(
+        listen.rsplit(':').next().unwrap_or_default().parse(),
+        "the plant's port",
+    );
+    let id = cmdline_arg(plant, "--run-id").unwrap_or_else(|| panic!("the plant's --run-id"));
+    let keys = must(murmur_common::keys::Keys::new(id), "run id");
+    tap_until_sensor_frames(port, &keys, n, timeout)
+}
+
+/// Waits until process `pid` (not a child of this one) no longer runs.
+pub fn wait_gone(pid: u32, timeout: Duration) -> bool {
+    let t0 = Instant::now();
+    while running(pid) {
+        if t0.elapsed() > timeout {
+            return false;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    true
+}
+
+/// Whether `text` holds an ANSI escape sequence.
+pub fn has_ansi(text: &str) -> bool {
+    text.contains('\u{1b}')
+}
+
 /// The number of data rows of a CSV file with a header row.
 pub fn csv_rows(path: &Path) -> usize {
     let text = must(

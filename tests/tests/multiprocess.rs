@@ -29,38 +29,6 @@ fn json_u64(v: &serde_json::Value, path: &[&str]) -> u64 {
         .unwrap_or_else(|| panic!("{} is not a count in {v}", path.join(".")))
 }
 
-/// Open a test Zenoh session connected to `port`, and wait until `n` sensor frames of
-/// run `keys` have been seen on it (the run is then under way).
-fn tap_until_sensor_frames(port: u16, keys: &Keys, n: usize, timeout: Duration) -> zenoh::Session {
-    let session = zenoh::open(zenoh_config(&[endpoint(port)]))
-        .wait()
-        .expect("open a test session");
-    let sub = session
-        .declare_subscriber(keys.sensor())
-        .wait()
-        .expect("subscribe to the sensor key");
-    let t0 = Instant::now();
-    let mut seen = 0;
-    while seen < n {
-        let left = timeout.saturating_sub(t0.elapsed());
-        assert!(
-            !left.is_zero(),
-            "saw only {seen} of {n} sensor frames on {} within {timeout:?}",
-            keys.sensor()
-        );
-        if let Ok(Some(s)) = sub.recv_timeout(left.min(Duration::from_millis(200))) {
-            assert_eq!(
-                s.payload().len(),
-                wire::SensorFrame::ENCODED_LEN,
-                "a sensor frame"
-            );
-            seen += 1;
-        }
-    }
-    drop(sub);
-    session
-}
-
 #[test]
 fn two_processes_over_zenoh_equal_in_process_on_lossy_delayed_links() {
     let tmp = TempDir::new("det");
@@ -379,44 +347,6 @@ fn killing_the_controller_stops_the_plant_with_partial_outputs_and_exit_2() {
         "the plant's error names the missing peer:\n{log}"
     );
     assert_partial_plant_outputs(&out);
-}
-
-/// The pid of the child of `parent` whose command name starts with `name` (Linux /proc).
-fn child_pid(parent: u32, name: &str) -> Option<u32> {
-    for e in std::fs::read_dir("/proc").ok()?.flatten() {
-        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else {
-            continue;
-        };
-        let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
-            continue;
-        };
-        // pid (comm) state ppid …; comm may contain spaces, so split at the last ')'.
-        let (Some(open), Some(close)) = (stat.find('('), stat.rfind(')')) else {
-            continue;
-        };
-        let comm = &stat[open + 1..close];
-        let ppid = stat[close + 1..]
-            .split_whitespace()
-            .nth(1)
-            .and_then(|x| x.parse::<u32>().ok());
-        // The kernel truncates comm to 15 bytes.
-        if ppid == Some(parent) && name.starts_with(comm) && !comm.is_empty() {
-            return Some(pid);
-        }
-    }
-    None
-}
-
-/// The value after `flag` on the command line of process `pid`.
-fn cmdline_arg(pid: u32, flag: &str) -> Option<String> {
-    let raw = std::fs::read(format!("/proc/{pid}/cmdline")).ok()?;
-    let args: Vec<String> = raw
-        .split(|b| *b == 0)
-        .map(|a| String::from_utf8_lossy(a).into_owned())
-        .collect();
-    args.iter()
-        .position(|a| a == flag)
-        .and_then(|i| args.get(i + 1).cloned())
 }
 
 #[test]
