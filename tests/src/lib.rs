@@ -503,8 +503,10 @@ pub fn child_pid(parent: u32, name: &str) -> Option<u32> {
         let Some((comm, _, ppid)) = proc_stat(pid) else {
             continue;
         };
-        // The kernel truncates comm to 15 bytes.
-        if ppid == parent && name.starts_with(&comm) && !comm.is_empty() {
+        // The kernel truncates comm to 15 bytes. (Not a prefix match: between fork and
+        // exec the child still has its parent's name.)
+        let want: String = name.chars().take(15).collect();
+        if ppid == parent && comm == want {
             return Some(pid);
         }
     }

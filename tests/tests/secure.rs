@@ -48,7 +48,8 @@ fn injected(t_ns: u64, ahead_ns: u64) -> Vec<u8> {
 }
 
 /// Counts what `session` receives on the run's sensor and sync keys, and remembers the
-/// latest sensor sample time.
+/// latest sensor sample time. (Not the actuator key: a session delivers its own puts to
+/// itself.)
 struct Listener {
     count: Arc<AtomicU64>,
     latest_ns: Arc<AtomicU64>,
@@ -59,7 +60,11 @@ fn listen(session: &zenoh::Session, keys: &Keys) -> Listener {
     let count = Arc::new(AtomicU64::new(0));
     let latest_ns = Arc::new(AtomicU64::new(0));
     let mut subs = Vec::new();
-    for key in [keys.sensor(), keys.sync_to_controller(), keys.actuator()] {
+    for key in [
+        keys.sensor(),
+        keys.sync_to_controller(),
+        keys.sync_to_plant(),
+    ] {
         let (c, l) = (count.clone(), latest_ns.clone());
         let sensor = key == keys.sensor();
         subs.push(

@@ -435,10 +435,10 @@ async fn run_async<D: Driver>(
         }
     };
     let (mut node, mut watch) = io.into_parts();
-    if matches!(exit, Exit::Interrupted(_)) {
+    if let Exit::Interrupted(first) = exit {
         // A second signal ends the process at once, whatever it is doing.
         tokio::spawn(async move {
-            let i = watch.next().await;
+            let i = watch.next_after(first).await;
             eprintln!("murmur-{role}: {i} again: exiting at once");
             std::process::exit(i32::from(i.exit_code()));
         });

@@ -106,6 +106,19 @@ impl Watch {
             .map(Interrupt::ParentGone)
     }
 
+    /// Resolves at the next signal after `first`: a second Ctrl-C, say. The parent is no
+    /// longer watched, and after [`Interrupt::ParentGone`] the SIGHUP that the parent's
+    /// death also delivers is not a second signal.
+    pub async fn next_after(&mut self, first: Interrupt) -> Interrupt {
+        self.parent = None;
+        loop {
+            let i = self.next().await;
+            if !(matches!(first, Interrupt::ParentGone(_)) && i == Interrupt::Hangup) {
+                return i;
+            }
+        }
+    }
+
     /// Resolves at the next signal, or when the watched parent is gone. Cancel-safe: a
     /// signal is never lost by dropping this future.
     pub async fn next(&mut self) -> Interrupt {
