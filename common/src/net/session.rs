@@ -63,10 +63,10 @@ pub fn rejects_by_name(r: &RejectCounts) -> BTreeMap<String, u64> {
 /// Every publisher is reliable (Zenoh's default) with
 /// [`CongestionControl::Block`](zenoh::qos::CongestionControl::Block) and express
 /// (unbatched). The subscriber callbacks only queue the bytes; they are decoded on the
-/// node's own task ([`Node::decode`]); bytes that do not decode are counted by kind
+/// node's own task, in the node loop; bytes that do not decode are counted by kind
 /// ([`Node::rejects`]), the first of each kind logged, and skipped. Waiting for the
-/// next message is the node loop's job ([`super::event_loop`]), which selects on
-/// [`Node::raw`] next to the peer timeout and the interrupt watch.
+/// next message is the node loop's job ([`super::event_loop`]), which selects on the
+/// callbacks' queue next to the peer timeout and the interrupt watch.
 pub struct Node<T, R> {
     role: Role,
     keys: Keys,
