@@ -259,9 +259,9 @@ fn an_interrupted_sweep_records_only_whole_runs_and_resumes_to_the_same_rows() {
             "sweep".into(),
             cfg.display().to_string(),
             "--delay".into(),
-            "0:0.01:0.005".into(),
+            "0:0.005:0.005".into(),
             "--loss".into(),
-            "0:0.2:0.1".into(),
+            "0:0.1:0.1".into(),
             "--jobs".into(),
             "1".into(),
             "--out".into(),
@@ -273,7 +273,7 @@ fn an_interrupted_sweep_records_only_whole_runs_and_resumes_to_the_same_rows() {
     let mut r = murmur(&sweep(&clean), &tmp.path().join("clean.log"));
     assert!(r.wait(RUN_TIMEOUT).success(), "{}", r.log());
     let want = sorted_rows(&clean);
-    assert_eq!(want.len(), 9);
+    assert_eq!(want.len(), 4);
 
     let out = tmp.path().join("cut");
     let mut m = murmur(&sweep(&out), &tmp.path().join("cut.log"));

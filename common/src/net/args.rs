@@ -26,7 +26,7 @@ pub struct NodeArgs {
     #[arg(long)]
     pub no_multicast_scouting: bool,
     /// A Zenoh configuration file (JSON5), e.g. docs/secure/plant.json5: authentication,
-    /// access control, TLS. murmur's own settings (peer mode, connect retry, scouting,
+    /// access control. murmur's own settings (peer mode, connect retry, scouting,
     /// the low-latency transport) are applied over it, and --connect / --listen, when
     /// given, replace its endpoints.
     #[arg(long, value_name = "FILE")]
