@@ -83,6 +83,8 @@ impl Namespaces {
             ip(&["-n", &me.ns[i], "link", "set", &me.veth[i], "up"])?;
             ip(&["-n", &me.ns[i], "link", "set", "lo", "up"])?;
         }
+        // `ip netns exec` also needs to mount /sys in the namespace: check it can.
+        ip(&["netns", "exec", &me.ns[0], "true"])?;
         Ok(me)
     }
 

@@ -8,7 +8,8 @@
 //! `--watch-parent PID` it also resolves once PID is no longer the node's parent: on
 //! Linux at once (`PR_SET_PDEATHSIG` delivers SIGHUP when the parent dies), and
 //! everywhere within [`PARENT_POLL`] (the parent pid is polled, which also covers a
-//! parent that died before the node asked for the death signal).
+//! parent that died before the node asked for the death signal). With a watched parent
+//! any SIGHUP counts as its death, and later ones are not a second signal.
 
 use std::time::Duration;
 
@@ -131,7 +132,14 @@ impl Watch {
             tokio::select! {
                 _ = self.int.recv() => return Interrupt::Int,
                 _ = self.term.recv() => return Interrupt::Term,
-                _ = self.hup.recv() => return self.parent_gone().unwrap_or(Interrupt::Hangup),
+                // With a watched parent, SIGHUP is its death signal. It comes when the
+                // thread that started this node ends, possibly before the parent's other
+                // threads (the parent pid then still looks the same), so it is not
+                // checked against the pid.
+                _ = self.hup.recv() => return match self.parent {
+                    Some(p) => Interrupt::ParentGone(p),
+                    None => Interrupt::Hangup,
+                },
                 _ = self.poll.tick(), if watching => {
                     if let Some(i) = self.parent_gone() {
                         return i;
