@@ -7,6 +7,7 @@
 //! [`plot`] draws a run's or a sweep's figures; [`experiments`] runs many (bandwidth per rule,
 //! sweeps, delay frontiers); [`provenance`] records what made each output folder;
 //! [`record`] writes `run.mcap`, serves the live view and replays a recording (Foxglove).
+//! [`signals`] turns Ctrl-C into a run that stops at the current sample and keeps its data.
 
 pub mod assemble;
 pub mod bench;
@@ -18,3 +19,5 @@ pub mod plot;
 pub mod provenance;
 pub mod record;
 pub mod report;
+pub mod secure;
+pub mod signals;
