@@ -7,14 +7,17 @@
 //! ([`trace`]), the acoustic channel model ([`channel`]), the co-simulation time rules
 //! ([`cosim`]), the wire codec ([`wire`]) and the Zenoh key expressions ([`keys`]).
 
+pub mod actuators;
 pub mod channel;
 pub mod config;
 pub mod cosim;
+pub mod environment;
 pub mod funnel;
 pub mod keys;
 pub mod math;
 #[cfg(feature = "net")]
 pub mod net;
+pub mod packet;
 pub mod params;
 pub mod reference;
 pub mod report;

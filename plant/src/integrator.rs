@@ -91,31 +91,35 @@ impl PlantSim {
     ///
     /// On the first three errors nothing is integrated.
     pub fn advance_to(&mut self, t_end: SimTime, tau: &Actuation) -> Result<(), PlantError> {
-        let (time, step) = (self.time, self.step);
-        if t_end < time {
-            return Err(PlantError::TimeReversed { time, t_end });
-        }
-        let span_ns = t_end.as_nanos() - time.as_nanos();
-        if span_ns % step.as_nanos() != 0 {
-            return Err(PlantError::NotMultipleOfStep { time, t_end, step });
-        }
-        if !tau.as_vector().iter().all(|x| x.is_finite()) {
-            return Err(PlantError::NonFiniteActuation { time, tau: *tau });
-        }
-        let h_s = step.as_secs_f64();
-        for _ in 0..span_ns / step.as_nanos() {
-            let next = rk4_step(&self.dynamics, &self.state, tau, h_s);
-            let t_next = self.time + step;
-            if !next.is_finite() {
-                return Err(PlantError::NonFiniteState {
-                    time: t_next,
-                    last_finite: self.time,
-                });
-            }
-            self.state = next;
-            self.time = t_next;
-        }
-        Ok(())
+        let Self {
+            dynamics,
+            state,
+            time,
+            step,
+        } = self;
+        advance(dynamics, state, time, *step, t_end, tau)
+    }
+
+    /// As [`PlantSim::advance_to`], but integrating another vector field than the
+    /// simulator's own [`Dynamics`] (e.g. [`crate::vehicle::VehicleField`], the vehicle with
+    /// actuators and a current), with τ = 0 passed to it.
+    ///
+    /// # Errors
+    /// As [`PlantSim::advance_to`].
+    pub fn advance_to_with<F: VectorField + ?Sized>(
+        &mut self,
+        field: &F,
+        t_end: SimTime,
+    ) -> Result<(), PlantError> {
+        let step = self.step;
+        advance(
+            field,
+            &mut self.state,
+            &mut self.time,
+            step,
+            t_end,
+            &Actuation::default(),
+        )
     }
 
     /// The current state.
@@ -137,6 +141,50 @@ impl PlantSim {
     pub fn dynamics(&self) -> &Dynamics {
         &self.dynamics
     }
+}
+
+/// The body of [`PlantSim::advance_to`]: whole fixed RK4 steps of `field` from `time` to
+/// `t_end` with `tau` held, keeping the last finite state on failure.
+fn advance<F: VectorField + ?Sized>(
+    field: &F,
+    state: &mut VehicleState,
+    time: &mut SimTime,
+    step: SimTime,
+    t_end: SimTime,
+    tau: &Actuation,
+) -> Result<(), PlantError> {
+    let now = *time;
+    if t_end < now {
+        return Err(PlantError::TimeReversed { time: now, t_end });
+    }
+    let span_ns = t_end.as_nanos() - now.as_nanos();
+    if span_ns % step.as_nanos() != 0 {
+        return Err(PlantError::NotMultipleOfStep {
+            time: now,
+            t_end,
+            step,
+        });
+    }
+    if !tau.as_vector().iter().all(|x| x.is_finite()) {
+        return Err(PlantError::NonFiniteActuation {
+            time: now,
+            tau: *tau,
+        });
+    }
+    let h_s = step.as_secs_f64();
+    for _ in 0..span_ns / step.as_nanos() {
+        let next = rk4_step(field, state, tau, h_s);
+        let t_next = *time + step;
+        if !next.is_finite() {
+            return Err(PlantError::NonFiniteState {
+                time: t_next,
+                last_finite: *time,
+            });
+        }
+        *state = next;
+        *time = t_next;
+    }
+    Ok(())
 }
 
 #[cfg(test)]

@@ -34,12 +34,16 @@
 //!   therefore ends in a bounded pitch–heave limit cycle about 3.6 % slower than the pure
 //!   axial-drag speed; the controller must stabilise pitch and yaw through τM and τN.
 
+pub mod actuators;
+pub mod current;
 pub mod dynamics;
 pub mod endpoint;
 pub mod error;
 pub mod forces;
 pub mod integrator;
 pub mod node;
+pub mod playback;
+pub mod vehicle;
 
 pub use dynamics::{Dynamics, ForceModel, StateDerivative, VectorField};
 pub use error::PlantError;

@@ -1,0 +1,201 @@
+//! Messages of packetised predictive control over an acoustic modem: the command packet
+//! (controller → vehicle) that carries H timed commands, and the sensor report (vehicle →
+//! controller) that carries its sample time and what the vehicle has applied.
+//!
+//! These are plain data with their modelled payload sizes, for the design study and the
+//! pure cores (`murmur_plant::playback`, `murmur_controller::ppc`). They are not yet part of
+//! the wire codec (`crate::wire`); when they are, their encoded lengths must equal
+//! [`CommandPacket::payload_bytes`] and [`SensorReport::PAYLOAD_BYTES`].
+//!
+//! **Command packet** (uniformly spaced commands, so no per-command time is sent):
+//! header 25 B = version 1 + sequence 4 (u32) + send time 8 (ns) + first application time
+//! t₀ 8 (ns) + spacing Δ 2 (ms, u16) + count 1 + flags 1, then H × 12 B
+//! (τX, τM, τN as f32). Command j applies from t₀ + jΔ until the next one; the last is held
+//! until the packet's end t₀ + HΔ and beyond, until a newer packet takes over. One 256-byte
+//! WHOI PSK frame carries ⌊(256 − 25)/12⌋ = 19 commands ([`CommandPacket::max_commands`]).
+//!
+//! **Sensor report**: the 113-byte sample of `crate::wire::SensorSample` (sequence, sample
+//! time, η, ζ, ϖ) plus the sequence number of the command packet the vehicle was playing at
+//! the sample time (4 B, u32), a receipt mask of the last 32 packets (4 B) and the actuator
+//! positions δs, δr, n (3 × f32): 133 B, one 256-byte frame.
+
+use crate::state::{Actuation, VehicleState};
+use crate::time::SimTime;
+
+/// H timed commands, uniformly spaced.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CommandPacket {
+    /// Sequence number, +1 per packet sent.
+    pub seq: u64,
+    /// When the controller sent it.
+    pub t_sent: SimTime,
+    /// t₀, when the first command applies.
+    pub t_first: SimTime,
+    /// Δ, the spacing of the commands (> 0).
+    pub spacing: SimTime,
+    /// τ_j, j = 0..H−1.
+    pub taus: Vec<Actuation>,
+}
+
+impl CommandPacket {
+    /// Modelled header bytes (see the module docs).
+    pub const HEADER_BYTES: usize = 25;
+    /// Modelled bytes per command: τX, τM, τN as f32.
+    pub const COMMAND_BYTES: usize = 12;
+
+    /// H.
+    pub fn len(&self) -> usize {
+        self.taus.len()
+    }
+
+    /// True if the packet carries no command.
+    pub fn is_empty(&self) -> bool {
+        self.taus.is_empty()
+    }
+
+    /// The modelled payload, 25 + 12 H bytes.
+    pub fn payload_bytes(&self) -> usize {
+        Self::bytes_for(self.len())
+    }
+
+    /// 25 + 12 H bytes.
+    pub fn bytes_for(commands: usize) -> usize {
+        Self::HEADER_BYTES + Self::COMMAND_BYTES * commands
+    }
+
+    /// The most commands a payload of `payload_bytes` can carry (19 in one 256-byte frame,
+    /// 168 in the WHOI maximum of 2048 B).
+    pub fn max_commands(payload_bytes: usize) -> usize {
+        payload_bytes.saturating_sub(Self::HEADER_BYTES) / Self::COMMAND_BYTES
+    }
+
+    /// When command `j` applies: t₀ + jΔ.
+    pub fn t_command(&self, j: usize) -> SimTime {
+        SimTime::from_nanos(
+            self.t_first
+                .as_nanos()
+                .saturating_add(self.spacing.as_nanos().saturating_mul(j as u64)),
+        )
+    }
+
+    /// The planned end of the sequence, t₀ + HΔ.
+    pub fn t_end(&self) -> SimTime {
+        self.t_command(self.len())
+    }
+
+    /// The command of the sequence in force at `t` (the last with t_j ≤ t; the last one
+    /// beyond the end), or `None` before t₀ or if empty.
+    pub fn command_at(&self, t: SimTime) -> Option<(usize, Actuation)> {
+        if t < self.t_first || self.taus.is_empty() || self.spacing == SimTime::ZERO {
+            return None;
+        }
+        let j = ((t - self.t_first).as_nanos() / self.spacing.as_nanos()) as usize;
+        let j = j.min(self.taus.len() - 1);
+        Some((j, self.taus[j]))
+    }
+}
+
+/// A sensor sample with what the vehicle has applied (module docs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SensorReport {
+    /// Sample sequence number.
+    pub seq: u64,
+    /// When the state was measured.
+    pub t_sample: SimTime,
+    /// The measured state.
+    pub state: VehicleState,
+    /// The command packet the vehicle was playing at `t_sample` (`None`: its default).
+    pub applied_packet: Option<u64>,
+    /// Bit i set if packet (newest received − i) has been received by `t_sample`.
+    pub received_mask: u32,
+    /// The newest packet received by `t_sample`.
+    pub newest_received: Option<u64>,
+    /// Actuator positions [δs (rad), δr (rad), n (rad/s)] held at `t_sample`.
+    pub positions: [f64; 3],
+}
+
+impl SensorReport {
+    /// Modelled payload: 113 + 4 + 4 + 12 = 133 bytes.
+    pub const PAYLOAD_BYTES: usize = 113 + 4 + 4 + 12;
+
+    /// True if packet `seq` had been received by the sample time (as far as the 32-packet
+    /// mask reaches; older packets count as received).
+    pub fn received(&self, seq: u64) -> bool {
+        match self.newest_received {
+            None => false,
+            Some(newest) if seq > newest => false,
+            Some(newest) => {
+                let back = newest - seq;
+                back >= 32 || self.received_mask & (1u32 << back) != 0
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn packet(h: usize) -> CommandPacket {
+        CommandPacket {
+            seq: 3,
+            t_sent: SimTime::from_millis(1200),
+            t_first: SimTime::from_millis(2280),
+            spacing: SimTime::from_millis(150),
+            taus: (0..h)
+                .map(|j| Actuation {
+                    tau_x_n: j as f64,
+                    ..Actuation::default()
+                })
+                .collect(),
+        }
+    }
+
+    #[test]
+    fn one_whoi_frame_carries_nineteen_commands() {
+        assert_eq!(CommandPacket::max_commands(256), 19);
+        assert_eq!(CommandPacket::bytes_for(19), 253);
+        assert_eq!(CommandPacket::max_commands(2048), 168);
+        assert_eq!(packet(19).payload_bytes(), 253);
+        assert_eq!(SensorReport::PAYLOAD_BYTES, 133);
+    }
+
+    #[test]
+    fn command_at_follows_the_schedule_and_holds_the_last() {
+        let p = packet(4);
+        assert_eq!(p.command_at(SimTime::from_millis(2279)), None);
+        assert_eq!(
+            p.command_at(SimTime::from_millis(2280)).map(|c| c.0),
+            Some(0)
+        );
+        assert_eq!(
+            p.command_at(SimTime::from_millis(2429)).map(|c| c.0),
+            Some(0)
+        );
+        assert_eq!(
+            p.command_at(SimTime::from_millis(2430)).map(|c| c.0),
+            Some(1)
+        );
+        assert_eq!(p.t_end(), SimTime::from_millis(2880));
+        assert_eq!(
+            p.command_at(SimTime::from_millis(9000)).map(|c| c.0),
+            Some(3)
+        );
+    }
+
+    #[test]
+    fn receipt_mask_reads_back() {
+        let r = SensorReport {
+            seq: 0,
+            t_sample: SimTime::ZERO,
+            state: VehicleState::rest(),
+            applied_packet: Some(5),
+            received_mask: 0b1011,
+            newest_received: Some(7),
+            positions: [0.0; 3],
+        };
+        assert!(r.received(7) && r.received(6) && !r.received(5) && r.received(4));
+        assert!(!r.received(8));
+        assert!(!r.received(0));
+    }
+}
