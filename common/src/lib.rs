@@ -10,8 +10,10 @@
 pub mod actuators;
 pub mod channel;
 pub mod config;
+pub mod controller_model;
 pub mod cosim;
 pub mod environment;
+pub mod feasibility;
 pub mod funnel;
 pub mod keys;
 pub mod math;

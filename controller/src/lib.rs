@@ -13,9 +13,12 @@
 //! [`EventTriggeredController`] composes the law and the trigger. It knows the inertia M of
 //! the vehicle and nothing else about the plant (Assumption 1).
 
+pub mod compensated;
 pub mod endpoint;
 pub mod law;
 pub mod node;
+pub mod ppc;
+pub mod predictor;
 pub mod rbf;
 pub mod transform;
 pub mod trigger;

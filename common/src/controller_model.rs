@@ -1,0 +1,337 @@
+//! `[controller.model]` and `[controller.compensation]`: what the controller believes about
+//! the vehicle, and how it compensates the acoustic loop's delay.
+//!
+//! **The model** is used by the predictor only (`murmur_controller::predictor`): the control
+//! law itself keeps using M alone (Assumption 1). It is a parameter set plus overrides and
+//! an actuator model; every part left out is the plant's (`[vehicle]`,
+//! `[vehicle.actuators]`), so by default the controller's model is the plant (a matched
+//! model). Set `set = "prestero"` while the plant runs `prestero-alternative` to study
+//! model mismatch.
+//!
+//! **The compensation** selects between the paper's loop (`mode = "off"`: the law is fed the
+//! last state received and its commands apply on arrival) and packetised predictive control
+//! (`mode = "predictive"`: the law is fed the state predicted for the time its commands take
+//! effect, and each packet carries H commands spaced Δ apart), with the residual observer's
+//! settings (`murmur_controller::predictor` documents its equations).
+
+use crate::actuators::ActuatorConfig;
+use crate::config::{FieldError, VehicleConfig};
+use crate::params::{ParamSet, VehicleParams};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// `[controller.model]`: the controller's model of the vehicle (default: the plant's).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct ControllerModelConfig {
+    /// The parameter table; `None` (default) takes the plant's `[vehicle]` set and overrides.
+    #[serde(default)]
+    pub set: Option<ParamSet>,
+    /// Per-coefficient overrides on top of that table, by field name of [`VehicleParams`].
+    #[serde(default)]
+    pub overrides: BTreeMap<String, f64>,
+    /// The actuator model; `None` (default) takes the plant's `[vehicle.actuators]`.
+    #[serde(default)]
+    pub actuators: Option<ActuatorConfig>,
+}
+
+impl ControllerModelConfig {
+    /// The controller's parameters, given the plant's `[vehicle]` table. Errors name
+    /// `controller.model.overrides.<name>`.
+    pub fn params(&self, plant: &VehicleConfig) -> Result<VehicleParams, FieldError> {
+        let cfg = match self.set {
+            Some(set) => VehicleConfig {
+                set,
+                overrides: self.overrides.clone(),
+            },
+            None => {
+                let mut overrides = plant.overrides.clone();
+                overrides.extend(self.overrides.iter().map(|(k, v)| (k.clone(), *v)));
+                VehicleConfig {
+                    set: plant.set,
+                    overrides,
+                }
+            }
+        };
+        cfg.params().map_err(|e| FieldError {
+            field: e.field.replacen("vehicle", "controller.model", 1),
+            message: e.message,
+        })
+    }
+
+    /// The controller's actuator model, given the plant's.
+    pub fn actuators<'a>(&'a self, plant: &'a ActuatorConfig) -> &'a ActuatorConfig {
+        self.actuators.as_ref().unwrap_or(plant)
+    }
+
+    /// Every problem, naming its field.
+    pub fn validate(&self, plant: &VehicleConfig) -> Vec<FieldError> {
+        let mut errs = Vec::new();
+        match self.params(plant) {
+            Ok(p) => {
+                for f in p.non_finite_fields() {
+                    errs.push(FieldError {
+                        field: format!("controller.model.overrides.{f}"),
+                        message: "must be finite".into(),
+                    });
+                }
+                if p.mass_matrix().cholesky().is_none() {
+                    errs.push(FieldError {
+                        field: "controller.model".into(),
+                        message: "the mass matrix M = M1 + M2 must be symmetric positive definite"
+                            .into(),
+                    });
+                }
+            }
+            Err(e) => errs.push(e),
+        }
+        if let Some(a) = &self.actuators {
+            errs.extend(a.validate("controller.model.actuators"));
+        }
+        errs
+    }
+}
+
+/// How the controller deals with the loop's delay.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum CompensationMode {
+    /// The paper's loop: the law is fed the last state received, commands apply on arrival.
+    #[default]
+    Off,
+    /// Packetised predictive control on the predicted state.
+    Predictive,
+}
+
+/// `[controller.compensation]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CompensationConfig {
+    /// Off (the paper) or predictive.
+    #[serde(default)]
+    pub mode: CompensationMode,
+    /// H, commands per packet (≥ 1; bounded by the modem payload,
+    /// `crate::packet::CommandPacket::max_commands`).
+    #[serde(default = "default_commands")]
+    pub commands: usize,
+    /// Δ, the spacing of the commands in a packet, s (a multiple of the sample time).
+    #[serde(default = "default_spacing")]
+    pub spacing_s: f64,
+    /// Clip each planned τ to what the actuators can produce at the predicted speed (the
+    /// plant would saturate it anyway; clipping keeps the packet honest).
+    #[serde(default = "yes")]
+    pub clip_to_authority: bool,
+    /// The residual observer.
+    #[serde(default)]
+    pub observer: ObserverConfig,
+}
+
+fn default_commands() -> usize {
+    19
+}
+fn default_spacing() -> f64 {
+    0.15
+}
+fn yes() -> bool {
+    true
+}
+
+impl Default for CompensationConfig {
+    fn default() -> Self {
+        Self {
+            mode: CompensationMode::Off,
+            commands: default_commands(),
+            spacing_s: default_spacing(),
+            clip_to_authority: true,
+            observer: ObserverConfig::default(),
+        }
+    }
+}
+
+/// The residual observer of the predictor: a damped Gauss–Newton estimate of a constant
+/// current and a constant body-frame generalised force from the residual between the
+/// predicted and the measured state (equations in `murmur_controller::predictor`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObserverConfig {
+    /// Estimate anything at all (default true).
+    #[serde(default = "yes")]
+    pub enabled: bool,
+    /// Estimate the horizontal current v̂_c (north, east).
+    #[serde(default = "yes")]
+    pub estimate_current: bool,
+    /// Also estimate a vertical current (default false: ocean currents are horizontal, and
+    /// a vertical current and a vertical force are hard to tell apart from sparse samples).
+    #[serde(default)]
+    pub vertical_current: bool,
+    /// Estimate the generalised force d̂ (body frame X, Y, Z, M, N).
+    #[serde(default = "yes")]
+    pub estimate_force: bool,
+    /// Also estimate a roll moment K (default false: roll is unactuated and its residual
+    /// is dominated by its oscillation).
+    #[serde(default)]
+    pub roll_moment: bool,
+    /// k_o ∈ (0, 1], the fraction of the Gauss–Newton step taken per measurement.
+    #[serde(default = "default_gain")]
+    pub gain: f64,
+    /// Residual scales σ: position (m), attitude (rad), linear (m/s) and angular (rad/s)
+    /// velocity.
+    #[serde(default = "default_sigma")]
+    pub sigma: [f64; 4],
+    /// Prior scales of one step: current (m/s) and force (N; the moments use N m).
+    #[serde(default = "default_prior")]
+    pub prior: [f64; 2],
+    /// Bounds |v̂_c,i| ≤ b0 (m/s) and |d̂_i| ≤ b1 (N, N m).
+    #[serde(default = "default_bounds")]
+    pub bounds: [f64; 2],
+}
+
+fn default_gain() -> f64 {
+    0.7
+}
+fn default_sigma() -> [f64; 4] {
+    [0.05, 0.01, 0.01, 0.005]
+}
+fn default_prior() -> [f64; 2] {
+    [0.2, 3.0]
+}
+fn default_bounds() -> [f64; 2] {
+    [1.5, 30.0]
+}
+
+impl Default for ObserverConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            estimate_current: true,
+            vertical_current: false,
+            estimate_force: true,
+            roll_moment: false,
+            gain: default_gain(),
+            sigma: default_sigma(),
+            prior: default_prior(),
+            bounds: default_bounds(),
+        }
+    }
+}
+
+impl CompensationConfig {
+    /// Every problem, naming its field (`sample_s`: the controller's sample time).
+    pub fn validate(&self, sample_s: f64) -> Vec<FieldError> {
+        let mut errs = Vec::new();
+        let mut err = |field: &str, message: String| {
+            errs.push(FieldError {
+                field: format!("controller.compensation.{field}"),
+                message,
+            })
+        };
+        if self.commands == 0 || self.commands > 4096 {
+            err(
+                "commands",
+                format!("must be in [1, 4096], got {}", self.commands),
+            );
+        }
+        let ratio = self.spacing_s / sample_s;
+        if !(self.spacing_s.is_finite() && self.spacing_s > 0.0)
+            || (ratio - ratio.round()).abs() > 1e-9
+            || ratio.round() < 1.0
+        {
+            err(
+                "spacing_s",
+                format!(
+                    "must be a positive multiple of the sample time {sample_s} s, got {}",
+                    self.spacing_s
+                ),
+            );
+        }
+        let o = &self.observer;
+        if !(o.gain > 0.0 && o.gain <= 1.0) {
+            err(
+                "observer.gain",
+                format!("must be in (0, 1], got {}", o.gain),
+            );
+        }
+        for (k, s) in o.sigma.iter().enumerate() {
+            if !(s.is_finite() && *s > 0.0) {
+                err(
+                    &format!("observer.sigma[{k}]"),
+                    format!("must be finite and > 0, got {s}"),
+                );
+            }
+        }
+        for (k, s) in o.prior.iter().chain(o.bounds.iter()).enumerate() {
+            if !(s.is_finite() && *s > 0.0) {
+                let name = if k < 2 {
+                    format!("observer.prior[{k}]")
+                } else {
+                    format!("observer.bounds[{}]", k - 2)
+                };
+                err(&name, format!("must be finite and > 0, got {s}"));
+            }
+        }
+        errs
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_model_is_the_plant() {
+        let plant = VehicleConfig {
+            set: ParamSet::PresteroAlternative,
+            overrides: [("k_pp".to_string(), -0.5)].into_iter().collect(),
+        };
+        let m = ControllerModelConfig::default();
+        assert_eq!(m.params(&plant).unwrap(), plant.params().unwrap());
+        let a = ActuatorConfig::remus100();
+        assert_eq!(m.actuators(&a), &a);
+    }
+
+    #[test]
+    fn a_set_of_its_own_ignores_the_plant_overrides() {
+        let plant = VehicleConfig {
+            set: ParamSet::PresteroAlternative,
+            overrides: [("k_pp".to_string(), -0.5)].into_iter().collect(),
+        };
+        let m: ControllerModelConfig = toml::from_str("set = \"prestero\"").unwrap();
+        assert_eq!(m.params(&plant).unwrap(), VehicleParams::prestero());
+        let bad: ControllerModelConfig = toml::from_str("[overrides]\nnope = 1.0").unwrap();
+        let e = bad.params(&plant).unwrap_err();
+        assert_eq!(e.field, "controller.model.overrides.nope");
+        assert!(toml::from_str::<ControllerModelConfig>("sett = \"prestero\"").is_err());
+    }
+
+    #[test]
+    fn compensation_validation_names_fields() {
+        let c = CompensationConfig {
+            commands: 0,
+            spacing_s: 0.0123,
+            observer: ObserverConfig {
+                gain: 1.5,
+                sigma: [0.0, 1.0, 1.0, 1.0],
+                ..ObserverConfig::default()
+            },
+            ..CompensationConfig::default()
+        };
+        let fields: Vec<String> = c.validate(0.005).into_iter().map(|e| e.field).collect();
+        for f in [
+            "commands",
+            "spacing_s",
+            "observer.gain",
+            "observer.sigma[0]",
+        ] {
+            assert!(
+                fields.contains(&format!("controller.compensation.{f}")),
+                "{f} missing in {fields:?}"
+            );
+        }
+        assert!(CompensationConfig::default().validate(0.005).is_empty());
+        let t: CompensationConfig =
+            toml::from_str("mode = \"predictive\"\ncommands = 40\nspacing_s = 0.1").unwrap();
+        assert_eq!(t.mode, CompensationMode::Predictive);
+        assert!(t.validate(0.005).is_empty());
+    }
+}

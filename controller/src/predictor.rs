@@ -1,0 +1,538 @@
+//! The predictor: the controller's own model of the vehicle, rolled forward from the last
+//! state received to the time its next command takes effect, corrected by a residual
+//! observer.
+//!
+//! murmur-controller depends on murmur-plant's pure library for this: the model is the
+//! plant's [`Dynamics`] built from the controller's own parameters (`[controller.model]`),
+//! integrated by the plant's [`rk4_step`] with its [`ActuatorModel`] and
+//! [`VehicleField`] (no node, channel or endpoint code). The control law itself still
+//! uses M alone (Assumption 1); only the predictor uses the model.
+//!
+//! **Prediction** ([`Predictor::predict`]). From a measured x(t_s) and actuator positions,
+//! for each sample k of length T_s: the command τ_k the vehicle applies (known to the
+//! controller: it mirrors the vehicle's playback buffer), allocated and limited by the
+//! controller's actuator model at the predicted u_r, then RK4 steps of the model
+//!
+//! M̂ ν̇_r = Ĉ(ν_r) + Ĝ(ζ) + τ_act(ν_r) + d̂,  ν_r = ν − [R1ᵀ v̂_c; 0],  η̇ = R1 v,
+//!
+//! (the plant's model of `murmur_plant::current`, with the controller's parameters). With
+//! d̂ = 0, v̂_c = 0 and the controller's model equal to the plant, this is the plant's own
+//! computation, so the prediction is **exact to the last bit** (tested).
+//!
+//! **Residual observer** ([`Predictor::observe`]). What the model misses is lumped into
+//! θ = [v̂_c (NED current, 3); d̂ (body generalised force [X, Y, Z, K, M, N], 6)], taken as
+//! constant. At each new measurement x_m(t_m), the previous measurement x_p(t_p) is
+//! predicted forward with the commands the vehicle really applied (known from the sensor
+//! report) to x̂(t_m; θ̂). With the residual
+//!
+//! r = W^{1/2} (x_m ⊖ x̂(t_m; θ̂))  (⊖: angles wrapped; W = diag(σ⁻²) per state group),
+//!
+//! the sensitivity J = W^{1/2} ∂x̂(t_m; θ)/∂θ at θ̂ by forward differences (one extra
+//! prediction per component), and a prior Λ = diag(p⁻²) on the step, one damped
+//! Gauss–Newton (Levenberg–Marquardt) step
+//!
+//! Δθ = (JᵀJ + Λ)⁻¹ Jᵀ r,  θ̂ ← clamp(θ̂ + k_o Δθ, ±b)
+//!
+//! is taken (k_o ∈ (0, 1] the observer gain). This is a moving-horizon disturbance
+//! observer driven by the residual between predicted and measured state: with k_o = 1 and a
+//! truly constant θ in a linear model one step removes the residual; k_o < 1 averages the
+//! state-dependent part of a parameter mismatch over several measurements. The current is
+//! estimated separately from the force because a current changes the kinematics
+//! (η̇ = R1 ν_r + v_c) without any force, which a body force can only mimic through a
+//! drifting sway/heave velocity and its drag; a body force covers buoyancy, drag and lift
+//! mismatch. Why not the adaptive networks' own estimate Ŵᵀ Ω: they learn the law's lumped
+//! F along the *predicted* trajectory, i.e. the controller's model, not the plant.
+
+use murmur_common::controller_model::ObserverConfig;
+use murmur_common::math::wrap_pi;
+use murmur_common::params::VehicleParams;
+use murmur_common::state::{Actuation, VehicleState};
+use murmur_common::time::SimTime;
+use murmur_plant::actuators::{ActuatorModel, ActuatorOutput, ActuatorState};
+use murmur_plant::current::relative_velocity;
+use murmur_plant::dynamics::VectorField;
+use murmur_plant::vehicle::VehicleField;
+use murmur_plant::{rk4_step, Dynamics, PlantError};
+use nalgebra::{DMatrix, DVector, Vector3, Vector6};
+
+/// Why a prediction failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PredictError {
+    /// The controller's model could not be built.
+    #[error("controller model: {0}")]
+    Model(#[from] PlantError),
+    /// The sample time is not a positive multiple of the integration step.
+    #[error("the sample time {sample} must be a positive multiple of the step {step}")]
+    Step {
+        /// T_s.
+        sample: SimTime,
+        /// The RK4 step.
+        step: SimTime,
+    },
+    /// The predicted state became non-finite.
+    #[error("the predicted state became non-finite at {t}")]
+    NonFinite {
+        /// When.
+        t: SimTime,
+    },
+}
+
+/// θ: what the model misses (module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Disturbance {
+    /// v̂_c, the current, NED, m/s.
+    pub current_ned: Vector3<f64>,
+    /// d̂, a generalised force [X, Y, Z, K, M, N] in body axes, N and N m.
+    pub force: Vector6<f64>,
+}
+
+impl Disturbance {
+    fn get(&self, k: usize) -> f64 {
+        if k < 3 {
+            self.current_ned[k]
+        } else {
+            self.force[k - 3]
+        }
+    }
+
+    fn set(&mut self, k: usize, v: f64) {
+        if k < 3 {
+            self.current_ned[k] = v;
+        } else {
+            self.force[k - 3] = v;
+        }
+    }
+}
+
+/// A state of the predicted trajectory: the vehicle and its actuator positions at `t`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PredictedState {
+    /// When.
+    pub t: SimTime,
+    /// The vehicle's state.
+    pub x: VehicleState,
+    /// The actuator positions held over the sample before `t`.
+    pub positions: ActuatorState,
+}
+
+/// What one observer update did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ObserverReport {
+    /// ‖η_m − η̂‖ before the update, m.
+    pub position_residual_m: f64,
+    /// ‖v_m − v̂‖ before the update, m/s.
+    pub velocity_residual_m_s: f64,
+    /// θ̂ after the update.
+    pub estimate: Disturbance,
+}
+
+/// The controller's model of the vehicle with the residual observer's estimate.
+#[derive(Debug, Clone)]
+pub struct Predictor {
+    dynamics: Dynamics,
+    actuators: ActuatorModel,
+    step: SimTime,
+    sample: SimTime,
+    steps_per_sample: u64,
+    observer: ObserverConfig,
+    estimate: Disturbance,
+}
+
+impl Predictor {
+    /// The controller's model with parameters `params` and `actuators`, predicting per
+    /// sample `sample` with RK4 steps `step` (use the plant's step for an exact match).
+    ///
+    /// # Errors
+    /// [`PredictError::Model`] for bad parameters, [`PredictError::Step`] if `sample` is
+    /// not a positive multiple of `step`.
+    pub fn new(
+        params: &VehicleParams,
+        actuators: ActuatorModel,
+        sample: SimTime,
+        step: SimTime,
+        observer: ObserverConfig,
+    ) -> Result<Self, PredictError> {
+        if step == SimTime::ZERO
+            || sample == SimTime::ZERO
+            || sample.as_nanos() % step.as_nanos() != 0
+        {
+            return Err(PredictError::Step { sample, step });
+        }
+        Ok(Self {
+            dynamics: Dynamics::new(params)?,
+            actuators,
+            step,
+            sample,
+            steps_per_sample: sample.as_nanos() / step.as_nanos(),
+            observer,
+            estimate: Disturbance::default(),
+        })
+    }
+
+    /// θ̂, the observer's current estimate.
+    pub fn estimate(&self) -> &Disturbance {
+        &self.estimate
+    }
+
+    /// Replace θ̂.
+    pub fn set_estimate(&mut self, d: Disturbance) {
+        self.estimate = d;
+    }
+
+    /// The controller's actuator model.
+    pub fn actuators(&self) -> &ActuatorModel {
+        &self.actuators
+    }
+
+    /// T_s.
+    pub fn sample(&self) -> SimTime {
+        self.sample
+    }
+
+    /// One sample from `s` with command `tau` under the estimate θ̂.
+    ///
+    /// # Errors
+    /// [`PredictError::NonFinite`] if the state diverges.
+    pub fn step_sample(
+        &self,
+        s: &PredictedState,
+        tau: &Actuation,
+    ) -> Result<(PredictedState, ActuatorOutput), PredictError> {
+        self.step_with(s, tau, &self.estimate)
+    }
+
+    fn step_with(
+        &self,
+        s: &PredictedState,
+        tau: &Actuation,
+        d: &Disturbance,
+    ) -> Result<(PredictedState, ActuatorOutput), PredictError> {
+        let (nu_r, _) = relative_velocity(&s.x, &d.current_ned);
+        let out = self
+            .actuators
+            .command(tau, nu_r[0], &s.positions, self.sample.as_secs_f64());
+        let field = VehicleField {
+            dynamics: &self.dynamics,
+            actuators: &self.actuators,
+            positions: out.state,
+            current_ned: d.current_ned,
+            extra_force: d.force,
+        };
+        let x = self.integrate(&field, &s.x);
+        let t = s.t + self.sample;
+        if !x.is_finite() {
+            return Err(PredictError::NonFinite { t });
+        }
+        Ok((
+            PredictedState {
+                t,
+                x,
+                positions: out.state,
+            },
+            out,
+        ))
+    }
+
+    fn integrate<F: VectorField>(&self, field: &F, x: &VehicleState) -> VehicleState {
+        let h = self.step.as_secs_f64();
+        let mut x = *x;
+        for _ in 0..self.steps_per_sample {
+            x = rk4_step(field, &x, &Actuation::default(), h);
+        }
+        x
+    }
+
+    /// From `start` over one sample per command in `taus` (τ_k applied over
+    /// [t + kT_s, t + (k+1)T_s)), under θ̂.
+    ///
+    /// # Errors
+    /// [`PredictError::NonFinite`] if the state diverges.
+    pub fn predict(
+        &self,
+        start: &PredictedState,
+        taus: &[Actuation],
+    ) -> Result<PredictedState, PredictError> {
+        self.predict_with(start, taus, &self.estimate)
+    }
+
+    fn predict_with(
+        &self,
+        start: &PredictedState,
+        taus: &[Actuation],
+        d: &Disturbance,
+    ) -> Result<PredictedState, PredictError> {
+        let mut s = *start;
+        for tau in taus {
+            s = self.step_with(&s, tau, d)?.0;
+        }
+        Ok(s)
+    }
+
+    /// The observer update (module docs): `from` is the previous measurement (with its
+    /// actuator positions), `taus` the commands the vehicle applied from then on, one per
+    /// sample, and `measured` the new measurement at `from.t + taus.len() T_s`.
+    ///
+    /// # Errors
+    /// [`PredictError::NonFinite`] if a prediction diverges (θ̂ is then unchanged).
+    pub fn observe(
+        &mut self,
+        from: &PredictedState,
+        taus: &[Actuation],
+        measured: &VehicleState,
+    ) -> Result<ObserverReport, PredictError> {
+        let base = self.predict_with(from, taus, &self.estimate)?;
+        let report = |estimate| ObserverReport {
+            position_residual_m: (measured.eta - base.x.eta).norm(),
+            velocity_residual_m_s: (measured.v() - base.x.v()).norm(),
+            estimate,
+        };
+        let o = &self.observer;
+        let active: Vec<usize> = (0..9)
+            .filter(|&k| match k {
+                0 | 1 => o.estimate_current,
+                2 => o.estimate_current && o.vertical_current,
+                6 => o.estimate_force && o.roll_moment,
+                _ => o.estimate_force,
+            })
+            .collect();
+        if !o.enabled || active.is_empty() || taus.is_empty() {
+            return Ok(report(self.estimate));
+        }
+        let r = self.weighted_residual(measured, &base.x);
+        let mut j = DMatrix::zeros(12, active.len());
+        let mut lambda = DVector::zeros(active.len());
+        for (col, &k) in active.iter().enumerate() {
+            let (h, prior) = if k < 3 {
+                (0.01, o.prior[0])
+            } else {
+                (0.1, o.prior[1])
+            };
+            let mut d = self.estimate;
+            d.set(k, d.get(k) + h);
+            let pert = self.predict_with(from, taus, &d)?;
+            let diff = self.weighted_residual(&pert.x, &base.x) / h;
+            j.set_column(col, &diff);
+            lambda[col] = 1.0 / (prior * prior);
+        }
+        let jt = j.transpose();
+        let a = &jt * &j + DMatrix::from_diagonal(&lambda);
+        let b = &jt * r;
+        let Some(step) = a.cholesky().map(|c| c.solve(&b)) else {
+            return Ok(report(self.estimate));
+        };
+        for (col, &k) in active.iter().enumerate() {
+            let bound = if k < 3 { o.bounds[0] } else { o.bounds[1] };
+            let v = self.estimate.get(k) + o.gain * step[col];
+            if v.is_finite() {
+                self.estimate.set(k, v.clamp(-bound, bound));
+            }
+        }
+        Ok(report(self.estimate))
+    }
+
+    /// W^{1/2}(a ⊖ b) over the 12 states.
+    fn weighted_residual(&self, a: &VehicleState, b: &VehicleState) -> DVector<f64> {
+        let s = &self.observer.sigma;
+        let mut r = DVector::zeros(12);
+        for i in 0..3 {
+            r[i] = (a.eta[i] - b.eta[i]) / s[0];
+            r[3 + i] = wrap_pi(a.zeta[i] - b.zeta[i]) / s[1];
+            r[6 + i] = (a.varpi[i] - b.varpi[i]) / s[2];
+            r[9 + i] = (a.varpi[3 + i] - b.varpi[3 + i]) / s[3];
+        }
+        r
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+    use murmur_common::actuators::ActuatorConfig;
+    use murmur_common::environment::CurrentConfig;
+    use murmur_plant::current::CurrentModel;
+    use murmur_plant::vehicle::VehicleSim;
+
+    const TS: SimTime = SimTime::from_millis(5);
+    const H: SimTime = SimTime::from_millis(1);
+
+    fn cruising() -> VehicleState {
+        VehicleState {
+            eta: Vector3::new(30.0, 0.0, 10.0),
+            zeta: Vector3::new(0.0, 0.0, std::f64::consts::FRAC_PI_2),
+            varpi: Vector6::new(1.2, 0.0, 0.0, 0.0, 0.0, 0.0),
+        }
+    }
+
+    /// A turning, diving command sequence, τ_k for sample k.
+    fn commands(n: usize, k0: usize) -> Vec<Actuation> {
+        (k0..k0 + n)
+            .map(|k| {
+                let t = k as f64 * 0.005;
+                Actuation {
+                    tau_x_n: 2.5 + 0.5 * (0.7 * t).sin(),
+                    tau_m_nm: 0.8 * (0.4 * t).cos(),
+                    tau_n_nm: -1.0 + 0.3 * (1.1 * t).sin(),
+                }
+            })
+            .collect()
+    }
+
+    fn plant(params: &VehicleParams, current: CurrentConfig) -> VehicleSim {
+        let act = ActuatorModel::new(&ActuatorConfig::remus100()).unwrap();
+        VehicleSim::new(
+            Dynamics::new(params).unwrap(),
+            cruising(),
+            H,
+            act,
+            CurrentModel::new(&current, 1),
+        )
+        .unwrap()
+    }
+
+    fn run(sim: &mut VehicleSim, taus: &[Actuation]) {
+        for tau in taus {
+            let t = sim.time() + TS;
+            sim.advance_sample(t, tau).unwrap();
+        }
+    }
+
+    fn predictor(params: &VehicleParams) -> Predictor {
+        let act = ActuatorModel::new(&ActuatorConfig::remus100()).unwrap();
+        Predictor::new(params, act, TS, H, ObserverConfig::default()).unwrap()
+    }
+
+    fn measured(sim: &VehicleSim) -> PredictedState {
+        PredictedState {
+            t: sim.time(),
+            x: *sim.state(),
+            positions: *sim.positions(),
+        }
+    }
+
+    #[test]
+    fn predictor_is_exact_with_a_matched_model() {
+        let p = VehicleParams::prestero();
+        let mut sim = plant(&p, CurrentConfig::default());
+        let pred = predictor(&p);
+        let start = measured(&sim);
+        let taus = commands(1000, 0);
+        run(&mut sim, &taus);
+        let s = pred.predict(&start, &taus).unwrap();
+        assert_eq!(s.t, sim.time());
+        assert_eq!(s.x, *sim.state());
+        assert_eq!(s.positions, *sim.positions());
+        // And the same for the ideal actuators of the paper.
+        let mut ideal = VehicleSim::new(
+            Dynamics::new(&p).unwrap(),
+            cruising(),
+            H,
+            ActuatorModel::Ideal,
+            CurrentModel::still(),
+        )
+        .unwrap();
+        let pi =
+            Predictor::new(&p, ActuatorModel::Ideal, TS, H, ObserverConfig::default()).unwrap();
+        let start = measured(&ideal);
+        run(&mut ideal, &taus);
+        assert_eq!(pi.predict(&start, &taus).unwrap().x, *ideal.state());
+    }
+
+    #[test]
+    fn a_matched_model_leaves_the_estimate_at_zero() {
+        let p = VehicleParams::prestero();
+        let mut sim = plant(&p, CurrentConfig::default());
+        let mut pred = predictor(&p);
+        let start = measured(&sim);
+        let taus = commands(480, 0);
+        run(&mut sim, &taus);
+        let rep = pred.observe(&start, &taus, sim.state()).unwrap();
+        assert_eq!(rep.position_residual_m, 0.0);
+        assert_eq!(*pred.estimate(), Disturbance::default());
+    }
+
+    /// Position residuals of predicting 2.4 s intervals, one per observer update, with and
+    /// without the observer, and the final estimate.
+    fn residuals(
+        params_plant: &VehicleParams,
+        current: CurrentConfig,
+        updates: usize,
+        straight: bool,
+    ) -> (Vec<f64>, Vec<f64>, Disturbance) {
+        let mut sim = plant(params_plant, current);
+        let mut pred = predictor(&VehicleParams::prestero());
+        let mut blind = Predictor::new(
+            &VehicleParams::prestero(),
+            ActuatorModel::new(&ActuatorConfig::remus100()).unwrap(),
+            TS,
+            H,
+            ObserverConfig {
+                enabled: false,
+                ..ObserverConfig::default()
+            },
+        )
+        .unwrap();
+        let (mut with, mut without) = (Vec::new(), Vec::new());
+        for m in 0..updates {
+            let start = measured(&sim);
+            let mut taus = commands(480, 480 * m);
+            if straight {
+                taus.iter_mut().for_each(|t| {
+                    *t = Actuation {
+                        tau_x_n: 3.0,
+                        ..Actuation::default()
+                    }
+                });
+            }
+            run(&mut sim, &taus);
+            with.push(
+                pred.observe(&start, &taus, sim.state())
+                    .unwrap()
+                    .position_residual_m,
+            );
+            without.push(
+                blind
+                    .observe(&start, &taus, sim.state())
+                    .unwrap()
+                    .position_residual_m,
+            );
+        }
+        (with, without, *pred.estimate())
+    }
+
+    #[test]
+    fn the_observer_learns_a_current() {
+        // A 0.2 m/s current to the east on a turning vehicle: the measured velocity already
+        // holds the current, so the residual is what turning in it does (~8 cm in 2.4 s).
+        let (with, without, est) = residuals(
+            &VehicleParams::prestero(),
+            CurrentConfig::constant(0.2, std::f64::consts::FRAC_PI_2),
+            8,
+            false,
+        );
+        let (first, last) = (with[0], with[7]);
+        assert!(first > 0.05, "first residual {first}");
+        assert!(without[7] > 0.05, "{without:?}");
+        assert!(last < 0.01 * first, "residual {first} → {last}");
+        assert!((est.current_ned[1] - 0.2).abs() < 0.005, "{est:?}");
+        assert!(est.current_ned[0].abs() < 0.005, "{est:?}");
+    }
+
+    #[test]
+    fn the_observer_corrects_a_buoyancy_mismatch() {
+        // B = 306 N against the model's 299: 7 N up, ≈ −7 N on body Z while level.
+        let p = VehicleParams {
+            buoyancy_n: 306.0,
+            ..VehicleParams::prestero()
+        };
+        // The vehicle slows, pitches and rolls (propeller torque), so a constant force is
+        // only an approximation: the observer must still cut the residual.
+        let (with, without, est) = residuals(&p, CurrentConfig::default(), 10, true);
+        let tail = |v: &[f64]| v[4..].iter().sum::<f64>();
+        assert!(
+            tail(&with) < 0.5 * tail(&without),
+            "{with:?} vs {without:?}"
+        );
+        assert!(est.force[2] < -3.0 && est.force[2] > -10.0, "{est:?}");
+    }
+}
