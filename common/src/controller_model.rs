@@ -174,6 +174,14 @@ pub struct ObserverConfig {
     /// k_o ∈ (0, 1], the fraction of the Gauss–Newton step taken per measurement.
     #[serde(default = "default_gain")]
     pub gain: f64,
+    /// Gauss–Newton iterations per measurement (≥ 1), each re-linearising at the new θ̂.
+    #[serde(default = "default_iterations")]
+    pub iterations: usize,
+    /// At the first report, take the horizontal part of R1(ζ)[0, v, w]ᵀ as the current: a
+    /// torpedo vehicle cruising straight has almost no sideslip through the water, so the
+    /// sway and heave it shows over ground are the current's (default true).
+    #[serde(default = "yes")]
+    pub initial_current_from_sideslip: bool,
     /// Residual scales σ: position (m), attitude (rad), linear (m/s) and angular (rad/s)
     /// velocity.
     #[serde(default = "default_sigma")]
@@ -188,6 +196,9 @@ pub struct ObserverConfig {
 
 fn default_gain() -> f64 {
     0.7
+}
+fn default_iterations() -> usize {
+    2
 }
 fn default_sigma() -> [f64; 4] {
     [0.05, 0.01, 0.01, 0.005]
@@ -208,6 +219,8 @@ impl Default for ObserverConfig {
             estimate_force: true,
             roll_moment: false,
             gain: default_gain(),
+            iterations: default_iterations(),
+            initial_current_from_sideslip: true,
             sigma: default_sigma(),
             prior: default_prior(),
             bounds: default_bounds(),
@@ -245,6 +258,12 @@ impl CompensationConfig {
             );
         }
         let o = &self.observer;
+        if o.iterations == 0 || o.iterations > 20 {
+            err(
+                "observer.iterations",
+                format!("must be in [1, 20], got {}", o.iterations),
+            );
+        }
         if !(o.gain > 0.0 && o.gain <= 1.0) {
             err(
                 "observer.gain",

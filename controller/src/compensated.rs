@@ -35,7 +35,7 @@ use murmur_common::packet::{CommandPacket, SensorReport};
 use murmur_common::state::Actuation;
 use murmur_common::time::SimTime;
 use murmur_plant::actuators::ActuatorState;
-use murmur_plant::playback::Playback;
+use murmur_plant::playback::{Applied, Playback};
 
 /// What the controller knows about a packet it sent.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -62,6 +62,7 @@ pub struct PredictiveController {
     next_seq: u64,
     law_resyncs: u64,
     last_observer: Option<ObserverReport>,
+    reset_on_reanchor: bool,
 }
 
 impl PredictiveController {
@@ -87,7 +88,16 @@ impl PredictiveController {
             next_seq: 0,
             law_resyncs: 0,
             last_observer: None,
+            reset_on_reanchor: false,
         }
+    }
+
+    /// Restart the law's DSC filters and auxiliary signals ([`ControlLaw::reset_filters`])
+    /// whenever a packet is planned from a new measurement, so the jump between the
+    /// previous prediction and the measurement does not become a command spike.
+    pub fn with_filter_reset(mut self, on: bool) -> Self {
+        self.reset_on_reanchor = on;
+        self
     }
 
     /// The predictor (and θ̂).
@@ -128,6 +138,9 @@ impl PredictiveController {
             }
         }
         let previous = self.last.replace(report);
+        if previous.is_none() {
+            self.predictor.guess_current(&report.state);
+        }
         if let Some(prev) = previous {
             let taus = self.mirror(prev.t_sample, report.t_sample);
             let from = state_of(&prev);
@@ -139,6 +152,14 @@ impl PredictiveController {
     /// The commands the vehicle plays over the samples of [from, to), by a mirror of its
     /// playback buffer fed every packet not known to be lost.
     fn mirror(&self, from: SimTime, to: SimTime) -> Vec<Actuation> {
+        self.mirror_applied(from, to)
+            .into_iter()
+            .map(|a| a.tau)
+            .collect()
+    }
+
+    /// As [`Self::mirror`], with which packet (if any) each command comes from.
+    fn mirror_applied(&self, from: SimTime, to: SimTime) -> Vec<Applied> {
         let mut pb = Playback::new(self.default);
         for (p, fate) in &self.sent {
             if *fate != PacketFate::Lost {
@@ -147,9 +168,7 @@ impl PredictiveController {
         }
         let ts = self.predictor.sample().as_nanos();
         let (a, b) = (from.as_nanos() / ts, to.as_nanos().div_ceil(ts));
-        (a..b)
-            .map(|k| pb.at(SimTime::from_nanos(k * ts)).tau)
-            .collect()
+        (a..b).map(|k| pb.at(SimTime::from_nanos(k * ts))).collect()
     }
 
     /// Steps 1–3 of the module docs: the packet to send at `t_send` whose first command
@@ -167,17 +186,30 @@ impl PredictiveController {
             return Ok(None);
         };
         let t_m = last.t_sample;
-        let mut law = self.law_at(t_m);
+        let (mut law, fresh) = self.law_at(t_m);
+        if self.reset_on_reanchor && !fresh {
+            law.reset_filters();
+        }
         let period = self.sensor_period.as_nanos().max(1);
-        let keep = |t: SimTime| t > t_m && t.as_nanos() % period == 0;
+        let keep = |t: SimTime| t >= t_m && t.as_nanos() % period == 0;
         let mut kept = Vec::new();
         let mut s = state_of(&last);
-        for tau in self.mirror(t_m, t_first) {
+        for applied in self.mirror_applied(t_m, t_first) {
+            let tau = applied.tau;
             if keep(s.t) {
                 kept.push((s.t, law.clone()));
             }
-            law.step(s.t, &s.x)?;
-            s = self.predictor.step_sample(&s, &tau)?.0;
+            // A law that has never been in control starts at the first sample its own
+            // commands play: stepping it along the vehicle's default command would adapt
+            // Ŵ and ε̂ to errors it did not cause.
+            if !(fresh && applied.packet.is_none()) {
+                law.step(s.t, &s.x)?;
+            }
+            let (next, act) = self.predictor.step_sample(&s, &tau)?;
+            if self.planner.freezes_adaptation() {
+                law.freeze_adaptation(act.saturated.any());
+            }
+            s = next;
         }
         let plan = self.planner.plan(&mut law, &self.predictor, &s, &keep)?;
         kept.extend(plan.snapshots);
@@ -195,26 +227,27 @@ impl PredictiveController {
     }
 
     /// The law's states at `t`: kept for `t`, else the newest kept before it (counted), else
-    /// the initial law.
-    fn law_at(&mut self, t: SimTime) -> ControlLaw {
+    /// the initial law (then `true`: the law has never run).
+    fn law_at(&mut self, t: SimTime) -> (ControlLaw, bool) {
         if let Some((_, law)) = self.snapshots.iter().find(|(ts, _)| *ts == t) {
-            return law.clone();
+            return (law.clone(), false);
         }
-        match self
+        let newest = self
             .snapshots
             .iter()
             .filter(|(ts, _)| *ts < t)
-            .max_by_key(|(ts, _)| *ts)
-        {
+            .max_by_key(|(ts, _)| *ts);
+        match newest {
             Some((_, law)) => {
+                let law = law.clone();
                 self.law_resyncs += 1;
-                law.clone()
+                (law, false)
             }
             None => {
                 if !self.sent.is_empty() {
                     self.law_resyncs += 1;
                 }
-                self.initial_law.clone()
+                (self.initial_law.clone(), true)
             }
         }
     }
@@ -231,5 +264,156 @@ fn state_of(r: &SensorReport) -> PredictedState {
             n_rad_s: r.positions[2],
             ..ActuatorState::default()
         },
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+    use murmur_common::actuators::ActuatorConfig;
+    use murmur_common::config::{PerformanceConfig, Scenario};
+    use murmur_common::controller_model::ObserverConfig;
+    use murmur_common::environment::CurrentConfig;
+    use murmur_common::reference::Reference;
+    use murmur_common::state::VehicleState;
+    use murmur_plant::actuators::ActuatorModel;
+    use murmur_plant::current::CurrentModel;
+    use murmur_plant::vehicle::VehicleSim;
+    use murmur_plant::Dynamics;
+    use nalgebra::{Vector3, Vector6};
+
+    /// The design study's mission and gains on the paper scenario.
+    fn scenario() -> Scenario {
+        let text = std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../scenarios/paper.toml"
+        ))
+        .unwrap();
+        let mut s = Scenario::from_toml_str(&text).unwrap();
+        s.reference = Reference::Helix {
+            radius_m: 30.0,
+            rate_rad_s: 0.04,
+            descent_m_s: -0.1,
+            centre_m: [0.0, 0.0, 20.0],
+        };
+        let c = &mut s.controller;
+        c.varrho_m = -1.0;
+        c.gamma_1 = [0.1; 3];
+        c.gamma_2 = [5.0; 6];
+        c.kappa_1 = 1.0;
+        c.kappa_2 = 0.1;
+        c.adaptation.varsigma = 0.1;
+        c.adaptation.iota = 0.1;
+        c.performance = PerformanceConfig {
+            mu_0: [10.0, 5.0, 5.0],
+            g: [0.05; 3],
+            ..PerformanceConfig::paper()
+        };
+        s
+    }
+
+    /// Closes the loop over a 2.4 s TDMA cycle (report at 2.4k s, arriving 1.08 s later;
+    /// packet sent at 2.4k + 1.2 s, first command at 2.4k + 2.28 s), losing the packets in
+    /// `lost`. Returns the observer's position residuals and the controller.
+    fn closed_loop(cycles: u64, lost: &[u64], current: f64) -> (Vec<f64>, PredictiveController) {
+        let s = scenario();
+        let p = s.vehicle.params().unwrap();
+        let (ts, h) = (s.time.sample(), s.time.plant_step());
+        let act = ActuatorModel::new(&ActuatorConfig::remus100()).unwrap();
+        let r0 = s.reference.at(0.0);
+        // Cruising at 1.2 m/s through the water along the tangent (east), drifting with a
+        // current to the north: body velocity [1.2, −c, 0] over ground.
+        let x0 = VehicleState {
+            eta: r0.eta_d + Vector3::new(0.5, 0.3, 0.2),
+            zeta: Vector3::new(0.0, 0.0, std::f64::consts::FRAC_PI_2),
+            varpi: Vector6::new(1.2, -current, 0.0, 0.0, 0.0, 0.0),
+        };
+        let cur = CurrentConfig::constant(current, 0.0);
+        let mut sim = VehicleSim::new(
+            Dynamics::new(&p).unwrap(),
+            x0,
+            h,
+            act,
+            CurrentModel::new(&cur, 1),
+        )
+        .unwrap();
+        let law = ControlLaw::new(&s.controller, &s.reference, &p, ts).unwrap();
+        let pred = Predictor::new(&p, act, ts, h, ObserverConfig::default()).unwrap();
+        let planner = PacketPlanner::new(19, SimTime::from_millis(320), ts, true).unwrap();
+        let cycle = SimTime::from_millis(2400);
+        let mut ctl = PredictiveController::new(law, pred, planner, cycle, Actuation::default());
+        let mut pb = Playback::new(Actuation::default());
+        let mut inbox: Vec<(SimTime, SensorReport)> = Vec::new();
+        let mut residuals = Vec::new();
+        for k in 0..cycles * 480 {
+            let t = SimTime::from_nanos(k * ts.as_nanos());
+            let phase = t.as_nanos() % cycle.as_nanos();
+            let start = t - SimTime::from_nanos(phase);
+            if phase == 0 {
+                let q = sim.positions();
+                inbox.push((
+                    t + SimTime::from_millis(1077),
+                    SensorReport {
+                        seq: k / 480,
+                        t_sample: t,
+                        state: *sim.state(),
+                        applied_packet: pb.playing(),
+                        received_mask: pb.received_mask(),
+                        newest_received: pb.newest_received(),
+                        positions: [q.delta_s_rad, q.delta_r_rad, q.n_rad_s],
+                    },
+                ));
+            }
+            if let Some(i) = inbox.iter().position(|(at, _)| *at <= t) {
+                let (_, rep) = inbox.remove(i);
+                ctl.on_sensor(rep).unwrap();
+                if let Some(o) = ctl.last_observer() {
+                    residuals.push(o.position_residual_m);
+                }
+            }
+            if phase == SimTime::from_millis(1200).as_nanos() {
+                let first = start + SimTime::from_millis(2280);
+                if let Some(p) = ctl.packet(t, first).unwrap() {
+                    if !lost.contains(&p.seq) {
+                        pb.deliver(start + SimTime::from_nanos(2_276_266_667), p);
+                    }
+                }
+            }
+            let tau = pb.at(t).tau;
+            sim.advance_sample(t + ts, &tau).unwrap();
+        }
+        (residuals, ctl)
+    }
+
+    #[test]
+    fn predictor_is_exact_in_closed_loop_with_a_matched_model() {
+        let (residuals, ctl) = closed_loop(6, &[], 0.0);
+        assert!(residuals.len() >= 4);
+        assert!(residuals.iter().all(|r| *r == 0.0), "{residuals:?}");
+        assert_eq!(ctl.law_resyncs(), 0);
+        assert_eq!(
+            *ctl.predictor().estimate(),
+            crate::predictor::Disturbance::default()
+        );
+    }
+
+    #[test]
+    fn a_lost_packet_is_reported_and_mirrored() {
+        let (residuals, ctl) = closed_loop(6, &[2], 0.0);
+        // The vehicle played on along packet 1; the controller learnt it from the report
+        // and its mirror replayed exactly that, so the prediction stays exact.
+        assert!(residuals.iter().all(|r| *r == 0.0), "{residuals:?}");
+        let fates: Vec<PacketFate> = ctl.sent().iter().map(|(_, f)| *f).collect();
+        assert_eq!(fates[2], PacketFate::Lost);
+        assert_eq!(fates[1], PacketFate::Received);
+    }
+
+    #[test]
+    fn the_observer_closes_the_loop_on_a_current() {
+        let (residuals, ctl) = closed_loop(6, &[], 0.2);
+        let e = ctl.predictor().estimate();
+        assert!((e.current_ned[0] - 0.2).abs() < 0.01, "{e:?}");
+        assert!(residuals.last().is_some_and(|r| *r < 0.01), "{residuals:?}");
     }
 }

@@ -97,6 +97,24 @@ pub struct ControlLaw {
     /// β of (18); `None` until the first sample.
     beta: Option<Vector3<f64>>,
     dt_s: f64,
+    /// Anti-windup bounds on α (not in the paper; `None` = the paper's law).
+    alpha_limits: Option<VirtualLimits>,
+    /// Anti-windup: hold Ŵ and ε̂ of (19)-(20) while set (not in the paper).
+    adaptation_frozen: bool,
+}
+
+/// Anti-windup bounds on the virtual control α = [α_u, α_q, α_r] of (10), applied before
+/// the DSC filter (8): α_u ∈ [u_min, u_max], |α_q|, |α_r| ≤ rate_max. Not in the paper: with
+/// a vehicle whose thrust and fin moments saturate, (10) can ask for speeds and turn rates
+/// the vehicle cannot reach, and the law then winds up (see `crate::ppc`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VirtualLimits {
+    /// Smallest surge speed asked for, m/s.
+    pub u_min_m_s: f64,
+    /// Largest surge speed asked for, m/s.
+    pub u_max_m_s: f64,
+    /// Largest |q|, |r| asked for, rad/s.
+    pub rate_max_rad_s: f64,
 }
 
 impl ControlLaw {
@@ -130,8 +148,31 @@ impl ControlLaw {
             alpha_bar: None,
             beta: None,
             dt_s: sample.as_secs_f64(),
+            alpha_limits: None,
+            adaptation_frozen: false,
             cfg: cfg.clone(),
         })
+    }
+
+    /// Bound the virtual control α (anti-windup, [`VirtualLimits`]); `None` restores the
+    /// paper's law.
+    pub fn set_virtual_limits(&mut self, limits: Option<VirtualLimits>) {
+        self.alpha_limits = limits;
+    }
+
+    /// Hold (true) or resume (false) the adaptive laws (19)-(20) from the next step on
+    /// (anti-windup: a caller that knows the actuators saturated freezes Ŵ and ε̂).
+    pub fn freeze_adaptation(&mut self, frozen: bool) {
+        self.adaptation_frozen = frozen;
+    }
+
+    /// Forget the DSC filter states ᾱ of (8) and the auxiliary signals β of (18), so the next
+    /// step starts them again as at t = 0 (ᾱ = α, β per `beta_init`). Used when the state the
+    /// law is fed jumps (a predicted trajectory re-anchored on a new measurement): the
+    /// filters would otherwise turn the jump into a spike of B = Mχ̇. Ŵ and ε̂ are kept.
+    pub fn reset_filters(&mut self) {
+        self.alpha_bar = None;
+        self.beta = None;
     }
 
     /// The funnel of the performance functions.
@@ -166,6 +207,14 @@ impl ControlLaw {
         let alpha = surf
             .virtual_control(&self.gamma_1, &v)
             .ok_or(ControlError::SingularN { t })?;
+        let alpha = match self.alpha_limits {
+            None => alpha,
+            Some(l) => Vector3::new(
+                alpha[0].clamp(l.u_min_m_s, l.u_max_m_s),
+                alpha[1].clamp(-l.rate_max_rad_s, l.rate_max_rad_s),
+                alpha[2].clamp(-l.rate_max_rad_s, l.rate_max_rad_s),
+            ),
+        };
         // Eq. (8) with ᾱ(0) = α(0); β(0) per the configured choice.
         let alpha_bar = *self.alpha_bar.get_or_insert(alpha);
         let beta = *self.beta.get_or_insert(match c.beta_init {
@@ -233,16 +282,18 @@ impl ControlLaw {
         self.alpha_bar = Some(alpha_bar + alpha_bar_dot * dt);
         self.beta = Some(beta + beta_dot * dt);
         let a = &c.adaptation;
-        self.nets.adapt(
-            &gamma_2,
-            &self.omega_buf,
-            a.varsigma,
-            a.sigma_1,
-            a.iota,
-            a.sigma_2,
-            c.vartheta,
-            dt,
-        );
+        if !self.adaptation_frozen {
+            self.nets.adapt(
+                &gamma_2,
+                &self.omega_buf,
+                a.varsigma,
+                a.sigma_1,
+                a.iota,
+                a.sigma_2,
+                c.vartheta,
+                dt,
+            );
+        }
         Ok(LawOutput {
             tau_check,
             e,

@@ -14,7 +14,9 @@
 //!    between command instants the command is held, as the vehicle's playback buffer holds
 //!    it;
 //! 3. the predictor advances x̂ by one sample with the held command (its actuator model
-//!    saturates and rate-limits it exactly as the vehicle will).
+//!    saturates and rate-limits it exactly as the vehicle will); with the anti-windup
+//!    option the law's adaptive laws (19)-(20) are held on the next sample if this one
+//!    saturated ([`PacketPlanner::with_adaptation_freeze`]).
 //!
 //! The law's states are copied out ([`Plan::snapshots`]) at the instants the caller asks
 //! for (the next sensor samples), so the next packet can restart the law from where this
@@ -68,6 +70,7 @@ pub struct PacketPlanner {
     spacing: SimTime,
     sample: SimTime,
     clip: bool,
+    freeze_when_saturated: bool,
 }
 
 impl PacketPlanner {
@@ -98,7 +101,20 @@ impl PacketPlanner {
             spacing,
             sample,
             clip,
+            freeze_when_saturated: false,
         })
+    }
+
+    /// Anti-windup: hold the law's adaptive laws (19)-(20) on every sample that follows a
+    /// predicted actuator saturation ([`ControlLaw::freeze_adaptation`]).
+    pub fn with_adaptation_freeze(mut self, on: bool) -> Self {
+        self.freeze_when_saturated = on;
+        self
+    }
+
+    /// True if the planner freezes the adaptation after a saturated sample.
+    pub fn freezes_adaptation(&self) -> bool {
+        self.freeze_when_saturated
     }
 
     /// H.
@@ -161,6 +177,9 @@ impl PacketPlanner {
             let (next, act) = predictor.step_sample(&s, &held)?;
             for (n, sat) in saturated_samples.iter_mut().zip(act.saturated.as_array()) {
                 *n += u64::from(sat);
+            }
+            if self.freeze_when_saturated {
+                law.freeze_adaptation(act.saturated.any());
             }
             s = next;
         }

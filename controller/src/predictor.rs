@@ -25,7 +25,8 @@
 //! predicted forward with the commands the vehicle really applied (known from the sensor
 //! report) to x̂(t_m; θ̂). With the residual
 //!
-//! r = W^{1/2} (x_m ⊖ x̂(t_m; θ̂))  (⊖: angles wrapped; W = diag(σ⁻²) per state group),
+//! r = W^{1/2} (x_m ⊖ x̂(t_m; θ̂))  (⊖: angles wrapped; W = diag(σ⁻²) per state group,
+//! with roll φ and p weighted 0 unless a roll moment is estimated),
 //!
 //! the sensitivity J = W^{1/2} ∂x̂(t_m; θ)/∂θ at θ̂ by forward differences (one extra
 //! prediction per component), and a prior Λ = diag(p⁻²) on the step, one damped
@@ -281,10 +282,10 @@ impl Predictor {
         measured: &VehicleState,
     ) -> Result<ObserverReport, PredictError> {
         let base = self.predict_with(from, taus, &self.estimate)?;
-        let report = |estimate| ObserverReport {
+        let report = ObserverReport {
             position_residual_m: (measured.eta - base.x.eta).norm(),
             velocity_residual_m_s: (measured.v() - base.x.v()).norm(),
-            estimate,
+            estimate: self.estimate,
         };
         let o = &self.observer;
         let active: Vec<usize> = (0..9)
@@ -296,8 +297,32 @@ impl Predictor {
             })
             .collect();
         if !o.enabled || active.is_empty() || taus.is_empty() {
-            return Ok(report(self.estimate));
+            return Ok(report);
         }
+        let mut base = base;
+        for _ in 0..o.iterations.max(1) {
+            if !self.gauss_newton_step(from, taus, measured, &base, &active)? {
+                break;
+            }
+            base = self.predict_with(from, taus, &self.estimate)?;
+        }
+        Ok(ObserverReport {
+            estimate: self.estimate,
+            ..report
+        })
+    }
+
+    /// One damped Gauss–Newton step of θ̂ about the prediction `base`; false if the normal
+    /// equations could not be solved (θ̂ unchanged).
+    fn gauss_newton_step(
+        &mut self,
+        from: &PredictedState,
+        taus: &[Actuation],
+        measured: &VehicleState,
+        base: &PredictedState,
+        active: &[usize],
+    ) -> Result<bool, PredictError> {
+        let o = &self.observer;
         let r = self.weighted_residual(measured, &base.x);
         let mut j = DMatrix::zeros(12, active.len());
         let mut lambda = DVector::zeros(active.len());
@@ -318,19 +343,39 @@ impl Predictor {
         let a = &jt * &j + DMatrix::from_diagonal(&lambda);
         let b = &jt * r;
         let Some(step) = a.cholesky().map(|c| c.solve(&b)) else {
-            return Ok(report(self.estimate));
+            return Ok(false);
         };
+        let (gain, bounds) = (o.gain, o.bounds);
         for (col, &k) in active.iter().enumerate() {
-            let bound = if k < 3 { o.bounds[0] } else { o.bounds[1] };
-            let v = self.estimate.get(k) + o.gain * step[col];
+            let bound = if k < 3 { bounds[0] } else { bounds[1] };
+            let v = self.estimate.get(k) + gain * step[col];
             if v.is_finite() {
                 self.estimate.set(k, v.clamp(-bound, bound));
             }
         }
-        Ok(report(self.estimate))
+        Ok(true)
     }
 
-    /// W^{1/2}(a ⊖ b) over the 12 states.
+    /// The observer's first guess of the current from one measurement: the horizontal part
+    /// of R1(ζ)[0, v, w]ᵀ (a vehicle cruising straight has almost no sideslip through the
+    /// water, so its sway and heave over ground are the current's). A no-op unless
+    /// configured ([`ObserverConfig::initial_current_from_sideslip`]).
+    pub fn guess_current(&mut self, x: &VehicleState) {
+        let o = &self.observer;
+        if !(o.enabled && o.estimate_current && o.initial_current_from_sideslip) {
+            return;
+        }
+        let side = murmur_common::math::r1(&x.zeta) * Vector3::new(0.0, x.varpi[1], x.varpi[2]);
+        self.estimate.current_ned[0] = side[0].clamp(-o.bounds[0], o.bounds[0]);
+        self.estimate.current_ned[1] = side[1].clamp(-o.bounds[0], o.bounds[0]);
+        if o.vertical_current {
+            self.estimate.current_ned[2] = side[2].clamp(-o.bounds[0], o.bounds[0]);
+        }
+    }
+
+    /// W^{1/2}(a ⊖ b) over the 12 states. Unless the roll moment is estimated, the roll
+    /// angle and rate are left out (weight 0): roll is unactuated and lightly damped, its
+    /// residual is an oscillation the other components of θ must not be fitted to.
     fn weighted_residual(&self, a: &VehicleState, b: &VehicleState) -> DVector<f64> {
         let s = &self.observer.sigma;
         let mut r = DVector::zeros(12);
@@ -339,6 +384,10 @@ impl Predictor {
             r[3 + i] = wrap_pi(a.zeta[i] - b.zeta[i]) / s[1];
             r[6 + i] = (a.varpi[i] - b.varpi[i]) / s[2];
             r[9 + i] = (a.varpi[3 + i] - b.varpi[3 + i]) / s[3];
+        }
+        if !self.observer.roll_moment {
+            r[3] = 0.0;
+            r[9] = 0.0;
         }
         r
     }
