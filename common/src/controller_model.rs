@@ -17,6 +17,7 @@
 use crate::actuators::ActuatorConfig;
 use crate::config::{FieldError, VehicleConfig};
 use crate::params::{ParamSet, VehicleParams};
+use crate::time::SimTime;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -114,9 +115,15 @@ pub struct CompensationConfig {
     /// `crate::packet::CommandPacket::max_commands`).
     #[serde(default = "default_commands")]
     pub commands: usize,
-    /// Δ, the spacing of the commands in a packet, s (a multiple of the sample time).
-    #[serde(default = "default_spacing")]
+    /// Δ, the spacing of the commands in a packet, s: a multiple of the sample time, or 0
+    /// (default) for automatic, the smallest multiple with HΔ ≥ `coverage_cycles` TDMA
+    /// cycles ([`CompensationConfig::spacing`]).
+    #[serde(default)]
     pub spacing_s: f64,
+    /// With automatic spacing, how many TDMA cycles one packet covers (> 1 rides through
+    /// lost packets; default 2.5).
+    #[serde(default = "default_coverage")]
+    pub coverage_cycles: f64,
     /// Clip each planned τ to what the actuators can produce at the predicted speed (the
     /// plant would saturate it anyway; clipping keeps the packet honest).
     #[serde(default = "yes")]
@@ -129,8 +136,8 @@ pub struct CompensationConfig {
 fn default_commands() -> usize {
     19
 }
-fn default_spacing() -> f64 {
-    0.15
+fn default_coverage() -> f64 {
+    2.5
 }
 fn yes() -> bool {
     true
@@ -141,7 +148,8 @@ impl Default for CompensationConfig {
         Self {
             mode: CompensationMode::Off,
             commands: default_commands(),
-            spacing_s: default_spacing(),
+            spacing_s: 0.0,
+            coverage_cycles: default_coverage(),
             clip_to_authority: true,
             observer: ObserverConfig::default(),
         }
@@ -229,6 +237,21 @@ impl Default for ObserverConfig {
 }
 
 impl CompensationConfig {
+    /// Δ for sample time `sample` and a TDMA cycle of `cycle_s`: `spacing_s` if set, else
+    /// the smallest multiple of `sample` with H Δ ≥ `coverage_cycles` · cycle.
+    pub fn spacing(&self, sample: SimTime, cycle_s: f64) -> SimTime {
+        let ts = sample.as_nanos().max(1);
+        if self.spacing_s > 0.0 {
+            return SimTime::from_secs_f64(self.spacing_s).unwrap_or(sample);
+        }
+        let per =
+            (self.coverage_cycles * cycle_s / self.commands.max(1) as f64 / sample.as_secs_f64()
+                - 1e-9)
+                .ceil()
+                .max(1.0);
+        SimTime::from_nanos(per as u64 * ts)
+    }
+
     /// Every problem, naming its field (`sample_s`: the controller's sample time).
     pub fn validate(&self, sample_s: f64) -> Vec<FieldError> {
         let mut errs = Vec::new();
@@ -245,16 +268,23 @@ impl CompensationConfig {
             );
         }
         let ratio = self.spacing_s / sample_s;
-        if !(self.spacing_s.is_finite() && self.spacing_s > 0.0)
-            || (ratio - ratio.round()).abs() > 1e-9
-            || ratio.round() < 1.0
+        if self.spacing_s != 0.0
+            && (!(self.spacing_s.is_finite() && self.spacing_s > 0.0)
+                || (ratio - ratio.round()).abs() > 1e-9
+                || ratio.round() < 1.0)
         {
             err(
                 "spacing_s",
                 format!(
-                    "must be a positive multiple of the sample time {sample_s} s, got {}",
+                    "must be 0 (automatic) or a positive multiple of the sample time {sample_s} s, got {}",
                     self.spacing_s
                 ),
+            );
+        }
+        if !(self.coverage_cycles.is_finite() && self.coverage_cycles > 0.0) {
+            err(
+                "coverage_cycles",
+                format!("must be finite and > 0, got {}", self.coverage_cycles),
             );
         }
         let o = &self.observer;
@@ -348,6 +378,12 @@ mod tests {
             );
         }
         assert!(CompensationConfig::default().validate(0.005).is_empty());
+        // Automatic spacing: 19 commands over 2.5 cycles of 2.4 s is 0.3158 s → 0.32 s.
+        let auto = CompensationConfig::default();
+        assert_eq!(
+            auto.spacing(SimTime::from_millis(5), 2.4),
+            SimTime::from_millis(320)
+        );
         let t: CompensationConfig =
             toml::from_str("mode = \"predictive\"\ncommands = 40\nspacing_s = 0.1").unwrap();
         assert_eq!(t.mode, CompensationMode::Predictive);

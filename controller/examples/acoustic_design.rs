@@ -27,7 +27,9 @@
 use clap::Parser;
 use murmur_common::actuators::ActuatorConfig;
 use murmur_common::config::{PerformanceConfig, Scenario, VehicleConfig};
-use murmur_common::controller_model::{ControllerModelConfig, ObserverConfig};
+use murmur_common::controller_model::{
+    CompensationConfig, CompensationMode, ControllerModelConfig, ObserverConfig,
+};
 use murmur_common::environment::{CurrentConfig, GaussMarkovConfig};
 use murmur_common::feasibility::{check_funnel, FeasibilityInput, LoopTiming};
 use murmur_common::funnel::Funnel;
@@ -370,17 +372,28 @@ fn run(a: &Args) -> Result<Outcome, String> {
         enabled: !a.no_observer,
         ..ObserverConfig::default()
     };
-    let predictor =
-        Predictor::new(&model_params, model_act, ts, step, observer).map_err(|e| e.to_string())?;
-    let spacing = if a.spacing_s > 0.0 {
-        ns(a.spacing_s)
-    } else {
-        let per = (a.coverage * timing.cycle_s() / a.commands as f64 / ts.as_secs_f64()).ceil();
-        SimTime::from_nanos((per.max(1.0) as u64) * ts.as_nanos())
+    let predictor = Predictor::new(&model_params, model_act, ts, step, observer.clone())
+        .map_err(|e| e.to_string())?;
+    let compensation = CompensationConfig {
+        mode: CompensationMode::Predictive,
+        commands: a.commands,
+        spacing_s: a.spacing_s,
+        coverage_cycles: a.coverage,
+        clip_to_authority: true,
+        observer,
     };
-    let planner = PacketPlanner::new(a.commands, spacing, ts, true)
-        .map_err(|e| e.to_string())?
-        .with_adaptation_freeze(a.freeze);
+    if let Some(e) = compensation.validate(ts.as_secs_f64()).first() {
+        return Err(e.to_string());
+    }
+    let spacing = compensation.spacing(ts, timing.cycle_s());
+    let planner = PacketPlanner::new(
+        compensation.commands,
+        spacing,
+        ts,
+        compensation.clip_to_authority,
+    )
+    .map_err(|e| e.to_string())?
+    .with_adaptation_freeze(a.freeze);
     let default = Actuation {
         tau_x_n: if a.default_thrust_n < 0.0 {
             -model_params.x_uu * a.speed_m_s * a.speed_m_s
@@ -677,40 +690,72 @@ fn frontier(a: &Args, lo: f64, hi: f64) -> f64 {
 fn feasibility(a: &Args) {
     let s = scenario(a);
     let packet_bytes = CommandPacket::bytes_for(a.commands);
-    let timing = LoopTiming::whoi_psk5000(a.range_m, SensorReport::PAYLOAD_BYTES, packet_bytes);
+    let timing = LoopTiming {
+        bitrate_bps: a.bitrate_bps,
+        ..LoopTiming::whoi_psk5000(a.range_m, SensorReport::PAYLOAD_BYTES, packet_bytes)
+    };
     let funnel = Funnel::new(&s.controller.performance);
     let v = a.speed_m_s;
+    // Coasting: the reference turns at V²/R while the vehicle goes straight, and the trim
+    // thrust keeps its speed (along-track deceleration ≈ 0).
     let input = FeasibilityInput {
-        s0: Vector3::new(a.s0[0], a.s0[1], a.s0[2]),
+        s0: Vector3::new(a.s0[0], a.s0[1], a.s0[2]).abs(),
         s0_dot: Vector3::zeros(),
-        coast_accel: Vector3::repeat(v * v / a.radius_m)
-            + Vector3::new(1.62 * v * v / 31.4, 0.0, 0.0),
-        spare_speed_m_s: 1.55 - (v * v + a.descent_m_s * a.descent_m_s).sqrt(),
-        first_command_s: timing.command_offset_s(),
+        coast_accel: Vector3::repeat(v * v / a.radius_m),
+        spare_speed_m_s: 1.57 - (v * v + a.descent_m_s * a.descent_m_s).sqrt(),
+        first_command_s: if a.preload {
+            0.0
+        } else {
+            timing.command_offset_s()
+        },
         unmodelled_velocity_m_s: 0.0,
         unmodelled_accel_m_s2: 0.0,
         prediction_horizon_s: timing.prediction_horizon_s(0),
         margin: 0.5,
     };
-    let f = check_funnel(&funnel, &input);
+    let show = |label: &str, f: &murmur_common::feasibility::Feasibility| {
+        println!(
+            "  {label}: {} (margins m: R1 [{:.2} {:.2} {:.2}] R2 [{:.2} {:.2} {:.2}] R3 [{:.2} {:.2} {:.2}])",
+            if f.ok() { "ok".to_string() } else { f.warnings.join("; ") },
+            f.start_margin_m[0], f.start_margin_m[1], f.start_margin_m[2],
+            f.shrink_margin_m[0], f.shrink_margin_m[1], f.shrink_margin_m[2],
+            f.steady_margin_m[0], f.steady_margin_m[1], f.steady_margin_m[2],
+        )
+    };
     println!(
-        "timing at {:.0} m: cycle {:.2} s, sensor arrives {:.3} s, first command {:.3} s, T_p {:.2} s; feasibility (matched): {}",
+        "timing at {:.0} m, {:.0} bps: cycle {:.2} s, sensor arrives {:.3} s, first command {:.3} s, T_p {:.2} s",
         a.range_m,
+        a.bitrate_bps,
         timing.cycle_s(),
         timing.sensor_arrival_s(),
         timing.command_offset_s(),
         timing.prediction_horizon_s(0),
-        if f.ok() { "ok".to_string() } else { f.warnings.join("; ") }
     );
+    show("this funnel, matched model", &check_funnel(&funnel, &input));
+    show(
+        "this funnel, a 0.2 m/s current left unobserved",
+        &check_funnel(
+            &funnel,
+            &FeasibilityInput {
+                unmodelled_velocity_m_s: 0.2,
+                ..input
+            },
+        ),
+    );
+    // The paper's Section 4: s(0) = [15, 5, 5] m from rest on a 4.92 m/s helix.
     let paper = Funnel::new(&PerformanceConfig::paper());
-    let f = check_funnel(&paper, &input);
-    println!(
-        "  the paper's funnel on the same mission: {}",
-        if f.ok() {
-            "ok".to_string()
-        } else {
-            f.warnings.join("; ")
-        }
+    show(
+        "the paper's funnel and start, same link",
+        &check_funnel(
+            &paper,
+            &FeasibilityInput {
+                s0: Vector3::new(15.0, 5.0, 5.0),
+                s0_dot: Vector3::new(0.0, 4.5, 2.0),
+                coast_accel: Vector3::repeat(30.0 * 0.15 * 0.15),
+                spare_speed_m_s: 1.57 - 4.92,
+                ..input
+            },
+        ),
     );
 }
 

@@ -8,7 +8,12 @@
 //! - [`law`]: the DSC filters (8), the auxiliary stabilising signals (18), B = Mχ̇ and the
 //!   control (17);
 //! - [`rbf`]: the RBF networks (14) and the adaptive laws (19)-(20);
-//! - [`trigger`]: the event-triggering rules (15)-(16) and the held control.
+//! - [`trigger`]: the event-triggering rules (15)-(16) and the held control;
+//! - [`predictor`], [`ppc`], [`compensated`] (issue 8): the controller's own model of the
+//!   vehicle with a residual observer, packetised predictive control, and the
+//!   delay-compensated controller that feeds the law a predicted state and sends timed
+//!   packets of commands (design study: `examples/acoustic_design.rs`,
+//!   `docs/acoustic-design.md`).
 //!
 //! [`EventTriggeredController`] composes the law and the trigger. It knows the inertia M of
 //! the vehicle and nothing else about the plant (Assumption 1).

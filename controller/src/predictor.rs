@@ -43,6 +43,30 @@
 //! drifting sway/heave velocity and its drag; a body force covers buoyancy, drag and lift
 //! mismatch. Why not the adaptive networks' own estimate Ŵᵀ Ω: they learn the law's lumped
 //! F along the *predicted* trajectory, i.e. the controller's model, not the plant.
+//!
+//! ```
+//! use murmur_common::actuators::ActuatorConfig;
+//! use murmur_common::controller_model::ObserverConfig;
+//! use murmur_common::params::VehicleParams;
+//! use murmur_common::{Actuation, SimTime, VehicleState};
+//! use murmur_controller::predictor::{PredictedState, Predictor};
+//! use murmur_plant::{actuators::ActuatorModel, current::CurrentModel, vehicle::VehicleSim, Dynamics};
+//!
+//! let p = VehicleParams::prestero();
+//! let act = ActuatorModel::new(&ActuatorConfig::remus100()).unwrap();
+//! let (ts, h) = (SimTime::from_millis(5), SimTime::from_millis(1));
+//! let mut x0 = VehicleState::rest();
+//! x0.varpi[0] = 1.2;
+//! let mut plant = VehicleSim::new(Dynamics::new(&p).unwrap(), x0, h, act, CurrentModel::still()).unwrap();
+//! let taus = vec![Actuation { tau_x_n: 2.5, tau_m_nm: 0.3, tau_n_nm: -0.5 }; 200];
+//! for (k, tau) in taus.iter().enumerate() {
+//!     plant.advance_sample(SimTime::from_millis(5 * (k as u64 + 1)), tau).unwrap();
+//! }
+//! // One second ahead with the same commands: the matched model is the plant, bit for bit.
+//! let pred = Predictor::new(&p, act, ts, h, ObserverConfig::default()).unwrap();
+//! let start = PredictedState { t: SimTime::ZERO, x: x0, positions: Default::default() };
+//! assert_eq!(pred.predict(&start, &taus).unwrap().x, *plant.state());
+//! ```
 
 use murmur_common::controller_model::ObserverConfig;
 use murmur_common::math::wrap_pi;

@@ -23,6 +23,11 @@
 //! [`ForceModel`] switches terms off, for the energy tests of the rigid-body and drag
 //! terms.
 //!
+//! Issue 8 adds, all off by default so the paper run is unchanged bit for bit:
+//! [`actuators`] (propeller and fins with their limits: τ becomes fin angles and rpm),
+//! [`current`] (an ocean current acting through the relative velocity), [`vehicle`]
+//! ([`PlantSim`] with both) and [`playback`] (the buffer that applies timed commands).
+//!
 //! ## Model notes
 //! - Hydrostatics are derived from r_g × f_g + r_b × f_b with f_g = R1ᵀ[0, 0, W] and
 //!   f_b = R1ᵀ[0, 0, −B] (NED); Prestero's printed roll moment has the opposite sign on its

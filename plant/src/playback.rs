@@ -17,6 +17,22 @@
 //!
 //! It also keeps what the sensor report tells the controller: the packet playing at the
 //! sample time and the receipt mask of the last 32 packets.
+//!
+//! ```
+//! use murmur_common::packet::CommandPacket;
+//! use murmur_common::{Actuation, SimTime};
+//! use murmur_plant::playback::Playback;
+//!
+//! let ms = SimTime::from_millis;
+//! let tau = |x| Actuation { tau_x_n: x, ..Actuation::default() };
+//! let mut pb = Playback::new(tau(2.33));
+//! // Sent at 1.2 s, arrives at 2.2763 s, first of 19 commands due at 2.28 s, every 0.32 s.
+//! let packet = CommandPacket { seq: 0, t_sent: ms(1200), t_first: ms(2280), spacing: ms(320), taus: (0..19).map(|j| tau(j as f64)).collect() };
+//! pb.deliver(SimTime::from_nanos(2_276_266_667), packet);
+//! assert_eq!(pb.at(ms(2275)).tau, tau(2.33)); // the default until the first command is due
+//! assert_eq!(pb.at(ms(2280)).command, Some(0));
+//! assert_eq!(pb.at(ms(2600)).command, Some(1));
+//! ```
 
 use murmur_common::packet::CommandPacket;
 use murmur_common::state::Actuation;
