@@ -25,8 +25,10 @@
 //!
 //! with C of eq. (2) (rigid-body Coriolis, drag, lift and Munk moment, added-mass cross
 //! terms) evaluated at ν_r. The variation b is held over a sample (its jump between samples
-//! changes ν_r, not ν). With v_c = 0 the plant uses [`crate::Dynamics::derivative`] itself,
-//! so still water is today's model bit for bit.
+//! changes ν_r, not ν). [`derivative_in_current`] with v_c = 0 equals
+//! [`crate::Dynamics::derivative`] to rounding; a plant in still water with ideal actuators
+//! ([`crate::vehicle::VehicleSim`]) calls [`crate::Dynamics::derivative`] itself, so the
+//! paper run is today's model bit for bit.
 
 use crate::dynamics::{Dynamics, StateDerivative};
 use murmur_common::environment::CurrentConfig;
@@ -165,7 +167,7 @@ mod tests {
     }
 
     #[test]
-    fn zero_current_is_todays_derivative() {
+    fn zero_current_is_todays_derivative_to_rounding() {
         let d = Dynamics::new(&VehicleParams::prestero()).unwrap();
         let x = state();
         let tau = Actuation {
