@@ -9,14 +9,19 @@
 //! the `net` feature, the nodes' Zenoh layer (`net`) and their opt-in telemetry
 //! (`telemetry`).
 
+pub mod actuators;
 pub mod channel;
 pub mod config;
+pub mod controller_model;
 pub mod cosim;
+pub mod environment;
+pub mod feasibility;
 pub mod funnel;
 pub mod keys;
 pub mod math;
 #[cfg(feature = "net")]
 pub mod net;
+pub mod packet;
 pub mod params;
 pub mod reference;
 pub mod report;
