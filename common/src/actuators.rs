@@ -47,6 +47,11 @@ pub struct ActuatorConfig {
 }
 
 impl ActuatorConfig {
+    /// True for the default, `enabled = false` with default settings (the paper).
+    pub fn is_off(&self) -> bool {
+        *self == Self::default()
+    }
+
     /// The REMUS 100 as `remus100-prestero.md` describes it: Prestero's propeller limited to
     /// 1525 rpm (with its roll torque), ±20° fins, fin side forces on, no rate limits.
     pub fn remus100() -> Self {

@@ -8,9 +8,9 @@
 //! model). Set `set = "prestero"` while the plant runs `prestero-alternative` to study
 //! model mismatch.
 //!
-//! **The compensation** selects between the paper's loop (`mode = "off"`: the law is fed the
+//! **The compensation** selects between the paper's loop (`kind = "none"`: the law is fed the
 //! last state received and its commands apply on arrival) and packetised predictive control
-//! (`mode = "predictive"`: the law is fed the state predicted for the time its commands take
+//! (`kind = "predictor"`: the law is fed the state predicted for the time its commands take
 //! effect, and each packet carries H commands spaced Δ apart), with the residual observer's
 //! settings (`murmur_controller::predictor` documents its equations).
 
@@ -37,21 +37,20 @@ pub struct ControllerModelConfig {
 }
 
 impl ControllerModelConfig {
+    /// True for the default: the controller's model is the plant.
+    pub fn is_default(&self) -> bool {
+        *self == Self::default()
+    }
+
     /// The controller's parameters, given the plant's `[vehicle]` table. Errors name
     /// `controller.model.overrides.<name>`.
     pub fn params(&self, plant: &VehicleConfig) -> Result<VehicleParams, FieldError> {
         let cfg = match self.set {
-            Some(set) => VehicleConfig {
-                set,
-                overrides: self.overrides.clone(),
-            },
+            Some(set) => VehicleConfig::with_set(set, self.overrides.clone()),
             None => {
                 let mut overrides = plant.overrides.clone();
                 overrides.extend(self.overrides.iter().map(|(k, v)| (k.clone(), *v)));
-                VehicleConfig {
-                    set: plant.set,
-                    overrides,
-                }
+                VehicleConfig::with_set(plant.set, overrides)
             }
         };
         cfg.params().map_err(|e| FieldError {
@@ -95,12 +94,14 @@ impl ControllerModelConfig {
 
 /// How the controller deals with the loop's delay.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "kebab-case")]
 pub enum CompensationMode {
-    /// The paper's loop: the law is fed the last state received, commands apply on arrival.
+    /// `"none"`: the paper's loop: the law is fed the last state received, commands apply
+    /// on arrival.
     #[default]
+    #[serde(rename = "none")]
     Off,
-    /// Packetised predictive control on the predicted state.
+    /// `"predictor"`: packetised predictive control on the predicted state.
+    #[serde(rename = "predictor")]
     Predictive,
 }
 
@@ -108,8 +109,8 @@ pub enum CompensationMode {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CompensationConfig {
-    /// Off (the paper) or predictive.
-    #[serde(default)]
+    /// `kind`: `"none"` (the paper) or `"predictor"`.
+    #[serde(default, rename = "kind")]
     pub mode: CompensationMode,
     /// H, commands per packet (≥ 1; bounded by the modem payload,
     /// `crate::packet::CommandPacket::max_commands`).
@@ -131,6 +132,12 @@ pub struct CompensationConfig {
     /// The residual observer.
     #[serde(default)]
     pub observer: ObserverConfig,
+    /// τX the vehicle applies before the first packet plays, N; absent (default): the trim
+    /// thrust −X_u|u| V² at the reference's speed V, with the controller's model (both
+    /// sides compute it from the scenario, so the controller's mirror of the vehicle's
+    /// playback agrees).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub default_thrust_n: Option<f64>,
 }
 
 fn default_commands() -> usize {
@@ -152,6 +159,7 @@ impl Default for CompensationConfig {
             coverage_cycles: default_coverage(),
             clip_to_authority: true,
             observer: ObserverConfig::default(),
+            default_thrust_n: None,
         }
     }
 }
@@ -237,6 +245,11 @@ impl Default for ObserverConfig {
 }
 
 impl CompensationConfig {
+    /// True for the default (`kind = "none"` with default settings).
+    pub fn is_default(&self) -> bool {
+        *self == Self::default()
+    }
+
     /// Δ for sample time `sample` and a TDMA cycle of `cycle_s`: `spacing_s` if set, else
     /// the smallest multiple of `sample` with H Δ ≥ `coverage_cycles` · cycle.
     pub fn spacing(&self, sample: SimTime, cycle_s: f64) -> SimTime {
@@ -332,6 +345,7 @@ mod tests {
         let plant = VehicleConfig {
             set: ParamSet::PresteroAlternative,
             overrides: [("k_pp".to_string(), -0.5)].into_iter().collect(),
+            ..VehicleConfig::default()
         };
         let m = ControllerModelConfig::default();
         assert_eq!(m.params(&plant).unwrap(), plant.params().unwrap());
@@ -344,6 +358,7 @@ mod tests {
         let plant = VehicleConfig {
             set: ParamSet::PresteroAlternative,
             overrides: [("k_pp".to_string(), -0.5)].into_iter().collect(),
+            ..VehicleConfig::default()
         };
         let m: ControllerModelConfig = toml::from_str("set = \"prestero\"").unwrap();
         assert_eq!(m.params(&plant).unwrap(), VehicleParams::prestero());
@@ -385,7 +400,7 @@ mod tests {
             SimTime::from_millis(320)
         );
         let t: CompensationConfig =
-            toml::from_str("mode = \"predictive\"\ncommands = 40\nspacing_s = 0.1").unwrap();
+            toml::from_str("kind = \"predictor\"\ncommands = 40\nspacing_s = 0.1").unwrap();
         assert_eq!(t.mode, CompensationMode::Predictive);
         assert!(t.validate(0.005).is_empty());
     }

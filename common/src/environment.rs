@@ -27,6 +27,11 @@ pub struct EnvironmentConfig {
 }
 
 impl EnvironmentConfig {
+    /// True for still water (the default, the paper).
+    pub fn is_default(&self) -> bool {
+        *self == Self::default()
+    }
+
     /// Every problem, each naming its field under `prefix` (e.g. `environment`).
     pub fn validate(&self, prefix: &str) -> Vec<FieldError> {
         self.current.validate(&format!("{prefix}.current"))

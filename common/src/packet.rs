@@ -115,8 +115,11 @@ pub struct SensorReport {
 }
 
 impl SensorReport {
-    /// Modelled payload: 113 + 4 + 4 + 12 = 133 bytes.
-    pub const PAYLOAD_BYTES: usize = 113 + 4 + 4 + 12;
+    /// What a report adds to a sensor sample: packet playing (4), receipt mask (4), actuator
+    /// positions (3 × 4) = 20 bytes.
+    pub const EXTRA_BYTES: usize = 4 + 4 + 12;
+    /// Modelled payload with an f64 sample: 113 + 20 = 133 bytes.
+    pub const PAYLOAD_BYTES: usize = 113 + Self::EXTRA_BYTES;
 
     /// True if packet `seq` had been received by the sample time (as far as the 32-packet
     /// mask reaches; older packets count as received).

@@ -73,4 +73,53 @@ pub struct SideReport {
     /// scenario is refused.
     #[serde(default)]
     pub scenario_hash: Option<u64>,
+    /// What the actuators did (plant, with `[vehicle.actuators]` on or the playback buffer).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub actuators: Option<ActuatorSummary>,
+    /// What the predictor did (controller, `kind = "predictor"`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub compensation: Option<CompensationSummary>,
+}
+
+/// `summary.json` `actuators`: what the vehicle's actuators achieved.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ActuatorSummary {
+    /// Per axis [τX, τM, τN], the fraction of samples in which the command saturated.
+    pub saturated_fraction: [f64; 3],
+    /// Per axis, the peak |τ| the propeller and fins achieved, N and N m.
+    pub peak_tau_achieved: [f64; 3],
+    /// Playback buffer: commands whose time had passed when their packet arrived.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub late_commands: Option<u64>,
+    /// Playback buffer: samples that held a sequence's last command past its end.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub samples_beyond_sequence: Option<u64>,
+    /// Playback buffer: packets that arrived.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub packets_arrived: Option<u64>,
+}
+
+/// `summary.json` `compensation`: what the predictive controller did.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CompensationSummary {
+    /// `predictor`.
+    pub kind: String,
+    /// H, commands per packet.
+    pub commands: usize,
+    /// Δ, the spacing of the commands, s.
+    pub spacing_s: f64,
+    /// Packets planned and sent.
+    pub packets_sent: u64,
+    /// Actuator slots in which no packet was sent (the trigger rule held it back).
+    pub slots_skipped: u64,
+    /// Plans that failed (no packet sent; the vehicle played on).
+    pub plan_failures: u64,
+    /// Reports the observer used.
+    pub reports_used: u64,
+    /// Mean position residual of the observer's prediction against each new report, m.
+    pub mean_residual_m: Option<f64>,
+    /// Times the law's states were taken from an older instant.
+    pub law_resyncs: u64,
+    /// The observer's final estimate: current [north, east, down] m/s.
+    pub current_estimate_ned_m_s: [f64; 3],
 }

@@ -19,7 +19,7 @@ use crate::channel::Outcome;
 use crate::keys::Role;
 use crate::net::{NetError, Node};
 use crate::trace::LinkEvent;
-use crate::wire::{self, LinkMessage, Telemetry, WireMessage};
+use crate::wire::{self, LinkPayload, Telemetry, WireMessage};
 use std::time::{Duration, Instant};
 use zenoh::Wait;
 
@@ -53,7 +53,7 @@ where
 {
     /// The publisher of `node`'s telemetry if `enabled` (the node's `--telemetry`), else
     /// `None`.
-    pub fn open<T: LinkMessage, U: LinkMessage>(
+    pub fn open<T: LinkPayload, U: LinkPayload>(
         enabled: bool,
         node: &Node<T, U>,
     ) -> Result<Option<Self>, NetError> {

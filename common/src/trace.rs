@@ -328,6 +328,12 @@ pub struct Summary {
     /// Traffic on the two links (`links.sensor`, `links.actuator`).
     #[serde(default)]
     pub links: Option<LinksSummary>,
+    /// What the actuators achieved (absent in the paper's case: ideal actuators).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub actuators: Option<crate::report::ActuatorSummary>,
+    /// What the predictor did (absent with `kind = "none"`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub compensation: Option<crate::report::CompensationSummary>,
 }
 
 /// One link's traffic over a run, as measured by its channel model.
@@ -484,6 +490,8 @@ impl SummaryBuilder {
             simulated_s: simulated.as_secs_f64(),
             trigger: self.trigger.clone(),
             links: None,
+            actuators: None,
+            compensation: None,
         }
     }
 }

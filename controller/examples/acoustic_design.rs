@@ -262,10 +262,7 @@ fn scenario(a: &Args) -> Scenario {
         let (k, v) = kv.split_once('=')?;
         Some((k.to_string(), v.parse().ok()?))
     }));
-    s.vehicle = VehicleConfig {
-        set: parse_set(&a.plant_set),
-        overrides,
-    };
+    s.vehicle = VehicleConfig::with_set(parse_set(&a.plant_set), overrides);
     s.reference = Reference::Helix {
         radius_m: a.radius_m,
         rate_rad_s: a.speed_m_s / a.radius_m,
@@ -381,6 +378,7 @@ fn run(a: &Args) -> Result<Outcome, String> {
         coverage_cycles: a.coverage,
         clip_to_authority: true,
         observer,
+        default_thrust_n: None,
     };
     if let Some(e) = compensation.validate(ts.as_secs_f64()).first() {
         return Err(e.to_string());

@@ -5,8 +5,10 @@
 //!
 //! **On a sensor report** ([`PredictiveController::on_sensor`]) x_m(t_m), newer than the
 //! last one used:
-//! 1. every packet sent whose first command is due by t_m is marked received or lost from
-//!    the report's receipt mask;
+//! 1. every packet sent whose first command was due before t_m is marked received or lost
+//!    from the report's receipt mask (the vehicle builds a report sampled at t_m from the
+//!    packets taken by the previous sample, i.e. those that arrived by t_m − T_s; a packet
+//!    due before t_m is due by then, and it arrives before it is due or is late);
 //! 2. the commands the vehicle applied since the previous report are rebuilt by a mirror of
 //!    its playback buffer ([`murmur_plant::playback::Playback`], fed the packets known to
 //!    have arrived, at their first application times), and the residual observer updates
@@ -129,7 +131,7 @@ impl PredictiveController {
             return Ok(());
         }
         for (p, fate) in &mut self.sent {
-            if *fate == PacketFate::Unknown && p.t_first <= report.t_sample {
+            if *fate == PacketFate::Unknown && p.t_first < report.t_sample {
                 *fate = if report.received(p.seq) {
                     PacketFate::Received
                 } else {

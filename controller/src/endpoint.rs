@@ -7,6 +7,7 @@
 //! to t. Before the first sample arrives (a delayed sensor link) it has nothing to act
 //! on and sends nothing.
 
+use crate::networked::{PredictiveSetupError, PredictiveSide};
 use crate::{ControlError, EventTriggeredController};
 use murmur_common::channel::{AcousticLink, ChannelError, Fate, LinkReport, Outcome, TxReport};
 use murmur_common::config::{LinkId, Scenario};
@@ -16,7 +17,7 @@ use murmur_common::state::{Actuation, VehicleState};
 use murmur_common::time::SimTime;
 use murmur_common::trace::ControllerRow;
 use murmur_common::trace::RunStatus;
-use murmur_common::wire::{ActuatorCommand, SensorSample};
+use murmur_common::wire::{ActuatorCommand, Downlink, PacketMsg, Uplink};
 use std::collections::BTreeMap;
 
 /// Why the controller endpoint could not be built.
@@ -31,6 +32,9 @@ pub enum EndpointError {
     /// The channel model could not be built.
     #[error("actuator link: {0}")]
     Channel(#[from] ChannelError),
+    /// The predictor could not be built.
+    #[error(transparent)]
+    Predictive(#[from] PredictiveSetupError),
 }
 
 /// How the controller side stopped.
@@ -58,6 +62,10 @@ pub struct ControllerProgress {
 #[derive(Debug)]
 pub struct ControllerEndpoint {
     ctl: EventTriggeredController,
+    /// `kind = "predictor"`: the predictive side, which then does the work.
+    predictive: Option<Box<PredictiveSide>>,
+    /// Deliveries of the wrong kind for the mode, dropped.
+    misfits: u64,
     sample: SimTime,
     samples: u64,
     downlink: AcousticLink,
@@ -68,7 +76,7 @@ pub struct ControllerEndpoint {
     rows: Vec<ControllerRow>,
     /// Commands offered to the link whose fate is not yet decided, by sequence number
     /// (to publish on delivery).
-    pending: BTreeMap<u64, ActuatorCommand>,
+    pending: BTreeMap<u64, Downlink>,
     /// Commands offered so far (the next sequence number).
     offered: u64,
     /// Every decided outcome of the downlink, in decision order.
@@ -80,11 +88,17 @@ impl ControllerEndpoint {
     /// Build the controller side of a validated scenario.
     pub fn new(s: &Scenario) -> Result<Self, EndpointError> {
         let ctl = EventTriggeredController::from_scenario(s)?;
+        let predictive = match s.is_predictive() {
+            true => Some(Box::new(PredictiveSide::new(s)?)),
+            false => None,
+        };
         let downlink = s
             .link_model(LinkId::Actuator)
             .map_err(|e| EndpointError::Scenario(e.to_string()))?;
         Ok(Self {
             ctl,
+            predictive,
+            misfits: 0,
             sample: s.time.sample(),
             samples: s.time.samples(),
             downlink,
@@ -115,13 +129,22 @@ impl ControllerEndpoint {
         self.downlink.tx_report(until)
     }
 
-    /// A sensor sample the sensor link delivered (in any order).
-    pub fn deliver(&mut self, d: Delivery<SensorSample>) {
-        self.inbox.push(Delivery {
-            arrive: d.arrive,
-            seq: d.seq,
-            msg: d.msg.state(),
-        });
+    /// A sensor sample or report the sensor link delivered (in any order). One of the
+    /// wrong kind for the mode is counted and dropped.
+    pub fn deliver(&mut self, d: Delivery<Uplink>) {
+        match (&mut self.predictive, d.msg) {
+            (None, Uplink::Sample(m)) => self.inbox.push(Delivery {
+                arrive: d.arrive,
+                seq: d.seq,
+                msg: m.state(),
+            }),
+            (Some(p), Uplink::Report(r)) => p.deliver(Delivery {
+                arrive: d.arrive,
+                seq: d.seq,
+                msg: r.report(),
+            }),
+            _ => self.misfits += 1,
+        }
     }
 
     fn t(&self, k: u64) -> SimTime {
@@ -134,7 +157,7 @@ impl ControllerEndpoint {
     pub fn advance(
         &mut self,
         sensor_known_before: SimTime,
-        out: &mut Vec<Delivery<ActuatorCommand>>,
+        out: &mut Vec<Delivery<Downlink>>,
     ) -> ControllerProgress {
         // Deliveries decided since the last call (on an ALOHA pair, by the peer's report).
         if let Some(k) = self.next.checked_sub(1) {
@@ -168,7 +191,11 @@ impl ControllerEndpoint {
         }
     }
 
-    fn sample_at(&mut self, t: SimTime, out: &mut Vec<Delivery<ActuatorCommand>>) {
+    fn sample_at(&mut self, t: SimTime, out: &mut Vec<Delivery<Downlink>>) {
+        if self.predictive.is_some() {
+            self.predictive_sample(t, out);
+            return;
+        }
         if let Some((_, x)) = self.inbox.take_latest(t) {
             self.latest = Some(x);
         }
@@ -197,7 +224,7 @@ impl ControllerEndpoint {
                         let seq = self.offered;
                         self.offered += 1;
                         let cmd = ActuatorCommand::new(seq, t, &Actuation::from_vector(&tau));
-                        self.pending.insert(seq, cmd);
+                        self.pending.insert(seq, Downlink::Command(cmd));
                         if let Err(e) = self.downlink.offer(t, seq, self.payload_bytes) {
                             self.stop = Some(ControllerStop::Failed(format!("actuator link: {e}")));
                             return;
@@ -215,9 +242,38 @@ impl ControllerEndpoint {
         self.next += 1;
     }
 
+    /// One sample with the predictive side (module docs).
+    fn predictive_sample(&mut self, t: SimTime, out: &mut Vec<Delivery<Downlink>>) {
+        let Some(p) = self.predictive.as_mut() else {
+            return;
+        };
+        let step = p.step(t);
+        let mut row = ControllerRow {
+            t_s: t.as_secs_f64(),
+            tau_check_x: step.tau_expected.tau_x_n,
+            tau_check_m: step.tau_expected.tau_m_nm,
+            tau_check_n: step.tau_expected.tau_n_nm,
+            ..ControllerRow::default()
+        };
+        if let Some(packet) = step.packet {
+            row.event = 1;
+            let seq = packet.seq;
+            self.offered = self.offered.max(seq + 1);
+            self.pending
+                .insert(seq, Downlink::Packet(PacketMsg::from_packet(&packet)));
+            if let Err(e) = self.downlink.offer(t, seq, self.payload_bytes) {
+                self.stop = Some(ControllerStop::Failed(format!("actuator link: {e}")));
+                return;
+            }
+        }
+        self.take_outcomes(t, out);
+        self.rows.push(row);
+        self.next += 1;
+    }
+
     /// Hands out the downlink's outcomes decided by `t`: logs each, and pushes the
     /// deliveries into `out`.
-    fn take_outcomes(&mut self, t: SimTime, out: &mut Vec<Delivery<ActuatorCommand>>) {
+    fn take_outcomes(&mut self, t: SimTime, out: &mut Vec<Delivery<Downlink>>) {
         for o in self.downlink.advance(t) {
             self.link_log.push(o);
             let cmd = self.pending.remove(&o.id);
@@ -233,11 +289,7 @@ impl ControllerEndpoint {
 
     /// The plant stopped early after `plant_samples` samples: process the samples it
     /// simulated (every sensor message they can use has been delivered), then stop.
-    pub fn finish_after_plant(
-        &mut self,
-        plant_samples: u64,
-        out: &mut Vec<Delivery<ActuatorCommand>>,
-    ) {
+    pub fn finish_after_plant(&mut self, plant_samples: u64, out: &mut Vec<Delivery<Downlink>>) {
         while self.stop.is_none() && self.next < plant_samples.min(self.samples) {
             let t = self.t(self.next);
             self.sample_at(t, out);
@@ -272,7 +324,7 @@ impl ControllerEndpoint {
     /// queued becomes unsent, and the deliveries decided only now (on an ALOHA pair, those
     /// that waited for the peer's last transmissions; they arrive after the end) are
     /// pushed into `out`, so that a node can still publish them.
-    pub fn close_link(&mut self, duration: SimTime, out: &mut Vec<Delivery<ActuatorCommand>>) {
+    pub fn close_link(&mut self, duration: SimTime, out: &mut Vec<Delivery<Downlink>>) {
         let Ok(rest) = self.downlink.finish(duration) else {
             return;
         };
@@ -326,6 +378,8 @@ impl ControllerEndpoint {
             rejects: Default::default(),
             trigger: Some(self.trigger_name()),
             scenario_hash: None,
+            actuators: None,
+            compensation: self.predictive.as_ref().map(|p| p.summary()),
         }
     }
 
@@ -334,13 +388,21 @@ impl ControllerEndpoint {
         self.t(self.rows.len() as u64)
     }
 
-    /// Sensor samples discarded as stale or superseded before use.
+    /// Sensor samples (or reports) discarded as stale or superseded before use, and
+    /// deliveries of the wrong kind.
     pub fn stale_samples(&self) -> u64 {
-        self.inbox.stale()
+        let stale = match &self.predictive {
+            Some(p) => p.stale(),
+            None => self.inbox.stale(),
+        };
+        stale + self.misfits
     }
 
-    /// The trigger rule's name.
+    /// The trigger rule's name (`predictor/<rule>` with `kind = "predictor"`).
     pub fn trigger_name(&self) -> String {
-        self.ctl.trigger().name()
+        match &self.predictive {
+            Some(p) => format!("predictor/{}", p.trigger_name()),
+            None => self.ctl.trigger().name(),
+        }
     }
 }

@@ -21,6 +21,7 @@
 pub mod compensated;
 pub mod endpoint;
 pub mod law;
+pub mod networked;
 pub mod node;
 pub mod ppc;
 pub mod predictor;
@@ -56,9 +57,11 @@ pub struct EventTriggeredController {
 impl EventTriggeredController {
     /// Build from a validated scenario.
     pub fn from_scenario(s: &Scenario) -> Result<Self, ControlError> {
+        // The law's M is the controller's model (`[controller.model]`, by default the plant).
         let params = s
-            .vehicle
-            .params()
+            .controller
+            .model
+            .params(&s.vehicle)
             .map_err(|_| ControlError::SingularMBar2)?;
         let sample = s.time.sample();
         let law = ControlLaw::new(&s.controller, &s.reference, &params, sample)?;

@@ -19,7 +19,7 @@ use murmur_common::report::SideReport;
 use murmur_common::telemetry::TelemetryPublisher;
 use murmur_common::time::SimTime;
 use murmur_common::trace::{ControllerRow, LinkEvent};
-use murmur_common::wire::{ActuatorCommand, FinishReason, SensorSample, SyncMsg};
+use murmur_common::wire::{Downlink, FinishReason, SyncMsg, Uplink};
 use std::path::Path;
 use std::time::Duration;
 
@@ -102,7 +102,7 @@ enum Order {
 #[derive(Debug)]
 pub struct ControllerDriver {
     ctl: ControllerEndpoint,
-    out: Vec<Delivery<ActuatorCommand>>,
+    out: Vec<Delivery<Downlink>>,
     sample_ns: u64,
     /// How long to wait for the plant to leave after the last message.
     linger: Duration,
@@ -138,7 +138,7 @@ impl ControllerDriver {
         SimTime::from_nanos(k.saturating_mul(self.sample_ns))
     }
 
-    fn done(&mut self, until: SimTime, node: &Node<ActuatorCommand, SensorSample>) -> SyncMsg {
+    fn done(&mut self, until: SimTime, node: &Node<Downlink, Uplink>) -> SyncMsg {
         SyncMsg::Done {
             until_ns: until.as_nanos(),
             actuator_published: node.published(),
@@ -146,7 +146,7 @@ impl ControllerDriver {
         }
     }
 
-    fn finish(&self, reason: FinishReason, node: &Node<ActuatorCommand, SensorSample>) -> SyncMsg {
+    fn finish(&self, reason: FinishReason, node: &Node<Downlink, Uplink>) -> SyncMsg {
         SyncMsg::Finish {
             at_ns: self.t(self.ctl.rows().len() as u64).as_nanos(),
             reason,
@@ -162,10 +162,7 @@ impl ControllerDriver {
     }
 
     /// Acts on the order once every sensor frame it announces has been delivered.
-    fn try_order(
-        &mut self,
-        node: &mut Node<ActuatorCommand, SensorSample>,
-    ) -> Result<Step, NetError> {
+    fn try_order(&mut self, node: &mut Node<Downlink, Uplink>) -> Result<Step, NetError> {
         let Some((order, n)) = self.order else {
             return Ok(Step::Wait);
         };
@@ -211,11 +208,11 @@ impl ControllerDriver {
 }
 
 impl net::Driver for ControllerDriver {
-    type Out = ActuatorCommand;
-    type In = SensorSample;
+    type Out = Downlink;
+    type In = Uplink;
     const ROLE: Role = Role::Controller;
 
-    fn start(&mut self, node: &mut Node<ActuatorCommand, SensorSample>) -> Result<Step, NetError> {
+    fn start(&mut self, node: &mut Node<Downlink, Uplink>) -> Result<Step, NetError> {
         self.telemetry = TelemetryPublisher::open(self.telemetry_on, node)?;
         let cp = self.ctl.advance(SimTime::ZERO, &mut self.out);
         node.publish(&mut self.out)?;
@@ -226,12 +223,12 @@ impl net::Driver for ControllerDriver {
 
     fn on_event(
         &mut self,
-        event: Event<SensorSample>,
-        node: &mut Node<ActuatorCommand, SensorSample>,
+        event: Event<Uplink>,
+        node: &mut Node<Downlink, Uplink>,
     ) -> Result<Step, NetError> {
         match event {
             Event::PeerUp => {}
-            Event::Frame(f) => self.ctl.deliver(f.into_delivery()),
+            Event::Frame(f) => self.ctl.deliver(f),
             Event::Sync(SyncMsg::Grant {
                 until_ns,
                 sensor_published,
@@ -263,20 +260,14 @@ impl net::Driver for ControllerDriver {
         self.try_order(node)
     }
 
-    fn after_round(
-        &mut self,
-        _node: &mut Node<ActuatorCommand, SensorSample>,
-    ) -> Result<(), NetError> {
+    fn after_round(&mut self, _node: &mut Node<Downlink, Uplink>) -> Result<(), NetError> {
         if let Some(t) = &mut self.telemetry {
             t.poll(self.ctl.rows(), self.ctl.link_log());
         }
         Ok(())
     }
 
-    fn end_of_run(
-        &mut self,
-        node: &mut Node<ActuatorCommand, SensorSample>,
-    ) -> Result<(), NetError> {
+    fn end_of_run(&mut self, node: &mut Node<Downlink, Uplink>) -> Result<(), NetError> {
         // Deliveries decided only when the link closes (they arrive after the end) still
         // cross Zenoh, so that a tap on the link keys counts every delivered message.
         let span = self.ctl.simulated();

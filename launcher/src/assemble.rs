@@ -91,6 +91,8 @@ pub fn assemble(
         sensor: link(plant, controller, s.links.sensor.label()),
         actuator: link(controller, plant, s.links.actuator.label()),
     });
+    summary.actuators = plant.actuators.clone();
+    summary.compensation = controller.compensation.clone();
     Run {
         trace,
         summary,

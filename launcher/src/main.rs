@@ -217,6 +217,20 @@ fn main() -> ExitCode {
     }
 }
 
+/// The pre-run check of the delay-feasible funnel (rules R1–R3,
+/// `murmur_common::feasibility`): a warning per failed rule and axis, before the run starts.
+fn warn_infeasible(s: &murmur_common::config::Scenario) {
+    let f = s.feasibility();
+    for w in &f.warnings {
+        tracing::warn!(
+            scenario = %s.name,
+            first_command_s = s.first_command_s(),
+            rule = %w,
+            "the funnel may not be holdable over these links"
+        );
+    }
+}
+
 fn run() -> Result<()> {
     tracing_subscriber::fmt()
         .with_env_filter(
@@ -253,6 +267,7 @@ fn run() -> Result<()> {
                 );
             }
             let s = load_with_overrides(&scenario, overrides)?;
+            warn_infeasible(&s);
             let live = live
                 .map(|addr| start_live(addr, &s, realtime.filter(|_| in_process)))
                 .transpose()?;

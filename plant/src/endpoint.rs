@@ -8,22 +8,36 @@
 //! - **B** (needs every command arriving at or before t): apply the newest command that
 //!   has arrived (zero-order hold; τ = 0 before the first), then integrate [t, t + T_s).
 //!
+//! With `controller.compensation.kind = "predictor"` the sensor messages are reports
+//! (the sample plus the packet playing, the receipt mask of the last 32 packets and the
+//! actuator positions, as of the commands taken by the previous sample), and phase B
+//! applies what the [`Playback`] buffer plays at t instead of the newest command. The
+//! vehicle is a [`VehicleSim`]: with `[vehicle.actuators]` on it saturates τ at the fins
+//! and the propeller (counted per axis, with the peak τ achieved), and it flies in the
+//! `[environment]` current; with neither it is exactly the paper's plant.
+//!
 //! The in-process runner and the Zenoh node drive the same struct, so the two give the
 //! same trace.
 
+use crate::actuators::ActuatorModel;
+use crate::current::CurrentModel;
+use crate::playback::Playback;
 use crate::sensor::SensorGate;
-use crate::{Dynamics, PlantError, PlantSim};
+use crate::vehicle::VehicleSim;
+use crate::{Dynamics, PlantError};
 use murmur_common::channel::{AcousticLink, ChannelError, Fate, LinkReport, Outcome, TxReport};
 use murmur_common::config::{Encoding, LinkId, Scenario};
 use murmur_common::cosim::{Delivery, Inbox};
+use murmur_common::environment::CurrentConfig;
 use murmur_common::funnel::{Funnel, Side};
+use murmur_common::packet::SensorReport;
 use murmur_common::reference::Reference;
-use murmur_common::report::{FunnelExit, SideEnd, SideReport};
+use murmur_common::report::{ActuatorSummary, FunnelExit, SideEnd, SideReport};
 use murmur_common::state::Actuation;
 use murmur_common::time::SimTime;
 use murmur_common::trace::PlantRow;
 use murmur_common::trace::RunStatus;
-use murmur_common::wire::{ActuatorCommand, SensorSample};
+use murmur_common::wire::{Downlink, ReportMsg, SensorSample, Uplink};
 use std::collections::BTreeMap;
 
 /// Why the plant endpoint could not be built.
@@ -69,10 +83,27 @@ pub struct PlantProgress {
     pub finished: bool,
 }
 
+/// How commands reach the vehicle.
+#[derive(Debug)]
+enum Commands {
+    /// The paper: the newest command that has arrived, held.
+    Newest(Inbox<Actuation>),
+    /// Timed packets through the playback buffer (`kind = "predictor"`).
+    Playback(Box<Playback>),
+}
+
+/// What the actuators did over the run (`[vehicle.actuators]`).
+#[derive(Debug, Clone, Copy, Default)]
+struct ActuatorStats {
+    samples: u64,
+    saturated: [u64; 3],
+    peak: [f64; 3],
+}
+
 /// The plant side: vehicle, clock, sensor link.
 #[derive(Debug)]
 pub struct PlantEndpoint {
-    sim: PlantSim,
+    sim: VehicleSim,
     funnel: Funnel,
     reference: Reference,
     sample: SimTime,
@@ -83,15 +114,19 @@ pub struct PlantEndpoint {
     encoding: Encoding,
     payload_bytes: usize,
     /// Offered sensor messages whose fate is not yet decided, by sequence number.
-    pending: BTreeMap<u64, SensorSample>,
+    pending: BTreeMap<u64, Uplink>,
     /// Every decided outcome of the uplink, in decision order.
     link_log: Vec<Outcome>,
     /// Next sample index for phase A.
     next_a: u64,
     /// Next sample index for phase B (`next_b < next_a` means B of `next_b` is pending).
     next_b: u64,
-    inbox: Inbox<Actuation>,
+    commands: Commands,
+    /// Count late or mistyped commands here (the wrong kind for the mode).
+    misfits: u64,
     tau: Actuation,
+    actuator_stats: ActuatorStats,
+    actuators_on: bool,
     rows: Vec<PlantRow>,
     stop: Option<PlantStop>,
 }
@@ -103,14 +138,23 @@ impl PlantEndpoint {
             .vehicle
             .params()
             .map_err(|e| EndpointError::Scenario(e.to_string()))?;
-        let sim = PlantSim::new(
+        let actuators = ActuatorModel::new(&s.vehicle.actuators)
+            .map_err(|e| EndpointError::Scenario(e.to_string()))?;
+        let sim = VehicleSim::new(
             Dynamics::new(&params)?,
             s.initial.state(),
             s.time.plant_step(),
+            actuators,
+            CurrentModel::new(&s.environment.current, CurrentConfig::seed(s.seed)),
         )?;
         let uplink = s
             .link_model(LinkId::Sensor)
             .map_err(|e| EndpointError::Scenario(e.to_string()))?;
+        let commands = if s.is_predictive() {
+            Commands::Playback(Box::new(Playback::new(s.default_command())))
+        } else {
+            Commands::Newest(Inbox::default())
+        };
         Ok(Self {
             sim,
             funnel: s.funnel(),
@@ -118,15 +162,18 @@ impl PlantEndpoint {
             sample: s.time.sample(),
             samples: s.time.samples(),
             uplink,
-            gate: SensorGate::new(&s.sensor.trigger),
+            gate: SensorGate::new(&s.sensor.trigger, s.tdma().map(|t| t.cycle())),
             encoding: s.sensor.encoding,
             payload_bytes: s.payload_bytes(LinkId::Sensor),
             pending: BTreeMap::new(),
             link_log: Vec::new(),
             next_a: 0,
             next_b: 0,
-            inbox: Inbox::default(),
+            commands,
+            misfits: 0,
             tau: Actuation::default(),
+            actuator_stats: ActuatorStats::default(),
+            actuators_on: s.vehicle.actuators.enabled,
             rows: Vec::with_capacity(s.time.samples() as usize),
             stop: None,
         })
@@ -147,13 +194,18 @@ impl PlantEndpoint {
         self.uplink.tx_report(until)
     }
 
-    /// A command the actuator link delivered (in any order; duplicates are harmless).
-    pub fn deliver(&mut self, d: Delivery<ActuatorCommand>) {
-        self.inbox.push(Delivery {
-            arrive: d.arrive,
-            seq: d.seq,
-            msg: d.msg.actuation(),
-        });
+    /// A command or packet the actuator link delivered (in any order; duplicates are
+    /// harmless). One of the wrong kind for the scenario's mode is counted and dropped.
+    pub fn deliver(&mut self, d: Delivery<Downlink>) {
+        match (&mut self.commands, d.msg) {
+            (Commands::Newest(inbox), Downlink::Command(c)) => inbox.push(Delivery {
+                arrive: d.arrive,
+                seq: d.seq,
+                msg: c.actuation(),
+            }),
+            (Commands::Playback(pb), Downlink::Packet(p)) => pb.deliver(d.arrive, p.packet()),
+            _ => self.misfits += 1,
+        }
     }
 
     fn t(&self, k: u64) -> SimTime {
@@ -166,7 +218,7 @@ impl PlantEndpoint {
     pub fn advance(
         &mut self,
         actuator_known_before: SimTime,
-        out: &mut Vec<Delivery<SensorSample>>,
+        out: &mut Vec<Delivery<Uplink>>,
     ) -> PlantProgress {
         // Deliveries decided since the last call (on an ALOHA pair, by the peer's report).
         if let Some(k) = self.next_a.checked_sub(1) {
@@ -204,7 +256,7 @@ impl PlantEndpoint {
         }
     }
 
-    fn phase_a(&mut self, k: u64, t: SimTime, out: &mut Vec<Delivery<SensorSample>>) {
+    fn phase_a(&mut self, k: u64, t: SimTime, out: &mut Vec<Delivery<Uplink>>) {
         let x = *self.sim.state();
         let t_s = t.as_secs_f64();
         let r = self.reference.at(t_s);
@@ -246,7 +298,22 @@ impl PlantEndpoint {
         });
         // Sensor sequence numbers are sample indices.
         if self.gate.fires(k, t, &x) {
-            let msg = SensorSample::new(k, t, &x).quantised(self.encoding);
+            let sample = SensorSample::new(k, t, &x).quantised(self.encoding);
+            let msg = match &self.commands {
+                Commands::Newest(_) => Uplink::Sample(sample),
+                Commands::Playback(pb) => {
+                    let p = self.sim.positions();
+                    Uplink::Report(ReportMsg::from_report(&SensorReport {
+                        seq: k,
+                        t_sample: t,
+                        state: sample.state(),
+                        applied_packet: pb.playing(),
+                        received_mask: pb.received_mask(),
+                        newest_received: pb.newest_received(),
+                        positions: [p.delta_s_rad, p.delta_r_rad, p.n_rad_s],
+                    }))
+                }
+            };
             self.pending.insert(k, msg);
             if let Err(e) = self.uplink.offer(t, k, self.payload_bytes) {
                 self.stop = Some(PlantStop::Diverged(format!("sensor link: {e}")));
@@ -259,7 +326,7 @@ impl PlantEndpoint {
 
     /// Hands out the uplink's outcomes decided by `t`: logs each, and pushes the
     /// deliveries into `out`.
-    fn take_outcomes(&mut self, t: SimTime, out: &mut Vec<Delivery<SensorSample>>) {
+    fn take_outcomes(&mut self, t: SimTime, out: &mut Vec<Delivery<Uplink>>) {
         for o in self.uplink.advance(t) {
             self.link_log.push(o);
             let msg = self.pending.remove(&o.id);
@@ -274,17 +341,33 @@ impl PlantEndpoint {
     }
 
     fn phase_b(&mut self, k: u64, t: SimTime) {
-        if let Some((_, tau)) = self.inbox.take_latest(t) {
-            self.tau = tau;
+        match &mut self.commands {
+            Commands::Newest(inbox) => {
+                if let Some((_, tau)) = inbox.take_latest(t) {
+                    self.tau = tau;
+                }
+            }
+            Commands::Playback(pb) => self.tau = pb.at(t).tau,
         }
         if let Some(row) = self.rows.last_mut() {
             row.tau_x = self.tau.tau_x_n;
             row.tau_m = self.tau.tau_m_nm;
             row.tau_n = self.tau.tau_n_nm;
         }
-        if let Err(e) = self.sim.advance_to(t + self.sample, &self.tau) {
-            self.stop = Some(PlantStop::Diverged(e.to_string()));
-            return;
+        match self.sim.advance_sample(t + self.sample, &self.tau) {
+            Ok(rep) => {
+                let st = &mut self.actuator_stats;
+                st.samples += 1;
+                let achieved = rep.achieved.as_vector();
+                for (i, flag) in rep.saturated.as_array().into_iter().enumerate() {
+                    st.saturated[i] += u64::from(flag);
+                    st.peak[i] = st.peak[i].max(achieved[i].abs());
+                }
+            }
+            Err(e) => {
+                self.stop = Some(PlantStop::Diverged(e.to_string()));
+                return;
+            }
         }
         self.next_b = k + 1;
     }
@@ -317,7 +400,7 @@ impl PlantEndpoint {
     /// queued becomes unsent, and the deliveries decided only now (on an ALOHA pair, those
     /// that waited for the peer's last transmissions; they arrive after the end) are
     /// pushed into `out`, so that a node can still publish them.
-    pub fn close_link(&mut self, duration: SimTime, out: &mut Vec<Delivery<SensorSample>>) {
+    pub fn close_link(&mut self, duration: SimTime, out: &mut Vec<Delivery<Uplink>>) {
         let Ok(rest) = self.uplink.finish(duration) else {
             return;
         };
@@ -384,12 +467,40 @@ impl PlantEndpoint {
             rejects: Default::default(),
             trigger: None,
             scenario_hash: None,
+            actuators: self.actuator_summary(),
+            compensation: None,
         }
     }
 
-    /// Commands discarded as stale or superseded before they were applied.
+    /// Per axis, the fraction of samples saturated and the peak |τ| achieved, with the
+    /// playback buffer's counts (`None` with ideal actuators and no playback: the paper).
+    pub fn actuator_summary(&self) -> Option<ActuatorSummary> {
+        let pb = match &self.commands {
+            Commands::Playback(pb) => Some(pb.stats()),
+            Commands::Newest(_) => None,
+        };
+        if !self.actuators_on && pb.is_none() {
+            return None;
+        }
+        let st = &self.actuator_stats;
+        let n = st.samples.max(1) as f64;
+        Some(ActuatorSummary {
+            saturated_fraction: st.saturated.map(|c| c as f64 / n),
+            peak_tau_achieved: st.peak,
+            late_commands: pb.map(|p| p.late_commands),
+            samples_beyond_sequence: pb.map(|p| p.samples_beyond_sequence),
+            packets_arrived: pb.map(|p| p.packets_arrived),
+        })
+    }
+
+    /// Commands discarded as stale or superseded before they were applied (and, with the
+    /// playback buffer, packets dropped as stale; deliveries of the wrong kind).
     pub fn stale_commands(&self) -> u64 {
-        self.inbox.stale()
+        let stale = match &self.commands {
+            Commands::Newest(inbox) => inbox.stale(),
+            Commands::Playback(pb) => pb.stats().packets_stale,
+        };
+        stale + self.misfits
     }
 
     /// Simulated time covered so far (end of the last integrated sample).

@@ -19,7 +19,7 @@ use murmur_common::report::SideReport;
 use murmur_common::telemetry::TelemetryPublisher;
 use murmur_common::time::SimTime;
 use murmur_common::trace::{LinkEvent, PlantRow};
-use murmur_common::wire::{ActuatorCommand, FinishReason, SensorSample, SyncMsg};
+use murmur_common::wire::{Downlink, FinishReason, SyncMsg, Uplink};
 use std::path::Path;
 use std::time::{Duration, Instant};
 
@@ -115,7 +115,7 @@ impl Pace {
 #[derive(Debug)]
 pub struct PlantDriver {
     plant: PlantEndpoint,
-    out: Vec<Delivery<SensorSample>>,
+    out: Vec<Delivery<Uplink>>,
     sample_ns: u64,
     samples: u64,
     /// `--realtime`: the factor, and the start once the handshake is done.
@@ -179,10 +179,7 @@ impl PlantDriver {
     }
 
     /// Acts on a `Done` once every actuator frame it announces has been delivered.
-    fn try_round(
-        &mut self,
-        node: &mut Node<SensorSample, ActuatorCommand>,
-    ) -> Result<Step, NetError> {
+    fn try_round(&mut self, node: &mut Node<Uplink, Downlink>) -> Result<Step, NetError> {
         let Some((bound, m)) = self.done else {
             return Ok(Step::Wait);
         };
@@ -202,7 +199,7 @@ impl PlantDriver {
     /// has come (phase A of sample k runs in its own call; the endpoint gives the same
     /// result however its advance is split): asks the loop to wake it when the next
     /// sample is due.
-    fn paced(&mut self, node: &mut Node<SensorSample, ActuatorCommand>) -> Result<Step, NetError> {
+    fn paced(&mut self, node: &mut Node<Uplink, Downlink>) -> Result<Step, NetError> {
         let (Some(pace), Some(bound)) = (self.pace, self.pacing) else {
             return Ok(Step::Wait);
         };
@@ -229,7 +226,7 @@ impl PlantDriver {
     fn finish_round(
         &mut self,
         bound: SimTime,
-        node: &mut Node<SensorSample, ActuatorCommand>,
+        node: &mut Node<Uplink, Downlink>,
     ) -> Result<Step, NetError> {
         let pp = self.plant.advance(bound, &mut self.out);
         node.publish(&mut self.out)?;
@@ -270,11 +267,11 @@ impl PlantDriver {
 }
 
 impl net::Driver for PlantDriver {
-    type Out = SensorSample;
-    type In = ActuatorCommand;
+    type Out = Uplink;
+    type In = Downlink;
     const ROLE: Role = Role::Plant;
 
-    fn start(&mut self, node: &mut Node<SensorSample, ActuatorCommand>) -> Result<Step, NetError> {
+    fn start(&mut self, node: &mut Node<Uplink, Downlink>) -> Result<Step, NetError> {
         self.pace = self.realtime.map(|factor| Pace {
             factor,
             start: Instant::now(),
@@ -285,12 +282,12 @@ impl net::Driver for PlantDriver {
 
     fn on_event(
         &mut self,
-        event: Event<ActuatorCommand>,
-        node: &mut Node<SensorSample, ActuatorCommand>,
+        event: Event<Downlink>,
+        node: &mut Node<Uplink, Downlink>,
     ) -> Result<Step, NetError> {
         match event {
             Event::PeerUp => {}
-            Event::Frame(f) => self.plant.deliver(f.into_delivery()),
+            Event::Frame(f) => self.plant.deliver(f),
             Event::Sync(SyncMsg::Done {
                 until_ns,
                 actuator_published,
@@ -321,27 +318,18 @@ impl net::Driver for PlantDriver {
         self.try_round(node)
     }
 
-    fn on_wake(
-        &mut self,
-        node: &mut Node<SensorSample, ActuatorCommand>,
-    ) -> Result<Step, NetError> {
+    fn on_wake(&mut self, node: &mut Node<Uplink, Downlink>) -> Result<Step, NetError> {
         self.paced(node)
     }
 
-    fn after_round(
-        &mut self,
-        _node: &mut Node<SensorSample, ActuatorCommand>,
-    ) -> Result<(), NetError> {
+    fn after_round(&mut self, _node: &mut Node<Uplink, Downlink>) -> Result<(), NetError> {
         if let Some(t) = &mut self.telemetry {
             t.poll(self.plant.rows(), self.plant.link_log());
         }
         Ok(())
     }
 
-    fn end_of_run(
-        &mut self,
-        node: &mut Node<SensorSample, ActuatorCommand>,
-    ) -> Result<(), NetError> {
+    fn end_of_run(&mut self, node: &mut Node<Uplink, Downlink>) -> Result<(), NetError> {
         // Deliveries decided only when the link closes (they arrive after the end) still
         // cross Zenoh, so that a tap on the link keys counts every delivered message.
         let span = self.plant.simulated();

@@ -1,6 +1,7 @@
 //! The sensor rule: which samples the vehicle offers to its modem (`[sensor.trigger]`).
 //!
 //! - `every`: each sample (the paper);
+//! - `slot`: once per TDMA cycle, the first sample at or after each sensor slot's start;
 //! - `period`: samples 0, n, 2n, …;
 //! - `send-on-delta`: the first sample, then any sample whose position, attitude or
 //!   velocity differs from the last sample *sent* (offered to the modem) by at least a
@@ -20,15 +21,19 @@ pub struct SensorGate {
     /// The last sample sent: its time and state.
     last: Option<(SimTime, VehicleState)>,
     sent: u64,
+    /// The TDMA cycle (`slot` rule; the sensor slot starts each cycle).
+    cycle: Option<SimTime>,
 }
 
 impl SensorGate {
-    /// A gate for `rule` that has sent nothing yet.
-    pub fn new(rule: &SensorTrigger) -> Self {
+    /// A gate for `rule` that has sent nothing yet. `cycle` is the TDMA cycle the `slot`
+    /// rule follows (without one, `slot` sends every sample).
+    pub fn new(rule: &SensorTrigger, cycle: Option<SimTime>) -> Self {
         Self {
             rule: rule.clone(),
             last: None,
             sent: 0,
+            cycle,
         }
     }
 
@@ -37,6 +42,12 @@ impl SensorGate {
     pub fn fires(&mut self, k: u64, t: SimTime, x: &VehicleState) -> bool {
         let send = match &self.rule {
             SensorTrigger::Every {} => true,
+            SensorTrigger::Slot {} => match (self.cycle, &self.last) {
+                (Some(c), Some((t_last, _))) if c > SimTime::ZERO => {
+                    t.as_nanos() / c.as_nanos() > t_last.as_nanos() / c.as_nanos()
+                }
+                _ => true,
+            },
             SensorTrigger::Period { n } => periodic(k, u64::from(*n)),
             SensorTrigger::SendOnDelta {
                 position_m,
@@ -94,11 +105,20 @@ mod tests {
     }
 
     #[test]
+    fn slot_sends_the_first_sample_of_each_cycle() {
+        let x = at(0.0, 0.0, 0.0);
+        let mut g = SensorGate::new(&SensorTrigger::Slot {}, Some(SimTime::from_millis(12)));
+        let sent: Vec<u64> = (0..10).filter(|k| g.fires(*k, t(*k), &x)).collect();
+        // Samples every 5 ms, cycles of 12 ms: 0, 15 (first ≥ 12), 25 (≥ 24), 40 (≥ 36).
+        assert_eq!(sent, vec![0, 3, 5, 8]);
+    }
+
+    #[test]
     fn every_and_period() {
         let x = at(0.0, 0.0, 0.0);
-        let mut g = SensorGate::new(&SensorTrigger::Every {});
+        let mut g = SensorGate::new(&SensorTrigger::Every {}, None);
         assert!((0..10).all(|k| g.fires(k, t(k), &x)));
-        let mut g = SensorGate::new(&SensorTrigger::Period { n: 4 });
+        let mut g = SensorGate::new(&SensorTrigger::Period { n: 4 }, None);
         let sent: Vec<u64> = (0..10).filter(|&k| g.fires(k, t(k), &x)).collect();
         assert_eq!(sent, [0, 4, 8]);
         assert_eq!(g.sent(), 3);
@@ -112,7 +132,7 @@ mod tests {
             velocity: None,
             max_interval_s: None,
         };
-        let mut g = SensorGate::new(&rule);
+        let mut g = SensorGate::new(&rule, None);
         assert!(
             g.fires(0, t(0), &at(0.0, 0.0, 0.0)),
             "the first is always sent"
@@ -137,7 +157,7 @@ mod tests {
             velocity: None,
             max_interval_s: Some(0.02),
         };
-        let mut g = SensorGate::new(&rule);
+        let mut g = SensorGate::new(&rule, None);
         let x = at(0.0, 0.0, 0.0);
         let sent: Vec<u64> = (0..10).filter(|&k| g.fires(k, t(k), &x)).collect();
         assert_eq!(sent, [0, 4, 8], "every 20 ms with nothing changing");

@@ -1,5 +1,6 @@
 //! Every gain and design constant of the control law (Section 3).
 
+use crate::controller_model::{CompensationConfig, ControllerModelConfig};
 use serde::{Deserialize, Serialize};
 
 /// Performance functions μ_i(t) = (μ_i,0 − μ_i,∞) e^{−g_i t} + μ_i,∞ and the funnel
@@ -145,4 +146,11 @@ pub struct ControllerConfig {
     /// Controller-state update.
     #[serde(default)]
     pub update: ControllerUpdate,
+    /// `[controller.model]`: the controller's model of the vehicle, for the predictor and
+    /// the law's M (default: the plant's `[vehicle]`).
+    #[serde(default, skip_serializing_if = "ControllerModelConfig::is_default")]
+    pub model: ControllerModelConfig,
+    /// `[controller.compensation]`: `kind = "none"` (the paper, default) or `"predictor"`.
+    #[serde(default, skip_serializing_if = "CompensationConfig::is_default")]
+    pub compensation: CompensationConfig,
 }

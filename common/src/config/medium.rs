@@ -50,11 +50,28 @@ fn secs(field: &str, x: f64) -> Result<SimTime, FieldError> {
 
 impl Scenario {
     /// The modelled payload of one message on `id`, bytes.
+    ///
+    /// With `controller.compensation.kind = "predictor"` the sensor link carries a report
+    /// (the sample plus 20 bytes: the packet playing, the receipt mask, the fin and
+    /// propeller positions) and the actuator link a packet of H commands
+    /// ([`crate::packet`]).
     pub fn payload_bytes(&self, id: LinkId) -> usize {
+        let predictive = self.is_predictive();
         match id {
+            LinkId::Sensor if predictive => {
+                self.sensor.payload_bytes() + crate::packet::SensorReport::EXTRA_BYTES
+            }
             LinkId::Sensor => self.sensor.payload_bytes(),
+            LinkId::Actuator if predictive => {
+                crate::packet::CommandPacket::bytes_for(self.controller.compensation.commands)
+            }
             LinkId::Actuator => crate::wire::ActuatorCommand::ENCODED_LEN,
         }
+    }
+
+    /// True with `controller.compensation.kind = "predictor"`.
+    pub fn is_predictive(&self) -> bool {
+        self.controller.compensation.mode == crate::controller_model::CompensationMode::Predictive
     }
 
     /// The link of `id` alone, off any medium, seeded for this scenario.
@@ -69,7 +86,9 @@ impl Scenario {
 
     /// The scenario's medium with its TDMA slots, validated: a given slot must hold one
     /// message of its direction (airtime + propagation + jitter bound); a derived one is
-    /// exactly that plus the guard.
+    /// exactly that plus the guard. With `kind = "predictor"` a derived slot is rounded up
+    /// to a whole number of samples, and a given one must be one, so that every slot
+    /// starts on a sample.
     pub fn medium(&self) -> Result<Medium, FieldError> {
         let mac = match &self.medium {
             MediumConfig::Independent {} => return Ok(Medium::Independent),
@@ -90,6 +109,8 @@ impl Scenario {
             });
         }
         let guard = SimTime::from_secs_f64(guard_s).unwrap_or(SimTime::ZERO);
+        let ts = self.time.sample().as_nanos().max(1);
+        let predictive = self.is_predictive();
         let mut slots = [SimTime::ZERO; 2];
         for (k, id) in [LinkId::Sensor, LinkId::Actuator].into_iter().enumerate() {
             let link = self.bare_link(id)?;
@@ -99,6 +120,9 @@ impl Scenario {
             let need = air + tail;
             let field = format!("medium.mac.{}_slot_s", id.as_str());
             slots[k] = match given[k] {
+                None if predictive => {
+                    SimTime::from_nanos((need + guard).as_nanos().div_ceil(ts) * ts)
+                }
                 None => need + guard,
                 Some(x) => {
                     let slot = secs(&field, x)?;
@@ -112,6 +136,16 @@ impl Scenario {
                                 air.as_secs_f64(),
                                 tail.as_secs_f64(),
                                 need.as_secs_f64()
+                            ),
+                        });
+                    }
+                    if predictive && !slot.as_nanos().is_multiple_of(ts) {
+                        return Err(FieldError {
+                            field,
+                            message: format!(
+                                "must be a whole number of samples (time.sample_s = {} s) with \
+                                 controller.compensation.kind = \"predictor\", got {x} s",
+                                self.time.sample_s
                             ),
                         });
                     }

@@ -4,6 +4,7 @@
 //! [`Scenario::validate`] checks every value, naming the field and the allowed range.
 //! `scenarios/paper.toml` is the paper's Section 4.
 
+mod acoustic;
 mod controller;
 mod links;
 mod medium;
@@ -28,6 +29,7 @@ pub use trigger::{TriggerConfig, TriggerRule};
 pub use vehicle::{InitialConfig, VehicleConfig};
 
 use crate::channel::LinkConfig;
+use crate::environment::EnvironmentConfig;
 use crate::funnel::Funnel;
 use crate::reference::Reference;
 use nalgebra::Vector3;
@@ -116,6 +118,9 @@ pub struct Scenario {
     /// What the sensor link sends (default: every sample, f64).
     #[serde(default, skip_serializing_if = "SensorConfig::is_default")]
     pub sensor: SensorConfig,
+    /// `[environment]`: the ocean current (default: still water).
+    #[serde(default, skip_serializing_if = "EnvironmentConfig::is_default")]
+    pub environment: EnvironmentConfig,
 }
 
 impl Scenario {
@@ -211,6 +216,7 @@ impl Scenario {
             }
         }
         self.validate_sensor(&mut v);
+        self.validate_acoustic(&mut v, links_ok);
         match &self.trigger.rule {
             TriggerRule::Paper => {}
             TriggerRule::TimeTriggered { every } => {
@@ -242,9 +248,55 @@ impl Scenario {
         v.finish()
     }
 
+    /// `[vehicle.actuators]`, `[environment]`, `[controller.model]` and
+    /// `[controller.compensation]`, and what the predictor needs of the medium.
+    fn validate_acoustic(&self, v: &mut Validator, links_ok: bool) {
+        v.0.extend(self.vehicle.actuators.validate("vehicle.actuators"));
+        v.0.extend(self.environment.validate("environment"));
+        v.0.extend(self.controller.model.validate(&self.vehicle));
+        let comp = &self.controller.compensation;
+        v.0.extend(comp.validate(self.time.sample_s));
+        let tdma = links_ok && matches!(self.medium(), Ok(Medium::Tdma(_)));
+        if matches!(self.sensor.trigger, SensorTrigger::Slot {}) && links_ok && !tdma {
+            v.err(
+                "sensor.trigger.kind",
+                "\"slot\" sends once per TDMA cycle: it needs [medium] kind = \"half-duplex-pair\" with mac.kind = \"tdma\"",
+            );
+        }
+        if !self.is_predictive() {
+            return;
+        }
+        if links_ok && !tdma {
+            v.err(
+                "controller.compensation.kind",
+                "\"predictor\" takes its timing from the TDMA slots: it needs [medium] kind = \"half-duplex-pair\" with mac.kind = \"tdma\"",
+            );
+        }
+        if !matches!(self.sensor.trigger, SensorTrigger::Slot {}) {
+            v.err(
+                "sensor.trigger.kind",
+                "must be \"slot\" with controller.compensation.kind = \"predictor\" (one report per TDMA cycle, at the start of the sensor slot)",
+            );
+        }
+        if let Ok(cfg) = self.link(LinkId::Actuator) {
+            if let Some(max) = cfg.max_payload_bytes {
+                let h = crate::packet::CommandPacket::max_commands(max);
+                if comp.commands > h {
+                    v.err(
+                        "controller.compensation.commands",
+                        format!(
+                            "must be in [1, {h}]: one packet of 25 + 12 H bytes must fit the actuator modem's {max}-byte payload, got {}",
+                            comp.commands
+                        ),
+                    );
+                }
+            }
+        }
+    }
+
     fn validate_sensor(&self, v: &mut Validator) {
         match &self.sensor.trigger {
-            SensorTrigger::Every {} => {}
+            SensorTrigger::Every {} | SensorTrigger::Slot {} => {}
             SensorTrigger::Period { n } => {
                 if *n == 0 {
                     v.err(

@@ -53,6 +53,9 @@ pub enum Encoding {
 pub enum SensorTrigger {
     /// Every sample (the paper).
     Every {},
+    /// Once per TDMA cycle: the first sample at or after the start of each sensor slot
+    /// (needs `[medium]` a half-duplex pair with TDMA; what `kind = "predictor"` uses).
+    Slot {},
     /// Every n-th sample: samples 0, n, 2n, …
     Period {
         /// Samples between sends, ≥ 1.
@@ -85,10 +88,11 @@ impl Default for SensorTrigger {
 }
 
 impl SensorTrigger {
-    /// A short name for reports: `every`, `period:N`, `sod`.
+    /// A short name for reports: `every`, `slot`, `period:N`, `sod`.
     pub fn name(&self) -> String {
         match self {
             SensorTrigger::Every {} => "every".into(),
+            SensorTrigger::Slot {} => "slot".into(),
             SensorTrigger::Period { n } => format!("period:{n}"),
             SensorTrigger::SendOnDelta { .. } => "sod".into(),
         }

@@ -1,6 +1,7 @@
 //! The vehicle: its parameter table and its state at t = 0.
 
 use super::FieldError;
+use crate::actuators::ActuatorConfig;
 use crate::params::{ParamSet, VehicleParams};
 use crate::state::VehicleState;
 use nalgebra::{Vector3, Vector6};
@@ -17,9 +18,22 @@ pub struct VehicleConfig {
     /// Per-coefficient overrides by field name of [`VehicleParams`], e.g. `y_vv = -131.0`.
     #[serde(default)]
     pub overrides: BTreeMap<String, f64>,
+    /// `[vehicle.actuators]`: the propeller and fin limits (default: off, τ reaches the
+    /// plant exactly as commanded, as the paper assumes).
+    #[serde(default, skip_serializing_if = "ActuatorConfig::is_off")]
+    pub actuators: ActuatorConfig,
 }
 
 impl VehicleConfig {
+    /// The table `set` with `overrides`, ideal actuators.
+    pub fn with_set(set: ParamSet, overrides: BTreeMap<String, f64>) -> Self {
+        Self {
+            set,
+            overrides,
+            actuators: ActuatorConfig::default(),
+        }
+    }
+
     /// The parameters with the overrides applied. An unknown name is an error naming it.
     pub fn params(&self) -> Result<VehicleParams, FieldError> {
         let base = VehicleParams::from_set(self.set);

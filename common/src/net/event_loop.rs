@@ -29,7 +29,7 @@ use super::session::{rejects_by_name, Event, Node};
 use crate::keys::Role;
 use crate::report::SideReport;
 use crate::trace::RunStatus;
-use crate::wire::{FinishReason, LinkMessage, SyncMsg};
+use crate::wire::{FinishReason, LinkPayload, SyncMsg};
 use std::path::Path;
 use std::pin::Pin;
 use std::time::{Duration, Instant};
@@ -102,9 +102,9 @@ pub enum Step {
 /// are the loop's.
 pub trait Driver {
     /// What this node publishes on its link key.
-    type Out: LinkMessage;
+    type Out: LinkPayload;
     /// What the peer publishes on its link key.
-    type In: LinkMessage;
+    type In: LinkPayload;
     /// This node's role.
     const ROLE: Role;
 
@@ -162,7 +162,7 @@ pub struct Io<T, R> {
     timer: Pin<Box<tokio::time::Sleep>>,
 }
 
-impl<T: LinkMessage, R: LinkMessage> Io<T, R> {
+impl<T: LinkPayload, R: LinkPayload> Io<T, R> {
     /// Wraps an open node. Make it inside the node's runtime.
     pub fn new(node: Node<T, R>, watch: Watch) -> Self {
         let far = tokio::time::Instant::now() + Duration::from_secs(86_400);
@@ -484,7 +484,7 @@ fn finish(
     Ok(exit)
 }
 
-async fn close<T: LinkMessage, R: LinkMessage>(node: Node<T, R>, role: Role) {
+async fn close<T: LinkPayload, R: LinkPayload>(node: Node<T, R>, role: Role) {
     if let Err(e) = node.close().await {
         tracing::warn!(role = %role, error = %e, "closing the Zenoh session");
     }

@@ -74,7 +74,7 @@ mod tests {
     type PlantIo = Io<wire::SensorSample, wire::ActuatorCommand>;
     type ControllerIo = Io<wire::ActuatorCommand, wire::SensorSample>;
 
-    async fn open<T: wire::LinkMessage, R: wire::LinkMessage>(
+    async fn open<T: wire::LinkPayload, R: wire::LinkPayload>(
         args: &NodeArgs,
         role: Role,
     ) -> Io<T, R> {
@@ -179,8 +179,8 @@ mod tests {
                     .unwrap()
                 {
                     Some(Event::Frame(f)) => {
-                        assert_eq!(f.t_arrive_ns, 15_000_001);
-                        assert_eq!(f.into_delivery().seq, 3);
+                        assert_eq!(f.arrive.as_nanos(), 15_000_001);
+                        assert_eq!(f.seq, 3);
                         frames += 1;
                     }
                     Some(Event::Sync(m)) => grant = Some(m),

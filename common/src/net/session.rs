@@ -5,7 +5,7 @@ use super::error::{zenoh_err, NetError, PeerLost};
 use super::zenoh_config::zenoh_config;
 use crate::cosim::Delivery;
 use crate::keys::{Keys, Role};
-use crate::wire::{self, LinkFrame, LinkMessage, RejectCounts, RejectKind, SyncMsg, WireError};
+use crate::wire::{self, LinkPayload, RejectCounts, RejectKind, SyncMsg, WireError};
 use std::collections::{BTreeMap, VecDeque};
 use std::fmt;
 use std::time::{Duration, Instant};
@@ -19,8 +19,8 @@ pub enum Event<R> {
     PeerUp,
     /// A sync message on this node's sync key.
     Sync(SyncMsg),
-    /// A link frame on the peer's link key.
-    Frame(LinkFrame<R>),
+    /// A delivery (one link frame) on the peer's link key.
+    Frame(Delivery<R>),
 }
 
 /// Raw bytes from a subscriber callback.
@@ -100,7 +100,7 @@ impl<T, R> fmt::Debug for Node<T, R> {
     }
 }
 
-impl<T: LinkMessage, R: LinkMessage> Node<T, R> {
+impl<T: LinkPayload, R: LinkPayload> Node<T, R> {
     /// Opens the Zenoh session of `args` for `role`, declares the publishers, the
     /// subscribers (the peer's link key, this node's sync key, the peer's liveliness
     /// token, with history) and then this node's liveliness token. Call it inside a
@@ -240,7 +240,8 @@ impl<T: LinkMessage, R: LinkMessage> Node<T, R> {
     /// Publishes one frame per delivery, draining `out`.
     pub fn publish(&mut self, out: &mut Vec<Delivery<T>>) -> Result<(), NetError> {
         for d in out.drain(..) {
-            let bytes = wire::encode(&LinkFrame::from_delivery(&d))?;
+            let mut bytes = Vec::new();
+            T::encode_frame(&d, &mut bytes)?;
             let n = bytes.len() as u64;
             self.link_pub.put(bytes).wait().map_err(zenoh_err(format!(
                 "publishing on {}",
@@ -324,7 +325,7 @@ impl<T: LinkMessage, R: LinkMessage> Node<T, R> {
                     Ok(None)
                 }
             },
-            Raw::Link(b) => match wire::decode::<LinkFrame<R>>(&b) {
+            Raw::Link(b) => match R::decode_frame(&b) {
                 Ok(f) => {
                     self.received += 1;
                     Ok(Some(Event::Frame(f)))

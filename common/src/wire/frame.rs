@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 
 /// A message that an acoustic link carries: [`SensorSample`] or [`ActuatorCommand`]
 /// (sealed, like [`WireMessage`]).
-pub trait LinkMessage: WireMessage + Copy {
+pub trait LinkMessage: WireMessage + Copy + Send + 'static {
     /// Bytes of the message encoded alone, version byte included: the modelled payload
     /// the channel model charges for.
     const ENCODED_LEN: usize;

@@ -85,6 +85,7 @@
 //! timeout (wall clock), ends the run: the endpoint is aborted, the partial outputs
 //! written (status `incomplete`) and the node exits with code 2.
 
+mod acoustic;
 mod error;
 mod frame;
 mod messages;
@@ -94,6 +95,7 @@ mod telemetry;
 #[cfg(test)]
 mod tests;
 
+pub use acoustic::{Downlink, LinkPayload, PacketMsg, ReportMsg, Uplink, MAX_PACKET_COMMANDS};
 pub use error::{RejectCounts, RejectKind, WireError};
 pub use frame::{ActuatorFrame, LinkFrame, LinkMessage, SensorFrame};
 pub use messages::{ActuatorCommand, SensorSample};
