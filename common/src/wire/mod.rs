@@ -94,6 +94,8 @@ mod telemetry;
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_acoustic;
 
 pub use acoustic::{Downlink, LinkPayload, PacketMsg, ReportMsg, Uplink, MAX_PACKET_COMMANDS};
 pub use error::{RejectCounts, RejectKind, WireError};

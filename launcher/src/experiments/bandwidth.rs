@@ -17,9 +17,8 @@ use super::table::{opt, opt_e, render};
 use super::{create_dir, csvio, load_scenario, Transport};
 use anyhow::{Context, Result};
 use murmur_common::channel::{preset, LinkConfig};
-use murmur_common::config::{LinkSpec, Scenario, TriggerRule};
+use murmur_common::config::{LinkId, LinkSpec, Scenario, TriggerRule};
 use murmur_common::trace::RunStatus;
-use murmur_common::wire::ActuatorCommand;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
@@ -234,7 +233,8 @@ fn measure(base: &Scenario, pair: &Pair, fit: Option<FitOptions>) -> Result<Band
         .filter(|(_, r)| r.event != 0)
         .map(|(k, _)| k as u64 * sample_ns)
         .collect();
-    let shape = MessageShape::of(&pair.link, ActuatorCommand::ENCODED_LEN).with_context(what)?;
+    let shape =
+        MessageShape::of(&pair.link, s.payload_bytes(LinkId::Actuator)).with_context(what)?;
     let bounds = fit_rates(&times, &shape);
     Ok(BandwidthRow {
         rule: rule_spec(&pair.rule),

@@ -1,0 +1,190 @@
+//! Golden bytes and round trips of the predictor's link messages ([`ReportMsg`],
+//! [`PacketMsg`]) and the payload enums [`Uplink`], [`Downlink`]. See the golden-bytes rule
+//! in `tests.rs`: a failure here means the wire changed.
+
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use super::*;
+use crate::cosim::Delivery;
+use crate::time::SimTime;
+
+fn golden_report() -> ReportMsg {
+    ReportMsg {
+        sample: SensorSample {
+            seq: 42,
+            t_sample_ns: 1_234_567_890,
+            eta: [1.0, -2.5, 0.25],
+            zeta: [0.125, -0.5, 3.0],
+            varpi: [1.5, 0.0, -0.75, 0.0625, -0.03125, 2.0],
+        },
+        applied_packet: 5,
+        newest_received: u64::MAX,
+        received_mask: 0b1011,
+        positions: [0.25, -0.5, 2.0],
+    }
+}
+
+/// After the 121 bytes of the sample's frame (version, arrival, sample).
+#[rustfmt::skip]
+const GOLDEN_REPORT_TAIL: [u8; 44] = [
+    0x05, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // applied_packet = 5, u64 LE
+    0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff, // newest_received = none (u64::MAX)
+    0x0b, 0x00, 0x00, 0x00,                         // received_mask = 0b1011, u32 LE
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xd0, 0x3f, // positions[0] = 0.25 rad
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xe0, 0xbf, // positions[1] = -0.5 rad
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x40, // positions[2] = 2.0 rad/s
+];
+
+fn golden_packet() -> PacketMsg {
+    PacketMsg {
+        seq: 3,
+        t_sent_ns: 1_200_000_000,
+        t_first_ns: 2_280_000_000,
+        spacing_ns: 320_000_000,
+        taus: vec![[2.0, -1.0, 0.5], [1.5, 0.0, -0.25]],
+    }
+}
+
+#[rustfmt::skip]
+const GOLDEN_PACKET_FRAME: [u8; 90] = [
+    0x03, // WIRE_VERSION
+    0x00, 0x3c, 0x34, 0x71, 0x00, 0x00, 0x00, 0x00, // t_arrive_ns = 1_899_248_640
+    0x03, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // seq = 3
+    0x00, 0x8c, 0x86, 0x47, 0x00, 0x00, 0x00, 0x00, // t_sent_ns = 1_200_000_000
+    0x00, 0x0a, 0xe6, 0x87, 0x00, 0x00, 0x00, 0x00, // t_first_ns = 2_280_000_000
+    0x00, 0xd0, 0x12, 0x13, 0x00, 0x00, 0x00, 0x00, // spacing_ns = 320_000_000
+    0x02,                                           // 2 commands (varint)
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x40, // taus[0][0] = 2.0
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xf0, 0xbf, // taus[0][1] = -1.0
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xe0, 0x3f, // taus[0][2] = 0.5
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xf8, 0x3f, // taus[1][0] = 1.5
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // taus[1][1] = 0.0
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xd0, 0xbf, // taus[1][2] = -0.25
+];
+
+const PACKET_ARRIVE_NS: u64 = 0x0000_0000_7134_3c00;
+
+fn encode_payload<P: LinkPayload>(d: &Delivery<P>) -> Vec<u8> {
+    let mut buf = Vec::new();
+    P::encode_frame(d, &mut buf).unwrap();
+    buf
+}
+
+#[test]
+fn a_report_frame_is_the_sample_frame_plus_its_tail() {
+    let d = Delivery {
+        arrive: SimTime::from_nanos(1_300_000_000),
+        seq: 42,
+        msg: Uplink::Report(golden_report()),
+    };
+    let bytes = encode_payload(&d);
+    assert_eq!(bytes.len(), ReportMsg::FRAME_LEN);
+    let sample = Delivery {
+        arrive: d.arrive,
+        seq: 42,
+        msg: Uplink::Sample(golden_report().sample),
+    };
+    let head = encode_payload(&sample);
+    assert_eq!(
+        head.len(),
+        SensorFrame::ENCODED_LEN,
+        "the paper's frame is unchanged"
+    );
+    assert_eq!(&bytes[..head.len()], &head[..]);
+    assert_eq!(&bytes[head.len()..], &GOLDEN_REPORT_TAIL[..]);
+    assert_eq!(Uplink::decode_frame(&bytes).unwrap(), d);
+    assert_eq!(Uplink::decode_frame(&head).unwrap(), sample);
+    // The report survives its wire form.
+    let r = golden_report().report();
+    assert_eq!(r.applied_packet, Some(5));
+    assert_eq!(r.newest_received, None);
+    assert_eq!(ReportMsg::from_report(&r), golden_report());
+}
+
+#[test]
+fn a_packet_frame_has_golden_bytes_and_never_the_command_length() {
+    let d = Delivery {
+        arrive: SimTime::from_nanos(PACKET_ARRIVE_NS),
+        seq: 3,
+        msg: Downlink::Packet(golden_packet()),
+    };
+    let bytes = encode_payload(&d);
+    assert_eq!(bytes, GOLDEN_PACKET_FRAME.to_vec());
+    assert_eq!(bytes.len(), PacketMsg::frame_len(2));
+    assert_eq!(Downlink::decode_frame(&bytes).unwrap(), d);
+    assert!(PacketMsg::frame_len(1) > ActuatorFrame::ENCODED_LEN);
+    let p = golden_packet().packet();
+    assert_eq!(p.t_command(1), SimTime::from_nanos(2_600_000_000));
+    assert_eq!(PacketMsg::from_packet(&p), golden_packet());
+    // The paper's command still decodes as a command.
+    let cmd = Delivery {
+        arrive: SimTime::from_nanos(5),
+        seq: 7,
+        msg: Downlink::Command(ActuatorCommand {
+            seq: 7,
+            t_sent_ns: 1,
+            tau: [1.0, 2.0, 3.0],
+        }),
+    };
+    let cb = encode_payload(&cmd);
+    assert_eq!(cb.len(), ActuatorFrame::ENCODED_LEN);
+    assert_eq!(Downlink::decode_frame(&cb).unwrap(), cmd);
+}
+
+#[test]
+fn bad_packets_are_rejected_not_sent() {
+    let mut empty = golden_packet();
+    empty.taus.clear();
+    let d = |m: PacketMsg| Delivery {
+        arrive: SimTime::ZERO,
+        seq: 0,
+        msg: Downlink::Packet(m),
+    };
+    let mut buf = Vec::new();
+    assert!(matches!(
+        Downlink::encode_frame(&d(empty), &mut buf),
+        Err(WireError::Invalid { .. })
+    ));
+    let mut nan = golden_packet();
+    nan.taus[1][2] = f64::NAN;
+    assert!(matches!(
+        Downlink::encode_frame(&d(nan), &mut buf),
+        Err(WireError::NonFinite { .. })
+    ));
+    let mut zero = golden_packet();
+    zero.spacing_ns = 0;
+    assert!(Downlink::encode_frame(&d(zero), &mut buf).is_err());
+    // Garbage of every length up to a few frames never panics.
+    let mut x = 0x9e37_79b9_7f4a_7c15u64;
+    for len in 0..400 {
+        let bytes: Vec<u8> = (0..len)
+            .map(|_| {
+                x ^= x << 13;
+                x ^= x >> 7;
+                x ^= x << 17;
+                (x & 0xff) as u8
+            })
+            .collect();
+        let _ = Uplink::decode_frame(&bytes);
+        let _ = Downlink::decode_frame(&bytes);
+        let mut v = bytes.clone();
+        if let Some(b) = v.first_mut() {
+            *b = WIRE_VERSION;
+        }
+        let _ = Uplink::decode_frame(&v);
+        let _ = Downlink::decode_frame(&v);
+    }
+    // A truncated packet frame is an error, not a panic, except at 49 bytes: the length
+    // names the kind, and those are a well-formed command frame (Zenoh delivers whole
+    // messages, so a frame is never cut).
+    let good = encode_payload(&d(golden_packet()));
+    for n in 0..good.len() {
+        match Downlink::decode_frame(&good[..n]) {
+            Ok(got) => {
+                assert_eq!(n, ActuatorFrame::ENCODED_LEN);
+                assert!(matches!(got.msg, Downlink::Command(_)));
+            }
+            Err(_) => assert_ne!(n, ActuatorFrame::ENCODED_LEN),
+        }
+    }
+}

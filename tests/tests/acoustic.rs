@@ -1,0 +1,86 @@
+//! The predictive controller over a 1 km acoustic pair with the real binaries:
+//! `scenarios/acoustic-1km.toml`, cut to 30 s (a dozen TDMA cycles, about ten packets),
+//! holds its funnel as two processes, byte for byte the in-process run; the paper's loop
+//! (`kind = "none"`) on the same links and vehicle does not.
+
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // tests may panic
+
+use murmur_common::config::{Scenario, Setting};
+use murmur_common::keys::Role;
+use murmur_tests::*;
+use std::fs;
+use std::time::Duration;
+
+const RUN_TIMEOUT: Duration = Duration::from_secs(300);
+
+fn acoustic(extra: &[&str]) -> Scenario {
+    let base = must(
+        Scenario::from_file(workspace_root().join("scenarios/acoustic-1km.toml")),
+        "scenarios/acoustic-1km.toml",
+    );
+    let settings: Vec<Setting> = ["time.horizon_s=30.0"]
+        .iter()
+        .chain(extra)
+        .map(|s| s.parse().unwrap())
+        .collect();
+    must(base.with_settings(&settings), "the acoustic scenario")
+}
+
+#[test]
+fn the_predictor_holds_as_two_processes_equal_to_one() {
+    let tmp = TempDir::new("acoustic");
+    let s = acoustic(&[]);
+    let want = in_process_files(&s, &tmp.sub("in-process"));
+    assert_eq!(want.summary["status"], "complete", "{}", want.summary);
+    assert_eq!(want.summary["funnel_held"], true);
+    let comp = &want.summary["compensation"];
+    assert_eq!(comp["kind"], "predictor");
+    assert!(comp["packets_sent"].as_u64().unwrap() >= 5, "{comp}");
+    // A matched model on ideal actuator timing: the observer's residual is zero.
+    assert_eq!(comp["mean_residual_m"].as_f64(), Some(0.0), "{comp}");
+    let act = &want.summary["actuators"];
+    let peak = act["peak_tau_achieved"].as_array().unwrap();
+    assert!(
+        peak[0].as_f64().unwrap() <= 4.01,
+        "thrust within the propeller's 4 N: {act}"
+    );
+
+    let (plant_port, _) = (free_port(), ());
+    let id = run_id("acoustic");
+    let out = tmp.sub("net");
+    let plant = NodeArgs {
+        config: write_scenario(tmp.path(), "acoustic.toml", &s),
+        listen: vec![endpoint(plant_port)],
+        connect: vec![],
+        run_id: id.clone(),
+        out: out.clone(),
+        extra: vec![],
+    };
+    let ctl = NodeArgs {
+        listen: vec![],
+        connect: vec![endpoint(plant_port)],
+        ..plant.clone()
+    };
+    let mut p = plant.spawn(Role::Plant);
+    let mut c = ctl.spawn(Role::Controller);
+    for n in [&mut p, &mut c] {
+        let st = n.wait(RUN_TIMEOUT);
+        assert!(st.success(), "a node failed ({st}):\n{}", n.log_tail(30));
+    }
+    let got = assemble_node_outputs(&s, &out);
+    assert_same_run("two processes, predictor on a 1 km pair", &got, &want);
+    assert_eq!(
+        fs::read(out.join("links.csv")).unwrap(),
+        fs::read(tmp.sub("in-process").join("links.csv")).unwrap(),
+        "links.csv of two processes equals the in-process one"
+    );
+}
+
+#[test]
+fn the_paper_loop_fails_on_the_same_links() {
+    let tmp = TempDir::new("acoustic-none");
+    let s = acoustic(&["controller.compensation.kind=\"none\""]);
+    let got = in_process_files(&s, &tmp.sub("in-process"));
+    assert_ne!(got.summary["status"], "complete", "{}", got.summary);
+    assert!(got.summary["simulated_s"].as_f64().unwrap() < 30.0);
+}
