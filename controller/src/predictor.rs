@@ -324,11 +324,15 @@ impl Predictor {
             return Ok(report);
         }
         let mut base = base;
-        for _ in 0..o.iterations.max(1) {
+        let iterations = o.iterations.max(1);
+        for i in 0..iterations {
             if !self.gauss_newton_step(from, taus, measured, &base, &active)? {
                 break;
             }
-            base = self.predict_with(from, taus, &self.estimate)?;
+            // The prediction at the new θ̂ is only needed by a next iteration.
+            if i + 1 < iterations {
+                base = self.predict_with(from, taus, &self.estimate)?;
+            }
         }
         Ok(ObserverReport {
             estimate: self.estimate,
