@@ -10,9 +10,12 @@
 //!   publisher with congestion control `Drop` and batching on (not express): a slow or
 //!   absent observer never blocks the lockstep. Nothing is sent before an observer's
 //!   subscriber matches, so the first batch after the match starts at row 0.
-//! - **Final rows only.** While the run goes, the last row is held back (the plant fills
-//!   in the τ applied after recording a row); [`TelemetryPublisher::finish`] sends the rest
-//!   and the link events decided at the end, marked `last`.
+//! - **Final rows only.** The node hands over ([`TelemetryPublisher::push`]) only rows
+//!   its endpoint will not change again (the plant's newest row waits for the τ applied
+//!   over its sample); [`TelemetryPublisher::finish`] sends the rest and the link events
+//!   decided at the end, marked `last`. What is pushed is held until it is sent: until an
+//!   observer matches, that is everything so far (an observer such as `murmur run --live`
+//!   subscribes before the nodes start).
 //! - **Not link traffic.** Nothing here touches the link keys or their counters.
 
 use crate::channel::Outcome;
@@ -32,6 +35,8 @@ pub struct TelemetryPublisher<R> {
     link: &'static str,
     rows_sent: usize,
     links_sent: usize,
+    rows: Vec<R>,
+    links: Vec<LinkEvent>,
     matched: bool,
     next: Instant,
     _rows: std::marker::PhantomData<fn(R)>,
@@ -80,29 +85,39 @@ where
             },
             rows_sent: 0,
             links_sent: 0,
+            rows: Vec::new(),
+            links: Vec::new(),
             matched: false,
             next: Instant::now(),
             _rows: std::marker::PhantomData,
         }))
     }
 
-    /// Publishes what is new in `rows` (all but the last) and `log`, if [`BATCH_PERIOD`]
-    /// has passed since the last batch and an observer is subscribed.
-    pub fn poll(&mut self, rows: &[R], log: &[Outcome]) {
+    /// Holds the node's next final `rows` and the link's newly decided outcomes `log`
+    /// for the next batch.
+    pub fn push(&mut self, rows: &[R], log: &[Outcome]) {
+        self.rows.extend_from_slice(rows);
+        self.links
+            .extend(log.iter().map(|o| LinkEvent::from_outcome(self.link, o)));
+    }
+
+    /// Publishes what is held, if [`BATCH_PERIOD`] has passed since the last batch and an
+    /// observer is subscribed.
+    pub fn poll(&mut self) {
         let now = Instant::now();
         if now < self.next {
             return;
         }
         self.next = now + BATCH_PERIOD;
-        self.send(&rows[..rows.len().saturating_sub(1)], log, false);
+        self.send(false);
     }
 
-    /// Publishes every row and event not sent yet, marked as the node's last batch.
-    pub fn finish(&mut self, rows: &[R], log: &[Outcome]) {
-        self.send(rows, log, true);
+    /// Publishes everything held, marked as the node's last batch.
+    pub fn finish(&mut self) {
+        self.send(true);
     }
 
-    fn send(&mut self, rows: &[R], log: &[Outcome], last: bool) {
+    fn send(&mut self, last: bool) {
         if !self.matched {
             self.matched = self
                 .publisher
@@ -113,32 +128,36 @@ where
                 return;
             }
         }
-        let (r0, l0) = (
-            self.rows_sent.min(rows.len()),
-            self.links_sent.min(log.len()),
-        );
-        if r0 == rows.len() && l0 == log.len() && !last {
+        if self.rows.is_empty() && self.links.is_empty() && !last {
             return;
         }
         let batch = Telemetry {
-            first_row: r0 as u64,
-            rows: rows[r0..].to_vec(),
-            first_link: l0 as u64,
-            links: log[l0..]
-                .iter()
-                .map(|o| LinkEvent::from_outcome(self.link, o))
-                .collect::<Vec<_>>(),
+            first_row: self.rows_sent as u64,
+            rows: std::mem::take(&mut self.rows),
+            first_link: self.links_sent as u64,
+            links: std::mem::take(&mut self.links),
             last,
         };
         match wire::encode(&batch) {
             Ok(bytes) => match self.publisher.put(bytes).wait() {
                 Ok(()) => {
-                    self.rows_sent = rows.len();
-                    self.links_sent = log.len();
+                    self.rows_sent += batch.rows.len();
+                    self.links_sent += batch.links.len();
+                    return;
                 }
                 Err(e) => tracing::debug!(error = %e, "telemetry batch not published"),
             },
             Err(e) => tracing::warn!(error = %e, "telemetry batch not encoded"),
         }
+        // Not sent: hold it for the next batch.
+        let Telemetry {
+            mut rows,
+            mut links,
+            ..
+        } = batch;
+        rows.append(&mut self.rows);
+        links.append(&mut self.links);
+        self.rows = rows;
+        self.links = links;
     }
 }

@@ -249,16 +249,193 @@ impl LinkEvent {
 }
 
 /// Both links' events in one list, ordered by offer time, then sensor before actuator,
-/// then sequence number: the order of `links.csv`.
+/// then sequence number: the order of `links.csv` ([`link_order`]).
 pub fn merge_link_events(sensor: &[LinkEvent], actuator: &[LinkEvent]) -> Vec<LinkEvent> {
     let mut all: Vec<LinkEvent> = sensor.iter().chain(actuator).cloned().collect();
-    all.sort_by(|a, b| {
-        a.offered_s
-            .total_cmp(&b.offered_s)
-            .then_with(|| b.link.cmp(&a.link)) // "sensor" > "actuator": sensor first
-            .then_with(|| a.id.cmp(&b.id))
-    });
+    all.sort_by(link_order);
     all
+}
+
+/// The order of `links.csv`: offer time, then sensor before actuator, then sequence
+/// number. On one link, sequence numbers grow with the offer time, so one link's events
+/// sorted by sequence number are in this order, and two such lists merge into it
+/// ([`LinkMerge`]) without sorting.
+pub fn link_order(a: &LinkEvent, b: &LinkEvent) -> std::cmp::Ordering {
+    a.offered_s
+        .total_cmp(&b.offered_s)
+        .then_with(|| b.link.cmp(&a.link)) // "sensor" > "actuator": sensor first
+        .then_with(|| a.id.cmp(&b.id))
+}
+
+/// Puts one link's events, decided in any order, back into sequence-number order while
+/// holding only the events that wait for an earlier, undecided message.
+///
+/// Push each decided event, then [`release`](Self::release) with the link's smallest
+/// undecided sequence number (the endpoints' `undecided_floor`): every held event below
+/// it comes out, in order. Memory is bounded by the messages in flight and queued on the
+/// link, not by the length of the run.
+#[derive(Debug, Default, Clone)]
+pub struct LinkReorder {
+    held: std::collections::BTreeMap<u64, LinkEvent>,
+}
+
+impl LinkReorder {
+    /// Holds a decided event.
+    pub fn push(&mut self, e: LinkEvent) {
+        self.held.insert(e.id, e);
+    }
+
+    /// Hands out, in sequence-number order, every held event below `floor` (all of them
+    /// with `None`: nothing is undecided).
+    pub fn release(&mut self, floor: Option<u64>, mut out: impl FnMut(LinkEvent)) {
+        let keep = match floor {
+            Some(f) => self.held.split_off(&f),
+            None => std::collections::BTreeMap::new(),
+        };
+        for (_, e) in std::mem::replace(&mut self.held, keep) {
+            out(e);
+        }
+    }
+
+    /// Events held.
+    pub fn len(&self) -> usize {
+        self.held.len()
+    }
+
+    /// Whether nothing is held.
+    pub fn is_empty(&self) -> bool {
+        self.held.is_empty()
+    }
+}
+
+/// Merges the sensor link's and the actuator link's events, each in sequence-number
+/// order, into the order of `links.csv` ([`link_order`]) as they are read: memory holds
+/// one event of each. An input out of order is an error
+/// ([`LinkMergeError::Unsorted`]), never a silently different file.
+pub struct LinkMerge<A, B, E>
+where
+    A: Iterator<Item = Result<LinkEvent, E>>,
+    B: Iterator<Item = Result<LinkEvent, E>>,
+{
+    a: A,
+    b: B,
+    head_a: Option<LinkEvent>,
+    head_b: Option<LinkEvent>,
+    last_a: Option<LinkEvent>,
+    last_b: Option<LinkEvent>,
+    started: bool,
+}
+
+/// Why [`LinkMerge`] stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum LinkMergeError<E> {
+    /// An input failed to read.
+    #[error(transparent)]
+    Input(E),
+    /// An input's events are not in sequence-number order.
+    #[error("the {link} events are not in sequence-number order (id {id} after {previous})")]
+    Unsorted {
+        /// `sensor` or `actuator`.
+        link: String,
+        /// The event out of place.
+        id: u64,
+        /// The event before it.
+        previous: u64,
+    },
+}
+
+impl<A, B, E> LinkMerge<A, B, E>
+where
+    A: Iterator<Item = Result<LinkEvent, E>>,
+    B: Iterator<Item = Result<LinkEvent, E>>,
+{
+    /// Merges `sensor` and `actuator`.
+    pub fn new(sensor: A, actuator: B) -> Self {
+        Self {
+            a: sensor,
+            b: actuator,
+            head_a: None,
+            head_b: None,
+            last_a: None,
+            last_b: None,
+            started: false,
+        }
+    }
+
+    fn pull(
+        it: &mut impl Iterator<Item = Result<LinkEvent, E>>,
+        last: &Option<LinkEvent>,
+    ) -> Result<Option<LinkEvent>, LinkMergeError<E>> {
+        match it.next() {
+            None => Ok(None),
+            Some(Err(e)) => Err(LinkMergeError::Input(e)),
+            Some(Ok(e)) => {
+                if let Some(prev) = last {
+                    if link_order(prev, &e) != std::cmp::Ordering::Less {
+                        return Err(LinkMergeError::Unsorted {
+                            link: e.link.clone(),
+                            id: e.id,
+                            previous: prev.id,
+                        });
+                    }
+                }
+                Ok(Some(e))
+            }
+        }
+    }
+
+    fn step(&mut self) -> Result<Option<LinkEvent>, LinkMergeError<E>> {
+        if !self.started {
+            self.started = true;
+            self.head_a = Self::pull(&mut self.a, &None)?;
+            self.head_b = Self::pull(&mut self.b, &None)?;
+        }
+        let take_a = match (&self.head_a, &self.head_b) {
+            (None, None) => return Ok(None),
+            (Some(_), None) => true,
+            (None, Some(_)) => false,
+            (Some(x), Some(y)) => link_order(x, y) != std::cmp::Ordering::Greater,
+        };
+        if take_a {
+            let e = self.head_a.take();
+            self.last_a = e.clone();
+            self.head_a = Self::pull(&mut self.a, &self.last_a)?;
+            Ok(e)
+        } else {
+            let e = self.head_b.take();
+            self.last_b = e.clone();
+            self.head_b = Self::pull(&mut self.b, &self.last_b)?;
+            Ok(e)
+        }
+    }
+}
+
+impl<A, B, E> Iterator for LinkMerge<A, B, E>
+where
+    A: Iterator<Item = Result<LinkEvent, E>>,
+    B: Iterator<Item = Result<LinkEvent, E>>,
+{
+    type Item = Result<LinkEvent, LinkMergeError<E>>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        match self.step() {
+            Ok(Some(e)) => Some(Ok(e)),
+            Ok(None) => None,
+            Err(e) => {
+                // Stop after an error.
+                self.head_a = None;
+                self.head_b = None;
+                self.started = true;
+                Some(Err(e))
+            }
+        }
+    }
+}
+
+/// Whether sample `k` is kept in a trace that keeps every `every`-th sample
+/// (`--trace-every`; samples 0, N, 2N, …; every sample with 0 or 1).
+pub fn keeps_sample(k: u64, every: u64) -> bool {
+    every <= 1 || k.is_multiple_of(every)
 }
 
 /// How a run ended.

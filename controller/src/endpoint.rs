@@ -65,13 +65,17 @@ pub struct ControllerEndpoint {
     next: u64,
     inbox: Inbox<VehicleState>,
     latest: Option<VehicleState>,
+    /// The rows recorded and not yet taken ([`Self::take_rows`]).
     rows: Vec<ControllerRow>,
+    /// Rows handed out by [`Self::take_rows`] so far.
+    rows_taken: u64,
     /// Commands offered to the link whose fate is not yet decided, by sequence number
     /// (to publish on delivery).
     pending: BTreeMap<u64, ActuatorCommand>,
     /// Commands offered so far (the next sequence number).
     offered: u64,
-    /// Every decided outcome of the downlink, in decision order.
+    /// The decided outcomes of the downlink not yet taken ([`Self::take_link_log`]), in
+    /// decision order.
     link_log: Vec<Outcome>,
     stop: Option<ControllerStop>,
 }
@@ -92,7 +96,8 @@ impl ControllerEndpoint {
             next: 0,
             inbox: Inbox::default(),
             latest: None,
-            rows: Vec::with_capacity(s.time.samples() as usize),
+            rows: Vec::new(),
+            rows_taken: 0,
             pending: BTreeMap::new(),
             offered: 0,
             link_log: Vec::new(),
@@ -257,9 +262,34 @@ impl ControllerEndpoint {
         self.stop.as_ref()
     }
 
-    /// The rows recorded so far, one per processed sample.
+    /// The rows recorded and not yet taken by [`take_rows`](Self::take_rows), one per
+    /// processed sample; all of them if nothing takes rows.
     pub fn rows(&self) -> &[ControllerRow] {
         &self.rows
+    }
+
+    /// Rows recorded so far, taken or not.
+    pub fn rows_recorded(&self) -> u64 {
+        self.rows_taken + self.rows.len() as u64
+    }
+
+    /// Moves the rows recorded so far (they never change once recorded) into `out`, in
+    /// sample order.
+    pub fn take_rows(&mut self, out: &mut Vec<ControllerRow>) {
+        self.rows_taken += self.rows.len() as u64;
+        out.append(&mut self.rows);
+    }
+
+    /// Moves the decided outcomes of the actuator link into `out`, in decision order.
+    pub fn take_link_log(&mut self, out: &mut Vec<Outcome>) {
+        out.append(&mut self.link_log);
+    }
+
+    /// The smallest sequence number offered to the actuator link and not decided yet;
+    /// every outcome still to come has a sequence number at least this (or, with `None`,
+    /// larger than any decided so far).
+    pub fn undecided_floor(&self) -> Option<u64> {
+        self.pending.keys().next().copied()
     }
 
     /// Close the actuator link at the end of the run and report it.
@@ -290,8 +320,9 @@ impl ControllerEndpoint {
         self.pending.clear();
     }
 
-    /// Every decided outcome of the actuator link so far, in decision order (complete
-    /// after [`link_report`](Self::link_report)).
+    /// The decided outcomes of the actuator link not yet taken by
+    /// [`take_link_log`](Self::take_link_log), in decision order (all of them, complete
+    /// after [`link_report`](Self::link_report), if nothing takes them).
     pub fn link_log(&self) -> &[Outcome] {
         &self.link_log
     }
@@ -331,7 +362,7 @@ impl ControllerEndpoint {
 
     /// Simulated time covered so far (the end of the last processed sample).
     pub fn simulated(&self) -> SimTime {
-        self.t(self.rows.len() as u64)
+        self.t(self.rows_recorded())
     }
 
     /// Sensor samples discarded as stale or superseded before use.

@@ -12,13 +12,14 @@
 //! always, also when the run is cut short or interrupted.
 
 use crate::endpoint::{ControllerEndpoint, ControllerStop, EndpointError};
+use murmur_common::channel::Outcome;
 use murmur_common::cosim::Delivery;
 use murmur_common::keys::Role;
-use murmur_common::net::{self, End, Event, Linger, NetError, Node, NodeArgs, Step};
+use murmur_common::net::{self, End, Event, Linger, NetError, Node, NodeArgs, NodeFiles, Step};
 use murmur_common::report::SideReport;
 use murmur_common::telemetry::TelemetryPublisher;
 use murmur_common::time::SimTime;
-use murmur_common::trace::{ControllerRow, LinkEvent};
+use murmur_common::trace::ControllerRow;
 use murmur_common::wire::{ActuatorCommand, FinishReason, SensorSample, SyncMsg};
 use std::path::Path;
 use std::time::Duration;
@@ -75,10 +76,12 @@ pub fn run(args: &ControllerArgs) -> Result<Exit, NodeError> {
         path: out.display().to_string(),
         source,
     })?;
+    let files = net::NodeFiles::create(&out, "controller", "actuator")?;
     let mut driver = ControllerDriver::new(
         ControllerEndpoint::new(&loaded.scenario)?,
         &loaded.scenario,
         args.node.peer_timeout(),
+        files,
     );
     driver.telemetry_on = args.node.telemetry;
     Ok(net::run(&args.node, loaded.hash, &out, driver)?)
@@ -113,14 +116,21 @@ pub struct ControllerDriver {
     /// `--telemetry`: publish the rows and link events for a live view.
     pub telemetry_on: bool,
     telemetry: Option<TelemetryPublisher<ControllerRow>>,
+    /// `controller.csv` and `controller.links.csv`, written as the run goes.
+    files: NodeFiles<ControllerRow>,
+    /// Rows and outcomes taken from the endpoint this round (reused).
+    rows: Vec<ControllerRow>,
+    log: Vec<Outcome>,
 }
 
 impl ControllerDriver {
-    /// The driver of `ctl` for scenario `s`; `peer_timeout` bounds the final linger.
+    /// The driver of `ctl` for scenario `s`; `peer_timeout` bounds the final linger. Its
+    /// rows and link events go into `files` as the run goes.
     pub fn new(
         ctl: ControllerEndpoint,
         s: &murmur_common::config::Scenario,
         peer_timeout: Duration,
+        files: NodeFiles<ControllerRow>,
     ) -> Self {
         Self {
             ctl,
@@ -131,11 +141,28 @@ impl ControllerDriver {
             order: None,
             telemetry_on: false,
             telemetry: None,
+            files,
+            rows: Vec::new(),
+            log: Vec::new(),
         }
     }
 
     fn t(&self, k: u64) -> SimTime {
         SimTime::from_nanos(k.saturating_mul(self.sample_ns))
+    }
+
+    /// Takes the rows and link outcomes the endpoint has recorded, writes them and hands
+    /// them to the telemetry.
+    fn stream(&mut self) {
+        self.rows.clear();
+        self.log.clear();
+        self.ctl.take_rows(&mut self.rows);
+        self.ctl.take_link_log(&mut self.log);
+        self.files
+            .write(&self.rows, &self.log, self.ctl.undecided_floor());
+        if let Some(t) = &mut self.telemetry {
+            t.push(&self.rows, &self.log);
+        }
     }
 
     fn done(&mut self, until: SimTime, node: &Node<ActuatorCommand, SensorSample>) -> SyncMsg {
@@ -148,7 +175,7 @@ impl ControllerDriver {
 
     fn finish(&self, reason: FinishReason, node: &Node<ActuatorCommand, SensorSample>) -> SyncMsg {
         SyncMsg::Finish {
-            at_ns: self.t(self.ctl.rows().len() as u64).as_nanos(),
+            at_ns: self.t(self.ctl.rows_recorded()).as_nanos(),
             reason,
             published: node.published(),
         }
@@ -267,8 +294,9 @@ impl net::Driver for ControllerDriver {
         &mut self,
         _node: &mut Node<ActuatorCommand, SensorSample>,
     ) -> Result<(), NetError> {
+        self.stream();
         if let Some(t) = &mut self.telemetry {
-            t.poll(self.ctl.rows(), self.ctl.link_log());
+            t.poll();
         }
         Ok(())
     }
@@ -281,9 +309,11 @@ impl net::Driver for ControllerDriver {
         // cross Zenoh, so that a tap on the link keys counts every delivered message.
         let span = self.ctl.simulated();
         self.ctl.close_link(span, &mut self.out);
+        self.stream();
+        self.files.flush();
         let published = node.publish(&mut self.out);
         if let Some(t) = &mut self.telemetry {
-            t.finish(self.ctl.rows(), self.ctl.link_log());
+            t.finish();
         }
         published
     }
@@ -293,21 +323,15 @@ impl net::Driver for ControllerDriver {
     }
 
     fn at_ns(&self) -> u64 {
-        self.t(self.ctl.rows().len() as u64).as_nanos()
+        self.t(self.ctl.rows_recorded()).as_nanos()
     }
 
     fn report(&mut self, zenoh_bytes: Option<u64>) -> SideReport {
         self.ctl.report(zenoh_bytes)
     }
 
-    fn write_rows(&self, dir: &Path) -> Result<(), NetError> {
-        net::write_csv(&dir.join("controller.csv"), self.ctl.rows())?;
-        let events: Vec<LinkEvent> = self
-            .ctl
-            .link_log()
-            .iter()
-            .map(|o| LinkEvent::from_outcome("actuator", o))
-            .collect();
-        net::write_csv(&dir.join("controller.links.csv"), &events)
+    fn write_rows(&self, _dir: &Path) -> Result<(), NetError> {
+        // Written as the run went (into the output folder), flushed by `end_of_run`.
+        self.files.commit()
     }
 }

@@ -21,3 +21,4 @@ pub mod record;
 pub mod report;
 pub mod secure;
 pub mod signals;
+pub mod stream;

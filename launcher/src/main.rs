@@ -57,6 +57,11 @@ enum Command {
         /// Do not write the Foxglove recording OUT/run.mcap.
         #[arg(long)]
         no_mcap: bool,
+        /// Keep every N-th sample in trace.csv (and on run.mcap's per-row channels); the
+        /// summary still uses every sample.
+        #[arg(long, value_name = "N", default_value_t = 1,
+              value_parser = clap::value_parser!(u64).range(1..))]
+        trace_every: u64,
         /// Seconds each node waits for its peer (to appear, or for its next message)
         /// before giving up [nodes' default: 5].
         #[arg(long, value_name = "SECS", conflicts_with = "in_process")]
@@ -117,6 +122,11 @@ enum Command {
         /// Do not write the Foxglove recording DIR/run.mcap.
         #[arg(long)]
         no_mcap: bool,
+        /// Keep every N-th sample in trace.csv (and on run.mcap's per-row channels); the
+        /// summary still uses every sample.
+        #[arg(long, value_name = "N", default_value_t = 1,
+              value_parser = clap::value_parser!(u64).range(1..))]
+        trace_every: u64,
     },
     /// Serve a run's recording (DIR/run.mcap) over the Foxglove WebSocket protocol, as
     /// `murmur run --live` serves a running one.
@@ -241,6 +251,7 @@ fn run() -> Result<()> {
             no_plot,
             live,
             no_mcap,
+            trace_every,
             secure,
         } => {
             positive("--realtime", realtime)?;
@@ -256,24 +267,33 @@ fn run() -> Result<()> {
             let live = live
                 .map(|addr| start_live(addr, &s, realtime.filter(|_| in_process)))
                 .transpose()?;
-            let options = write_options(no_mcap);
+            let options = stream_options(no_mcap, trace_every);
             if in_process {
-                let (run, live) = match live {
-                    Some(mut l) => {
-                        let run = inprocess::run_with(&s, |p, c| {
-                            l.round(p.rows(), c.rows(), p.link_log(), c.link_log())
-                        });
-                        (run, Some(l))
+                let mut live = live;
+                let run = inprocess::run_to_folder(&s, &out, options, |r| {
+                    if let Some(l) = live.as_mut() {
+                        l.round(r);
                     }
-                    None => (inprocess::run(&s), None),
+                });
+                let finished = match run {
+                    Ok(f) => f,
+                    Err(e @ inprocess::RunError::Output(_)) => {
+                        return Err(
+                            anyhow::Error::new(e).context(format!("writing {}", out.display()))
+                        )
+                    }
+                    Err(e) => return Err(anyhow::Error::new(e).context("starting the run")),
                 };
-                let run = run.context("starting the run")?;
                 let plot = !no_plot && signals::interrupted().is_none();
-                let written = write_and_report(&out, &s, &run, plot, options);
                 if let Some(l) = live {
-                    l.finish(&run);
+                    l.finish(&finished.summary, finished.samples, None);
                 }
-                written?;
+                report_written(
+                    &out,
+                    &finished.summary,
+                    plot,
+                    finished.recording.map_err(anyhow::Error::new),
+                )?;
                 if let Some(i) = signals::interrupted() {
                     bail!(
                         "{i}: the run stopped at the current sample; its partial folder is {}",
@@ -286,6 +306,7 @@ fn run() -> Result<()> {
                 o.peer_timeout = peer_timeout;
                 o.timeout = timeout.map(Duration::from_secs_f64);
                 o.progress = true;
+                o.stream = Some(options);
                 if secure && live.is_some() {
                     bail!(
                         "--live cannot be combined with --secure for a two-process run yet: the \
@@ -299,7 +320,7 @@ fn run() -> Result<()> {
                     o.plant_zenoh_config = Some(files.plant_config);
                     o.controller_zenoh_config = Some(files.controller_config);
                 }
-                run_networked(&s, &out, o, !no_plot, options, live)?;
+                run_networked(&s, &out, o, !no_plot, live)?;
             }
         }
         Command::Bench {
@@ -335,12 +356,14 @@ fn run() -> Result<()> {
             overrides,
             no_plot,
             no_mcap,
+            trace_every,
         } => {
             let s = load_with_overrides(&config, overrides)?;
-            let c = network::collect(&s, &dir)
+            let options = stream_options(no_mcap, trace_every);
+            let c = network::collect_to_folder(&s, &dir, options, None)
                 .with_context(|| format!("assembling the node outputs in {}", dir.display()))?;
-            let options = write_options(no_mcap);
-            write_and_report(&dir, &s, &c.run, !no_plot, options)?;
+            let recording = recording_of(&c);
+            report_written(&dir, &c.run.summary, !no_plot, recording)?;
         }
         Command::Replay {
             dir,
@@ -396,9 +419,9 @@ fn run_networked(
     out: &Path,
     mut o: NetOptions,
     plot: bool,
-    options: output::WriteOptions,
     live: Option<record::Live>,
 ) -> Result<()> {
+    let every = o.stream.map_or(1, |x| x.trace_every);
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let feed = live.map(|mut l| {
         let (tx, rx) = std::sync::mpsc::channel();
@@ -429,10 +452,11 @@ fn run_networked(
     let mut wrote = false;
     let mut recording = Ok(());
     if let Ok(c) = &net.collected {
-        recording = write_and_report(out, &net.scenario, &c.run, false, options);
+        let samples = c.streamed.as_ref().map_or(0, |x| x.samples);
         if let Some(l) = live {
-            l.finish(&c.run);
+            l.finish(&c.run.summary, samples, Some((out, every)));
         }
+        recording = report_written(out, &c.run.summary, false, recording_of(c));
         wrote = true;
         for (role, rejects) in c.rejects() {
             let kinds: Vec<String> = rejects
@@ -488,26 +512,20 @@ fn run_networked(
     bail!("{}", problems.join("; "))
 }
 
-/// Write a run's folder, print its tables, and draw its figures if `plot`. A failed
-/// recording is returned after the tables and figures (the run's data is on disk).
-fn write_and_report(
+/// Print the tables of a written run folder, and draw its figures if `plot`. A failed
+/// `recording` is returned after the tables and figures (the run's data is on disk).
+fn report_written(
     out: &Path,
-    s: &Scenario,
-    run: &murmur_launcher::assemble::Run,
+    summary: &murmur_common::trace::Summary,
     plot: bool,
-    options: output::WriteOptions,
+    recording: Result<bool>,
 ) -> Result<()> {
-    let recording = match output::write_run_with(out, s, run, options) {
-        Ok(()) => Ok(()),
-        Err(e @ output::OutputError::Recording { .. }) => Err(e),
-        Err(e) => return Err(anyhow::Error::new(e).context(format!("writing {}", out.display()))),
-    };
-    print!("{}", report::tracking_table(&run.summary));
-    print!("{}", report::bandwidth_table(&run.summary));
+    print!("{}", report::tracking_table(summary));
+    print!("{}", report::bandwidth_table(summary));
     println!(
         "wrote {}/trace.csv, links.csv, summary.json, scenario.toml, provenance.json{}",
         out.display(),
-        if options.mcap && recording.is_ok() {
+        if matches!(recording, Ok(true)) {
             ", run.mcap"
         } else {
             ""
@@ -516,17 +534,27 @@ fn write_and_report(
     if plot {
         plot_figures(out)?;
     }
-    recording.context("the run's recording (--no-mcap skips it)")
+    recording
+        .map(|_| ())
+        .context("the run's recording (--no-mcap skips it)")
+}
+
+/// Whether a streamed collection wrote `run.mcap`, or why not.
+fn recording_of(c: &network::Collected) -> Result<bool> {
+    match &c.streamed {
+        Some(x) => x.recording.clone().map_err(|e| anyhow::anyhow!(e)),
+        None => Ok(false),
+    }
 }
 
 /// The outputs to write: `run.mcap` unless `--no-mcap` (or this build has no `foxglove`
-/// feature, which is said once on stderr).
-fn write_options(no_mcap: bool) -> output::WriteOptions {
+/// feature, which is said once on stderr), and every `trace_every`-th sample.
+fn stream_options(no_mcap: bool, trace_every: u64) -> output::StreamOptions {
     let mcap = !no_mcap && cfg!(feature = "foxglove");
     if !no_mcap && !mcap {
         eprintln!("note: this murmur was built without the `foxglove` feature: no run.mcap");
     }
-    output::WriteOptions { mcap }
+    output::StreamOptions { trace_every, mcap }
 }
 
 /// Start the live view on `addr` and say where it is.

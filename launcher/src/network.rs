@@ -32,7 +32,9 @@ use murmur_common::config::Scenario;
 use murmur_common::keys::{Keys, Role};
 use murmur_common::net::Interrupt;
 use murmur_common::report::SideReport;
-use murmur_common::trace::{merge_link_events, ControllerRow, LinkEvent, PlantRow, RunStatus};
+use murmur_common::trace::{
+    merge_link_events, ControllerRow, LinkEvent, PlantRow, RunStatus, TraceRow,
+};
 use serde::de::DeserializeOwned;
 use std::collections::BTreeMap;
 use std::fmt;
@@ -147,6 +149,10 @@ pub struct NetOptions {
     pub plant_zenoh_config: Option<PathBuf>,
     /// The controller's `--zenoh-config`, if any.
     pub controller_zenoh_config: Option<PathBuf>,
+    /// Write the run's folder while assembling the nodes' outputs, in constant memory
+    /// ([`collect_to_folder`]); `None`: assemble the run in memory ([`collect`]) for the
+    /// caller to write.
+    pub stream: Option<crate::output::StreamOptions>,
 }
 
 /// One telemetry batch from a node, decoded.
@@ -221,6 +227,7 @@ impl NetOptions {
             telemetry: None,
             plant_zenoh_config: None,
             controller_zenoh_config: None,
+            stream: None,
         }
     }
 }
@@ -366,12 +373,24 @@ impl NetRun {
 /// A run read back from the two nodes' output files.
 #[derive(Debug, Clone)]
 pub struct Collected {
-    /// Trace and summary, as [`assemble`] makes them.
+    /// Trace and summary, as [`assemble`] makes them (the trace and the link events are
+    /// empty when [`streamed`](Self::streamed): they are in the folder's files).
     pub run: Run,
     /// `plant.json`.
     pub plant: SideReport,
     /// `controller.json`.
     pub controller: SideReport,
+    /// Set by [`collect_to_folder`]: the run's folder is written.
+    pub streamed: Option<Streamed>,
+}
+
+/// What [`collect_to_folder`] wrote.
+#[derive(Debug, Clone)]
+pub struct Streamed {
+    /// Samples joined (the summary's `samples`).
+    pub samples: u64,
+    /// Whether `run.mcap` was written, or why not (the other files are written).
+    pub recording: Result<bool, String>,
 }
 
 impl Collected {
@@ -414,10 +433,117 @@ fn read_csv<T: DeserializeOwned>(path: &Path) -> Result<Vec<T>> {
 pub fn collect(s: &Scenario, dir: &Path) -> Result<Collected> {
     let plant_rows: Vec<PlantRow> = read_csv(&dir.join("plant.csv"))?;
     let ctl_rows: Vec<ControllerRow> = read_csv(&dir.join("controller.csv"))?;
-    let plant: SideReport = read_json(&dir.join("plant.json"))?;
-    let controller: SideReport = read_json(&dir.join("controller.json"))?;
+    let (plant, controller) = read_reports(s, dir)?;
     let sensor_events: Vec<LinkEvent> = read_csv(&dir.join("plant.links.csv"))?;
     let actuator_events: Vec<LinkEvent> = read_csv(&dir.join("controller.links.csv"))?;
+    let mut run = assemble(s, &plant_rows, &ctl_rows, &plant, &controller);
+    run.links = merge_link_events(&sensor_events, &actuator_events);
+    Ok(Collected {
+        run,
+        plant,
+        controller,
+        streamed: None,
+    })
+}
+
+/// [`collect`], writing the run's folder `dir` as it reads, in memory that does not grow
+/// with the horizon: `trace.csv` (every `options.trace_every`-th sample) from `plant.csv`
+/// and `controller.csv` joined row by row, `links.csv` merged from the two link files,
+/// `summary.json`, `scenario.toml`, `provenance.json` and `run.mcap`. A run that
+/// `interrupted` is marked so in its summary ([`mark_interrupted`]).
+pub fn collect_to_folder(
+    s: &Scenario,
+    dir: &Path,
+    options: crate::output::StreamOptions,
+    interrupted: Option<Interrupt>,
+) -> Result<Collected> {
+    let (plant, controller) = read_reports(s, dir)?;
+    let links_csv = dir.join("links.csv");
+    crate::stream::merge_link_files(
+        &dir.join("plant.links.csv"),
+        &dir.join("controller.links.csv"),
+        &links_csv,
+    )?;
+    let trigger = controller.trigger.clone().unwrap_or_default();
+    let mut folder = crate::output::FolderWriter::create(dir, s, &trigger, options)?;
+    let open = |name: &str| -> Result<csv::Reader<std::io::BufReader<fs::File>>> {
+        let path = dir.join(name);
+        let f = fs::File::open(&path).with_context(|| format!("opening {}", path.display()))?;
+        Ok(csv::Reader::from_reader(std::io::BufReader::with_capacity(
+            1 << 16,
+            f,
+        )))
+    };
+    let (mut pr, mut cr) = (open("plant.csv")?, open("controller.csv")?);
+    // The recording gets the link events in log-time order among the rows, as
+    // `record::write_mcap` writes a run held in memory.
+    let mut lr = if options.mcap {
+        Some(open("links.csv")?)
+    } else {
+        None
+    };
+    let mut links = lr.as_mut().map(|r| r.deserialize::<LinkEvent>().peekable());
+    let sample_ns = s.time.sample().as_nanos();
+    let rows = pr
+        .deserialize::<PlantRow>()
+        .zip(cr.deserialize::<ControllerRow>());
+    for (k, (p, c)) in rows.enumerate() {
+        let p = p.with_context(|| format!("{}: row {}", dir.join("plant.csv").display(), k + 1))?;
+        let c =
+            c.with_context(|| format!("{}: row {}", dir.join("controller.csv").display(), k + 1))?;
+        folder.row(&TraceRow::join(&p, &c))?;
+        if let Some(it) = links.as_mut() {
+            let ns = k as u64 * sample_ns;
+            let mut due = Vec::new();
+            while let Some(e) =
+                it.next_if(|e| e.as_ref().map_or(true, |e| offer_ns(e.offered_s) <= ns))
+            {
+                due.push(e.with_context(|| format!("reading back {}", links_csv.display()))?);
+            }
+            folder.links(due);
+        }
+    }
+    if let Some(it) = links {
+        let rest: Vec<LinkEvent> = it
+            .collect::<Result<_, _>>()
+            .with_context(|| format!("reading back {}", links_csv.display()))?;
+        folder.links(rest);
+    }
+    let finished = folder.finish(s, |b, samples| {
+        let mut run = Run {
+            trace: Vec::new(),
+            summary: crate::assemble::finish_summary(s, b, samples, &plant, &controller),
+            links: Vec::new(),
+        };
+        if let Some(i) = interrupted {
+            mark_interrupted(&mut run, i);
+        }
+        run.summary
+    })?;
+    Ok(Collected {
+        run: Run {
+            trace: Vec::new(),
+            summary: finished.summary,
+            links: Vec::new(),
+        },
+        plant,
+        controller,
+        streamed: Some(Streamed {
+            samples: finished.samples,
+            recording: finished.recording.map_err(|e| format!("{e:#}")),
+        }),
+    })
+}
+
+/// A link event's offer time in ns (the log time of its recording message).
+fn offer_ns(t_s: f64) -> u64 {
+    murmur_common::time::SimTime::from_secs_f64(t_s.max(0.0)).map_or(0, |t| t.as_nanos())
+}
+
+/// `plant.json` and `controller.json` of `dir`, checked against the scenario `s`.
+fn read_reports(s: &Scenario, dir: &Path) -> Result<(SideReport, SideReport)> {
+    let plant: SideReport = read_json(&dir.join("plant.json"))?;
+    let controller: SideReport = read_json(&dir.join("controller.json"))?;
     let want = murmur_common::wire::fingerprint(s.to_toml().as_bytes());
     for (file, r) in [("plant.json", &plant), ("controller.json", &controller)] {
         if let Some(got) = r.scenario_hash {
@@ -431,13 +557,7 @@ pub fn collect(s: &Scenario, dir: &Path) -> Result<Collected> {
             }
         }
     }
-    let mut run = assemble(s, &plant_rows, &ctl_rows, &plant, &controller);
-    run.links = merge_link_events(&sensor_events, &actuator_events);
-    Ok(Collected {
-        run,
-        plant,
-        controller,
-    })
+    Ok((plant, controller))
 }
 
 /// Kills the child on drop unless it has been reaped.
@@ -697,7 +817,11 @@ pub fn run(s: &Scenario, out: &Path, o: &NetOptions) -> Result<NetRun> {
         crate::signals::unregister_child(n.child.id());
     }
     let interrupted = interrupted.map(|(i, _)| i);
-    let mut collected = collect(&scenario, out).map_err(|e| format!("{e:#}"));
+    let mut collected = match o.stream {
+        Some(options) => collect_to_folder(&scenario, out, options, interrupted),
+        None => collect(&scenario, out),
+    }
+    .map_err(|e| format!("{e:#}"));
     if let (Some(i), Ok(c)) = (interrupted, &mut collected) {
         mark_interrupted(&mut c.run, i);
     }

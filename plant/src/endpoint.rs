@@ -84,7 +84,8 @@ pub struct PlantEndpoint {
     payload_bytes: usize,
     /// Offered sensor messages whose fate is not yet decided, by sequence number.
     pending: BTreeMap<u64, SensorSample>,
-    /// Every decided outcome of the uplink, in decision order.
+    /// The decided outcomes of the uplink not yet taken ([`Self::take_link_log`]), in
+    /// decision order.
     link_log: Vec<Outcome>,
     /// Next sample index for phase A.
     next_a: u64,
@@ -92,7 +93,10 @@ pub struct PlantEndpoint {
     next_b: u64,
     inbox: Inbox<Actuation>,
     tau: Actuation,
+    /// The rows recorded and not yet taken ([`Self::take_rows`]).
     rows: Vec<PlantRow>,
+    /// Rows handed out by [`Self::take_rows`] so far.
+    rows_taken: u64,
     stop: Option<PlantStop>,
 }
 
@@ -127,7 +131,8 @@ impl PlantEndpoint {
             next_b: 0,
             inbox: Inbox::default(),
             tau: Actuation::default(),
-            rows: Vec::with_capacity(s.time.samples() as usize),
+            rows: Vec::new(),
+            rows_taken: 0,
             stop: None,
         })
     }
@@ -301,9 +306,49 @@ impl PlantEndpoint {
         self.stop.as_ref()
     }
 
-    /// The rows recorded so far (one per sample that completed phase A).
+    /// The rows recorded and not yet taken by [`take_rows`](Self::take_rows) (one per
+    /// sample that completed phase A); all of them if nothing takes rows.
     pub fn rows(&self) -> &[PlantRow] {
         &self.rows
+    }
+
+    /// Rows recorded so far, taken or not.
+    pub fn rows_recorded(&self) -> u64 {
+        self.rows_taken + self.rows.len() as u64
+    }
+
+    /// Moves the rows that will not change again into `out`, in sample order: every row
+    /// but one still waiting for the τ applied over its sample (all of them once the
+    /// plant has stopped). A consumer that streams the trace calls this after each
+    /// advance, so the endpoint holds only a few rows.
+    pub fn take_rows(&mut self, out: &mut Vec<PlantRow>) {
+        let done = if self.stop.is_some() {
+            self.rows.len()
+        } else {
+            // Row k is final once phase B of sample k has run (k < next_b).
+            (self.next_b.saturating_sub(self.rows_taken) as usize).min(self.rows.len())
+        };
+        out.extend(self.rows.drain(..done));
+        self.rows_taken += done as u64;
+    }
+
+    /// Moves every row recorded into `out`, final or not (at the end of a run: a row
+    /// whose τ never came keeps τ = 0).
+    pub fn take_all_rows(&mut self, out: &mut Vec<PlantRow>) {
+        self.rows_taken += self.rows.len() as u64;
+        out.append(&mut self.rows);
+    }
+
+    /// Moves the decided outcomes of the sensor link into `out`, in decision order.
+    pub fn take_link_log(&mut self, out: &mut Vec<Outcome>) {
+        out.append(&mut self.link_log);
+    }
+
+    /// The smallest sequence number offered to the sensor link and not decided yet; every
+    /// outcome still to come has a sequence number at least this (or, with `None`, larger
+    /// than any decided so far).
+    pub fn undecided_floor(&self) -> Option<u64> {
+        self.pending.keys().next().copied()
     }
 
     /// Close the sensor link at the end of the run and report it. `duration` is the
@@ -335,8 +380,9 @@ impl PlantEndpoint {
         self.pending.clear();
     }
 
-    /// Every decided outcome of the sensor link so far, in decision order (complete after
-    /// [`link_report`](Self::link_report)).
+    /// The decided outcomes of the sensor link not yet taken by
+    /// [`take_link_log`](Self::take_link_log), in decision order (all of them, complete
+    /// after [`link_report`](Self::link_report), if nothing takes them).
     pub fn link_log(&self) -> &[Outcome] {
         &self.link_log
     }

@@ -12,13 +12,14 @@
 //! interrupted.
 
 use crate::endpoint::{EndpointError, PlantEndpoint, PlantStop};
+use murmur_common::channel::Outcome;
 use murmur_common::cosim::Delivery;
 use murmur_common::keys::Role;
-use murmur_common::net::{self, End, Event, Linger, NetError, Node, NodeArgs, Step};
+use murmur_common::net::{self, End, Event, Linger, NetError, Node, NodeArgs, NodeFiles, Step};
 use murmur_common::report::SideReport;
 use murmur_common::telemetry::TelemetryPublisher;
 use murmur_common::time::SimTime;
-use murmur_common::trace::{LinkEvent, PlantRow};
+use murmur_common::trace::PlantRow;
 use murmur_common::wire::{ActuatorCommand, FinishReason, SensorSample, SyncMsg};
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -88,10 +89,12 @@ pub fn run(args: &PlantArgs) -> Result<Exit, NodeError> {
         path: out.display().to_string(),
         source,
     })?;
+    let files = net::NodeFiles::create(&out, "plant", "sensor")?;
     let mut driver = PlantDriver::new(
         PlantEndpoint::new(&loaded.scenario)?,
         &loaded.scenario,
         args.realtime,
+        files,
     );
     driver.telemetry_on = args.node.telemetry;
     Ok(net::run(&args.node, loaded.hash, &out, driver)?)
@@ -130,14 +133,21 @@ pub struct PlantDriver {
     /// `--telemetry`: publish the rows and link events for a live view.
     pub telemetry_on: bool,
     telemetry: Option<TelemetryPublisher<PlantRow>>,
+    /// `plant.csv` and `plant.links.csv`, written as the run goes.
+    files: NodeFiles<PlantRow>,
+    /// Rows and outcomes taken from the endpoint this round (reused).
+    rows: Vec<PlantRow>,
+    log: Vec<Outcome>,
 }
 
 impl PlantDriver {
-    /// The driver of `plant` for scenario `s`, paced at `realtime` × real time if given.
+    /// The driver of `plant` for scenario `s`, paced at `realtime` × real time if given,
+    /// writing its rows and link events into `files` as the run goes.
     pub fn new(
         plant: PlantEndpoint,
         s: &murmur_common::config::Scenario,
         realtime: Option<f64>,
+        files: NodeFiles<PlantRow>,
     ) -> Self {
         Self {
             plant,
@@ -151,11 +161,32 @@ impl PlantDriver {
             pacing: None,
             telemetry_on: false,
             telemetry: None,
+            files,
+            rows: Vec::new(),
+            log: Vec::new(),
         }
     }
 
     fn t(&self, k: u64) -> SimTime {
         SimTime::from_nanos(k.saturating_mul(self.sample_ns))
+    }
+
+    /// Takes the rows and link outcomes the endpoint has made final, writes them and
+    /// hands them to the telemetry (`all`: every row, at the end of the run).
+    fn stream(&mut self, all: bool) {
+        self.rows.clear();
+        self.log.clear();
+        if all {
+            self.plant.take_all_rows(&mut self.rows);
+        } else {
+            self.plant.take_rows(&mut self.rows);
+        }
+        self.plant.take_link_log(&mut self.log);
+        self.files
+            .write(&self.rows, &self.log, self.plant.undecided_floor());
+        if let Some(t) = &mut self.telemetry {
+            t.push(&self.rows, &self.log);
+        }
     }
 
     /// What the plant does when the controller sends `Finish` mid-run.
@@ -207,7 +238,7 @@ impl PlantDriver {
             return Ok(Step::Wait);
         };
         while self.plant.stop().is_none() {
-            let k = self.plant.rows().len() as u64;
+            let k = self.plant.rows_recorded();
             if k >= self.samples || (k > 0 && bound <= self.t(k - 1)) {
                 break;
             }
@@ -217,7 +248,7 @@ impl PlantDriver {
             }
             self.plant.advance(bound.min(self.t(k)), &mut self.out);
             node.publish(&mut self.out)?;
-            if self.plant.rows().len() as u64 == k {
+            if self.plant.rows_recorded() == k {
                 break;
             }
         }
@@ -243,7 +274,7 @@ impl PlantDriver {
                     tx: self.plant.tx_report(),
                 },
                 Some(stop) => SyncMsg::Finish {
-                    at_ns: self.t(self.plant.rows().len() as u64).as_nanos(),
+                    at_ns: self.t(self.plant.rows_recorded()).as_nanos(),
                     reason: match stop {
                         PlantStop::Funnel { .. } => FinishReason::FunnelViolation,
                         PlantStop::Diverged(_) => FinishReason::Diverged,
@@ -332,8 +363,9 @@ impl net::Driver for PlantDriver {
         &mut self,
         _node: &mut Node<SensorSample, ActuatorCommand>,
     ) -> Result<(), NetError> {
+        self.stream(false);
         if let Some(t) = &mut self.telemetry {
-            t.poll(self.plant.rows(), self.plant.link_log());
+            t.poll();
         }
         Ok(())
     }
@@ -346,9 +378,11 @@ impl net::Driver for PlantDriver {
         // cross Zenoh, so that a tap on the link keys counts every delivered message.
         let span = self.plant.simulated();
         self.plant.close_link(span, &mut self.out);
+        self.stream(true);
+        self.files.flush();
         let published = node.publish(&mut self.out);
         if let Some(t) = &mut self.telemetry {
-            t.finish(self.plant.rows(), self.plant.link_log());
+            t.finish();
         }
         published
     }
@@ -358,21 +392,15 @@ impl net::Driver for PlantDriver {
     }
 
     fn at_ns(&self) -> u64 {
-        self.t(self.plant.rows().len() as u64).as_nanos()
+        self.t(self.plant.rows_recorded()).as_nanos()
     }
 
     fn report(&mut self, zenoh_bytes: Option<u64>) -> SideReport {
         self.plant.report(zenoh_bytes)
     }
 
-    fn write_rows(&self, dir: &Path) -> Result<(), NetError> {
-        net::write_csv(&dir.join("plant.csv"), self.plant.rows())?;
-        let events: Vec<LinkEvent> = self
-            .plant
-            .link_log()
-            .iter()
-            .map(|o| LinkEvent::from_outcome("sensor", o))
-            .collect();
-        net::write_csv(&dir.join("plant.links.csv"), &events)
+    fn write_rows(&self, _dir: &Path) -> Result<(), NetError> {
+        // Written as the run went (into the output folder), flushed by `end_of_run`.
+        self.files.commit()
     }
 }

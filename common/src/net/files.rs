@@ -1,6 +1,9 @@
-//! Output files that a reader never sees half written.
+//! Output files that a reader never sees half written, whole ([`write_csv`],
+//! [`write_json`]) or streamed as the run goes ([`NodeFiles`]).
 
 use super::error::NetError;
+use crate::channel::Outcome;
+use crate::trace::{LinkEvent, LinkReorder};
 use serde::Serialize;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -47,6 +50,142 @@ pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), NetError> 
     })?;
     bytes.push(b'\n');
     write_atomic(path, &bytes)
+}
+
+/// A node's rows and link events, written to `ROLE.csv` and `ROLE.links.csv` as the run
+/// goes (buffered), through `ROLE.csv.tmp` and `ROLE.links.csv.tmp` renamed at
+/// [`commit`](Self::commit): a reader sees no file or the whole one, and the node's memory
+/// does not grow with the horizon.
+///
+/// The link events are written in sequence-number order (a [`LinkReorder`] holds those
+/// decided before an earlier message), so that the launcher merges the two nodes' files
+/// without sorting. A write error is kept and returned by [`commit`](Self::commit) (the
+/// node loop's per-round hook is the only caller of the writes).
+pub struct NodeFiles<R> {
+    rows: CsvTmp,
+    links: CsvTmp,
+    link: &'static str,
+    reorder: LinkReorder,
+    error: Option<NetError>,
+    flushed: bool,
+    _rows: std::marker::PhantomData<fn(R)>,
+}
+
+struct CsvTmp {
+    path: PathBuf,
+    tmp: PathBuf,
+    writer: csv::Writer<std::io::BufWriter<std::fs::File>>,
+}
+
+impl CsvTmp {
+    fn create(path: PathBuf) -> Result<Self, NetError> {
+        let mut tmp = path.as_os_str().to_owned();
+        tmp.push(".tmp");
+        let tmp = PathBuf::from(tmp);
+        let f = std::fs::File::create(&tmp).map_err(io_err(&tmp))?;
+        Ok(Self {
+            path,
+            writer: csv::Writer::from_writer(std::io::BufWriter::with_capacity(1 << 16, f)),
+            tmp,
+        })
+    }
+
+    fn write<T: Serialize>(&mut self, row: &T) -> Result<(), NetError> {
+        self.writer.serialize(row).map_err(|e| NetError::Csv {
+            path: self.tmp.display().to_string(),
+            reason: e.to_string(),
+        })
+    }
+
+    fn flush(&mut self) -> Result<(), NetError> {
+        self.writer.flush().map_err(io_err(&self.tmp))
+    }
+
+    fn commit(&self) -> Result<(), NetError> {
+        std::fs::rename(&self.tmp, &self.path).map_err(io_err(&self.path))
+    }
+}
+
+impl<R> std::fmt::Debug for NodeFiles<R> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("NodeFiles")
+            .field("rows", &self.rows.path)
+            .field("links", &self.links.path)
+            .field("held", &self.reorder.len())
+            .finish_non_exhaustive()
+    }
+}
+
+impl<R: Serialize> NodeFiles<R> {
+    /// Starts `dir/ROLE.csv` and `dir/ROLE.links.csv` for a node whose outgoing link is
+    /// `link` (`sensor` or `actuator`).
+    pub fn create(dir: &Path, role: &str, link: &'static str) -> Result<Self, NetError> {
+        Ok(Self {
+            rows: CsvTmp::create(dir.join(format!("{role}.csv")))?,
+            links: CsvTmp::create(dir.join(format!("{role}.links.csv")))?,
+            link,
+            reorder: LinkReorder::default(),
+            error: None,
+            flushed: false,
+            _rows: std::marker::PhantomData,
+        })
+    }
+
+    /// Writes `rows` (the next ones, final) and the link's decided `outcomes`, up to the
+    /// link's smallest undecided sequence number `floor` (`None`: nothing is undecided).
+    pub fn write(&mut self, rows: &[R], outcomes: &[Outcome], floor: Option<u64>) {
+        if self.error.is_some() {
+            return;
+        }
+        self.flushed = false;
+        for r in rows {
+            if let Err(e) = self.rows.write(r) {
+                self.error = Some(e);
+                return;
+            }
+        }
+        for o in outcomes {
+            self.reorder.push(LinkEvent::from_outcome(self.link, o));
+        }
+        let (links, error) = (&mut self.links, &mut self.error);
+        self.reorder.release(floor, |e| {
+            if error.is_none() {
+                if let Err(err) = links.write(&e) {
+                    *error = Some(err);
+                }
+            }
+        });
+    }
+
+    /// Writes what is held (call once the link is closed) and flushes both files.
+    pub fn flush(&mut self) {
+        self.write(&[], &[], None);
+        if self.error.is_none() {
+            if let Err(e) = self.rows.flush().and_then(|()| self.links.flush()) {
+                self.error = Some(e);
+            }
+        }
+        self.flushed = true;
+    }
+
+    /// Renames both files into place, or returns the first write error. Call after
+    /// [`flush`](Self::flush).
+    pub fn commit(&self) -> Result<(), NetError> {
+        if let Some(e) = &self.error {
+            return Err(NetError::Csv {
+                path: self.rows.path.display().to_string(),
+                reason: format!("writing the node's outputs: {e}"),
+            });
+        }
+        if !self.flushed {
+            return Err(NetError::Csv {
+                path: self.rows.path.display().to_string(),
+                reason: "not flushed before the end of the run".into(),
+            });
+        }
+        self.rows.commit()?;
+        self.links.commit()
+    }
 }
 
 #[cfg(test)]

@@ -4,9 +4,7 @@
 use super::RecordError;
 use crate::assemble::Run;
 use crate::network::Telemetry;
-use murmur_common::channel::Outcome;
 use murmur_common::config::Scenario;
-use murmur_common::trace::{ControllerRow, PlantRow};
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -14,6 +12,28 @@ use std::time::Duration;
 /// Fails: no recording without the Foxglove SDK.
 pub fn write_mcap(_path: &Path, _scenario: &Scenario, _run: &Run) -> Result<(), RecordError> {
     Err(RecordError::Disabled { what: "run.mcap" })
+}
+
+/// A recording that cannot start without the Foxglove SDK.
+#[derive(Debug)]
+pub struct Recorder(());
+
+impl Recorder {
+    /// Fails: no recording without the Foxglove SDK.
+    pub fn start(_path: &Path, _scenario: &Scenario, _every: u64) -> Result<Self, RecordError> {
+        Err(RecordError::Disabled { what: "run.mcap" })
+    }
+
+    /// Does nothing.
+    pub fn row(&mut self, _row: &murmur_common::trace::TraceRow) {}
+
+    /// Does nothing.
+    pub fn links(&mut self, _events: impl IntoIterator<Item = murmur_common::trace::LinkEvent>) {}
+
+    /// Fails: no recording without the Foxglove SDK.
+    pub fn finish(self, _summary: &murmur_common::trace::Summary) -> Result<(), RecordError> {
+        Err(RecordError::Disabled { what: "run.mcap" })
+    }
 }
 
 /// How to replay (unused without the `foxglove` feature).
@@ -81,18 +101,17 @@ impl Live {
     }
 
     /// Does nothing.
-    pub fn round(
-        &mut self,
-        _plant: &[PlantRow],
-        _ctl: &[ControllerRow],
-        _sensor_log: &[Outcome],
-        _actuator_log: &[Outcome],
-    ) {
-    }
+    pub fn round(&mut self, _r: crate::inprocess::RoundOut<'_>) {}
 
     /// Does nothing.
     pub fn telemetry(&mut self, _batch: Telemetry) {}
 
     /// Does nothing.
-    pub fn finish(self, _run: &Run) {}
+    pub fn finish(
+        self,
+        _summary: &murmur_common::trace::Summary,
+        _samples: u64,
+        _dir: Option<(&Path, u64)>,
+    ) {
+    }
 }

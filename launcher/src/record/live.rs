@@ -9,22 +9,21 @@
 //! - **two processes** ([`Live::telemetry`]): the nodes' telemetry batches
 //!   ([`crate::network::Telemetry`]), joined row by row as both sides' rows arrive.
 //!
-//! [`Live::finish`] then sends whatever the feed has not (from the finished [`Run`]: rows,
-//! link events decided at the end, a batch that never arrived), the summary, waits
+//! [`Live::finish`] then sends whatever the feed has not (read back from the run's folder:
+//! rows, link events decided at the end, a batch that never arrived), the summary, waits
 //! [`LINGER`] for the clients' queues to drain and stops the server. Sending never blocks
 //! the run: a client that cannot keep up loses the oldest messages of its queue.
 
 use super::topics::{Topics, SCENE_PERIOD_NS};
 use super::RecordError;
-use crate::assemble::Run;
 use crate::network::Telemetry;
 use foxglove::websocket::Capability;
 use foxglove::{Context, FoxgloveError, WebSocketServerHandle};
-use murmur_common::channel::Outcome;
 use murmur_common::config::Scenario;
-use murmur_common::trace::{ControllerRow, LinkEvent, PlantRow, TraceRow};
+use murmur_common::trace::{ControllerRow, LinkEvent, PlantRow, Summary, TraceRow};
 use std::collections::HashSet;
 use std::net::SocketAddr;
+use std::path::Path;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -41,8 +40,6 @@ pub struct Live {
     topics: Topics,
     addr: SocketAddr,
     rows_sent: usize,
-    sensor_seen: usize,
-    actuator_seen: usize,
     emitted: HashSet<(bool, u64)>,
     plant_rows: Vec<PlantRow>,
     ctl_rows: Vec<ControllerRow>,
@@ -95,8 +92,6 @@ impl Live {
             topics,
             addr,
             rows_sent: 0,
-            sensor_seen: 0,
-            actuator_seen: 0,
             emitted: HashSet::new(),
             plant_rows: Vec::new(),
             ctl_rows: Vec::new(),
@@ -148,25 +143,27 @@ impl Live {
         }
     }
 
-    /// The in-process feed: called after each round with both endpoints' rows and link
-    /// logs so far.
-    pub fn round(
-        &mut self,
-        plant: &[PlantRow],
-        ctl: &[ControllerRow],
-        sensor_log: &[Outcome],
-        actuator_log: &[Outcome],
-    ) {
-        // The plant's newest row still waits for the τ applied over its sample.
-        self.send_rows(plant, ctl, plant.len().saturating_sub(1));
-        for o in &sensor_log[self.sensor_seen.min(sensor_log.len())..] {
+    /// The in-process feed: called after each round with the rows joined in it and the
+    /// link outcomes decided in it ([`crate::inprocess::RoundOut`]).
+    pub fn round(&mut self, r: crate::inprocess::RoundOut<'_>) {
+        let first = r.first as usize;
+        for (i, row) in r.rows.iter().enumerate() {
+            let k = first + i;
+            if k >= self.rows_sent {
+                self.topics.row(k as u64, row);
+            }
+        }
+        let upto = first + r.rows.len();
+        if upto > self.rows_sent {
+            self.rows_sent = upto;
+            self.tick(self.topics.sample_ns(upto as u64 - 1));
+        }
+        for o in r.sensor {
             self.send_link(&LinkEvent::from_outcome("sensor", o));
         }
-        self.sensor_seen = sensor_log.len();
-        for o in &actuator_log[self.actuator_seen.min(actuator_log.len())..] {
+        for o in r.actuator {
             self.send_link(&LinkEvent::from_outcome("actuator", o));
         }
-        self.actuator_seen = actuator_log.len();
         if let Some((start, factor)) = self.pace {
             let due = start + Duration::from_secs_f64(self.last_time_ns as f64 * 1e-9 / factor);
             let now = Instant::now();
@@ -222,21 +219,18 @@ impl Live {
         }
     }
 
-    /// Sends what the live feed has not sent of the finished `run` and its summary, waits
-    /// [`LINGER`] and stops the server.
-    pub fn finish(mut self, run: &Run) {
-        for (k, row) in run.trace.iter().enumerate().skip(self.rows_sent) {
-            self.topics.row(k as u64, row);
+    /// Sends what the live feed has not sent of the finished run and its summary, waits
+    /// [`LINGER`] and stops the server. The rows and link events not sent yet are read
+    /// back from the run folder `dir` (its `trace.csv`, which keeps every `every`-th
+    /// sample, and `links.csv`), if given; `samples` is the run's sample count.
+    pub fn finish(mut self, summary: &Summary, samples: u64, dir: Option<(&Path, u64)>) {
+        if let Some((dir, every)) = dir {
+            if let Err(e) = self.send_rest(dir, every) {
+                tracing::warn!(dir = %dir.display(), error = %e, "the live view could not read the run's files");
+            }
         }
-        self.rows_sent = self.rows_sent.max(run.trace.len());
-        for e in &run.links {
-            self.send_link(e);
-        }
-        self.topics.summary(&run.summary);
-        let end = self
-            .topics
-            .sample_ns(run.trace.len() as u64)
-            .max(self.last_time_ns);
+        self.topics.summary(summary);
+        let end = self.topics.sample_ns(samples).max(self.last_time_ns);
         self.topics
             .scene_at(end.saturating_sub(end % SCENE_PERIOD_NS));
         self.tick(end);
@@ -244,6 +238,29 @@ impl Live {
         if let Some(s) = self.server.take() {
             s.stop().wait_blocking();
         }
+    }
+
+    /// Sends the rows of `dir/trace.csv` from the first not sent, and the events of
+    /// `dir/links.csv` not sent.
+    fn send_rest(&mut self, dir: &Path, every: u64) -> Result<(), csv::Error> {
+        let every = every.max(1);
+        let mut trace = csv::Reader::from_path(dir.join("trace.csv"))?;
+        let mut last = None;
+        for (i, row) in trace.deserialize::<TraceRow>().enumerate() {
+            let k = i as u64 * every;
+            if k as usize >= self.rows_sent {
+                self.topics.row(k, &row?);
+                last = Some(k);
+            }
+        }
+        if let Some(k) = last {
+            self.rows_sent = k as usize + 1;
+        }
+        let mut links = csv::Reader::from_path(dir.join("links.csv"))?;
+        for e in links.deserialize::<LinkEvent>() {
+            self.send_link(&e?);
+        }
+        Ok(())
     }
 }
 

@@ -6,9 +6,10 @@
 //! Contract:
 //! - **One set of channels** (module `topics`) for the recording, the live view and the replay:
 //!   the same topics, schemas and messages, log time = simulation time in ns.
-//! - **The run is never changed.** A recording reads a finished [`Run`]; the live view
-//!   reads rows that neither side will change again. Results are byte-identical with or
-//!   without either (tested).
+//! - **The run is never changed.** A recording reads a finished [`Run`], or the rows and
+//!   link events of a run as it goes ([`Recorder`], a thread fed through a bounded queue);
+//!   the live view reads rows that neither side will change again. Results are
+//!   byte-identical with or without either (tested).
 //! - **The run's data first.** [`crate::output::write_run`] writes the CSV and JSON files
 //!   whatever happens here; `run.mcap` is written to `run.mcap.tmp` on a thread of its own
 //!   and renamed only when complete and after the other files, so a folder never holds a
@@ -21,11 +22,14 @@
 //! | --- | --- | --- |
 //! | `/tf` | `foxglove.FrameTransform` `world` → `vehicle` | each trace row |
 //! | `/vehicle/pose`, `/reference/pose` | `foxglove.PoseInFrame` in `world` | each trace row |
-//! | `/scene` | `foxglove.SceneUpdate`: the hull (1.6 m × 0.19 m capsule), the reference path | 0 s, then every 1 s |
+//! | `/scene` | `foxglove.SceneUpdate`: the hull (1.6 m × 0.19 m capsule), the reference path | 0 s, then every 1 s (every horizon / 600 in runs over 10 min) |
 //! | `/tracking/errors`, `/control/tau` | protobuf, murmur's own (module `schema`) | each trace row |
 //! | `/trigger/events` | protobuf, murmur's own | each event |
 //! | `/links/sensor`, `/links/actuator` | protobuf, murmur's own, one per offered message | its offer |
 //! | `/summary` | JSON, `summary.json` | the end of the simulated time |
+//!
+//! "Each trace row" is each row of `trace.csv`: with `--trace-every N`, every N-th sample.
+//! `/trigger/events` and the link channels still get every event and every message.
 
 pub mod frames;
 
@@ -43,14 +47,14 @@ pub mod topics;
 #[cfg(feature = "foxglove")]
 pub use live::Live;
 #[cfg(feature = "foxglove")]
-pub use recording::write_mcap;
+pub use recording::{write_mcap, Recorder};
 #[cfg(feature = "foxglove")]
 pub use replay::{replay, ReplayOptions, ReplayReport};
 
 #[cfg(not(feature = "foxglove"))]
 mod disabled;
 #[cfg(not(feature = "foxglove"))]
-pub use disabled::{replay, write_mcap, Live, ReplayOptions, ReplayReport};
+pub use disabled::{replay, write_mcap, Live, Recorder, ReplayOptions, ReplayReport};
 
 #[allow(unused_imports)] // used in the docs above and by both builds' signatures
 use crate::assemble::Run;

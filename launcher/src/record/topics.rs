@@ -51,6 +51,22 @@ pub const SCENE_PERIOD_NS: u64 = 1_000_000_000;
 /// Points of the reference path line per second of simulation.
 pub const PATH_POINTS_PER_S: f64 = 10.0;
 
+/// The most points of the reference path line (a run longer than 200 s gets a coarser
+/// line): the scene is logged again every [`scene_period_ns`], so its size multiplies.
+pub const MAX_PATH_POINTS: usize = 2_000;
+
+/// Scenes a recording holds at most, about (a run longer than this many
+/// [`SCENE_PERIOD_NS`] logs its scene less often).
+pub const MAX_SCENES: u64 = 600;
+
+/// How often the scene is logged again in a run of `horizon_s`: every
+/// [`SCENE_PERIOD_NS`], or every `horizon / MAX_SCENES` in a long run, so that a long
+/// recording does not grow by a path line per simulated second.
+pub fn scene_period_ns(horizon_s: f64) -> u64 {
+    let horizon_ns = (horizon_s.max(0.0) * 1e9).min(u64::MAX as f64) as u64;
+    SCENE_PERIOD_NS.max(horizon_ns / MAX_SCENES)
+}
+
 /// The run's channels on one context, and the state of the messages that depend on the
 /// previous ones (inter-event times, the next scene).
 pub struct Topics {
@@ -67,6 +83,7 @@ pub struct Topics {
     reference: Reference,
     path: Vec<Point3>,
     sample_ns: u64,
+    scene_period_ns: u64,
     next_scene_ns: u64,
     last_event: Option<f64>,
     buf: Vec<u8>,
@@ -125,7 +142,7 @@ impl Topics {
     /// Declares the channels of a run of `scenario` on `ctx`.
     pub fn new(ctx: &Arc<Context>, scenario: &Scenario) -> Result<Self, RecordError> {
         let horizon = scenario.time.horizon_s.max(0.0);
-        let n = ((horizon * PATH_POINTS_PER_S).ceil() as usize).clamp(1, 100_000);
+        let n = ((horizon * PATH_POINTS_PER_S).ceil() as usize).clamp(1, MAX_PATH_POINTS);
         let path = (0..=n)
             .map(|i| {
                 let t = horizon * i as f64 / n as f64;
@@ -151,6 +168,7 @@ impl Topics {
             reference: scenario.reference.clone(),
             path,
             sample_ns: scenario.time.sample().as_nanos(),
+            scene_period_ns: scene_period_ns(scenario.time.horizon_s),
             next_scene_ns: 0,
             last_event: None,
             buf: Vec::with_capacity(512),
@@ -178,7 +196,7 @@ impl Topics {
         let stamp = Some(timestamp(ns));
         if ns >= self.next_scene_ns {
             self.scene_at(ns);
-            self.next_scene_ns = ns.saturating_add(SCENE_PERIOD_NS);
+            self.next_scene_ns = ns.saturating_add(self.scene_period_ns);
         }
         let vehicle = pose([r.x, r.y, r.z], [r.phi, r.theta, r.psi]);
         self.tf.log_with_time(
@@ -210,6 +228,13 @@ impl Topics {
         );
         self.errors.log_with_time(&TrackingErrors::from(r), ns);
         self.tau.log_with_time(&ControlTau::from(r), ns);
+        self.event(k, r);
+    }
+
+    /// Logs the trigger event of row `k` on `/trigger/events`, if the trigger fired
+    /// there (what [`row`](Self::row) logs of a row that `--trace-every` leaves out).
+    pub fn event(&mut self, k: u64, r: &TraceRow) {
+        let ns = self.sample_ns(k);
         if r.event != 0 {
             let ev = TriggerEvent {
                 t_s: r.t_s,
