@@ -784,4 +784,154 @@ mod tests {
             assert!(json.get(key).is_some(), "missing key {key}");
         }
     }
+
+    /// A small deterministic generator for the tests below.
+    fn lcg(state: &mut u64) -> f64 {
+        *state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (*state >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    #[test]
+    fn incremental_summary_equals_the_batch_statistics() {
+        let dt = SimTime::from_millis(5);
+        let steady = SimTime::from_millis(2000);
+        let mut b = SummaryBuilder::new("t", "paper", steady, dt);
+        let mut st = 7;
+        let rows: Vec<TraceRow> = (0..3000u64)
+            .map(|k| {
+                let fired = lcg(&mut st) < 0.15;
+                let mut x = || 2.0 * lcg(&mut st) - 1.0;
+                row(
+                    k as f64 * 0.005,
+                    [x(), 0.1 * x(), 10.0 * x()],
+                    fired,
+                    [50.0 * x(), 5.0 * x(), 8.0 * x()],
+                    0.5 * x(),
+                )
+            })
+            .collect();
+        for (k, r) in rows.iter().enumerate() {
+            b.record(SimTime::from_millis(5 * k as u64), r);
+        }
+        let s = b.finish(RunStatus::Complete, None);
+        // The same statistics computed over the whole trace at once.
+        let steady_rows: Vec<&TraceRow> = rows.iter().skip(400).collect();
+        let mse = |f: fn(&TraceRow) -> f64| {
+            let sum: f64 = steady_rows.iter().map(|r| f(r) * f(r)).sum();
+            Some(sum / steady_rows.len() as f64)
+        };
+        assert_eq!(s.mse, [mse(|r| r.s1), mse(|r| r.s2), mse(|r| r.s3)]);
+        let peak = |f: fn(&TraceRow) -> f64| rows.iter().map(|r| f(r).abs()).fold(0.0, f64::max);
+        assert_eq!(
+            s.peak_tau,
+            [peak(|r| r.tau_x), peak(|r| r.tau_m), peak(|r| r.tau_n)]
+        );
+        assert_eq!(s.peak_roll_rad, peak(|r| r.phi));
+        let events: Vec<u64> = (0..rows.len() as u64)
+            .filter(|k| rows[*k as usize].event != 0)
+            .collect();
+        assert!(events.len() > 100, "enough events: {}", events.len());
+        assert_eq!(s.events, events.len() as u64);
+        assert_eq!(s.samples, rows.len() as u64);
+        let gaps: Vec<u64> = events.windows(2).map(|w| w[1] - w[0]).collect();
+        let min_gap = gaps.iter().min().map(|g| SimTime::from_millis(5 * g));
+        assert_eq!(s.min_inter_event_s, min_gap.map(|g| g.as_secs_f64()));
+        let span = SimTime::from_millis(5 * (events[events.len() - 1] - events[0]));
+        assert_eq!(
+            s.mean_inter_event_s,
+            Some(span.as_secs_f64() / (events.len() - 1) as f64)
+        );
+    }
+
+    fn event(link: &str, id: u64, offered_s: f64) -> LinkEvent {
+        LinkEvent {
+            link: link.into(),
+            id,
+            offered_s,
+            tx_start_s: None,
+            tx_end_s: None,
+            fate: "delivered".into(),
+            cause: None,
+            arrive_s: None,
+            latency_s: None,
+            payload_bytes: 1,
+            air_bits: 8,
+        }
+    }
+
+    #[test]
+    fn reordered_and_merged_streams_give_the_sorted_list() {
+        // Two links whose messages are decided out of order (a later message decided
+        // before an earlier one), offered on a shared 5 ms grid so that ties occur.
+        let mut st = 3;
+        let make = |link: &str, n: u64, every: u64| -> Vec<LinkEvent> {
+            (0..n)
+                .map(|i| event(link, i, (i * every) as f64 * 0.005))
+                .collect()
+        };
+        let sensor = make("sensor", 400, 1);
+        let actuator = make("actuator", 130, 3);
+        let want = merge_link_events(&sensor, &actuator);
+        // Decide them in a scrambled order, releasing below a moving floor.
+        let stream = |events: &[LinkEvent], st: &mut u64| -> Vec<LinkEvent> {
+            let mut r = LinkReorder::default();
+            let mut out = Vec::new();
+            let mut undecided: std::collections::BTreeSet<u64> =
+                events.iter().map(|e| e.id).collect();
+            while !undecided.is_empty() {
+                // Decide one of the first three undecided messages.
+                let pick = (lcg(st) * 3.0) as usize;
+                let id = *undecided.iter().nth(pick.min(undecided.len() - 1)).unwrap();
+                undecided.remove(&id);
+                r.push(events[id as usize].clone());
+                let floor = undecided.first().copied();
+                r.release(floor, |e| out.push(e));
+                // Everything below the floor is out, in order; only the rest is held.
+                let below = floor.unwrap_or(events.len() as u64) as usize;
+                assert_eq!(out.as_slice(), &events[..below]);
+                assert_eq!(r.len(), events.len() - below - undecided.len());
+            }
+            r.release(None, |e| out.push(e));
+            out
+        };
+        let (a, b) = (stream(&sensor, &mut st), stream(&actuator, &mut st));
+        assert_eq!(a, sensor, "released in sequence-number order");
+        let merged: Vec<LinkEvent> = LinkMerge::new(
+            a.into_iter().map(Ok::<_, std::convert::Infallible>),
+            b.into_iter().map(Ok),
+        )
+        .collect::<Result<_, _>>()
+        .unwrap();
+        assert_eq!(merged, want);
+    }
+
+    #[test]
+    fn an_unsorted_input_is_an_error_not_a_different_order() {
+        let a = vec![event("sensor", 2, 0.01), event("sensor", 1, 0.005)];
+        let got: Vec<_> = LinkMerge::new(
+            a.into_iter().map(Ok::<_, std::convert::Infallible>),
+            std::iter::empty(),
+        )
+        .collect();
+        assert!(
+            matches!(
+                got.last(),
+                Some(Err(LinkMergeError::Unsorted {
+                    id: 1,
+                    previous: 2,
+                    ..
+                }))
+            ),
+            "{got:?}"
+        );
+    }
+
+    #[test]
+    fn trace_every_keeps_samples_0_n_2n() {
+        let kept: Vec<u64> = (0..10).filter(|k| keeps_sample(*k, 4)).collect();
+        assert_eq!(kept, [0, 4, 8]);
+        assert!((0..10).all(|k| keeps_sample(k, 1) && keeps_sample(k, 0)));
+    }
 }

@@ -457,6 +457,18 @@ pub fn collect_to_folder(
     options: crate::output::StreamOptions,
     interrupted: Option<Interrupt>,
 ) -> Result<Collected> {
+    let missing: Vec<&str> = NODE_OUTPUTS
+        .into_iter()
+        .filter(|f| !dir.join(f).is_file())
+        .collect();
+    if !missing.is_empty() {
+        bail!(
+            "{} has no {} (the node outputs: {})",
+            dir.display(),
+            missing.join(", "),
+            NODE_OUTPUTS.join(", ")
+        );
+    }
     let (plant, controller) = read_reports(s, dir)?;
     let links_csv = dir.join("links.csv");
     crate::stream::merge_link_files(
@@ -534,6 +546,16 @@ pub fn collect_to_folder(
         }),
     })
 }
+
+/// The files the two nodes write into their output folder.
+pub const NODE_OUTPUTS: [&str; 6] = [
+    "plant.csv",
+    "plant.links.csv",
+    "plant.json",
+    "controller.csv",
+    "controller.links.csv",
+    "controller.json",
+];
 
 /// A link event's offer time in ns (the log time of its recording message).
 fn offer_ns(t_s: f64) -> u64 {
@@ -691,14 +713,7 @@ pub fn log_tail(out: &Path, role: Role, n: usize) -> String {
 /// fails is reported in the returned [`NetRun`].
 pub fn run(s: &Scenario, out: &Path, o: &NetOptions) -> Result<NetRun> {
     let (scenario_path, scenario) = write_scenario(out, s)?;
-    for f in [
-        "plant.csv",
-        "plant.links.csv",
-        "plant.json",
-        "controller.csv",
-        "controller.links.csv",
-        "controller.json",
-    ] {
+    for f in NODE_OUTPUTS {
         let p = out.join(f);
         if p.exists() {
             fs::remove_file(&p).with_context(|| format!("removing the stale {}", p.display()))?;
