@@ -6,7 +6,7 @@
 use super::topics::{secs_to_ns, Topics};
 use super::RecordError;
 use crate::assemble::Run;
-use foxglove::{Context, McapAttachment, McapCompression, McapWriteOptions};
+use foxglove::{McapCompression, McapWriteOptions};
 use murmur_common::config::Scenario;
 use murmur_common::trace::{keeps_sample, LinkEvent, Summary, TraceRow};
 use std::borrow::Cow;
@@ -15,17 +15,9 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::sync::mpsc;
-use std::sync::Arc;
 
 /// Uncompressed bytes per MCAP chunk (each chunk is LZ4-compressed and indexed).
 pub const CHUNK_BYTES: u64 = 4 * 1024 * 1024;
-
-fn sdk(context: &str) -> impl FnOnce(foxglove::FoxgloveError) -> RecordError + '_ {
-    move |e| RecordError::Sdk {
-        context: context.to_string(),
-        reason: e.to_string(),
-    }
-}
 
 /// Rows per batch handed to the recording thread.
 pub const BATCH_ROWS: usize = 512;
@@ -41,11 +33,9 @@ fn io_error(path: &Path) -> impl FnOnce(std::io::Error) -> RecordError + '_ {
     }
 }
 
-/// The open MCAP file of a run: its writer, channels and the metadata known at the start.
+/// The open MCAP file of a run: its channels and the metadata known at the start.
 struct Mcap {
     path: PathBuf,
-    _ctx: Arc<Context>,
-    writer: foxglove::McapWriterHandle<BufWriter<File>>,
     topics: Topics,
     meta: BTreeMap<String, String>,
 }
@@ -53,7 +43,6 @@ struct Mcap {
 impl Mcap {
     fn create(path: &Path, scenario: &Scenario) -> Result<Self, RecordError> {
         let file = File::create(path).map_err(io_error(path))?;
-        let ctx = Context::new();
         let options = McapWriteOptions::default()
             // LZ4: the paper run's 11 MB of messages become 5.8 MB; without compression the
             // recording used as much CPU (its larger writes cost as much system time).
@@ -61,10 +50,24 @@ impl Mcap {
             .chunk_size(Some(CHUNK_BYTES))
             .profile("")
             .library(format!("murmur {}", env!("CARGO_PKG_VERSION")));
-        let writer = ctx
-            .mcap_writer_with_options(options)
+        let mcap_err = |context: &'static str| {
+            move |e: mcap::McapError| RecordError::Sdk {
+                context: context.to_string(),
+                reason: e.to_string(),
+            }
+        };
+        let mut writer = options
             .create(BufWriter::with_capacity(1 << 20, file))
-            .map_err(sdk("starting the MCAP writer"))?;
+            .map_err(mcap_err("starting the MCAP writer"))?;
+        writer
+            .attach(&mcap::Attachment {
+                log_time: 0,
+                create_time: 0,
+                name: "scenario.toml".into(),
+                media_type: "application/toml".into(),
+                data: Cow::Owned(scenario.to_toml().into_bytes()),
+            })
+            .map_err(mcap_err("attaching scenario.toml"))?;
         let meta: BTreeMap<String, String> = [
             ("scenario", scenario.name.clone()),
             ("seed", scenario.seed.to_string()),
@@ -81,21 +84,9 @@ impl Mcap {
         .into_iter()
         .map(|(k, v)| (k.to_string(), v))
         .collect();
-        writer
-            .attach(&McapAttachment {
-                log_time: 0,
-                create_time: 0,
-                name: "scenario.toml".into(),
-                media_type: "application/toml".into(),
-                data: Cow::Owned(scenario.to_toml().into_bytes()),
-            })
-            .map_err(sdk("attaching scenario.toml"))?;
-        let topics = Topics::new(&ctx, scenario)?;
         Ok(Self {
             path: path.to_path_buf(),
-            _ctx: ctx,
-            writer,
-            topics,
+            topics: Topics::mcap(writer, scenario)?,
             meta,
         })
     }
@@ -112,13 +103,29 @@ impl Mcap {
                 .and_then(|v| v.as_str().map(str::to_string))
                 .unwrap_or_default(),
         );
-        self.writer
-            .write_metadata("murmur", std::mem::take(&mut self.meta))
+        let sdk = |context: &'static str| {
+            move |e: mcap::McapError| RecordError::Sdk {
+                context: context.to_string(),
+                reason: e.to_string(),
+            }
+        };
+        let Some(mut m) = self.topics.into_mcap() else {
+            return Err(RecordError::Sdk {
+                context: "the recording".into(),
+                reason: "its channels are not an MCAP file".into(),
+            });
+        };
+        if let Some(e) = m.error.take() {
+            return Err(sdk("writing a message")(e));
+        }
+        m.writer
+            .write_metadata(&mcap::records::Metadata {
+                name: "murmur".into(),
+                metadata: std::mem::take(&mut self.meta),
+            })
             .map_err(sdk("writing the metadata"))?;
-        let mut out = self
-            .writer
-            .close()
-            .map_err(sdk("finishing the MCAP file"))?;
+        m.writer.finish().map_err(sdk("finishing the MCAP file"))?;
+        let mut out = m.writer.into_inner();
         std::io::Write::flush(&mut out).map_err(io_error(&self.path))?;
         Ok(())
     }

@@ -13,7 +13,7 @@ use foxglove::messages::{
     Color, CylinderPrimitive, FrameTransform, LinePrimitive, Point3, Pose, PoseInFrame, Quaternion,
     SceneEntity, SceneUpdate, SpherePrimitive, Timestamp, Vector3,
 };
-use foxglove::{Channel, Context, PartialMetadata, RawChannel, Schema};
+use foxglove::{Context, Encode, PartialMetadata, RawChannel, Schema};
 use murmur_common::config::Scenario;
 use murmur_common::reference::Reference;
 use murmur_common::time::SimTime;
@@ -70,16 +70,7 @@ pub fn scene_period_ns(horizon_s: f64) -> u64 {
 /// The run's channels on one context, and the state of the messages that depend on the
 /// previous ones (inter-event times, the next scene).
 pub struct Topics {
-    tf: Channel<FrameTransform>,
-    vehicle_pose: Channel<PoseInFrame>,
-    reference_pose: Channel<PoseInFrame>,
-    scene: Channel<SceneUpdate>,
-    errors: Channel<TrackingErrors>,
-    tau: Channel<ControlTau>,
-    trigger: Channel<TriggerEvent>,
-    sensor: Channel<LinkMessage>,
-    actuator: Channel<LinkMessage>,
-    summary: Arc<RawChannel>,
+    out: Out,
     reference: Reference,
     path: Vec<Point3>,
     sample_ns: u64,
@@ -89,20 +80,68 @@ pub struct Topics {
     buf: Vec<u8>,
 }
 
-fn json_channel(
-    ctx: &Arc<Context>,
-    topic: &str,
-    name: &str,
-    schema: Vec<u8>,
-) -> Result<Arc<RawChannel>, RecordError> {
-    ctx.channel_builder(topic)
-        .message_encoding("json")
-        .schema(Schema::new(name, "jsonschema", schema))
-        .build_raw()
-        .map_err(|e| RecordError::Channel {
-            topic: topic.to_string(),
-            reason: e.to_string(),
-        })
+/// The channels' indices, in [`TOPICS`] order.
+#[derive(Debug, Clone, Copy)]
+enum Topic {
+    Tf = 0,
+    VehiclePose,
+    ReferencePose,
+    Scene,
+    Errors,
+    Tau,
+    Trigger,
+    Sensor,
+    Actuator,
+    Summary,
+}
+
+/// Where the messages go: the SDK's channels on a context (the live view, and whatever
+/// sink the context has), or straight into an MCAP file (the recording).
+///
+/// The recording writes with the `mcap` crate's writer, the one the SDK's own MCAP sink
+/// wraps, with the schemas and the encoders of the SDK's types: the same channels,
+/// schemas and bytes, without the SDK's per-message sink dispatch (a lock-free load of the
+/// sink set, a small-vector of sinks, a channel-map lookup and a mutex), which was a
+/// third of the recording's cost.
+enum Out {
+    Sdk(Vec<Arc<RawChannel>>),
+    Mcap(Box<McapOut>),
+}
+
+/// An MCAP file being written, with its channel ids and sequence numbers by [`Topic`].
+pub struct McapOut {
+    /// The writer.
+    pub writer: mcap::Writer<std::io::BufWriter<std::fs::File>>,
+    ids: Vec<u16>,
+    seq: Vec<u32>,
+    /// The first write error, if any (the messages after it are dropped).
+    pub error: Option<mcap::McapError>,
+}
+
+/// The schema and message encoding of each topic, in [`TOPICS`] order.
+fn schemas() -> Vec<(Option<Schema>, String)> {
+    fn of<T: Encode>() -> (Option<Schema>, String) {
+        (T::get_schema(), T::get_message_encoding())
+    }
+    vec![
+        of::<FrameTransform>(),
+        of::<PoseInFrame>(),
+        of::<PoseInFrame>(),
+        of::<SceneUpdate>(),
+        of::<TrackingErrors>(),
+        of::<ControlTau>(),
+        of::<TriggerEvent>(),
+        of::<LinkMessage>(),
+        of::<LinkMessage>(),
+        (
+            Some(Schema::new(
+                "murmur.Summary",
+                "jsonschema",
+                schema::summary(),
+            )),
+            "json".to_string(),
+        ),
+    ]
 }
 
 /// Simulation time in ns as a Foxglove timestamp.
@@ -141,6 +180,62 @@ fn color(r: f64, g: f64, b: f64, a: f64) -> Option<Color> {
 impl Topics {
     /// Declares the channels of a run of `scenario` on `ctx`.
     pub fn new(ctx: &Arc<Context>, scenario: &Scenario) -> Result<Self, RecordError> {
+        let mut channels = Vec::with_capacity(TOPICS.len());
+        for (topic, (schema, encoding)) in TOPICS.iter().zip(schemas()) {
+            let mut b = ctx.channel_builder(*topic).message_encoding(encoding);
+            if let Some(schema) = schema {
+                b = b.schema(schema);
+            }
+            channels.push(b.build_raw().map_err(|e| RecordError::Channel {
+                topic: topic.to_string(),
+                reason: e.to_string(),
+            })?);
+        }
+        Ok(Self::with_out(Out::Sdk(channels), scenario))
+    }
+
+    /// Declares the channels of a run of `scenario` in the MCAP file `writer` writes.
+    pub fn mcap(
+        mut writer: mcap::Writer<std::io::BufWriter<std::fs::File>>,
+        scenario: &Scenario,
+    ) -> Result<Self, RecordError> {
+        let mut ids = Vec::with_capacity(TOPICS.len());
+        let none = std::collections::BTreeMap::new();
+        for (topic, (schema, encoding)) in TOPICS.iter().zip(schemas()) {
+            let channel = |e: mcap::McapError| RecordError::Channel {
+                topic: topic.to_string(),
+                reason: e.to_string(),
+            };
+            let schema_id = match schema {
+                Some(s) => writer
+                    .add_schema(&s.name, &s.encoding, &s.data)
+                    .map_err(channel)?,
+                None => 0,
+            };
+            ids.push(
+                writer
+                    .add_channel(schema_id, topic, &encoding, &none)
+                    .map_err(channel)?,
+            );
+        }
+        let out = McapOut {
+            writer,
+            seq: vec![0; ids.len()],
+            ids,
+            error: None,
+        };
+        Ok(Self::with_out(Out::Mcap(Box::new(out)), scenario))
+    }
+
+    /// The MCAP file, if this writes one.
+    pub fn into_mcap(self) -> Option<Box<McapOut>> {
+        match self.out {
+            Out::Mcap(m) => Some(m),
+            Out::Sdk(_) => None,
+        }
+    }
+
+    fn with_out(out: Out, scenario: &Scenario) -> Self {
         let horizon = scenario.time.horizon_s.max(0.0);
         let n = ((horizon * PATH_POINTS_PER_S).ceil() as usize).clamp(1, MAX_PATH_POINTS);
         let path = (0..=n)
@@ -154,25 +249,51 @@ impl Topics {
                 }
             })
             .collect();
-        Ok(Self {
-            tf: ctx.channel_builder("/tf").build(),
-            vehicle_pose: ctx.channel_builder("/vehicle/pose").build(),
-            reference_pose: ctx.channel_builder("/reference/pose").build(),
-            scene: ctx.channel_builder("/scene").build(),
-            errors: ctx.channel_builder("/tracking/errors").build(),
-            tau: ctx.channel_builder("/control/tau").build(),
-            trigger: ctx.channel_builder("/trigger/events").build(),
-            sensor: ctx.channel_builder("/links/sensor").build(),
-            actuator: ctx.channel_builder("/links/actuator").build(),
-            summary: json_channel(ctx, "/summary", "murmur.Summary", schema::summary())?,
+        Self {
+            out,
             reference: scenario.reference.clone(),
             path,
             sample_ns: scenario.time.sample().as_nanos(),
             scene_period_ns: scene_period_ns(scenario.time.horizon_s),
             next_scene_ns: 0,
             last_event: None,
-            buf: Vec::with_capacity(512),
-        })
+            buf: Vec::with_capacity(1024),
+        }
+    }
+
+    /// Logs the bytes in `self.buf` on `topic` at `ns`.
+    fn emit(&mut self, topic: Topic, ns: u64) {
+        let i = topic as usize;
+        match &mut self.out {
+            Out::Sdk(channels) => {
+                channels[i].log_with_meta(&self.buf, PartialMetadata::with_log_time(ns));
+            }
+            Out::Mcap(m) => {
+                if m.error.is_some() {
+                    return;
+                }
+                let sequence = m.seq[i];
+                m.seq[i] = sequence.wrapping_add(1);
+                let header = mcap::records::MessageHeader {
+                    channel_id: m.ids[i],
+                    sequence,
+                    log_time: ns,
+                    publish_time: ns,
+                };
+                if let Err(e) = m.writer.write_to_known_channel(&header, &self.buf) {
+                    m.error = Some(e);
+                }
+            }
+        }
+    }
+
+    /// Encodes `msg` with the SDK's encoder and logs it on `topic` at `ns`.
+    fn log<T: Encode>(&mut self, topic: Topic, msg: &T, ns: u64) {
+        self.buf.clear();
+        // Encoding into a growing Vec cannot run out of room, the encoders' only error.
+        if msg.encode(&mut self.buf).is_ok() {
+            self.emit(topic, ns);
+        }
     }
 
     /// The simulation time of sample `k`, ns.
@@ -184,8 +305,7 @@ impl Topics {
         self.buf.clear();
         // Serialising the summary (plain numbers, strings and options) cannot fail.
         if serde_json::to_writer(&mut self.buf, msg).is_ok() {
-            self.summary
-                .log_with_meta(&self.buf, PartialMetadata::with_log_time(ns));
+            self.emit(Topic::Summary, ns);
         }
     }
 
@@ -199,7 +319,8 @@ impl Topics {
             self.next_scene_ns = ns.saturating_add(self.scene_period_ns);
         }
         let vehicle = pose([r.x, r.y, r.z], [r.phi, r.theta, r.psi]);
-        self.tf.log_with_time(
+        self.log(
+            Topic::Tf,
             &FrameTransform {
                 timestamp: stamp,
                 parent_frame_id: WORLD.into(),
@@ -209,7 +330,8 @@ impl Topics {
             },
             ns,
         );
-        self.vehicle_pose.log_with_time(
+        self.log(
+            Topic::VehiclePose,
             &PoseInFrame {
                 timestamp: stamp,
                 frame_id: WORLD.into(),
@@ -218,7 +340,8 @@ impl Topics {
             ns,
         );
         let rp = self.reference.at(r.t_s);
-        self.reference_pose.log_with_time(
+        self.log(
+            Topic::ReferencePose,
             &PoseInFrame {
                 timestamp: stamp,
                 frame_id: WORLD.into(),
@@ -226,8 +349,8 @@ impl Topics {
             },
             ns,
         );
-        self.errors.log_with_time(&TrackingErrors::from(r), ns);
-        self.tau.log_with_time(&ControlTau::from(r), ns);
+        self.log(Topic::Errors, &TrackingErrors::from(r), ns);
+        self.log(Topic::Tau, &ControlTau::from(r), ns);
         self.event(k, r);
     }
 
@@ -245,18 +368,18 @@ impl Topics {
                 inter_event_s: self.last_event.map(|t| r.t_s - t),
             };
             self.last_event = Some(r.t_s);
-            self.trigger.log_with_time(&ev, ns);
+            self.log(Topic::Trigger, &ev, ns);
         }
     }
 
     /// Logs one link event on `/links/<link>`, at its offer time.
     pub fn link(&mut self, e: &LinkEvent) {
-        let ch = if e.link == "sensor" {
-            &self.sensor
+        let topic = if e.link == "sensor" {
+            Topic::Sensor
         } else {
-            &self.actuator
+            Topic::Actuator
         };
-        ch.log_with_time(&LinkMessage::from(e), secs_to_ns(e.offered_s));
+        self.log(topic, &LinkMessage::from(e), secs_to_ns(e.offered_s));
     }
 
     /// Logs the summary on `/summary`, at the end of the simulated time.
@@ -334,7 +457,8 @@ impl Topics {
             }],
             ..Default::default()
         };
-        self.scene.log_with_time(
+        self.log(
+            Topic::Scene,
             &SceneUpdate {
                 deletions: Vec::new(),
                 entities: vec![vehicle, path],
