@@ -40,6 +40,9 @@ pub struct Live {
     topics: Topics,
     addr: SocketAddr,
     rows_sent: usize,
+    /// The link events sent (two processes: the telemetry and the read-back at the end
+    /// may both carry one). One entry per link message of the run: the one part of the
+    /// live view that grows with the horizon.
     emitted: HashSet<(bool, u64)>,
     plant_rows: Vec<PlantRow>,
     ctl_rows: Vec<ControllerRow>,
@@ -116,15 +119,25 @@ impl Live {
             .unwrap_or_default()
     }
 
-    fn send_rows(&mut self, plant: &[PlantRow], ctl: &[ControllerRow], upto: usize) {
-        let upto = upto.min(plant.len()).min(ctl.len());
-        for k in self.rows_sent..upto {
+    /// Sends the rows both sides have delivered, then drops them: the two row buffers
+    /// start at row `rows_sent` and hold only what one side sent ahead of the other.
+    fn send_rows(&mut self) {
+        let n = self.plant_rows.len().min(self.ctl_rows.len());
+        for (i, (p, c)) in self
+            .plant_rows
+            .iter()
+            .zip(&self.ctl_rows)
+            .take(n)
+            .enumerate()
+        {
             self.topics
-                .row(k as u64, &TraceRow::join(&plant[k], &ctl[k]));
+                .row((self.rows_sent + i) as u64, &TraceRow::join(p, c));
         }
-        if upto > self.rows_sent {
-            self.rows_sent = upto;
-            self.tick(self.topics.sample_ns(upto as u64 - 1));
+        self.plant_rows.drain(..n);
+        self.ctl_rows.drain(..n);
+        if n > 0 {
+            self.rows_sent += n;
+            self.tick(self.topics.sample_ns(self.rows_sent as u64 - 1));
         }
     }
 
@@ -158,11 +171,13 @@ impl Live {
             self.rows_sent = upto;
             self.tick(self.topics.sample_ns(upto as u64 - 1));
         }
+        // Each outcome comes once in-process, and `finish` sends nothing more: no need to
+        // remember them.
         for o in r.sensor {
-            self.send_link(&LinkEvent::from_outcome("sensor", o));
+            self.topics.link(&LinkEvent::from_outcome("sensor", o));
         }
         for o in r.actuator {
-            self.send_link(&LinkEvent::from_outcome("actuator", o));
+            self.topics.link(&LinkEvent::from_outcome("actuator", o));
         }
         if let Some((start, factor)) = self.pace {
             let due = start + Duration::from_secs_f64(self.last_time_ns as f64 * 1e-9 / factor);
@@ -193,19 +208,15 @@ impl Live {
                 }
             }
         }
-        let plant = std::mem::take(&mut self.plant_rows);
-        let ctl = std::mem::take(&mut self.ctl_rows);
-        self.send_rows(&plant, &ctl, usize::MAX);
-        self.plant_rows = plant;
-        self.ctl_rows = ctl;
+        self.send_rows();
     }
 
     fn append_plant(&mut self, first: u64, rows: Vec<PlantRow>) -> bool {
-        append(&mut self.plant_rows, first, rows)
+        append(&mut self.plant_rows, self.rows_sent as u64, first, rows)
     }
 
     fn append_ctl(&mut self, first: u64, rows: Vec<ControllerRow>) -> bool {
-        append(&mut self.ctl_rows, first, rows)
+        append(&mut self.ctl_rows, self.rows_sent as u64, first, rows)
     }
 
     fn gap(&mut self, role: &str, first_row: u64) {
@@ -264,10 +275,10 @@ impl Live {
     }
 }
 
-/// Appends a batch's rows that start at `first` to `rows`; `false` if rows are missing
-/// in between (the batch is then dropped).
-fn append<R>(rows: &mut Vec<R>, first: u64, batch: Vec<R>) -> bool {
-    let have = rows.len() as u64;
+/// Appends a batch's rows that start at row `first` to `rows`, which start at row `base`;
+/// `false` if rows are missing in between (the batch is then dropped).
+fn append<R>(rows: &mut Vec<R>, base: u64, first: u64, batch: Vec<R>) -> bool {
+    let have = base + rows.len() as u64;
     if first > have {
         return false;
     }
@@ -284,10 +295,15 @@ mod tests {
     #[test]
     fn batches_append_without_gaps_or_repeats() {
         let mut rows = vec![0, 1, 2];
-        assert!(append(&mut rows, 3, vec![3, 4]));
-        assert!(append(&mut rows, 4, vec![4, 5]), "an overlap is skipped");
+        assert!(append(&mut rows, 0, 3, vec![3, 4]));
+        assert!(append(&mut rows, 0, 4, vec![4, 5]), "an overlap is skipped");
         assert_eq!(rows, [0, 1, 2, 3, 4, 5]);
-        assert!(!append(&mut rows, 9, vec![9]), "a gap is refused");
+        assert!(!append(&mut rows, 0, 9, vec![9]), "a gap is refused");
         assert_eq!(rows.len(), 6);
+        // Rows already sent and dropped: the buffer starts at row 6.
+        let mut rest = vec![6, 7];
+        assert!(append(&mut rest, 6, 7, vec![7, 8]));
+        assert_eq!(rest, [6, 7, 8]);
+        assert!(!append(&mut rest, 6, 10, vec![10]));
     }
 }

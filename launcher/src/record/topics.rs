@@ -108,7 +108,8 @@ enum Out {
     Mcap(Box<McapOut>),
 }
 
-/// An MCAP file being written, with its channel ids and sequence numbers by [`Topic`].
+/// An MCAP file being written, with its channel ids and sequence numbers in [`TOPICS`]
+/// order.
 pub struct McapOut {
     /// The writer.
     pub writer: mcap::Writer<std::io::BufWriter<std::fs::File>>,
