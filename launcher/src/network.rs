@@ -6,7 +6,10 @@
 //! connects; no multicast scouting), waits for both with a global wall-clock timeout,
 //! then reads their outputs (`plant.csv`, `plant.json`, `controller.csv`,
 //! `controller.json`) and joins them with [`assemble`], exactly
-//! as the in-process runner does. Each node's stdout and stderr go to `OUT/plant.log` and
+//! as the in-process runner does; with [`NetOptions::stream`] it joins them row by row
+//! into the run's folder instead ([`collect_to_folder`]), in memory that does not grow with
+//! the horizon. The nodes write their files as the run goes, the link events in
+//! sequence-number order, so that both merges stream. Each node's stdout and stderr go to `OUT/plant.log` and
 //! `OUT/controller.log`.
 //!
 //! A failed process is not an error of [`run`]: it returns a [`NetRun`] saying how each
