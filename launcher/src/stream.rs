@@ -11,7 +11,7 @@ use crate::output::OutputError;
 use murmur_common::channel::Outcome;
 use murmur_common::trace::{link_order, LinkEvent, LinkMerge, LinkMergeError, LinkReorder};
 use std::fs::File;
-use std::io::{BufReader, BufWriter, Write};
+use std::io::{BufReader, BufWriter};
 use std::path::{Path, PathBuf};
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> OutputError + '_ {
@@ -183,9 +183,4 @@ pub fn remove_if_exists(path: &Path) -> Result<(), OutputError> {
         }),
         _ => Ok(()),
     }
-}
-
-/// Flushes a writer, naming `path` on error (for the callers that hold a bare writer).
-pub fn flush(w: &mut impl Write, path: &Path) -> Result<(), OutputError> {
-    w.flush().map_err(io(path))
 }
