@@ -249,16 +249,193 @@ impl LinkEvent {
 }
 
 /// Both links' events in one list, ordered by offer time, then sensor before actuator,
-/// then sequence number: the order of `links.csv`.
+/// then sequence number: the order of `links.csv` ([`link_order`]).
 pub fn merge_link_events(sensor: &[LinkEvent], actuator: &[LinkEvent]) -> Vec<LinkEvent> {
     let mut all: Vec<LinkEvent> = sensor.iter().chain(actuator).cloned().collect();
-    all.sort_by(|a, b| {
-        a.offered_s
-            .total_cmp(&b.offered_s)
-            .then_with(|| b.link.cmp(&a.link)) // "sensor" > "actuator": sensor first
-            .then_with(|| a.id.cmp(&b.id))
-    });
+    all.sort_by(link_order);
     all
+}
+
+/// The order of `links.csv`: offer time, then sensor before actuator, then sequence
+/// number. On one link, sequence numbers grow with the offer time, so one link's events
+/// sorted by sequence number are in this order, and two such lists merge into it
+/// ([`LinkMerge`]) without sorting.
+pub fn link_order(a: &LinkEvent, b: &LinkEvent) -> std::cmp::Ordering {
+    a.offered_s
+        .total_cmp(&b.offered_s)
+        .then_with(|| b.link.cmp(&a.link)) // "sensor" > "actuator": sensor first
+        .then_with(|| a.id.cmp(&b.id))
+}
+
+/// Puts one link's events, decided in any order, back into sequence-number order while
+/// holding only the events that wait for an earlier, undecided message.
+///
+/// Push each decided event, then [`release`](Self::release) with the link's smallest
+/// undecided sequence number (the endpoints' `undecided_floor`): every held event below
+/// it comes out, in order. Memory is bounded by the messages in flight and queued on the
+/// link, not by the length of the run.
+#[derive(Debug, Default, Clone)]
+pub struct LinkReorder {
+    held: std::collections::BTreeMap<u64, LinkEvent>,
+}
+
+impl LinkReorder {
+    /// Holds a decided event.
+    pub fn push(&mut self, e: LinkEvent) {
+        self.held.insert(e.id, e);
+    }
+
+    /// Hands out, in sequence-number order, every held event below `floor` (all of them
+    /// with `None`: nothing is undecided).
+    pub fn release(&mut self, floor: Option<u64>, mut out: impl FnMut(LinkEvent)) {
+        let keep = match floor {
+            Some(f) => self.held.split_off(&f),
+            None => std::collections::BTreeMap::new(),
+        };
+        for (_, e) in std::mem::replace(&mut self.held, keep) {
+            out(e);
+        }
+    }
+
+    /// Events held.
+    pub fn len(&self) -> usize {
+        self.held.len()
+    }
+
+    /// Whether nothing is held.
+    pub fn is_empty(&self) -> bool {
+        self.held.is_empty()
+    }
+}
+
+/// Merges the sensor link's and the actuator link's events, each in sequence-number
+/// order, into the order of `links.csv` ([`link_order`]) as they are read: memory holds
+/// one event of each. An input out of order is an error
+/// ([`LinkMergeError::Unsorted`]), never a silently different file.
+pub struct LinkMerge<A, B, E>
+where
+    A: Iterator<Item = Result<LinkEvent, E>>,
+    B: Iterator<Item = Result<LinkEvent, E>>,
+{
+    a: A,
+    b: B,
+    head_a: Option<LinkEvent>,
+    head_b: Option<LinkEvent>,
+    last_a: Option<LinkEvent>,
+    last_b: Option<LinkEvent>,
+    started: bool,
+}
+
+/// Why [`LinkMerge`] stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum LinkMergeError<E> {
+    /// An input failed to read.
+    #[error(transparent)]
+    Input(E),
+    /// An input's events are not in sequence-number order.
+    #[error("the {link} events are not in sequence-number order (id {id} after {previous})")]
+    Unsorted {
+        /// `sensor` or `actuator`.
+        link: String,
+        /// The event out of place.
+        id: u64,
+        /// The event before it.
+        previous: u64,
+    },
+}
+
+impl<A, B, E> LinkMerge<A, B, E>
+where
+    A: Iterator<Item = Result<LinkEvent, E>>,
+    B: Iterator<Item = Result<LinkEvent, E>>,
+{
+    /// Merges `sensor` and `actuator`.
+    pub fn new(sensor: A, actuator: B) -> Self {
+        Self {
+            a: sensor,
+            b: actuator,
+            head_a: None,
+            head_b: None,
+            last_a: None,
+            last_b: None,
+            started: false,
+        }
+    }
+
+    fn pull(
+        it: &mut impl Iterator<Item = Result<LinkEvent, E>>,
+        last: &Option<LinkEvent>,
+    ) -> Result<Option<LinkEvent>, LinkMergeError<E>> {
+        match it.next() {
+            None => Ok(None),
+            Some(Err(e)) => Err(LinkMergeError::Input(e)),
+            Some(Ok(e)) => {
+                if let Some(prev) = last {
+                    if link_order(prev, &e) != std::cmp::Ordering::Less {
+                        return Err(LinkMergeError::Unsorted {
+                            link: e.link.clone(),
+                            id: e.id,
+                            previous: prev.id,
+                        });
+                    }
+                }
+                Ok(Some(e))
+            }
+        }
+    }
+
+    fn step(&mut self) -> Result<Option<LinkEvent>, LinkMergeError<E>> {
+        if !self.started {
+            self.started = true;
+            self.head_a = Self::pull(&mut self.a, &None)?;
+            self.head_b = Self::pull(&mut self.b, &None)?;
+        }
+        let take_a = match (&self.head_a, &self.head_b) {
+            (None, None) => return Ok(None),
+            (Some(_), None) => true,
+            (None, Some(_)) => false,
+            (Some(x), Some(y)) => link_order(x, y) != std::cmp::Ordering::Greater,
+        };
+        if take_a {
+            let e = self.head_a.take();
+            self.last_a = e.clone();
+            self.head_a = Self::pull(&mut self.a, &self.last_a)?;
+            Ok(e)
+        } else {
+            let e = self.head_b.take();
+            self.last_b = e.clone();
+            self.head_b = Self::pull(&mut self.b, &self.last_b)?;
+            Ok(e)
+        }
+    }
+}
+
+impl<A, B, E> Iterator for LinkMerge<A, B, E>
+where
+    A: Iterator<Item = Result<LinkEvent, E>>,
+    B: Iterator<Item = Result<LinkEvent, E>>,
+{
+    type Item = Result<LinkEvent, LinkMergeError<E>>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        match self.step() {
+            Ok(Some(e)) => Some(Ok(e)),
+            Ok(None) => None,
+            Err(e) => {
+                // Stop after an error.
+                self.head_a = None;
+                self.head_b = None;
+                self.started = true;
+                Some(Err(e))
+            }
+        }
+    }
+}
+
+/// Whether sample `k` is kept in a trace that keeps every `every`-th sample
+/// (`--trace-every`; samples 0, N, 2N, …; every sample with 0 or 1).
+pub fn keeps_sample(k: u64, every: u64) -> bool {
+    every <= 1 || k.is_multiple_of(every)
 }
 
 /// How a run ended.
@@ -614,5 +791,155 @@ mod tests {
         ] {
             assert!(json.get(key).is_some(), "missing key {key}");
         }
+    }
+
+    /// A small deterministic generator for the tests below.
+    fn lcg(state: &mut u64) -> f64 {
+        *state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (*state >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    #[test]
+    fn incremental_summary_equals_the_batch_statistics() {
+        let dt = SimTime::from_millis(5);
+        let steady = SimTime::from_millis(2000);
+        let mut b = SummaryBuilder::new("t", "paper", steady, dt);
+        let mut st = 7;
+        let rows: Vec<TraceRow> = (0..3000u64)
+            .map(|k| {
+                let fired = lcg(&mut st) < 0.15;
+                let mut x = || 2.0 * lcg(&mut st) - 1.0;
+                row(
+                    k as f64 * 0.005,
+                    [x(), 0.1 * x(), 10.0 * x()],
+                    fired,
+                    [50.0 * x(), 5.0 * x(), 8.0 * x()],
+                    0.5 * x(),
+                )
+            })
+            .collect();
+        for (k, r) in rows.iter().enumerate() {
+            b.record(SimTime::from_millis(5 * k as u64), r);
+        }
+        let s = b.finish(RunStatus::Complete, None);
+        // The same statistics computed over the whole trace at once.
+        let steady_rows: Vec<&TraceRow> = rows.iter().skip(400).collect();
+        let mse = |f: fn(&TraceRow) -> f64| {
+            let sum: f64 = steady_rows.iter().map(|r| f(r) * f(r)).sum();
+            Some(sum / steady_rows.len() as f64)
+        };
+        assert_eq!(s.mse, [mse(|r| r.s1), mse(|r| r.s2), mse(|r| r.s3)]);
+        let peak = |f: fn(&TraceRow) -> f64| rows.iter().map(|r| f(r).abs()).fold(0.0, f64::max);
+        assert_eq!(
+            s.peak_tau,
+            [peak(|r| r.tau_x), peak(|r| r.tau_m), peak(|r| r.tau_n)]
+        );
+        assert_eq!(s.peak_roll_rad, peak(|r| r.phi));
+        let events: Vec<u64> = (0..rows.len() as u64)
+            .filter(|k| rows[*k as usize].event != 0)
+            .collect();
+        assert!(events.len() > 100, "enough events: {}", events.len());
+        assert_eq!(s.events, events.len() as u64);
+        assert_eq!(s.samples, rows.len() as u64);
+        let gaps: Vec<u64> = events.windows(2).map(|w| w[1] - w[0]).collect();
+        let min_gap = gaps.iter().min().map(|g| SimTime::from_millis(5 * g));
+        assert_eq!(s.min_inter_event_s, min_gap.map(|g| g.as_secs_f64()));
+        let span = SimTime::from_millis(5 * (events[events.len() - 1] - events[0]));
+        assert_eq!(
+            s.mean_inter_event_s,
+            Some(span.as_secs_f64() / (events.len() - 1) as f64)
+        );
+    }
+
+    fn event(link: &str, id: u64, offered_s: f64) -> LinkEvent {
+        LinkEvent {
+            link: link.into(),
+            id,
+            offered_s,
+            tx_start_s: None,
+            tx_end_s: None,
+            fate: "delivered".into(),
+            cause: None,
+            arrive_s: None,
+            latency_s: None,
+            payload_bytes: 1,
+            air_bits: 8,
+        }
+    }
+
+    #[test]
+    fn reordered_and_merged_streams_give_the_sorted_list() {
+        // Two links whose messages are decided out of order (a later message decided
+        // before an earlier one), offered on a shared 5 ms grid so that ties occur.
+        let mut st = 3;
+        let make = |link: &str, n: u64, every: u64| -> Vec<LinkEvent> {
+            (0..n)
+                .map(|i| event(link, i, (i * every) as f64 * 0.005))
+                .collect()
+        };
+        let sensor = make("sensor", 400, 1);
+        let actuator = make("actuator", 130, 3);
+        let want = merge_link_events(&sensor, &actuator);
+        // Decide them in a scrambled order, releasing below a moving floor.
+        let stream = |events: &[LinkEvent], st: &mut u64| -> Vec<LinkEvent> {
+            let mut r = LinkReorder::default();
+            let mut out = Vec::new();
+            let mut undecided: std::collections::BTreeSet<u64> =
+                events.iter().map(|e| e.id).collect();
+            while !undecided.is_empty() {
+                // Decide one of the first three undecided messages.
+                let pick = (lcg(st) * 3.0) as usize;
+                let id = *undecided.iter().nth(pick.min(undecided.len() - 1)).unwrap();
+                undecided.remove(&id);
+                r.push(events[id as usize].clone());
+                let floor = undecided.first().copied();
+                r.release(floor, |e| out.push(e));
+                // Everything below the floor is out, in order; only the rest is held.
+                let below = floor.unwrap_or(events.len() as u64) as usize;
+                assert_eq!(out.as_slice(), &events[..below]);
+                assert_eq!(r.len(), events.len() - below - undecided.len());
+            }
+            r.release(None, |e| out.push(e));
+            out
+        };
+        let (a, b) = (stream(&sensor, &mut st), stream(&actuator, &mut st));
+        assert_eq!(a, sensor, "released in sequence-number order");
+        let merged: Vec<LinkEvent> = LinkMerge::new(
+            a.into_iter().map(Ok::<_, std::convert::Infallible>),
+            b.into_iter().map(Ok),
+        )
+        .collect::<Result<_, _>>()
+        .unwrap();
+        assert_eq!(merged, want);
+    }
+
+    #[test]
+    fn an_unsorted_input_is_an_error_not_a_different_order() {
+        let a = vec![event("sensor", 2, 0.01), event("sensor", 1, 0.005)];
+        let got: Vec<_> = LinkMerge::new(
+            a.into_iter().map(Ok::<_, std::convert::Infallible>),
+            std::iter::empty(),
+        )
+        .collect();
+        assert!(
+            matches!(
+                got.last(),
+                Some(Err(LinkMergeError::Unsorted {
+                    id: 1,
+                    previous: 2,
+                    ..
+                }))
+            ),
+            "{got:?}"
+        );
+    }
+
+    #[test]
+    fn trace_every_keeps_samples_0_n_2n() {
+        let kept: Vec<u64> = (0..10).filter(|k| keeps_sample(*k, 4)).collect();
+        assert_eq!(kept, [0, 4, 8]);
+        assert!((0..10).all(|k| keeps_sample(k, 1) && keeps_sample(k, 0)));
     }
 }

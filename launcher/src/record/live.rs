@@ -9,22 +9,21 @@
 //! - **two processes** ([`Live::telemetry`]): the nodes' telemetry batches
 //!   ([`crate::network::Telemetry`]), joined row by row as both sides' rows arrive.
 //!
-//! [`Live::finish`] then sends whatever the feed has not (from the finished [`Run`]: rows,
-//! link events decided at the end, a batch that never arrived), the summary, waits
+//! [`Live::finish`] then sends whatever the feed has not (read back from the run's folder:
+//! rows, link events decided at the end, a batch that never arrived), the summary, waits
 //! [`LINGER`] for the clients' queues to drain and stops the server. Sending never blocks
 //! the run: a client that cannot keep up loses the oldest messages of its queue.
 
 use super::topics::{Topics, SCENE_PERIOD_NS};
 use super::RecordError;
-use crate::assemble::Run;
 use crate::network::Telemetry;
 use foxglove::websocket::Capability;
 use foxglove::{Context, FoxgloveError, WebSocketServerHandle};
-use murmur_common::channel::Outcome;
 use murmur_common::config::Scenario;
-use murmur_common::trace::{ControllerRow, LinkEvent, PlantRow, TraceRow};
+use murmur_common::trace::{ControllerRow, LinkEvent, PlantRow, Summary, TraceRow};
 use std::collections::HashSet;
 use std::net::SocketAddr;
+use std::path::Path;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -41,8 +40,9 @@ pub struct Live {
     topics: Topics,
     addr: SocketAddr,
     rows_sent: usize,
-    sensor_seen: usize,
-    actuator_seen: usize,
+    /// The link events sent (two processes: the telemetry and the read-back at the end
+    /// may both carry one). One entry per link message of the run: the one part of the
+    /// live view that grows with the horizon.
     emitted: HashSet<(bool, u64)>,
     plant_rows: Vec<PlantRow>,
     ctl_rows: Vec<ControllerRow>,
@@ -95,8 +95,6 @@ impl Live {
             topics,
             addr,
             rows_sent: 0,
-            sensor_seen: 0,
-            actuator_seen: 0,
             emitted: HashSet::new(),
             plant_rows: Vec::new(),
             ctl_rows: Vec::new(),
@@ -121,15 +119,25 @@ impl Live {
             .unwrap_or_default()
     }
 
-    fn send_rows(&mut self, plant: &[PlantRow], ctl: &[ControllerRow], upto: usize) {
-        let upto = upto.min(plant.len()).min(ctl.len());
-        for k in self.rows_sent..upto {
+    /// Sends the rows both sides have delivered, then drops them: the two row buffers
+    /// start at row `rows_sent` and hold only what one side sent ahead of the other.
+    fn send_rows(&mut self) {
+        let n = self.plant_rows.len().min(self.ctl_rows.len());
+        for (i, (p, c)) in self
+            .plant_rows
+            .iter()
+            .zip(&self.ctl_rows)
+            .take(n)
+            .enumerate()
+        {
             self.topics
-                .row(k as u64, &TraceRow::join(&plant[k], &ctl[k]));
+                .row((self.rows_sent + i) as u64, &TraceRow::join(p, c));
         }
-        if upto > self.rows_sent {
-            self.rows_sent = upto;
-            self.tick(self.topics.sample_ns(upto as u64 - 1));
+        self.plant_rows.drain(..n);
+        self.ctl_rows.drain(..n);
+        if n > 0 {
+            self.rows_sent += n;
+            self.tick(self.topics.sample_ns(self.rows_sent as u64 - 1));
         }
     }
 
@@ -148,25 +156,29 @@ impl Live {
         }
     }
 
-    /// The in-process feed: called after each round with both endpoints' rows and link
-    /// logs so far.
-    pub fn round(
-        &mut self,
-        plant: &[PlantRow],
-        ctl: &[ControllerRow],
-        sensor_log: &[Outcome],
-        actuator_log: &[Outcome],
-    ) {
-        // The plant's newest row still waits for the τ applied over its sample.
-        self.send_rows(plant, ctl, plant.len().saturating_sub(1));
-        for o in &sensor_log[self.sensor_seen.min(sensor_log.len())..] {
-            self.send_link(&LinkEvent::from_outcome("sensor", o));
+    /// The in-process feed: called after each round with the rows joined in it and the
+    /// link outcomes decided in it ([`crate::inprocess::RoundOut`]).
+    pub fn round(&mut self, r: crate::inprocess::RoundOut<'_>) {
+        let first = r.first as usize;
+        for (i, row) in r.rows.iter().enumerate() {
+            let k = first + i;
+            if k >= self.rows_sent {
+                self.topics.row(k as u64, row);
+            }
         }
-        self.sensor_seen = sensor_log.len();
-        for o in &actuator_log[self.actuator_seen.min(actuator_log.len())..] {
-            self.send_link(&LinkEvent::from_outcome("actuator", o));
+        let upto = first + r.rows.len();
+        if upto > self.rows_sent {
+            self.rows_sent = upto;
+            self.tick(self.topics.sample_ns(upto as u64 - 1));
         }
-        self.actuator_seen = actuator_log.len();
+        // Each outcome comes once in-process, and `finish` sends nothing more: no need to
+        // remember them.
+        for o in r.sensor {
+            self.topics.link(&LinkEvent::from_outcome("sensor", o));
+        }
+        for o in r.actuator {
+            self.topics.link(&LinkEvent::from_outcome("actuator", o));
+        }
         if let Some((start, factor)) = self.pace {
             let due = start + Duration::from_secs_f64(self.last_time_ns as f64 * 1e-9 / factor);
             let now = Instant::now();
@@ -196,19 +208,15 @@ impl Live {
                 }
             }
         }
-        let plant = std::mem::take(&mut self.plant_rows);
-        let ctl = std::mem::take(&mut self.ctl_rows);
-        self.send_rows(&plant, &ctl, usize::MAX);
-        self.plant_rows = plant;
-        self.ctl_rows = ctl;
+        self.send_rows();
     }
 
     fn append_plant(&mut self, first: u64, rows: Vec<PlantRow>) -> bool {
-        append(&mut self.plant_rows, first, rows)
+        append(&mut self.plant_rows, self.rows_sent as u64, first, rows)
     }
 
     fn append_ctl(&mut self, first: u64, rows: Vec<ControllerRow>) -> bool {
-        append(&mut self.ctl_rows, first, rows)
+        append(&mut self.ctl_rows, self.rows_sent as u64, first, rows)
     }
 
     fn gap(&mut self, role: &str, first_row: u64) {
@@ -222,21 +230,18 @@ impl Live {
         }
     }
 
-    /// Sends what the live feed has not sent of the finished `run` and its summary, waits
-    /// [`LINGER`] and stops the server.
-    pub fn finish(mut self, run: &Run) {
-        for (k, row) in run.trace.iter().enumerate().skip(self.rows_sent) {
-            self.topics.row(k as u64, row);
+    /// Sends what the live feed has not sent of the finished run and its summary, waits
+    /// [`LINGER`] and stops the server. The rows and link events not sent yet are read
+    /// back from the run folder `dir` (its `trace.csv`, which keeps every `every`-th
+    /// sample, and `links.csv`), if given; `samples` is the run's sample count.
+    pub fn finish(mut self, summary: &Summary, samples: u64, dir: Option<(&Path, u64)>) {
+        if let Some((dir, every)) = dir {
+            if let Err(e) = self.send_rest(dir, every) {
+                tracing::warn!(dir = %dir.display(), error = %e, "the live view could not read the run's files");
+            }
         }
-        self.rows_sent = self.rows_sent.max(run.trace.len());
-        for e in &run.links {
-            self.send_link(e);
-        }
-        self.topics.summary(&run.summary);
-        let end = self
-            .topics
-            .sample_ns(run.trace.len() as u64)
-            .max(self.last_time_ns);
+        self.topics.summary(summary);
+        let end = self.topics.sample_ns(samples).max(self.last_time_ns);
         self.topics
             .scene_at(end.saturating_sub(end % SCENE_PERIOD_NS));
         self.tick(end);
@@ -245,12 +250,35 @@ impl Live {
             s.stop().wait_blocking();
         }
     }
+
+    /// Sends the rows of `dir/trace.csv` from the first not sent, and the events of
+    /// `dir/links.csv` not sent.
+    fn send_rest(&mut self, dir: &Path, every: u64) -> Result<(), csv::Error> {
+        let every = every.max(1);
+        let mut trace = csv::Reader::from_path(dir.join("trace.csv"))?;
+        let mut last = None;
+        for (i, row) in trace.deserialize::<TraceRow>().enumerate() {
+            let k = i as u64 * every;
+            if k as usize >= self.rows_sent {
+                self.topics.row(k, &row?);
+                last = Some(k);
+            }
+        }
+        if let Some(k) = last {
+            self.rows_sent = k as usize + 1;
+        }
+        let mut links = csv::Reader::from_path(dir.join("links.csv"))?;
+        for e in links.deserialize::<LinkEvent>() {
+            self.send_link(&e?);
+        }
+        Ok(())
+    }
 }
 
-/// Appends a batch's rows that start at `first` to `rows`; `false` if rows are missing
-/// in between (the batch is then dropped).
-fn append<R>(rows: &mut Vec<R>, first: u64, batch: Vec<R>) -> bool {
-    let have = rows.len() as u64;
+/// Appends a batch's rows that start at row `first` to `rows`, which start at row `base`;
+/// `false` if rows are missing in between (the batch is then dropped).
+fn append<R>(rows: &mut Vec<R>, base: u64, first: u64, batch: Vec<R>) -> bool {
+    let have = base + rows.len() as u64;
     if first > have {
         return false;
     }
@@ -267,10 +295,15 @@ mod tests {
     #[test]
     fn batches_append_without_gaps_or_repeats() {
         let mut rows = vec![0, 1, 2];
-        assert!(append(&mut rows, 3, vec![3, 4]));
-        assert!(append(&mut rows, 4, vec![4, 5]), "an overlap is skipped");
+        assert!(append(&mut rows, 0, 3, vec![3, 4]));
+        assert!(append(&mut rows, 0, 4, vec![4, 5]), "an overlap is skipped");
         assert_eq!(rows, [0, 1, 2, 3, 4, 5]);
-        assert!(!append(&mut rows, 9, vec![9]), "a gap is refused");
+        assert!(!append(&mut rows, 0, 9, vec![9]), "a gap is refused");
         assert_eq!(rows.len(), 6);
+        // Rows already sent and dropped: the buffer starts at row 6.
+        let mut rest = vec![6, 7];
+        assert!(append(&mut rest, 6, 7, vec![7, 8]));
+        assert_eq!(rest, [6, 7, 8]);
+        assert!(!append(&mut rest, 6, 10, vec![10]));
     }
 }
