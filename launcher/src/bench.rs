@@ -9,11 +9,21 @@
 //! spawning the first node to the exit of the last (Zenoh sessions, handshake, the run
 //! and the nodes' output files included; the launcher's assembling afterwards is not).
 //! Figures are only meaningful from a release build.
+//!
+//! For each ideal-link case (the paper), the bench also times the Zenoh floor
+//! ([`floor`](crate::floor)): a bare two-process ping-pong of one round trip per sample
+//! (the round trips the lockstep needs there) with the nodes' own transport, alternating
+//! with the two-process runs (floor, two-process, floor, …) so that a changing load on
+//! the machine affects both alike. Its row is `zenoh-floor`, with the ratio of the
+//! medians.
 
+use crate::floor::{self, Echo, FloorPlan};
 use crate::network::{self, Binaries, NetOptions};
 use crate::{inprocess, output};
 use anyhow::{bail, Context, Result};
-use murmur_common::config::{LinksConfig, Scenario};
+use murmur_common::channel::TxReport;
+use murmur_common::config::{LinksConfig, Scenario, Setting};
+use murmur_common::wire::{self, SensorFrame, SyncMsg};
 use std::fmt::Write as _;
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -21,6 +31,10 @@ use std::time::{Duration, Instant};
 
 /// Target for any in-process run, s.
 pub const IN_PROCESS_TARGET_S: f64 = 0.05;
+
+/// Target for an ideal-link two-process run: at most this multiple of the Zenoh floor's
+/// median in the same bench.
+pub const FLOOR_RATIO_TARGET: f64 = 1.15;
 
 /// One benchmarked scenario.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -74,8 +88,18 @@ pub struct BenchOptions {
     pub binaries: Binaries,
     /// The folder holding `paper.toml` and `bench-1km.toml`.
     pub scenarios: PathBuf,
-    /// Where the runs' outputs go (`<out>/<case>/in-process`, `<out>/<case>/two-process`).
+    /// Where the runs' outputs go (`<out>/<case>/in-process`, `<out>/<case>/two-process`,
+    /// `<out>/<case>/zenoh-floor`).
     pub out: PathBuf,
+    /// Only the cases of these names (all when empty).
+    pub cases: Vec<String>,
+    /// Scenario settings applied to every case (e.g. a shorter horizon).
+    pub settings: Vec<Setting>,
+    /// The executable with the hidden `zenoh-floor` subcommand (`murmur` itself), or
+    /// `None` to skip the floor.
+    pub floor_exe: Option<PathBuf>,
+    /// Where the floor's pong side answers.
+    pub floor_echo: Echo,
 }
 
 /// Wall times of repeated runs.
@@ -120,6 +144,43 @@ pub struct CaseResult {
     pub two_process: Timing,
     /// How many two-process runs gave a `trace.csv` byte-identical to the in-process one.
     pub identical_traces: usize,
+    /// The Zenoh floor's timings (ideal-link cases), interleaved with the two-process runs.
+    pub floor: Option<Floor>,
+}
+
+/// The Zenoh floor of a case.
+#[derive(Debug, Clone)]
+pub struct Floor {
+    /// What was run.
+    pub plan: FloorPlan,
+    /// Its timings.
+    pub timing: Timing,
+}
+
+impl CaseResult {
+    /// The two-process median over the floor's, if the floor was measured.
+    pub fn floor_ratio(&self) -> Option<f64> {
+        self.floor
+            .as_ref()
+            .map(|f| self.two_process.median_s() / f.timing.median_s())
+    }
+}
+
+/// The floor of scenario `s` (ideal links: one round trip per sample): the ping as long
+/// as a sensor frame, the pong as long as the controller's `Done` of the last sample.
+pub fn floor_plan(s: &Scenario, exe: PathBuf, echo: Echo) -> Result<FloorPlan> {
+    let done = SyncMsg::Done {
+        until_ns: s.time.horizon().as_nanos(),
+        actuator_published: s.time.samples(),
+        tx: TxReport::default(),
+    };
+    Ok(FloorPlan {
+        rounds: s.time.samples(),
+        ping_bytes: SensorFrame::ENCODED_LEN,
+        pong_bytes: wire::encoded_len(&done).context("sizing a Done")?,
+        echo,
+        exe,
+    })
 }
 
 /// The scenarios folder: `./scenarios` if it exists, else the one of this source tree.
@@ -133,8 +194,10 @@ pub fn default_scenarios_dir() -> PathBuf {
 
 fn load(o: &BenchOptions, c: &Case) -> Result<Scenario> {
     let path = o.scenarios.join(c.file);
-    let mut s =
-        Scenario::from_file(&path).with_context(|| format!("loading {}", path.display()))?;
+    let mut s = Scenario::from_file(&path)
+        .with_context(|| format!("loading {}", path.display()))?
+        .with_settings(&o.settings)
+        .with_context(|| format!("{} with the --set settings", path.display()))?;
     if c.ideal_links {
         s.links = LinksConfig::default();
     }
@@ -148,8 +211,19 @@ pub fn run(o: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<CaseR
     if o.runs == 0 {
         bail!("--runs must be at least 1");
     }
+    if let Some(bad) = o
+        .cases
+        .iter()
+        .find(|n| !CASES.iter().any(|c| c.name == n.as_str()))
+    {
+        let names: Vec<&str> = CASES.iter().map(|c| c.name).collect();
+        bail!("no bench case {bad:?}; the cases are {}", names.join(", "));
+    }
     let mut results = Vec::new();
-    for c in CASES {
+    for c in CASES
+        .into_iter()
+        .filter(|c| o.cases.is_empty() || o.cases.iter().any(|n| n == c.name))
+    {
         let s = load(o, &c)?;
         let dir = o.out.join(c.name);
         let mut in_process = Timing::default();
@@ -178,7 +252,27 @@ pub fn run(o: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<CaseR
         let mut two_process = Timing::default();
         let mut identical_traces = 0;
         let d = dir.join("two-process");
+        let mut floor = match (&o.floor_exe, c.ideal_links) {
+            (Some(exe), true) => Some(Floor {
+                plan: floor_plan(&s, exe.clone(), o.floor_echo)?,
+                timing: Timing::default(),
+            }),
+            _ => None,
+        };
         for k in 0..o.runs {
+            if let Some(f) = &mut floor {
+                let wall = floor::measure(&f.plan, &dir.join("zenoh-floor"))
+                    .with_context(|| format!("{}: the Zenoh floor", c.name))?;
+                f.timing.runs.push(wall);
+                progress(&format!(
+                    "{} zenoh-floor {}/{}: {:.3} s ({} round trips)",
+                    c.name,
+                    k + 1,
+                    o.runs,
+                    wall.as_secs_f64(),
+                    f.plan.rounds
+                ));
+            }
             let net = network::run(&s, &d, &NetOptions::new(o.binaries.clone()))
                 .with_context(|| format!("{}: two-process run", c.name))?;
             let problems = net.problems();
@@ -213,6 +307,7 @@ pub fn run(o: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<CaseR
             in_process,
             two_process,
             identical_traces,
+            floor,
         });
     }
     Ok(results)
@@ -237,11 +332,30 @@ pub fn table(results: &[CaseResult], runs: usize) -> String {
     );
     let _ = writeln!(o, "{}", "-".repeat(73));
     for r in results {
-        for (mode, t, target) in [
-            ("in-process", &r.in_process, IN_PROCESS_TARGET_S),
-            ("two-process", &r.two_process, r.case.two_process_target_s),
-        ] {
+        let floor_target = r
+            .floor
+            .as_ref()
+            .map(|f| FLOOR_RATIO_TARGET * f.timing.median_s());
+        let mut rows = vec![
+            ("in-process", &r.in_process, Some(IN_PROCESS_TARGET_S)),
+            (
+                "two-process",
+                &r.two_process,
+                Some(match floor_target {
+                    Some(f) => f.min(r.case.two_process_target_s),
+                    None => r.case.two_process_target_s,
+                }),
+            ),
+        ];
+        if let Some(f) = &r.floor {
+            rows.push(("zenoh-floor", &f.timing, None));
+        }
+        for (mode, t, target) in rows {
             let med = t.median_s();
+            let (target, met) = match target {
+                Some(x) => (format!("<= {x:.4}"), if med <= x { "yes" } else { "NO" }),
+                None => ("-".to_string(), "-"),
+            };
             let _ = writeln!(
                 o,
                 "{:<10} {:<12} {:>10.4} {:>10.4} {:>11.0} {:>9} {:>5}",
@@ -250,13 +364,29 @@ pub fn table(results: &[CaseResult], runs: usize) -> String {
                 med,
                 t.min_s(),
                 r.simulated_s / med,
-                format!("<= {target}"),
-                if med <= target { "yes" } else { "NO" }
+                target,
+                met
             );
         }
     }
     let _ = writeln!(o);
     for r in results {
+        if let (Some(f), Some(ratio)) = (&r.floor, r.floor_ratio()) {
+            let _ = writeln!(
+                o,
+                "{}: two-process median / zenoh-floor median = {ratio:.3} (target <= {FLOOR_RATIO_TARGET}); \
+                 the floor: {} round trips, {} B pings, {} B pongs answered in the {}, two processes, \
+                 alternating with the two-process runs",
+                r.case.name,
+                f.plan.rounds,
+                f.plan.ping_bytes,
+                f.plan.pong_bytes,
+                match f.plan.echo {
+                    Echo::Callback => "subscriber callback",
+                    Echo::Task => "node task",
+                }
+            );
+        }
         let n = r.two_process.runs.len();
         let _ = writeln!(
             o,

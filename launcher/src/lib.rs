@@ -3,7 +3,8 @@
 //! Runs murmur experiments: [`inprocess`] composes the plant and the controller in one
 //! process; [`network`] runs them as two processes over Zenoh; [`assemble`] joins the two
 //! sides' results; [`output`] writes a run's folder; [`report`] prints it against the
-//! paper; [`bench`](mod@bench) times both modes side by side;
+//! paper; [`bench`](mod@bench) times both modes side by side, against the Zenoh
+//! [`floor`];
 //! [`plot`] draws a run's or a sweep's figures; [`experiments`] runs many (bandwidth per rule,
 //! sweeps, delay frontiers); [`provenance`] records what made each output folder;
 //! [`record`] writes `run.mcap`, serves the live view and replays a recording (Foxglove).
@@ -12,6 +13,7 @@
 pub mod assemble;
 pub mod bench;
 pub mod experiments;
+pub mod floor;
 pub mod inprocess;
 pub mod network;
 pub mod output;

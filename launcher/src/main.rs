@@ -96,7 +96,24 @@ enum Command {
         /// next to this executable].
         #[arg(long, value_name = "DIR")]
         bin_dir: Option<PathBuf>,
+        /// Only this case: paper, bench-1km, pair-1km, bench-pair-1km (repeatable).
+        #[arg(long, value_name = "NAME")]
+        case: Vec<String>,
+        /// Change one field of every case's scenario, KEY=VALUE (repeatable), e.g.
+        /// `--set time.horizon_s=1` for a quick check.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<murmur_common::config::Setting>,
+        /// Where the Zenoh floor's pong side answers: in the subscriber callback (bare
+        /// Zenoh) or in its task after the callback's channel (as a node answers).
+        #[arg(long, value_enum, default_value = "callback")]
+        floor_echo: murmur_launcher::floor::Echo,
+        /// Do not measure the Zenoh floor.
+        #[arg(long)]
+        no_floor: bool,
     },
+    /// One end of `murmur bench`'s Zenoh ping-pong (internal).
+    #[command(hide = true)]
+    ZenohFloor(murmur_launcher::floor::FloorArgs),
     /// Assemble the outputs of murmur-plant and murmur-controller started by hand into
     /// the run's folder, as `murmur run` does: DIR must hold plant.csv, plant.json,
     /// controller.csv and controller.json (give both nodes `--out DIR`, or copy them
@@ -302,11 +319,16 @@ fn run() -> Result<()> {
                 run_networked(&s, &out, o, !no_plot, options, live)?;
             }
         }
+        Command::ZenohFloor(a) => murmur_launcher::floor::serve(&a)?,
         Command::Bench {
             runs,
             scenarios,
             out,
             bin_dir,
+            case,
+            set,
+            floor_echo,
+            no_floor,
         } => {
             if cfg!(debug_assertions) {
                 eprintln!(
@@ -319,6 +341,14 @@ fn run() -> Result<()> {
                 binaries: Binaries::locate(bin_dir.as_deref())?,
                 scenarios: scenarios.unwrap_or_else(bench::default_scenarios_dir),
                 out,
+                cases: case,
+                settings: set,
+                floor_exe: if no_floor {
+                    None
+                } else {
+                    Some(std::env::current_exe().context("finding the murmur executable")?)
+                },
+                floor_echo,
             };
             let results = bench::run(&o, |line| eprintln!("{line}"))?;
             print!("{}", bench::table(&results, runs));

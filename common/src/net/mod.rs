@@ -38,7 +38,7 @@ pub use event_loop::{run, runtime, Driver, End, Exit, Io, Linger, Step, HELLO_PE
 pub use files::{write_atomic, write_csv, write_json};
 pub use interrupt::{Interrupt, Watch};
 pub use scenario::{load_scenario, LoadedScenario};
-pub use session::{rejects_by_name, Event, Node};
+pub use session::{declare_publisher, rejects_by_name, Event, Node};
 pub use zenoh_config::{murmur_settings, zenoh_config};
 
 #[cfg(test)]

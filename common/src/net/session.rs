@@ -56,6 +56,22 @@ pub fn rejects_by_name(r: &RejectCounts) -> BTreeMap<String, u64> {
         .collect()
 }
 
+/// A publisher on `key` with the settings of every node publisher: reliable (Zenoh's
+/// default), [`CongestionControl::Block`](zenoh::qos::CongestionControl::Block) and
+/// express (unbatched). `murmur bench`'s Zenoh floor uses it too, so that it measures
+/// the nodes' own transport.
+pub fn declare_publisher(
+    session: &zenoh::Session,
+    key: String,
+) -> Result<zenoh::pubsub::Publisher<'static>, NetError> {
+    session
+        .declare_publisher(key.clone())
+        .congestion_control(zenoh::qos::CongestionControl::Block)
+        .express(true)
+        .wait()
+        .map_err(zenoh_err(format!("declaring a publisher on {key}")))
+}
+
 /// One node's Zenoh session over a run's keys: it publishes this side's link frames
 /// (`T`) and sync messages, and receives the peer's frames (`R`), sync messages and
 /// liveliness.
@@ -117,16 +133,8 @@ impl<T: LinkMessage, R: LinkMessage> Node<T, R> {
             Role::Plant => (keys.sensor(), keys.actuator()),
             Role::Controller => (keys.actuator(), keys.sensor()),
         };
-        let publisher = |key: String| {
-            session
-                .declare_publisher(key.clone())
-                .congestion_control(zenoh::qos::CongestionControl::Block)
-                .express(true)
-                .wait()
-                .map_err(zenoh_err(format!("declaring a publisher on {key}")))
-        };
-        let link_pub = publisher(my_link)?;
-        let sync_pub = publisher(keys.sync_to(peer))?;
+        let link_pub = declare_publisher(&session, my_link)?;
+        let sync_pub = declare_publisher(&session, keys.sync_to(peer))?;
 
         let (tx, rx) = mpsc::unbounded_channel();
         let mut subs = Vec::new();
