@@ -209,13 +209,10 @@ impl<T: LinkMessage, R: LinkMessage> Io<T, R> {
             tokio::select! {
                 biased;
                 i = self.watch.next() => return Err(Stop::Interrupted(i)),
-                raw = self.node.raw() => match raw {
-                    Some(raw) => {
-                        if let Some(e) = self.node.decode(raw)? {
-                            return Ok(Some(e));
-                        }
+                raw = self.node.raw() => {
+                    if let Some(e) = self.node.decode(raw)? {
+                        return Ok(Some(e));
                     }
-                    None => return Err(self.node.gone_error().into()),
                 },
                 () = Self::until(&mut self.timer, deadline) => return Ok(None),
             }

@@ -27,6 +27,7 @@ pub mod args;
 pub mod error;
 pub mod event_loop;
 pub mod files;
+mod inbox;
 pub mod interrupt;
 pub mod scenario;
 pub mod session;

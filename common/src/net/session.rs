@@ -2,14 +2,16 @@
 
 use super::args::NodeArgs;
 use super::error::{zenoh_err, NetError, PeerLost};
+use super::inbox::Inbox;
 use super::zenoh_config::zenoh_config;
 use crate::cosim::Delivery;
 use crate::keys::{Keys, Role};
 use crate::wire::{self, LinkFrame, LinkMessage, RejectCounts, RejectKind, SyncMsg, WireError};
 use std::collections::{BTreeMap, VecDeque};
 use std::fmt;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
-use tokio::sync::mpsc;
+use zenoh::bytes::ZBytes;
 use zenoh::Wait;
 
 /// What the peer sent, decoded.
@@ -23,11 +25,11 @@ pub enum Event<R> {
     Frame(LinkFrame<R>),
 }
 
-/// Raw bytes from a subscriber callback.
+/// A payload from a subscriber callback, as Zenoh handed it over (not copied).
 #[derive(Debug)]
 pub(crate) enum Raw {
-    Link(Vec<u8>),
-    Sync(Vec<u8>),
+    Link(ZBytes),
+    Sync(ZBytes),
     Alive(bool),
 }
 
@@ -72,17 +74,34 @@ pub fn declare_publisher(
         .map_err(zenoh_err(format!("declaring a publisher on {key}")))
 }
 
+/// How many link frames a sync message says its sender published in all.
+fn announced(m: &SyncMsg) -> Option<u64> {
+    match m {
+        SyncMsg::Grant {
+            sensor_published: n,
+            ..
+        }
+        | SyncMsg::Done {
+            actuator_published: n,
+            ..
+        }
+        | SyncMsg::Finish { published: n, .. } => Some(*n),
+        _ => None,
+    }
+}
+
 /// One node's Zenoh session over a run's keys: it publishes this side's link frames
 /// (`T`) and sync messages, and receives the peer's frames (`R`), sync messages and
 /// liveliness.
 ///
 /// Every publisher is reliable (Zenoh's default) with
 /// [`CongestionControl::Block`](zenoh::qos::CongestionControl::Block) and express
-/// (unbatched). The subscriber callbacks only queue the bytes; they are decoded on the
-/// node's own task, in the node loop; bytes that do not decode are counted by kind
-/// ([`Node::rejects`]), the first of each kind logged, and skipped. Waiting for the
-/// next message is the node loop's job ([`super::event_loop`]), which selects on the
-/// callbacks' queue next to the peer timeout and the interrupt watch.
+/// (unbatched). The subscriber callbacks only queue the payloads (in one ordered queue,
+/// [`super::inbox`], which wakes the node for a link frame only when it waits for one);
+/// they are decoded on the node's own task, in the node loop; bytes that do not decode
+/// are counted by kind ([`Node::rejects`]), the first of each kind logged, and skipped.
+/// Waiting for the next message is the node loop's job ([`super::event_loop`]), which
+/// selects on the callbacks' queue next to the peer timeout and the interrupt watch.
 pub struct Node<T, R> {
     role: Role,
     keys: Keys,
@@ -91,7 +110,9 @@ pub struct Node<T, R> {
     sync_pub: zenoh::pubsub::Publisher<'static>,
     _subs: Vec<zenoh::pubsub::Subscriber<()>>,
     token: Option<zenoh::liveliness::LivelinessToken>,
-    rx: mpsc::UnboundedReceiver<Raw>,
+    inbox: Arc<Inbox>,
+    /// The most frames the peer has said it published (its latest sync message).
+    announced: u64,
     /// Events received during the handshake, handed out first.
     pub(crate) pending: VecDeque<Event<R>>,
     /// This node's scenario hash, once the handshake is done.
@@ -136,19 +157,18 @@ impl<T: LinkMessage, R: LinkMessage> Node<T, R> {
         let link_pub = declare_publisher(&session, my_link)?;
         let sync_pub = declare_publisher(&session, keys.sync_to(peer))?;
 
-        let (tx, rx) = mpsc::unbounded_channel();
+        let inbox = Arc::new(Inbox::default());
         let mut subs = Vec::new();
         for (key, channel) in [
             (peer_link, Channel::Link),
             (keys.sync_to(role), Channel::Sync),
         ] {
-            let tx = tx.clone();
+            let inbox = inbox.clone();
             let sub = session
                 .declare_subscriber(key.clone())
                 .callback(move |sample| {
-                    let bytes = sample.payload().to_bytes().into_owned();
-                    // A send fails only once the node is closing: nothing to do then.
-                    let _ = tx.send(match channel {
+                    let bytes = sample.payload().clone();
+                    inbox.push(match channel {
                         Channel::Link => Raw::Link(bytes),
                         Channel::Sync => Raw::Sync(bytes),
                     });
@@ -158,14 +178,14 @@ impl<T: LinkMessage, R: LinkMessage> Node<T, R> {
             subs.push(sub);
         }
         let alive_key = keys.liveliness(peer);
-        let alive_tx = tx;
+        let alive_inbox = inbox.clone();
         let sub = session
             .liveliness()
             .declare_subscriber(alive_key.clone())
             .history(true)
             .callback(move |sample| {
                 let up = sample.kind() == zenoh::sample::SampleKind::Put;
-                let _ = alive_tx.send(Raw::Alive(up));
+                alive_inbox.push(Raw::Alive(up));
             })
             .wait()
             .map_err(zenoh_err(format!(
@@ -189,7 +209,8 @@ impl<T: LinkMessage, R: LinkMessage> Node<T, R> {
             sync_pub,
             _subs: subs,
             token: Some(token),
-            rx,
+            inbox,
+            announced: 0,
             pending: VecDeque::new(),
             hash: None,
             rejects: RejectCounts::default(),
@@ -239,10 +260,10 @@ impl<T: LinkMessage, R: LinkMessage> Node<T, R> {
     /// Sends a sync message to the peer.
     pub fn send_sync(&self, msg: &SyncMsg) -> Result<(), NetError> {
         let bytes = wire::encode(msg)?;
-        self.sync_pub.put(bytes).wait().map_err(zenoh_err(format!(
-            "publishing on {}",
-            self.sync_pub.key_expr()
-        )))
+        self.sync_pub
+            .put(bytes)
+            .wait()
+            .map_err(|e| zenoh_err(format!("publishing on {}", self.sync_pub.key_expr()))(e))
     }
 
     /// Publishes one frame per delivery, draining `out`.
@@ -250,10 +271,10 @@ impl<T: LinkMessage, R: LinkMessage> Node<T, R> {
         for d in out.drain(..) {
             let bytes = wire::encode(&LinkFrame::from_delivery(&d))?;
             let n = bytes.len() as u64;
-            self.link_pub.put(bytes).wait().map_err(zenoh_err(format!(
-                "publishing on {}",
-                self.link_pub.key_expr()
-            )))?;
+            self.link_pub
+                .put(bytes)
+                .wait()
+                .map_err(|e| zenoh_err(format!("publishing on {}", self.link_pub.key_expr()))(e))?;
             self.link_bytes += n;
             self.published += 1;
         }
@@ -303,10 +324,15 @@ impl<T: LinkMessage, R: LinkMessage> Node<T, R> {
         }
     }
 
-    /// The next raw message from the subscribers; `None` once they are gone (the session
-    /// is closing). Cancel-safe.
-    pub(crate) async fn raw(&mut self) -> Option<Raw> {
-        self.rx.recv().await
+    /// The next raw message from the subscribers. Cancel-safe.
+    pub(crate) async fn raw(&self) -> Raw {
+        self.inbox.recv().await
+    }
+
+    /// Tells the inbox whether a link frame alone should wake this node: while the peer
+    /// has announced more frames than have arrived.
+    fn update_want_frames(&self) {
+        self.inbox.set_want_frames(self.received < self.announced);
     }
 
     /// Decodes a raw message: `Ok(None)` when it is skipped (a reject, or a repeated
@@ -316,7 +342,7 @@ impl<T: LinkMessage, R: LinkMessage> Node<T, R> {
         match raw {
             Raw::Alive(true) => Ok(Some(Event::PeerUp)),
             Raw::Alive(false) => Err(self.gone_error()),
-            Raw::Sync(b) => match wire::decode_sync(&b) {
+            Raw::Sync(z) => match wire::decode_sync(&z.to_bytes()) {
                 Ok(SyncMsg::Hello { role, .. }) if self.hash.is_some() => {
                     // A repeated Hello after the handshake: the plant answers each.
                     if self.role == Role::Plant && role == Role::Controller {
@@ -326,19 +352,28 @@ impl<T: LinkMessage, R: LinkMessage> Node<T, R> {
                     }
                     Ok(None)
                 }
-                Ok(m) => Ok(Some(Event::Sync(m))),
+                Ok(m) => {
+                    if let Some(n) = announced(&m) {
+                        self.announced = self.announced.max(n);
+                        self.update_want_frames();
+                    }
+                    Ok(Some(Event::Sync(m)))
+                }
                 Err(e) => {
-                    self.reject(Channel::Sync, &e, b.len());
+                    self.reject(Channel::Sync, &e, z.len());
                     Ok(None)
                 }
             },
-            Raw::Link(b) => match wire::decode::<LinkFrame<R>>(&b) {
+            Raw::Link(z) => match wire::decode::<LinkFrame<R>>(&z.to_bytes()) {
                 Ok(f) => {
                     self.received += 1;
+                    if self.received == self.announced {
+                        self.update_want_frames();
+                    }
                     Ok(Some(Event::Frame(f)))
                 }
                 Err(e) => {
-                    self.reject(Channel::Link, &e, b.len());
+                    self.reject(Channel::Link, &e, z.len());
                     Ok(None)
                 }
             },
