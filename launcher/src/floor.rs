@@ -15,10 +15,14 @@
 //! answers from the subscriber callback ([`Echo::Callback`], the bare Zenoh z_pong way),
 //! or from its task as a node does ([`Echo::Task`]).
 //!
-//! The first ping is repeated every [`HELLO_PERIOD`](murmur_common::net::HELLO_PERIOD)
-//! until the pong side answers (it may not have subscribed yet), as the nodes' Hello is.
-//! Every message carries its round number in its first 8 bytes; a stale answer is
-//! skipped. Each wait is bounded by the peer timeout.
+//! The start is event-driven, as the nodes' handshake is: the pong side subscribes to the
+//! pings only once its own publisher has a subscriber, and the ping side sends the first
+//! ping once its publisher has one (polled every millisecond, as
+//! [`Node::wait_matching`](murmur_common::net::Node::wait_matching) does). Should the
+//! first ping get lost all the same, it is repeated every
+//! [`HELLO_PERIOD`](murmur_common::net::HELLO_PERIOD). Every message carries its round
+//! number in its first 8 bytes; a stale answer is skipped. Each wait is bounded by the
+//! peer timeout.
 
 use anyhow::{bail, Context, Result};
 use murmur_common::net::{declare_publisher, runtime, zenoh_config, NodeArgs, HELLO_PERIOD};
@@ -152,10 +156,34 @@ fn subscribe(
     Ok((sub, rx))
 }
 
+/// Waits (at most `timeout`) until `publisher` has a subscriber, polling every
+/// millisecond.
+async fn wait_matched(publisher: &zenoh::pubsub::Publisher<'_>, timeout: Duration) -> Result<()> {
+    let deadline = Instant::now() + timeout;
+    loop {
+        let status = publisher
+            .matching_status()
+            .await
+            .map_err(|e| anyhow::anyhow!("matching status of {}: {e}", publisher.key_expr()))?;
+        if status.matching() {
+            return Ok(());
+        }
+        if Instant::now() >= deadline {
+            bail!(
+                "no subscriber for {} within {:.1} s",
+                publisher.key_expr(),
+                timeout.as_secs_f64()
+            );
+        }
+        tokio::time::sleep(Duration::from_millis(1)).await;
+    }
+}
+
 async fn ping(a: &FloorArgs, session: &zenoh::Session) -> Result<()> {
     let publisher = declare_publisher(session, a.key("ping"))?;
     let (_sub, mut rx) = subscribe(session, &a.key("pong"))?;
     let timeout = Duration::from_secs_f64(a.peer_timeout);
+    wait_matched(&publisher, timeout).await?;
     let first = Instant::now();
     for k in 0..a.rounds {
         loop {
@@ -200,6 +228,9 @@ async fn pong(a: &FloorArgs, session: &zenoh::Session) -> Result<()> {
     let publisher = declare_publisher(session, a.key("pong"))?;
     let last = a.rounds - 1;
     let timeout = Duration::from_secs_f64(a.peer_timeout);
+    // Subscribing to the pings only now makes the ping side wait until an answer can
+    // reach it.
+    wait_matched(&publisher, timeout).await?;
     let pong_bytes = a.pong_bytes;
     match a.echo {
         Echo::Task => {

@@ -9,8 +9,9 @@
 //! 2. the Zenoh subscribers (link frames, sync messages, the peer's liveliness);
 //! 3. the peer timeout (wall clock), or the driver's own wake-up (`--realtime` pacing).
 //!
-//! Checked in that order, so a signal is seen at the next event at the latest, and a
-//! run stops at the current sample. However the run ends, the driver's endpoint is
+//! Checked in that order, so a signal is seen at the next wait at the latest (a message
+//! already queued is taken without the `select!`, at most [`QUEUED_IN_A_ROW`] in a row),
+//! and a run stops at the current sample. However the run ends, the driver's endpoint is
 //! aborted if it is not finished, and the node's outputs (`ROLE.csv`, `ROLE.links.csv`,
 //! `ROLE.json`) are written, once, here. [`Exit`] gives the exit code: 0 complete, 2
 //! peer lost, 128 + the signal when interrupted (130 SIGINT, 143 SIGTERM, 129 SIGHUP
@@ -36,6 +37,11 @@ use std::time::{Duration, Instant};
 
 /// The period at which the controller repeats its Hello until the plant answers.
 pub const HELLO_PERIOD: Duration = Duration::from_millis(100);
+
+/// How many already queued messages [`Io::recv_until`] takes in a row without looking at
+/// the interrupt watch and the timer (polling the watch costs a few thousand instructions
+/// and a system call; a round's second and third message are usually queued already).
+pub const QUEUED_IN_A_ROW: u32 = 8;
 
 /// How a node's run ended, when it could run at all.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -160,6 +166,8 @@ pub struct Io<T, R> {
     node: Node<T, R>,
     watch: Watch,
     timer: Pin<Box<tokio::time::Sleep>>,
+    /// Queued messages taken without the `select!` since it last ran.
+    queued_in_a_row: u32,
 }
 
 impl<T: LinkMessage, R: LinkMessage> Io<T, R> {
@@ -170,6 +178,7 @@ impl<T: LinkMessage, R: LinkMessage> Io<T, R> {
             node,
             watch,
             timer: Box::pin(tokio::time::sleep_until(far)),
+            queued_in_a_row: 0,
         }
     }
 
@@ -206,6 +215,16 @@ impl<T: LinkMessage, R: LinkMessage> Io<T, R> {
             return Ok(Some(e));
         }
         loop {
+            if self.queued_in_a_row < QUEUED_IN_A_ROW {
+                if let Some(raw) = self.node.try_raw() {
+                    self.queued_in_a_row += 1;
+                    match self.node.decode(raw)? {
+                        Some(e) => return Ok(Some(e)),
+                        None => continue,
+                    }
+                }
+            }
+            self.queued_in_a_row = 0;
             tokio::select! {
                 biased;
                 i = self.watch.next() => return Err(Stop::Interrupted(i)),

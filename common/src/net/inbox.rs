@@ -56,11 +56,16 @@ impl Inbox {
         self.lock().want_frames = want;
     }
 
+    /// The next queued message, if one is queued.
+    pub(crate) fn try_recv(&self) -> Option<Raw> {
+        self.lock().queue.pop_front()
+    }
+
     /// The next queued message, waiting for one if the queue is empty. Cancel-safe: a
     /// message is taken from the queue only when it is returned.
     pub(crate) async fn recv(&self) -> Raw {
         loop {
-            if let Some(raw) = self.lock().queue.pop_front() {
+            if let Some(raw) = self.try_recv() {
                 return raw;
             }
             // A wake-up given before this wait starts is kept (Notify's permit), so a
@@ -96,7 +101,7 @@ mod tests {
     fn keeps_the_order_and_wakes_on_sync_but_not_on_an_unwanted_frame() {
         rt().block_on(async {
             let inbox = Arc::new(Inbox::default());
-            inbox.push(Raw::Link(zenoh::bytes::ZBytes::from(vec![1u8])));
+            inbox.push(Raw::Link(vec![1u8]));
             // Only a frame queued: no wake-up, but a receiver that looks finds it.
             assert_eq!(tag(&inbox.recv().await), "link 1");
             let waiter = {
@@ -108,12 +113,12 @@ mod tests {
                 })
             };
             tokio::task::yield_now().await;
-            inbox.push(Raw::Link(zenoh::bytes::ZBytes::from(vec![1u8, 2])));
+            inbox.push(Raw::Link(vec![1u8, 2]));
             // The frame alone does not wake the waiting receiver...
             tokio::time::sleep(Duration::from_millis(20)).await;
             assert!(!waiter.is_finished());
             // ... the sync message does, and the frame comes first.
-            inbox.push(Raw::Sync(zenoh::bytes::ZBytes::from(vec![0u8; 3])));
+            inbox.push(Raw::Sync(vec![0u8; 3]));
             let (a, b) = tokio::time::timeout(Duration::from_secs(5), waiter)
                 .await
                 .unwrap()
@@ -132,7 +137,7 @@ mod tests {
                 tokio::spawn(async move { tag(&inbox.recv().await) })
             };
             tokio::task::yield_now().await;
-            inbox.push(Raw::Link(zenoh::bytes::ZBytes::from(vec![9u8; 4])));
+            inbox.push(Raw::Link(vec![9u8; 4]));
             let got = tokio::time::timeout(Duration::from_secs(5), waiter)
                 .await
                 .unwrap()

@@ -35,7 +35,9 @@ pub mod zenoh_config;
 
 pub use args::{parse_secs, NodeArgs, DEFAULT_PEER_TIMEOUT_S};
 pub use error::{error_chain, NetError, PeerLost, Stop};
-pub use event_loop::{run, runtime, Driver, End, Exit, Io, Linger, Step, HELLO_PERIOD};
+pub use event_loop::{
+    run, runtime, Driver, End, Exit, Io, Linger, Step, HELLO_PERIOD, QUEUED_IN_A_ROW,
+};
 pub use files::{write_atomic, write_csv, write_json};
 pub use interrupt::{Interrupt, Watch};
 pub use scenario::{load_scenario, LoadedScenario};

@@ -11,7 +11,6 @@ use std::collections::{BTreeMap, VecDeque};
 use std::fmt;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
-use zenoh::bytes::ZBytes;
 use zenoh::Wait;
 
 /// What the peer sent, decoded.
@@ -25,11 +24,13 @@ pub enum Event<R> {
     Frame(LinkFrame<R>),
 }
 
-/// A payload from a subscriber callback, as Zenoh handed it over (not copied).
+/// A payload from a subscriber callback, copied out of Zenoh's receive buffer (holding
+/// on to the `ZBytes` instead would keep that whole buffer from being recycled, and
+/// Zenoh would allocate and zero a fresh one for every message).
 #[derive(Debug)]
 pub(crate) enum Raw {
-    Link(ZBytes),
-    Sync(ZBytes),
+    Link(Vec<u8>),
+    Sync(Vec<u8>),
     Alive(bool),
 }
 
@@ -167,7 +168,7 @@ impl<T: LinkMessage, R: LinkMessage> Node<T, R> {
             let sub = session
                 .declare_subscriber(key.clone())
                 .callback(move |sample| {
-                    let bytes = sample.payload().clone();
+                    let bytes = sample.payload().to_bytes().into_owned();
                     inbox.push(match channel {
                         Channel::Link => Raw::Link(bytes),
                         Channel::Sync => Raw::Sync(bytes),
@@ -329,6 +330,11 @@ impl<T: LinkMessage, R: LinkMessage> Node<T, R> {
         self.inbox.recv().await
     }
 
+    /// The next raw message if one is already queued.
+    pub(crate) fn try_raw(&self) -> Option<Raw> {
+        self.inbox.try_recv()
+    }
+
     /// Tells the inbox whether a link frame alone should wake this node: while the peer
     /// has announced more frames than have arrived.
     fn update_want_frames(&self) {
@@ -342,7 +348,7 @@ impl<T: LinkMessage, R: LinkMessage> Node<T, R> {
         match raw {
             Raw::Alive(true) => Ok(Some(Event::PeerUp)),
             Raw::Alive(false) => Err(self.gone_error()),
-            Raw::Sync(z) => match wire::decode_sync(&z.to_bytes()) {
+            Raw::Sync(z) => match wire::decode_sync(&z) {
                 Ok(SyncMsg::Hello { role, .. }) if self.hash.is_some() => {
                     // A repeated Hello after the handshake: the plant answers each.
                     if self.role == Role::Plant && role == Role::Controller {
@@ -364,7 +370,7 @@ impl<T: LinkMessage, R: LinkMessage> Node<T, R> {
                     Ok(None)
                 }
             },
-            Raw::Link(z) => match wire::decode::<LinkFrame<R>>(&z.to_bytes()) {
+            Raw::Link(z) => match wire::decode::<LinkFrame<R>>(&z) {
                 Ok(f) => {
                     self.received += 1;
                     if self.received == self.announced {
