@@ -11,7 +11,7 @@
 //! Figures are only meaningful from a release build.
 //!
 //! For each ideal-link case (the paper), the bench also times the Zenoh floor
-//! ([`floor`](crate::floor)): a bare two-process ping-pong of one round trip per sample
+//! ([`crate::floor`]): a bare two-process ping-pong of one round trip per sample
 //! (the round trips the lockstep needs there) with the nodes' own transport, alternating
 //! with the two-process runs (floor, two-process, floor, …) so that a changing load on
 //! the machine affects both alike. Its row is `zenoh-floor`, with the ratio of the

@@ -6,11 +6,12 @@
 //! trips. [`measure`] times exactly that, the way [`network::run`](crate::network::run)
 //! times a run: two processes (this executable's hidden `zenoh-floor` subcommand,
 //! [`serve`]), from spawning the first to the exit of the last, with the nodes' Zenoh
-//! configuration ([`murmur_common::net::zenoh_config`], the ping side listening on a free
+//! configuration ([`zenoh_config()`](murmur_common::net::zenoh_config()), the ping side listening on a free
 //! loopback port and the pong side connecting, no multicast scouting), their publisher
 //! settings ([`murmur_common::net::declare_publisher`]) and their subscriber path (a
-//! callback copying the payload into a Tokio channel that the node's task awaits, on the
-//! node runtime [`murmur_common::net::runtime`]). The ping carries as many bytes as the
+//! callback copying the payload out into a queue that the task awaits, on the node
+//! runtime [`murmur_common::net::runtime`]; here a Tokio channel, in a node its inbox,
+//! which also wakes it once per message when one message comes per round). The ping carries as many bytes as the
 //! plant's sensor frame, the pong as many as the controller's `Done`. The pong side
 //! answers from the subscriber callback ([`Echo::Callback`], the bare Zenoh z_pong way),
 //! or from its task as a node does ([`Echo::Task`]).
@@ -20,7 +21,7 @@
 //! ping once its publisher has one (polled every millisecond, as
 //! [`Node::wait_matching`](murmur_common::net::Node::wait_matching) does). Should the
 //! first ping get lost all the same, it is repeated every
-//! [`HELLO_PERIOD`](murmur_common::net::HELLO_PERIOD). Every message carries its round
+//! [`murmur_common::net::HELLO_PERIOD`]. Every message carries its round
 //! number in its first 8 bytes; a stale answer is skipped. Each wait is bounded by the
 //! peer timeout.
 

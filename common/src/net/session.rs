@@ -98,7 +98,7 @@ fn announced(m: &SyncMsg) -> Option<u64> {
 /// Every publisher is reliable (Zenoh's default) with
 /// [`CongestionControl::Block`](zenoh::qos::CongestionControl::Block) and express
 /// (unbatched). The subscriber callbacks only queue the payloads (in one ordered queue,
-/// [`super::inbox`], which wakes the node for a link frame only when it waits for one);
+/// which wakes the node for a link frame only when it waits for one);
 /// they are decoded on the node's own task, in the node loop; bytes that do not decode
 /// are counted by kind ([`Node::rejects`]), the first of each kind logged, and skipped.
 /// Waiting for the next message is the node loop's job ([`super::event_loop`]), which
