@@ -27,6 +27,7 @@ pub mod args;
 pub mod error;
 pub mod event_loop;
 pub mod files;
+mod inbox;
 pub mod interrupt;
 pub mod scenario;
 pub mod session;
@@ -34,11 +35,13 @@ pub mod zenoh_config;
 
 pub use args::{parse_secs, NodeArgs, DEFAULT_PEER_TIMEOUT_S};
 pub use error::{error_chain, NetError, PeerLost, Stop};
-pub use event_loop::{run, runtime, Driver, End, Exit, Io, Linger, Step, HELLO_PERIOD};
+pub use event_loop::{
+    run, runtime, Driver, End, Exit, Io, Linger, Step, HELLO_PERIOD, QUEUED_IN_A_ROW,
+};
 pub use files::{write_atomic, write_csv, write_json, NodeFiles};
 pub use interrupt::{Interrupt, Watch};
 pub use scenario::{load_scenario, LoadedScenario};
-pub use session::{rejects_by_name, Event, Node};
+pub use session::{declare_publisher, rejects_by_name, Event, Node};
 pub use zenoh_config::{murmur_settings, zenoh_config};
 
 #[cfg(test)]
