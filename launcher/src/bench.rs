@@ -50,7 +50,7 @@ pub struct Case {
 }
 
 /// The cases `murmur bench` runs.
-pub const CASES: [Case; 4] = [
+pub const CASES: [Case; 5] = [
     Case {
         name: "paper",
         file: "paper.toml",
@@ -76,6 +76,14 @@ pub const CASES: [Case; 4] = [
         file: "bench-pair-1km.toml",
         ideal_links: false,
         two_process_target_s: 0.5,
+    },
+    // The predictor over the 1 km pair, 120 s (issue 8: under 1 s as two processes; its
+    // in-process time is bounded by `cargo bench --bench scenario` against the paper's).
+    Case {
+        name: "acoustic-1km",
+        file: "acoustic-1km.toml",
+        ideal_links: false,
+        two_process_target_s: 1.0,
     },
 ];
 
