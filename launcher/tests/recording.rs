@@ -402,3 +402,57 @@ fn the_layout_shows_only_topics_and_fields_the_recording_has() {
         assert!(configs.contains_key(id), "{id} has no config");
     }
 }
+
+/// A sweep writes no recording unless asked; with `--mcap` each run has a readable one.
+#[test]
+fn a_sweep_records_only_when_asked() {
+    let count_mcaps = |dir: &Path| -> Vec<std::path::PathBuf> {
+        let runs = dir.join("runs");
+        let Ok(entries) = std::fs::read_dir(&runs) else {
+            return Vec::new();
+        };
+        entries
+            .filter_map(|e| e.ok())
+            .map(|e| e.path().join("run.mcap"))
+            .filter(|p| p.is_file())
+            .collect()
+    };
+    let paper = paper().display().to_string();
+    for (flag, want) in [(None, 0usize), (Some("--mcap"), 2)] {
+        let out = tempdir();
+        let out_s = out.path().display().to_string();
+        let mut args = vec![
+            "sweep",
+            paper.as_str(),
+            "--delay",
+            "0:0.01:0.01",
+            "--loss",
+            "0",
+            "--set",
+            "time.horizon_s=2.0",
+            "--set",
+            "time.steady_state_from_s=1.0",
+            "-j",
+            "1",
+            "-o",
+            out_s.as_str(),
+        ];
+        args.extend(flag);
+        assert_ok(&run_murmur(&args, TIMEOUT), "murmur sweep");
+        let mcaps = count_mcaps(out.path());
+        assert_eq!(mcaps.len(), want, "{flag:?}: {mcaps:?}");
+        for p in mcaps {
+            let bytes = std::fs::read(&p).unwrap();
+            let summary = mcap::Summary::read(&bytes)
+                .unwrap()
+                .expect("a summary section");
+            let tf = summary
+                .channels
+                .values()
+                .find(|c| c.topic == "/tf")
+                .expect("a /tf channel");
+            let n = summary.stats.as_ref().unwrap().channel_message_counts[&tf.id];
+            assert_eq!(n, 400, "one /tf per sample of the 2 s run");
+        }
+    }
+}

@@ -207,6 +207,7 @@ pub(super) fn run_sweep(args: &SweepArgs) -> Result<()> {
     let bar = progress_bar(jobs.len() as u64, "sweep");
     let pid = std::process::id();
     let transport = args.transport;
+    let mcap = args.mcap;
     let runs_dir = args.out.join("runs");
     let seeds = def.seeds;
     run_jobs(
@@ -231,9 +232,16 @@ pub(super) fn run_sweep(args: &SweepArgs) -> Result<()> {
                 Err(e) => return Err(e.context(what())),
             };
             let run_id = format!("sweep-{pid}-p{i}-s{seed_index}");
-            let run = transport
-                .run(&s, &runs_dir.join(&run_id), &run_id)
-                .with_context(what)?;
+            let run_dir = runs_dir.join(&run_id);
+            let run = transport.run(&s, &run_dir, &run_id).with_context(what)?;
+            if mcap {
+                std::fs::create_dir_all(&run_dir)
+                    .with_context(|| format!("creating {}", run_dir.display()))?;
+                let path = run_dir.join("run.mcap");
+                crate::record::write_mcap(&path, &s, &run)
+                    .with_context(|| format!("writing {}", path.display()))
+                    .with_context(what)?;
+            }
             RunRow::from_summary(p, seed_index, s.seed, &run.summary, transport).with_context(what)
         },
         |&j, row| {

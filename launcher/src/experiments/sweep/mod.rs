@@ -144,6 +144,10 @@ pub struct SweepArgs {
     /// Where the runs execute.
     #[arg(long, value_enum, default_value_t = Transport::InProcess)]
     pub transport: Transport,
+    /// Also write each run's Foxglove recording, `OUT/runs/<run>/run.mcap` (a sweep
+    /// writes none by default: a recording is about 6 MB per simulated minute).
+    #[arg(long)]
+    pub mcap: bool,
 }
 
 /// The subcommands of `murmur sweep`.
