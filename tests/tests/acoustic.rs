@@ -6,10 +6,12 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // tests may panic
 
 use murmur_common::config::{Scenario, Setting};
-use murmur_common::keys::Role;
+use murmur_common::keys::{Keys, Role};
+use murmur_common::wire::{PacketMsg, ReportMsg};
 use murmur_tests::*;
 use std::fs;
-use std::time::Duration;
+use std::time::{Duration, Instant};
+use zenoh::Wait;
 
 const RUN_TIMEOUT: Duration = Duration::from_secs(300);
 
@@ -56,17 +58,57 @@ fn the_predictor_holds_as_two_processes_equal_to_one() {
         out: out.clone(),
         extra: vec![],
     };
+    let ctl_port = free_port();
     let ctl = NodeArgs {
-        listen: vec![],
+        listen: vec![endpoint(ctl_port)],
         connect: vec![endpoint(plant_port)],
         ..plant.clone()
     };
     let mut p = plant.spawn(Role::Plant);
+    // A plain Zenoh session of this test taps the link keys: it sees raw frames, decoded by
+    // nothing of murmur's.
+    let keys = Keys::new(id.as_str()).unwrap();
+    let session = zenoh::open(zenoh_config(&[endpoint(plant_port)]))
+        .wait()
+        .expect("open the tap session");
+    let sub = session
+        .declare_subscriber(keys.links())
+        .wait()
+        .expect("subscribe to link/**");
+    std::thread::sleep(Duration::from_millis(1500));
     let mut c = ctl.spawn(Role::Controller);
     for n in [&mut p, &mut c] {
         let st = n.wait(RUN_TIMEOUT);
         assert!(st.success(), "a node failed ({st}):\n{}", n.log_tail(30));
     }
+    let (mut reports, mut packets, mut other) = (0u64, 0u64, Vec::new());
+    let deadline = Instant::now() + Duration::from_secs(5);
+    while Instant::now() < deadline {
+        let Ok(Some(sample)) = sub.recv_timeout(Duration::from_millis(200)) else {
+            break;
+        };
+        let len = sample.payload().len();
+        let key = sample.key_expr().as_str().to_string();
+        if key == keys.sensor() && len == ReportMsg::FRAME_LEN {
+            reports += 1;
+        } else if key == keys.actuator() && len == PacketMsg::frame_len(19) {
+            packets += 1;
+        } else {
+            other.push((key, len));
+        }
+    }
+    drop(sub);
+    session.close().wait().unwrap();
+    let delivered = |link: &str| want.summary["links"][link]["delivered"].as_u64().unwrap();
+    assert!(
+        other.is_empty(),
+        "frames of another kind or size: {other:?}"
+    );
+    assert_eq!(
+        (reports, packets),
+        (delivered("sensor"), delivered("actuator")),
+        "a tap on link/** sees one 165-byte report frame and one 498-byte packet frame per delivery"
+    );
     let got = assemble_node_outputs(&s, &out);
     assert_same_run("two processes, predictor on a 1 km pair", &got, &want);
     assert_eq!(
