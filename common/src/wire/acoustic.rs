@@ -6,7 +6,8 @@
 //! [`SensorFrame`](super::SensorFrame) (121 bytes) and a [`Downlink::Command`] frame an
 //! [`ActuatorFrame`](super::ActuatorFrame) (49 bytes). A frame's **length** names its kind:
 //! a report frame is [`ReportMsg::FRAME_LEN`] = 165 bytes, and a packet frame is
-//! 1 + 8 + 40 + 24 H ≥ 73 bytes, never 49 (golden-bytes tests pin all four).
+//! 1 + 8 + 32 + 1 + 24 H ≥ 66 bytes (a 2-byte count from 128 commands on), never 49
+//! (golden-bytes tests pin all four).
 //!
 //! As for the paper's messages, the Zenoh frame carries f64 values; what the channel model
 //! charges for is the modelled payload of [`crate::packet`] (a 133-byte report, a 25 + 12 H

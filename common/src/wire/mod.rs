@@ -12,6 +12,8 @@
 //! | --- | --- | --- |
 //! | [`SensorFrame`] (a delivered [`SensorSample`]) | `link/sensor` | [`SensorFrame::ENCODED_LEN`] = 121, always |
 //! | [`ActuatorFrame`] (a delivered [`ActuatorCommand`]) | `link/actuator` | [`ActuatorFrame::ENCODED_LEN`] = 49, always |
+//! | a delivered [`ReportMsg`] (`controller.compensation.kind = "predictor"`) | `link/sensor` | [`ReportMsg::FRAME_LEN`] = 165, always |
+//! | a delivered [`PacketMsg`] of H commands (predictor) | `link/actuator` | [`PacketMsg::frame_len`]`(H)` = 42 + 24 H (H < 128) |
 //! | [`SyncMsg`] | `sync/to_*` | 6 or more (postcard varints; a transmission report on an ALOHA pair adds its intervals; never link traffic) |
 //! | [`PlantTelemetry`], [`ControllerTelemetry`] | `telemetry/*` | any (batches of trace rows and link events, only with `--telemetry`; never link traffic) |
 //!
