@@ -208,6 +208,30 @@ pub struct ObserverConfig {
     /// Bounds |v̂_c,i| ≤ b0 (m/s) and |d̂_i| ≤ b1 (N, N m).
     #[serde(default = "default_bounds")]
     pub bounds: [f64; 2],
+    /// How the finite-difference Jacobian's predictions are integrated: `"plant-step"`
+    /// (default: RK4 at the plant's step, like the prediction itself) or `"sample-step"`
+    /// (one RK4 step per sample, against a base integrated the same way: about five times
+    /// cheaper; the residual itself is always exact).
+    #[serde(default, skip_serializing_if = "JacobianStep::is_default")]
+    pub jacobian: JacobianStep,
+}
+
+/// The integration step of the observer's Jacobian ([`ObserverConfig::jacobian`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum JacobianStep {
+    /// RK4 at the plant's step.
+    #[default]
+    PlantStep,
+    /// One RK4 step per sample.
+    SampleStep,
+}
+
+impl JacobianStep {
+    /// True for the default.
+    pub fn is_default(&self) -> bool {
+        *self == Self::default()
+    }
 }
 
 fn default_gain() -> f64 {
@@ -240,6 +264,7 @@ impl Default for ObserverConfig {
             sigma: default_sigma(),
             prior: default_prior(),
             bounds: default_bounds(),
+            jacobian: JacobianStep::default(),
         }
     }
 }

@@ -68,7 +68,7 @@
 //! assert_eq!(pred.predict(&start, &taus).unwrap().x, *plant.state());
 //! ```
 
-use murmur_common::controller_model::ObserverConfig;
+use murmur_common::controller_model::{JacobianStep, ObserverConfig};
 use murmur_common::math::wrap_pi;
 use murmur_common::params::VehicleParams;
 use murmur_common::state::{Actuation, VehicleState};
@@ -161,6 +161,8 @@ pub struct Predictor {
     steps_per_sample: u64,
     observer: ObserverConfig,
     estimate: Disturbance,
+    /// One RK4 step per sample instead of `steps_per_sample` (the observer's Jacobian).
+    coarse: bool,
 }
 
 impl Predictor {
@@ -191,6 +193,7 @@ impl Predictor {
             steps_per_sample: sample.as_nanos() / step.as_nanos(),
             observer,
             estimate: Disturbance::default(),
+            coarse: false,
         })
     }
 
@@ -259,12 +262,24 @@ impl Predictor {
     }
 
     fn integrate<F: VectorField>(&self, field: &F, x: &VehicleState) -> VehicleState {
+        if self.coarse {
+            return rk4_step(field, x, &Actuation::default(), self.sample.as_secs_f64());
+        }
         let h = self.step.as_secs_f64();
         let mut x = *x;
         for _ in 0..self.steps_per_sample {
             x = rk4_step(field, &x, &Actuation::default(), h);
         }
         x
+    }
+
+    /// This predictor integrating one RK4 step per sample (for the observer's Jacobian
+    /// with `jacobian = "sample-step"`).
+    fn coarse(&self) -> Self {
+        Self {
+            coarse: true,
+            ..self.clone()
+        }
     }
 
     /// From `start` over one sample per command in `taus` (τ_k applied over
@@ -340,8 +355,8 @@ impl Predictor {
         })
     }
 
-    /// One damped Gauss–Newton step of θ̂ about the prediction `base`; false if the normal
-    /// equations could not be solved (θ̂ unchanged).
+    /// One damped Gauss–Newton step of θ̂ about the prediction `base`; false (θ̂ unchanged)
+    /// if the residual is zero or the normal equations could not be solved.
     fn gauss_newton_step(
         &mut self,
         from: &PredictedState,
@@ -352,8 +367,20 @@ impl Predictor {
     ) -> Result<bool, PredictError> {
         let o = &self.observer;
         let r = self.weighted_residual(measured, &base.x);
+        // A zero residual gives a zero step (b = Jᵀ r = 0): skip the Jacobian.
+        if r.iter().all(|v| *v == 0.0) {
+            return Ok(false);
+        }
         let mut j = DMatrix::zeros(12, active.len());
         let mut lambda = DVector::zeros(active.len());
+        // The Jacobian's predictions, and the base they are differenced against, integrated
+        // alike (exact, or one RK4 step per sample).
+        let coarse = (o.jacobian == JacobianStep::SampleStep).then(|| self.coarse());
+        let jac = coarse.as_ref().unwrap_or(self);
+        let jac_base = match &coarse {
+            Some(c) => c.predict_with(from, taus, &self.estimate)?,
+            None => *base,
+        };
         for (col, &k) in active.iter().enumerate() {
             let (h, prior) = if k < 3 {
                 (0.01, o.prior[0])
@@ -362,8 +389,8 @@ impl Predictor {
             };
             let mut d = self.estimate;
             d.set(k, d.get(k) + h);
-            let pert = self.predict_with(from, taus, &d)?;
-            let diff = self.weighted_residual(&pert.x, &base.x) / h;
+            let pert = jac.predict_with(from, taus, &d)?;
+            let diff = self.weighted_residual(&pert.x, &jac_base.x) / h;
             j.set_column(col, &diff);
             lambda[col] = 1.0 / (prior * prior);
         }
@@ -593,6 +620,44 @@ mod tests {
         assert!(last < 0.01 * first, "residual {first} → {last}");
         assert!((est.current_ned[1] - 0.2).abs() < 0.005, "{est:?}");
         assert!(est.current_ned[0].abs() < 0.005, "{est:?}");
+    }
+
+    #[test]
+    fn a_sample_step_jacobian_learns_the_same_current_and_a_zero_residual_changes_nothing() {
+        let current = CurrentConfig::constant(0.2, std::f64::consts::FRAC_PI_2);
+        let observer = ObserverConfig {
+            jacobian: JacobianStep::SampleStep,
+            ..ObserverConfig::default()
+        };
+        let act = ActuatorModel::new(&ActuatorConfig::remus100()).unwrap();
+        let mut coarse =
+            Predictor::new(&VehicleParams::prestero(), act, TS, H, observer.clone()).unwrap();
+        let mut exact = predictor(&VehicleParams::prestero());
+        let mut sim = plant(&VehicleParams::prestero(), current);
+        let mut last = (0.0, 0.0);
+        for m in 0..8 {
+            let start = measured(&sim);
+            let taus = commands(480, 480 * m);
+            run(&mut sim, &taus);
+            let c = coarse.observe(&start, &taus, sim.state()).unwrap();
+            let e = exact.observe(&start, &taus, sim.state()).unwrap();
+            last = (c.position_residual_m, e.position_residual_m);
+        }
+        let (c, e) = (coarse.estimate(), exact.estimate());
+        assert!((c.current_ned[1] - 0.2).abs() < 0.005, "{c:?}");
+        assert!(
+            (c.current_ned - e.current_ned).norm() < 0.002,
+            "{c:?} vs {e:?}"
+        );
+        assert!(last.0 < 0.01 && last.1 < 0.01, "{last:?}");
+        // A measurement equal to the prediction leaves θ̂ exactly where it was.
+        let start = measured(&sim);
+        let taus = commands(480, 0);
+        let predicted = coarse.predict(&start, &taus).unwrap();
+        let before = *coarse.estimate();
+        let r = coarse.observe(&start, &taus, &predicted.x).unwrap();
+        assert_eq!(r.position_residual_m, 0.0);
+        assert_eq!(*coarse.estimate(), before);
     }
 
     #[test]

@@ -101,7 +101,7 @@ enum Command {
         /// next to this executable].
         #[arg(long, value_name = "DIR")]
         bin_dir: Option<PathBuf>,
-        /// Only this case: paper, bench-1km, pair-1km, bench-pair-1km (repeatable).
+        /// Only this case: paper, bench-1km, pair-1km, bench-pair-1km, acoustic-1km (repeatable).
         #[arg(long, value_name = "NAME")]
         case: Vec<String>,
         /// Change one field of every case's scenario, KEY=VALUE (repeatable), e.g.
