@@ -33,6 +33,17 @@ pub struct Delivery<T> {
     pub msg: T,
 }
 
+impl<T> Delivery<T> {
+    /// The same delivery carrying `f(msg)`.
+    pub fn map<U>(self, f: impl FnOnce(T) -> U) -> Delivery<U> {
+        Delivery {
+            arrive: self.arrive,
+            seq: self.seq,
+            msg: f(self.msg),
+        }
+    }
+}
+
 /// The strict bound a side announces after completing every sample up to `last_done`
 /// (`None` before the first): every message it can still send arrives at or after it.
 pub fn known_before(last_done: Option<SimTime>, lookahead: SimTime) -> SimTime {
@@ -107,6 +118,28 @@ impl<T> Inbox<T> {
     /// Deliveries received.
     pub fn received(&self) -> u64 {
         self.received
+    }
+}
+
+/// Hands out a link's decided `outcomes` (in decision order): each is logged, its message
+/// leaves `pending`, and a delivered one is pushed into `out` with its arrival time. The one
+/// routing step of both endpoints, for outcomes decided while running and at the link's close.
+pub fn route_outcomes<M>(
+    outcomes: impl IntoIterator<Item = crate::channel::Outcome>,
+    pending: &mut BTreeMap<u64, M>,
+    log: &mut Vec<crate::channel::Outcome>,
+    out: &mut Vec<Delivery<M>>,
+) {
+    for o in outcomes {
+        log.push(o);
+        let msg = pending.remove(&o.id);
+        if let (crate::channel::Fate::Delivered { at }, Some(msg)) = (o.fate, msg) {
+            out.push(Delivery {
+                arrive: at,
+                seq: o.id,
+                msg,
+            });
+        }
     }
 }
 

@@ -130,8 +130,15 @@ impl PredictiveController {
         if self.last.is_some_and(|l| report.t_sample <= l.t_sample) {
             return Ok(());
         }
-        for (p, fate) in &mut self.sent {
-            if *fate == PacketFate::Unknown && p.t_first < report.t_sample {
+        // The packets still unknown are the newest ones (reports mark by first-command time,
+        // and those times grow with the sequence number).
+        let unknown = self
+            .sent
+            .iter_mut()
+            .rev()
+            .take_while(|(_, f)| *f == PacketFate::Unknown);
+        for (p, fate) in unknown {
+            if p.t_first < report.t_sample {
                 *fate = if report.received(p.seq) {
                     PacketFate::Received
                 } else {
@@ -163,7 +170,14 @@ impl PredictiveController {
     /// As [`Self::mirror`], with which packet (if any) each command comes from.
     fn mirror_applied(&self, from: SimTime, to: SimTime) -> Vec<Applied> {
         let mut pb = Playback::new(self.default);
-        for (p, fate) in &self.sent {
+        // From `from` on, nothing older than the newest packet already playing by then can
+        // play again: feed the buffer from that one (a long mission keeps thousands).
+        let first = self
+            .sent
+            .iter()
+            .rposition(|(p, f)| *f != PacketFate::Lost && p.t_first <= from)
+            .unwrap_or(0);
+        for (p, fate) in &self.sent[first..] {
             if *fate != PacketFate::Lost {
                 pb.deliver(p.t_first, p.clone());
             }

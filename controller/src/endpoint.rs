@@ -9,9 +9,9 @@
 
 use crate::networked::{PredictiveSetupError, PredictiveSide};
 use crate::{ControlError, EventTriggeredController};
-use murmur_common::channel::{AcousticLink, ChannelError, Fate, LinkReport, Outcome, TxReport};
+use murmur_common::channel::{AcousticLink, ChannelError, LinkReport, Outcome, TxReport};
 use murmur_common::config::{LinkId, Scenario};
-use murmur_common::cosim::{Delivery, Inbox};
+use murmur_common::cosim::{route_outcomes, Delivery, Inbox};
 use murmur_common::report::{SideEnd, SideReport};
 use murmur_common::state::{Actuation, VehicleState};
 use murmur_common::time::SimTime;
@@ -279,17 +279,12 @@ impl ControllerEndpoint {
     /// Hands out the downlink's outcomes decided by `t`: logs each, and pushes the
     /// deliveries into `out`.
     fn take_outcomes(&mut self, t: SimTime, out: &mut Vec<Delivery<Downlink>>) {
-        for o in self.downlink.advance(t) {
-            self.link_log.push(o);
-            let cmd = self.pending.remove(&o.id);
-            if let (Fate::Delivered { at }, Some(msg)) = (o.fate, cmd) {
-                out.push(Delivery {
-                    arrive: at,
-                    seq: o.id,
-                    msg,
-                });
-            }
-        }
+        route_outcomes(
+            self.downlink.advance(t),
+            &mut self.pending,
+            &mut self.link_log,
+            out,
+        );
     }
 
     /// The plant stopped early after `plant_samples` samples: process the samples it
@@ -358,17 +353,7 @@ impl ControllerEndpoint {
         let Ok(rest) = self.downlink.finish(duration) else {
             return;
         };
-        for o in rest {
-            self.link_log.push(o);
-            let msg = self.pending.remove(&o.id);
-            if let (Fate::Delivered { at }, Some(msg)) = (o.fate, msg) {
-                out.push(Delivery {
-                    arrive: at,
-                    seq: o.id,
-                    msg,
-                });
-            }
-        }
+        route_outcomes(rest, &mut self.pending, &mut self.link_log, out);
         self.pending.clear();
     }
 

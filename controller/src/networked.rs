@@ -56,8 +56,8 @@ pub struct PredictiveSide {
     pc: PredictiveController,
     trigger: Trigger,
     tdma: TdmaSchedule,
-    sample: SimTime,
-    latency: SimTime,
+    /// t₀ − t_send: the packet's latest arrival, on the sample grid (slots start on it).
+    first_command_offset: SimTime,
     default: Actuation,
     inbox: Inbox<SensorReport>,
     last_slot: Option<u64>,
@@ -100,13 +100,11 @@ impl PredictiveSide {
         let law =
             ControlLaw::new(&s.controller, &s.reference, &params, sample).map_err(|e| bad(&e))?;
         let default = s.default_command();
-        let t_first = s.packet_first_command(SimTime::ZERO);
         Ok(Self {
             pc: PredictiveController::new(law, predictor, planner, tdma.cycle(), default),
             trigger: Trigger::new(&s.trigger, s.controller.kappa_1, s.controller.kappa_2),
             tdma,
-            sample,
-            latency: t_first,
+            first_command_offset: s.packet_first_command(SimTime::ZERO),
             default,
             inbox: Inbox::default(),
             last_slot: None,
@@ -182,8 +180,8 @@ impl PredictiveSide {
     }
 
     fn plan(&mut self, t: SimTime, slot: u64) -> Option<CommandPacket> {
-        let ts = self.sample.as_nanos().max(1);
-        let t_first = SimTime::from_nanos((t + self.latency).as_nanos().div_ceil(ts) * ts);
+        // t is a sample and the offset a whole number of samples.
+        let t_first = t + self.first_command_offset;
         let mut trial = self.pc.clone();
         let packet = match trial.packet(t, t_first) {
             Ok(Some(p)) => p,

@@ -25,9 +25,9 @@ use crate::playback::Playback;
 use crate::sensor::SensorGate;
 use crate::vehicle::VehicleSim;
 use crate::{Dynamics, PlantError};
-use murmur_common::channel::{AcousticLink, ChannelError, Fate, LinkReport, Outcome, TxReport};
+use murmur_common::channel::{AcousticLink, ChannelError, LinkReport, Outcome, TxReport};
 use murmur_common::config::{Encoding, LinkId, Scenario};
-use murmur_common::cosim::{Delivery, Inbox};
+use murmur_common::cosim::{route_outcomes, Delivery, Inbox};
 use murmur_common::environment::CurrentConfig;
 use murmur_common::funnel::{Funnel, Side};
 use murmur_common::packet::SensorReport;
@@ -123,11 +123,10 @@ pub struct PlantEndpoint {
     /// Next sample index for phase B (`next_b < next_a` means B of `next_b` is pending).
     next_b: u64,
     commands: Commands,
-    /// Count late or mistyped commands here (the wrong kind for the mode).
+    /// Deliveries of the wrong kind for the mode, dropped.
     misfits: u64,
     tau: Actuation,
     actuator_stats: ActuatorStats,
-    actuators_on: bool,
     /// The rows recorded and not yet taken ([`Self::take_rows`]).
     rows: Vec<PlantRow>,
     /// Rows handed out by [`Self::take_rows`] so far.
@@ -177,7 +176,6 @@ impl PlantEndpoint {
             misfits: 0,
             tau: Actuation::default(),
             actuator_stats: ActuatorStats::default(),
-            actuators_on: s.vehicle.actuators.enabled,
             rows: Vec::new(),
             rows_taken: 0,
             stop: None,
@@ -332,17 +330,12 @@ impl PlantEndpoint {
     /// Hands out the uplink's outcomes decided by `t`: logs each, and pushes the
     /// deliveries into `out`.
     fn take_outcomes(&mut self, t: SimTime, out: &mut Vec<Delivery<Uplink>>) {
-        for o in self.uplink.advance(t) {
-            self.link_log.push(o);
-            let msg = self.pending.remove(&o.id);
-            if let (Fate::Delivered { at }, Some(msg)) = (o.fate, msg) {
-                out.push(Delivery {
-                    arrive: at,
-                    seq: o.id,
-                    msg,
-                });
-            }
-        }
+        route_outcomes(
+            self.uplink.advance(t),
+            &mut self.pending,
+            &mut self.link_log,
+            out,
+        );
     }
 
     fn phase_b(&mut self, k: u64, t: SimTime) {
@@ -449,17 +442,7 @@ impl PlantEndpoint {
         let Ok(rest) = self.uplink.finish(duration) else {
             return;
         };
-        for o in rest {
-            self.link_log.push(o);
-            let msg = self.pending.remove(&o.id);
-            if let (Fate::Delivered { at }, Some(msg)) = (o.fate, msg) {
-                out.push(Delivery {
-                    arrive: at,
-                    seq: o.id,
-                    msg,
-                });
-            }
-        }
+        route_outcomes(rest, &mut self.pending, &mut self.link_log, out);
         self.pending.clear();
     }
 
@@ -525,7 +508,7 @@ impl PlantEndpoint {
             Commands::Playback(pb) => Some(pb.stats()),
             Commands::Newest(_) => None,
         };
-        if !self.actuators_on && pb.is_none() {
+        if self.sim.actuators().is_ideal() && pb.is_none() {
             return None;
         }
         let st = &self.actuator_stats;

@@ -42,12 +42,21 @@ impl Scenario {
     /// When a packet sent at `t_send` starts to apply: its arrival at the latest (airtime
     /// of its modelled payload + propagation + jitter bound), rounded up to the next sample.
     pub fn packet_first_command(&self, t_send: SimTime) -> SimTime {
+        self.on_sample_grid(t_send + self.worst_latency(LinkId::Actuator))
+    }
+
+    /// The latest arrival after a transmission starts on `id`: the airtime of its modelled
+    /// payload + propagation + jitter bound (zero for a link that cannot be built).
+    fn worst_latency(&self, id: LinkId) -> SimTime {
+        self.link_model(id)
+            .map(|l| l.airtime(self.payload_bytes(id)) + l.reception_tail())
+            .unwrap_or(SimTime::ZERO)
+    }
+
+    /// `t` rounded up to the next sample.
+    fn on_sample_grid(&self, t: SimTime) -> SimTime {
         let ts = self.time.sample().as_nanos().max(1);
-        let latency = self
-            .link_model(LinkId::Actuator)
-            .map(|l| l.airtime(self.payload_bytes(LinkId::Actuator)) + l.reception_tail())
-            .unwrap_or(SimTime::ZERO);
-        SimTime::from_nanos((t_send + latency).as_nanos().div_ceil(ts) * ts)
+        SimTime::from_nanos(t.as_nanos().div_ceil(ts) * ts)
     }
 }
 
@@ -77,23 +86,16 @@ impl Scenario {
     /// (airtime + propagation + jitter bound), which sends at once (or at its next
     /// actuator slot on a TDMA pair), and the command takes the actuator link's latency.
     pub fn first_command_s(&self) -> f64 {
-        let latency = |id: LinkId| {
-            self.link_model(id)
-                .map(|l| l.airtime(self.payload_bytes(id)) + l.reception_tail())
-                .unwrap_or(SimTime::ZERO)
-        };
-        let ts = self.time.sample().as_nanos().max(1);
-        let grid = |t: SimTime| SimTime::from_nanos(t.as_nanos().div_ceil(ts) * ts);
-        let arrive = grid(latency(LinkId::Sensor));
+        let arrive = self.on_sample_grid(self.worst_latency(LinkId::Sensor));
         let send = match self.tdma() {
             Some(t) => {
                 let (s, c) = (t.sensor_slot.as_nanos(), t.cycle().as_nanos().max(1));
                 let k = arrive.as_nanos().saturating_sub(s).div_ceil(c);
-                grid(SimTime::from_nanos(s + k * c))
+                self.on_sample_grid(SimTime::from_nanos(s + k * c))
             }
             None => arrive,
         };
-        (send + latency(LinkId::Actuator)).as_secs_f64()
+        (send + self.worst_latency(LinkId::Actuator)).as_secs_f64()
     }
 
     /// The delay-feasibility rules R1–R3 of [`crate::feasibility`] for this scenario: the

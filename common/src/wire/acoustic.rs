@@ -209,18 +209,12 @@ pub trait LinkPayload: Clone + Send + 'static + sealed::Sealed {
     fn decode_frame(bytes: &[u8]) -> Result<Delivery<Self>, WireError>;
 }
 
-fn frame_of<M: Clone>(d: &Delivery<M>) -> LinkFrame<M> {
-    LinkFrame {
-        t_arrive_ns: d.arrive.as_nanos(),
-        msg: d.msg.clone(),
-    }
-}
-
-fn delivery_of<M>(f: LinkFrame<M>, seq: u64) -> Delivery<M> {
+/// `d`'s arrival and sequence number with `msg`.
+fn carrying<T, U>(d: &Delivery<T>, msg: U) -> Delivery<U> {
     Delivery {
-        arrive: SimTime::from_nanos(f.t_arrive_ns),
-        seq,
-        msg: f.msg,
+        arrive: d.arrive,
+        seq: d.seq,
+        msg,
     }
 }
 
@@ -229,12 +223,10 @@ impl<M: super::LinkMessage> LinkPayload for M {
         super::LinkMessage::seq(self)
     }
     fn encode_frame(d: &Delivery<Self>, buf: &mut Vec<u8>) -> Result<(), WireError> {
-        super::encode_into(&frame_of(d), buf)
+        super::encode_into(&LinkFrame::from_delivery(d), buf)
     }
     fn decode_frame(bytes: &[u8]) -> Result<Delivery<Self>, WireError> {
-        let f: LinkFrame<M> = super::decode(bytes)?;
-        let seq = super::LinkMessage::seq(&f.msg);
-        Ok(delivery_of(f, seq))
+        Ok(super::decode::<LinkFrame<M>>(bytes)?.into_delivery())
     }
 }
 
@@ -295,29 +287,16 @@ impl LinkPayload for Uplink {
         }
     }
     fn encode_frame(d: &Delivery<Self>, buf: &mut Vec<u8>) -> Result<(), WireError> {
-        let arrive = d.arrive.as_nanos();
         match &d.msg {
-            Uplink::Sample(msg) => super::encode_into(
-                &LinkFrame {
-                    t_arrive_ns: arrive,
-                    msg: *msg,
-                },
-                buf,
-            ),
-            Uplink::Report(msg) => super::encode_into(
-                &LinkFrame {
-                    t_arrive_ns: arrive,
-                    msg: *msg,
-                },
-                buf,
-            ),
+            Uplink::Sample(msg) => SensorSample::encode_frame(&carrying(d, *msg), buf),
+            Uplink::Report(msg) => ReportMsg::encode_frame(&carrying(d, *msg), buf),
         }
     }
     fn decode_frame(bytes: &[u8]) -> Result<Delivery<Self>, WireError> {
         if bytes.len() == ReportMsg::FRAME_LEN {
-            return Ok(ReportMsg::decode_frame(bytes)?.map_msg(Uplink::Report));
+            return Ok(ReportMsg::decode_frame(bytes)?.map(Uplink::Report));
         }
-        Ok(SensorSample::decode_frame(bytes)?.map_msg(Uplink::Sample))
+        Ok(SensorSample::decode_frame(bytes)?.map(Uplink::Sample))
     }
 }
 
@@ -329,18 +308,11 @@ impl LinkPayload for Downlink {
         }
     }
     fn encode_frame(d: &Delivery<Self>, buf: &mut Vec<u8>) -> Result<(), WireError> {
-        let arrive = d.arrive.as_nanos();
         match &d.msg {
-            Downlink::Command(msg) => super::encode_into(
-                &LinkFrame {
-                    t_arrive_ns: arrive,
-                    msg: *msg,
-                },
-                buf,
-            ),
+            Downlink::Command(msg) => ActuatorCommand::encode_frame(&carrying(d, *msg), buf),
             Downlink::Packet(msg) => super::encode_into(
                 &LinkFrame {
-                    t_arrive_ns: arrive,
+                    t_arrive_ns: d.arrive.as_nanos(),
                     msg: msg.clone(),
                 },
                 buf,
@@ -349,24 +321,13 @@ impl LinkPayload for Downlink {
     }
     fn decode_frame(bytes: &[u8]) -> Result<Delivery<Self>, WireError> {
         if bytes.len() == super::ActuatorFrame::ENCODED_LEN {
-            return Ok(ActuatorCommand::decode_frame(bytes)?.map_msg(Downlink::Command));
+            return Ok(ActuatorCommand::decode_frame(bytes)?.map(Downlink::Command));
         }
         let f: LinkFrame<PacketMsg> = super::decode(bytes)?;
-        let seq = f.msg.seq;
-        Ok(delivery_of(f, seq).map_msg(Downlink::Packet))
-    }
-}
-
-trait MapMsg<A> {
-    fn map_msg<B>(self, f: impl FnOnce(A) -> B) -> Delivery<B>;
-}
-
-impl<A> MapMsg<A> for Delivery<A> {
-    fn map_msg<B>(self, f: impl FnOnce(A) -> B) -> Delivery<B> {
-        Delivery {
-            arrive: self.arrive,
-            seq: self.seq,
-            msg: f(self.msg),
-        }
+        Ok(Delivery {
+            arrive: SimTime::from_nanos(f.t_arrive_ns),
+            seq: f.msg.seq,
+            msg: Downlink::Packet(f.msg),
+        })
     }
 }
