@@ -168,7 +168,8 @@ impl ControllerDriver {
     fn done(&mut self, until: SimTime, node: &Node<Downlink, Uplink>) -> SyncMsg {
         SyncMsg::Done {
             until_ns: until.as_nanos(),
-            actuator_published: node.published(),
+            // The frames still in `out` go out with this message.
+            actuator_published: node.published() + self.out.len() as u64,
             tx: self.ctl.tx_report(),
         }
     }
@@ -177,7 +178,7 @@ impl ControllerDriver {
         SyncMsg::Finish {
             at_ns: self.t(self.ctl.rows_recorded()).as_nanos(),
             reason,
-            published: node.published(),
+            published: node.published() + self.out.len() as u64,
         }
     }
 
@@ -201,14 +202,14 @@ impl ControllerDriver {
             Order::Grant(bound) => {
                 self.last = Some(bound);
                 let cp = self.ctl.advance(bound, &mut self.out);
-                node.publish(&mut self.out)?;
                 if let Some(ControllerStop::Failed(why)) = self.ctl.stop() {
                     tracing::warn!(reason = %why, "the control law failed");
-                    node.send_sync(&self.finish(FinishReason::Diverged, node))?;
+                    let finish = self.finish(FinishReason::Diverged, node);
+                    node.publish_and_sync(&mut self.out, &finish)?;
                     return Ok(self.end(Exit::Complete));
                 }
                 let done = self.done(cp.actuator_known_before, node);
-                node.send_sync(&done)?;
+                node.publish_and_sync(&mut self.out, &done)?;
                 if bound == SimTime::MAX {
                     // The plant reached the horizon; advance(MAX) finished this side.
                     return Ok(self.end(Exit::Complete));
@@ -242,9 +243,8 @@ impl net::Driver for ControllerDriver {
     fn start(&mut self, node: &mut Node<Downlink, Uplink>) -> Result<Step, NetError> {
         self.telemetry = TelemetryPublisher::open(self.telemetry_on, node)?;
         let cp = self.ctl.advance(SimTime::ZERO, &mut self.out);
-        node.publish(&mut self.out)?;
         let done = self.done(cp.actuator_known_before, node);
-        node.send_sync(&done)?;
+        node.publish_and_sync(&mut self.out, &done)?;
         Ok(Step::Round)
     }
 

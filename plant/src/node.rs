@@ -260,8 +260,8 @@ impl PlantDriver {
         node: &mut Node<Uplink, Downlink>,
     ) -> Result<Step, NetError> {
         let pp = self.plant.advance(bound, &mut self.out);
-        node.publish(&mut self.out)?;
-        let n = node.published();
+        // The frames still in `out` go out with the round's sync message.
+        let n = node.published() + self.out.len() as u64;
         if pp.finished {
             let msg = match self.plant.stop() {
                 Some(PlantStop::Horizon) | None => SyncMsg::Grant {
@@ -280,19 +280,19 @@ impl PlantDriver {
                     published: n,
                 },
             };
-            node.send_sync(&msg)?;
+            node.publish_and_sync(&mut self.out, &msg)?;
             return Ok(Step::End(End {
                 exit: Exit::Complete,
                 linger: Linger::ForAnswer,
             }));
         }
-        let tx = self.plant.tx_report();
-        node.send_sync(&SyncMsg::Grant {
+        let grant = SyncMsg::Grant {
             plant_ns: self.plant.simulated().as_nanos(),
             until_ns: pp.sensor_known_before.as_nanos(),
             sensor_published: n,
-            tx,
-        })?;
+            tx: self.plant.tx_report(),
+        };
+        node.publish_and_sync(&mut self.out, &grant)?;
         Ok(Step::Round)
     }
 }

@@ -85,8 +85,8 @@ mod tests {
         Io::new(node, Watch::new(None).unwrap())
     }
 
-    /// Two nodes in one process over loopback TCP: handshake, a frame and a sync message
-    /// each way, garbage from a third session counted by kind and skipped, and the
+    /// Two nodes in one process over loopback TCP: handshake, a frame carrying a Grant and
+    /// a sync message back, garbage from a third session counted by kind and skipped, and the
     /// peer's departure seen through liveliness.
     #[test]
     fn nodes_handshake_exchange_and_count_garbage() {
@@ -120,18 +120,17 @@ mod tests {
                     seq: 3,
                     msg,
                 }];
-                n.node().publish(&mut out).unwrap();
+                // The Grant rides on the frame, as the attachment.
+                let grant = SyncMsg::Grant {
+                    plant_ns: 0,
+                    until_ns: 9,
+                    sensor_published: 1,
+                    tx: Default::default(),
+                };
+                n.node().publish_and_sync(&mut out, &grant).unwrap();
                 assert!(out.is_empty());
                 assert_eq!(n.node().published(), 1);
                 assert_eq!(n.node().link_bytes(), wire::SensorFrame::ENCODED_LEN as u64);
-                n.node()
-                    .send_sync(&SyncMsg::Grant {
-                        plant_ns: 0,
-                        until_ns: 9,
-                        sensor_published: 1,
-                        tx: Default::default(),
-                    })
-                    .unwrap();
                 // The controller's Done, after its garbage.
                 let ev = n.next_event().await.unwrap();
                 assert_eq!(
@@ -184,9 +183,16 @@ mod tests {
                     Some(Event::Frame(f)) => {
                         assert_eq!(f.arrive.as_nanos(), 15_000_001);
                         assert_eq!(f.seq, 3);
+                        assert!(
+                            grant.is_none(),
+                            "the frame comes before the Grant it carries"
+                        );
                         frames += 1;
                     }
-                    Some(Event::Sync(m)) => grant = Some(m),
+                    Some(Event::Sync(m)) => {
+                        assert_eq!(frames, 1, "the Grant comes right after its frame");
+                        grant = Some(m);
+                    }
                     Some(Event::PeerUp) => {}
                     None => assert!(
                         Instant::now() < deadline,

@@ -169,10 +169,18 @@ impl<T: LinkPayload, R: LinkPayload> Node<T, R> {
                 .declare_subscriber(key.clone())
                 .callback(move |sample| {
                     let bytes = sample.payload().to_bytes().into_owned();
-                    inbox.push(match channel {
-                        Channel::Link => Raw::Link(bytes),
-                        Channel::Sync => Raw::Sync(bytes),
-                    });
+                    match channel {
+                        Channel::Link => {
+                            // A sync message riding on the frame (`publish_and_sync`)
+                            // is queued right after it, as if it had come on the sync key.
+                            let sync = sample.attachment().map(|a| a.to_bytes().into_owned());
+                            inbox.push(Raw::Link(bytes));
+                            if let Some(sync) = sync {
+                                inbox.push(Raw::Sync(sync));
+                            }
+                        }
+                        Channel::Sync => inbox.push(Raw::Sync(bytes)),
+                    }
                 })
                 .wait()
                 .map_err(zenoh_err(format!("declaring a subscriber on {key}")))?;
@@ -270,16 +278,40 @@ impl<T: LinkPayload, R: LinkPayload> Node<T, R> {
     /// Publishes one frame per delivery, draining `out`.
     pub fn publish(&mut self, out: &mut Vec<Delivery<T>>) -> Result<(), NetError> {
         for d in out.drain(..) {
-            let mut bytes = Vec::new();
-            T::encode_frame(&d, &mut bytes)?;
-            let n = bytes.len() as u64;
-            self.link_pub
-                .put(bytes)
-                .wait()
-                .map_err(|e| zenoh_err(format!("publishing on {}", self.link_pub.key_expr()))(e))?;
-            self.link_bytes += n;
-            self.published += 1;
+            self.publish_frame(&d, None)?;
         }
+        Ok(())
+    }
+
+    /// Publishes one frame per delivery, draining `out`, then `sync`: as the Zenoh
+    /// attachment of the last frame when there is one, else on the sync key. A round
+    /// then costs one Zenoh message each way, as a bare ping-pong does (see
+    /// [the protocol](crate::wire#lockstep-protocol)); the frame's payload, what a tap
+    /// on the link key counts, is the same either way. The `*_published` count in
+    /// `sync` must include the frames in `out`.
+    pub fn publish_and_sync(
+        &mut self,
+        out: &mut Vec<Delivery<T>>,
+        sync: &SyncMsg,
+    ) -> Result<(), NetError> {
+        let Some(last) = out.pop() else {
+            return self.send_sync(sync);
+        };
+        self.publish(out)?;
+        self.publish_frame(&last, Some(wire::encode(sync)?))
+    }
+
+    fn publish_frame(&mut self, d: &Delivery<T>, sync: Option<Vec<u8>>) -> Result<(), NetError> {
+        let mut bytes = Vec::new();
+        T::encode_frame(d, &mut bytes)?;
+        let n = bytes.len() as u64;
+        self.link_pub
+            .put(bytes)
+            .attachment(sync)
+            .wait()
+            .map_err(|e| zenoh_err(format!("publishing on {}", self.link_pub.key_expr()))(e))?;
+        self.link_bytes += n;
+        self.published += 1;
         Ok(())
     }
 

@@ -14,7 +14,7 @@
 //! | [`ActuatorFrame`] (a delivered [`ActuatorCommand`]) | `link/actuator` | [`ActuatorFrame::ENCODED_LEN`] = 49, always |
 //! | a delivered [`ReportMsg`] (`controller.compensation.kind = "predictor"`) | `link/sensor` | [`ReportMsg::FRAME_LEN`] = 165, always |
 //! | a delivered [`PacketMsg`] of H commands (predictor) | `link/actuator` | [`PacketMsg::frame_len`]`(H)` = 42 + 24 H (H < 128) |
-//! | [`SyncMsg`] | `sync/to_*` | 6 or more (postcard varints; a transmission report on an ALOHA pair adds its intervals; never link traffic) |
+//! | [`SyncMsg`] | `sync/to_*`, or the Zenoh attachment of a link frame (below) | 6 or more (postcard varints; a transmission report on an ALOHA pair adds its intervals; never link traffic) |
 //! | [`PlantTelemetry`], [`ControllerTelemetry`] | `telemetry/*` | any (batches of trace rows and link events, only with `--telemetry`; never link traffic) |
 //!
 //! A link key carries only what the sender's channel model delivered, one
@@ -83,6 +83,18 @@
 //! Sync and link traffic both use reliable QoS with blocking congestion control: losses
 //! belong to the channel model, which decides them before publishing.
 //!
+//! **One message each way per round.** A node that has link frames to publish in a round
+//! sends the round's sync message (`Done`, `Grant` or `Finish`) as the Zenoh attachment
+//! of the last of them, not on its own on the sync key
+//! (`Node::publish_and_sync` in the `net` module); the receiver queues it right after that
+//! frame, as if it had come on the sync key. On an ideal link the plant publishes a frame
+//! every sample, so a round costs one Zenoh message each way, what a bare ping-pong costs.
+//! The frame's payload is unchanged: a tap on the link keys still sees exactly the
+//! delivered frames and their bytes (the attachment is simulation machinery and is not
+//! counted as link traffic). Bounds only grow, so a sync message that comes on the sync
+//! key may overtake one riding on an earlier frame: the later one announces that frame
+//! too, and the earlier one, once it arrives, is stale and changes nothing.
+//!
 //! A peer whose liveliness token is deleted, or that sends nothing for the node's peer
 //! timeout (wall clock), ends the run: the endpoint is aborted, the partial outputs
 //! written (status `incomplete`) and the node exits with code 2.
@@ -112,12 +124,15 @@ use serde::de::DeserializeOwned;
 use serde::Serialize;
 
 /// The wire-format version, the first byte of every encoded message. Bump it on any
-/// change to the bytes of any message.
+/// change to the bytes of any message, or to where a message travels.
 ///
 /// 1: the first format. 2: link frames ([`LinkFrame`]), `Finish.published`,
 /// [`FinishReason::FunnelViolation`]. 3: `Grant.tx` and `Done.tx`, the modems'
-/// transmissions on an ALOHA pair ([`TxReport`](crate::channel::TxReport)).
-pub const WIRE_VERSION: u8 = 3;
+/// transmissions on an ALOHA pair ([`TxReport`](crate::channel::TxReport)). 4: a sync
+/// message may ride as the Zenoh attachment of its sender's last link frame of a round
+/// (the bytes of every message are those of 3; a node of version 3 would miss those
+/// sync messages, so the version tells it).
+pub const WIRE_VERSION: u8 = 4;
 
 mod sealed {
     /// Only the messages of this module go on the wire.
