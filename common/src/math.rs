@@ -8,22 +8,73 @@ use nalgebra::{Matrix3, Vector3};
 
 /// Eq. (1): linear-velocity rotation R1(ζ), body → inertial, so η̇ = R1(ζ) v.
 pub fn r1(zeta: &Vector3<f64>) -> Matrix3<f64> {
-    let (sphi, cphi) = zeta[0].sin_cos();
-    let (sth, cth) = zeta[1].sin_cos();
-    let (spsi, cpsi) = zeta[2].sin_cos();
-    #[rustfmt::skip]
-    let r = Matrix3::new(
-        cth * cpsi, sth * cpsi * sphi - spsi * cphi, sth * cpsi * cphi + spsi * sphi,
-        cth * spsi, sth * spsi * sphi + cpsi * cphi, sth * spsi * cphi - cpsi * sphi,
-        -sth,       cth * sphi,                      cth * cphi,
-    );
-    r
+    EulerTrig::new(zeta).r1()
 }
 
 /// Eq. (1): angular-velocity transform R2(ζ), so ζ̇ = R2(ζ) ω. Singular at θ = ±π/2.
 pub fn r2(zeta: &Vector3<f64>) -> Matrix3<f64> {
     let (sphi, cphi) = zeta[0].sin_cos();
     let (sth, cth) = zeta[1].sin_cos();
+    r2_of(sphi, cphi, sth, cth)
+}
+
+/// The sines and cosines of ζ = [φ, θ, ψ], evaluated once for both R1(ζ) and R2(ζ) of
+/// eq. (1) (the plant's and the predictor's vector fields need both, at every RK4 stage).
+/// [`EulerTrig::r1`] and [`EulerTrig::r2`] are [`r1`] and [`r2`] bit for bit: the same
+/// `sin_cos` values enter the same expressions.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EulerTrig {
+    sphi: f64,
+    cphi: f64,
+    sth: f64,
+    cth: f64,
+    spsi: f64,
+    cpsi: f64,
+}
+
+impl EulerTrig {
+    /// sin and cos of φ, θ and ψ.
+    pub fn new(zeta: &Vector3<f64>) -> Self {
+        let (sphi, cphi) = zeta[0].sin_cos();
+        let (sth, cth) = zeta[1].sin_cos();
+        let (spsi, cpsi) = zeta[2].sin_cos();
+        Self {
+            sphi,
+            cphi,
+            sth,
+            cth,
+            spsi,
+            cpsi,
+        }
+    }
+
+    /// R1(ζ) of eq. (1).
+    pub fn r1(&self) -> Matrix3<f64> {
+        let Self {
+            sphi,
+            cphi,
+            sth,
+            cth,
+            spsi,
+            cpsi,
+        } = *self;
+        #[rustfmt::skip]
+        let r = Matrix3::new(
+            cth * cpsi, sth * cpsi * sphi - spsi * cphi, sth * cpsi * cphi + spsi * sphi,
+            cth * spsi, sth * spsi * sphi + cpsi * cphi, sth * spsi * cphi - cpsi * sphi,
+            -sth,       cth * sphi,                      cth * cphi,
+        );
+        r
+    }
+
+    /// R2(ζ) of eq. (1).
+    pub fn r2(&self) -> Matrix3<f64> {
+        r2_of(self.sphi, self.cphi, self.sth, self.cth)
+    }
+}
+
+/// R2 from sin and cos of φ and θ.
+fn r2_of(sphi: f64, cphi: f64, sth: f64, cth: f64) -> Matrix3<f64> {
     let tth = sth / cth;
     #[rustfmt::skip]
     let r = Matrix3::new(
@@ -76,6 +127,16 @@ mod tests {
             let s = skew(&a);
             prop_assert!((s + s.transpose()).norm() < 1e-15);
             prop_assert!((s * b - a.cross(&b)).norm() < 1e-12);
+        }
+    }
+
+    proptest! {
+        #[test]
+        fn euler_trig_is_r1_and_r2_bit_for_bit(phi in -7.0..7.0f64, theta in -1.5..1.5f64, psi in -20.0..20.0f64) {
+            let z = zeta(phi, theta, psi);
+            let t = EulerTrig::new(&z);
+            prop_assert_eq!(t.r1(), r1(&z));
+            prop_assert_eq!(t.r2(), r2(&z));
         }
     }
 

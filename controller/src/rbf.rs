@@ -121,9 +121,14 @@ impl Networks {
         vartheta: f64,
         dt_s: f64,
     ) {
-        for f in 0..6 {
+        // Ŵ is column-major: column f is the f-th run of n weights (plain slices: the
+        // matrix iterators cost several times the arithmetic here).
+        let omega = omega.as_slice();
+        // (max(1): chunks of zero length do not exist; an empty Ŵ has no chunk either way.)
+        let n = self.w_hat.nrows().max(1);
+        for (f, column) in self.w_hat.as_mut_slice().chunks_exact_mut(n).enumerate() {
             let g = gamma_2[f];
-            for (w, o) in self.w_hat.column_mut(f).iter_mut().zip(omega.iter()) {
+            for (w, o) in column.iter_mut().zip(omega) {
                 *w += dt_s * varsigma * (g * o - sigma_1 * *w);
             }
         }

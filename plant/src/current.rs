@@ -32,9 +32,9 @@
 
 use crate::dynamics::{Dynamics, StateDerivative};
 use murmur_common::environment::CurrentConfig;
-use murmur_common::math::r1;
+use murmur_common::math::{r1, EulerTrig};
 use murmur_common::state::VehicleState;
-use nalgebra::{Vector3, Vector6};
+use nalgebra::{Matrix3, Vector3, Vector6};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -103,7 +103,16 @@ fn standard_normal(rng: &mut ChaCha8Rng) -> f64 {
 
 /// ν_r = ν − [R1ᵀ(ζ) v_c; 0] and R1ᵀ v_c (the current in body axes).
 pub fn relative_velocity(x: &VehicleState, v_c_ned: &Vector3<f64>) -> (Vector6<f64>, Vector3<f64>) {
-    let vc_b = r1(&x.zeta).transpose() * v_c_ned;
+    relative_velocity_in(&r1(&x.zeta), x, v_c_ned)
+}
+
+/// [`relative_velocity`] with R1(ζ) already evaluated.
+fn relative_velocity_in(
+    r1m: &Matrix3<f64>,
+    x: &VehicleState,
+    v_c_ned: &Vector3<f64>,
+) -> (Vector6<f64>, Vector3<f64>) {
+    let vc_b = r1m.transpose() * v_c_ned;
     let nu_r = x.varpi - Vector6::new(vc_b.x, vc_b.y, vc_b.z, 0.0, 0.0, 0.0);
     (nu_r, vc_b)
 }
@@ -117,18 +126,61 @@ pub fn derivative_in_current(
     tau6: &Vector6<f64>,
     v_c_ned: &Vector3<f64>,
 ) -> StateDerivative {
-    let r1m = r1(&x.zeta);
-    let vc_b = r1m.transpose() * v_c_ned;
-    let nu_r = x.varpi - Vector6::new(vc_b.x, vc_b.y, vc_b.z, 0.0, 0.0, 0.0);
-    let force = dynamics.coriolis_and_damping(&nu_r) + dynamics.restoring(&x.zeta) + tau6;
-    let omega = x.omega();
-    let vc_dot = -omega.cross(&vc_b);
-    let v = x.v();
-    StateDerivative {
-        eta_dot: r1m * v,
-        zeta_dot: murmur_common::math::r2(&x.zeta) * omega,
-        varpi_dot: dynamics.mass_matrix_inverse() * force
-            + Vector6::new(vc_dot.x, vc_dot.y, vc_dot.z, 0.0, 0.0, 0.0),
+    let frame = RelativeFrame::new(x, v_c_ned);
+    frame.derivative(dynamics, x, tau6)
+}
+
+/// What one evaluation of the vector field in a current needs from the attitude, computed
+/// once per evaluation: sin and cos of ζ (three `sin_cos`, shared by R1, R2 and G), R1(ζ),
+/// the current in body axes R1ᵀ v_c and ν_r. The vehicle's field
+/// ([`crate::vehicle::VehicleField`]) reads u_r from it for the actuator force before
+/// taking the derivative.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct RelativeFrame {
+    trig: EulerTrig,
+    r1: Matrix3<f64>,
+    /// R1ᵀ v_c.
+    pub(crate) vc_b: Vector3<f64>,
+    /// ν_r = ν − [R1ᵀ v_c; 0].
+    pub(crate) nu_r: Vector6<f64>,
+}
+
+impl RelativeFrame {
+    /// The frame of state `x` in the current `v_c_ned`.
+    pub(crate) fn new(x: &VehicleState, v_c_ned: &Vector3<f64>) -> Self {
+        let trig = EulerTrig::new(&x.zeta);
+        let r1 = trig.r1();
+        let (nu_r, vc_b) = relative_velocity_in(&r1, x, v_c_ned);
+        Self {
+            trig,
+            r1,
+            vc_b,
+            nu_r,
+        }
+    }
+
+    /// [`derivative_in_current`] in this frame (`x` the state it was built from).
+    pub(crate) fn derivative(
+        &self,
+        dynamics: &Dynamics,
+        x: &VehicleState,
+        tau6: &Vector6<f64>,
+    ) -> StateDerivative {
+        let r1m = &self.r1;
+        // R1ᵀ e3: the inertial "down" direction in body axes (third row of R1), as
+        // `Dynamics::restoring` takes it from R1(ζ).
+        let down_body = Vector3::new(r1m[(2, 0)], r1m[(2, 1)], r1m[(2, 2)]);
+        let force =
+            dynamics.coriolis_and_damping(&self.nu_r) + dynamics.restoring_along(&down_body) + tau6;
+        let omega = x.omega();
+        let vc_dot = -omega.cross(&self.vc_b);
+        let v = x.v();
+        StateDerivative {
+            eta_dot: r1m * v,
+            zeta_dot: self.trig.r2() * omega,
+            varpi_dot: dynamics.mass_matrix_inverse() * force
+                + Vector6::new(vc_dot.x, vc_dot.y, vc_dot.z, 0.0, 0.0, 0.0),
+        }
     }
 }
 

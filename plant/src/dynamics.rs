@@ -6,7 +6,7 @@
 //! allocation, using a precomputed M⁻¹.
 
 use crate::error::PlantError;
-use murmur_common::math::{r1, r2};
+use murmur_common::math::EulerTrig;
 use murmur_common::params::VehicleParams;
 use murmur_common::{Actuation, VehicleState};
 use nalgebra::{Matrix6, Vector3, Vector6};
@@ -66,6 +66,8 @@ pub struct Dynamics {
     pub(crate) m_inv: Matrix6<f64>,
     /// The rigid-body inertia M_RB (M1 of Appendix A), used by C_RB.
     pub(crate) m_rb: Matrix6<f64>,
+    /// W − B and W r_g − B r_b of G(ζ) ([`Dynamics::hydrostatics`]).
+    pub(crate) hydrostatic_lever: (f64, Vector3<f64>),
 }
 
 impl Dynamics {
@@ -103,6 +105,7 @@ impl Dynamics {
             m,
             m_inv,
             m_rb,
+            hydrostatic_lever: Self::hydrostatic_lever(params),
         })
     }
 
@@ -155,14 +158,26 @@ impl Dynamics {
         }
     }
 
+    /// [`Dynamics::restoring`] for the inertial down direction `down_body` = R1ᵀ(ζ) e3 in
+    /// body axes (the third row of R1(ζ)), for a caller that has R1 already.
+    pub(crate) fn restoring_along(&self, down_body: &Vector3<f64>) -> Vector6<f64> {
+        if self.model.hydrostatics {
+            self.hydrostatics_along(down_body)
+        } else {
+            Vector6::zeros()
+        }
+    }
+
     /// The state derivative: η̇ = R1(ζ) v and ζ̇ = R2(ζ) ω (eq. (1)), and
     /// ϖ̇ = M⁻¹ (C(v,ω) + G(ζ) + τ) (eq. (2)) with τ = [τX, 0, 0, 0, τM, τN].
-    /// Allocation-free; R1 is evaluated once and reused for G.
+    /// Allocation-free; sin and cos of ζ are evaluated once for R1 and R2, and R1 is
+    /// reused for G.
     pub fn derivative(&self, x: &VehicleState, tau: &Actuation) -> StateDerivative {
         let varpi = &x.varpi;
         let v = Vector3::new(varpi[0], varpi[1], varpi[2]);
         let omega = Vector3::new(varpi[3], varpi[4], varpi[5]);
-        let r1 = r1(&x.zeta);
+        let trig = EulerTrig::new(&x.zeta);
+        let r1 = trig.r1();
         let mut force = self.coriolis_and_damping(varpi) + tau.tau6();
         if self.model.hydrostatics {
             // R1ᵀ e3: the inertial "down" direction in body axes (third row of R1).
@@ -171,7 +186,7 @@ impl Dynamics {
         }
         StateDerivative {
             eta_dot: r1 * v,
-            zeta_dot: r2(&x.zeta) * omega,
+            zeta_dot: trig.r2() * omega,
             varpi_dot: self.m_inv * force,
         }
     }

@@ -8,6 +8,7 @@
 
 use crate::dynamics::Dynamics;
 use murmur_common::math::r1;
+use murmur_common::params::VehicleParams;
 use nalgebra::{Vector3, Vector6};
 
 impl Dynamics {
@@ -132,13 +133,19 @@ impl Dynamics {
 
     /// G for a given inertial down direction `down_body` = R1ᵀ e3 in body axes.
     pub(crate) fn hydrostatics_along(&self, down_body: &Vector3<f64>) -> Vector6<f64> {
-        let p = &self.params;
+        let (net_weight, lever) = &self.hydrostatic_lever;
+        let force = down_body * *net_weight;
+        let moment = lever.cross(down_body);
+        Vector6::new(force.x, force.y, force.z, moment.x, moment.y, moment.z)
+    }
+
+    /// W − B and the lever W r_g − B r_b of [`Dynamics::hydrostatics`]: parameters only,
+    /// so [`Dynamics`] computes them once.
+    pub(crate) fn hydrostatic_lever(p: &VehicleParams) -> (f64, Vector3<f64>) {
         let (weight, buoyancy) = (p.weight_n, p.buoyancy_n);
         let lever = Vector3::new(p.x_g, p.y_g, p.z_g) * weight
             - Vector3::new(p.x_b, p.y_b, p.z_b) * buoyancy;
-        let force = down_body * (weight - buoyancy);
-        let moment = lever.cross(down_body);
-        Vector6::new(force.x, force.y, force.z, moment.x, moment.y, moment.z)
+        (weight - buoyancy, lever)
     }
 }
 

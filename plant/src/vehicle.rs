@@ -15,7 +15,7 @@
 //! [`PlantSim::advance_to`] with the commanded τ: the paper run is unchanged bit for bit.
 
 use crate::actuators::{ActuatorModel, ActuatorState, Saturation};
-use crate::current::{derivative_in_current, relative_velocity, CurrentModel};
+use crate::current::{relative_velocity, CurrentModel, RelativeFrame};
 use crate::dynamics::{Dynamics, StateDerivative, VectorField};
 use crate::error::PlantError;
 use crate::integrator::PlantSim;
@@ -60,9 +60,10 @@ impl VectorField for VehicleField<'_> {
             };
             return self.dynamics.derivative(x, &tau);
         }
-        let (nu_r, _) = relative_velocity(x, &self.current_ned);
-        let tau6 = self.actuators.force(&self.positions, nu_r[0]) + self.extra_force;
-        derivative_in_current(self.dynamics, x, &tau6, &self.current_ned)
+        // One frame (one set of sin/cos of ζ) for u_r and the derivative.
+        let frame = RelativeFrame::new(x, &self.current_ned);
+        let tau6 = self.actuators.force(&self.positions, frame.nu_r[0]) + self.extra_force;
+        frame.derivative(self.dynamics, x, &tau6)
     }
 }
 
