@@ -13,7 +13,8 @@
 //!   vehicle with a residual observer, packetised predictive control, and the
 //!   delay-compensated controller that feeds the law a predicted state and sends timed
 //!   packets of commands (design study: `examples/acoustic_design.rs`,
-//!   `docs/acoustic-design.md`).
+//!   `docs/acoustic-design.md`); [`memo`], the predictor's exact memo of the sample steps
+//!   it repeats.
 //!
 //! [`EventTriggeredController`] composes the law and the trigger. It knows the inertia M of
 //! the vehicle and nothing else about the plant (Assumption 1).
@@ -21,6 +22,7 @@
 pub mod compensated;
 pub mod endpoint;
 pub mod law;
+pub mod memo;
 pub mod networked;
 pub mod node;
 pub mod ppc;

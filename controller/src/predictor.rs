@@ -44,6 +44,11 @@
 //! mismatch. Why not the adaptive networks' own estimate Ŵᵀ Ω: they learn the law's lumped
 //! F along the *predicted* trajectory, i.e. the controller's model, not the plant.
 //!
+//! **Memo.** Every sample step under θ̂ is remembered by the exact bits of its inputs
+//! ([`crate::memo`]), so a sample predicted again (the observer's prediction retracing a
+//! packet's, a matched model's next packet retracing the last one) costs a look-up and
+//! gives the same bits ([`Predictor::with_memo`] turns it off).
+//!
 //! ```
 //! use murmur_common::actuators::ActuatorConfig;
 //! use murmur_common::controller_model::ObserverConfig;
@@ -68,6 +73,7 @@
 //! assert_eq!(pred.predict(&start, &taus).unwrap().x, *plant.state());
 //! ```
 
+use crate::memo::{StepKey, StepMemo};
 use murmur_common::controller_model::{JacobianStep, ObserverConfig};
 use murmur_common::math::wrap_pi;
 use murmur_common::params::VehicleParams;
@@ -163,6 +169,9 @@ pub struct Predictor {
     estimate: Disturbance,
     /// One RK4 step per sample instead of `steps_per_sample` (the observer's Jacobian).
     coarse: bool,
+    /// The exact memo of sample steps under θ̂ ([`crate::memo`]); `None` for the coarse
+    /// copy of the observer's Jacobian.
+    memo: Option<StepMemo>,
 }
 
 impl Predictor {
@@ -194,7 +203,15 @@ impl Predictor {
             observer,
             estimate: Disturbance::default(),
             coarse: false,
+            memo: Some(StepMemo::default()),
         })
+    }
+
+    /// With (`true`, the default) or without the memo of sample steps ([`crate::memo`]);
+    /// results are the same bits either way, only the time differs.
+    pub fn with_memo(mut self, on: bool) -> Self {
+        self.memo = on.then(StepMemo::default);
+        self
     }
 
     /// θ̂, the observer's current estimate.
@@ -235,6 +252,20 @@ impl Predictor {
         tau: &Actuation,
         d: &Disturbance,
     ) -> Result<(PredictedState, ActuatorOutput), PredictError> {
+        let t = s.t + self.sample;
+        // Only steps under θ̂ repeat (the Jacobian's perturbed θ do not): memoise those.
+        let memo = self.memo.as_ref().filter(|_| *d == self.estimate);
+        let key = memo.map(|_| StepKey::new(s, tau, d));
+        if let Some((x, out)) = memo.zip(key.as_ref()).and_then(|(m, k)| m.get(k)) {
+            return Ok((
+                PredictedState {
+                    t,
+                    x,
+                    positions: out.state,
+                },
+                out,
+            ));
+        }
         let (nu_r, _) = relative_velocity(&s.x, &d.current_ned);
         let out = self
             .actuators
@@ -247,9 +278,11 @@ impl Predictor {
             extra_force: d.force,
         };
         let x = self.integrate(&field, &s.x);
-        let t = s.t + self.sample;
         if !x.is_finite() {
             return Err(PredictError::NonFinite { t });
+        }
+        if let Some((m, k)) = memo.zip(key) {
+            m.insert(k, (x, out));
         }
         Ok((
             PredictedState {
@@ -278,6 +311,7 @@ impl Predictor {
     fn coarse(&self) -> Self {
         Self {
             coarse: true,
+            memo: None,
             ..self.clone()
         }
     }
@@ -540,6 +574,34 @@ mod tests {
         let start = measured(&ideal);
         run(&mut ideal, &taus);
         assert_eq!(pi.predict(&start, &taus).unwrap().x, *ideal.state());
+    }
+
+    #[test]
+    fn the_memo_returns_the_same_bits_as_integrating_again() {
+        // A mismatched plant and a current, so θ̂ moves and the observer's Jacobian runs.
+        let p = VehicleParams {
+            buoyancy_n: 306.0,
+            ..VehicleParams::prestero()
+        };
+        let current = CurrentConfig::constant(0.2, std::f64::consts::FRAC_PI_2);
+        let mut sim = plant(&p, current);
+        let mut with = predictor(&VehicleParams::prestero());
+        let mut without = predictor(&VehicleParams::prestero()).with_memo(false);
+        for m in 0..4 {
+            let start = measured(&sim);
+            let taus = commands(480, 480 * m);
+            // The packet's prediction, then the observer's over the same commands.
+            let a = with.predict(&start, &taus).unwrap();
+            let b = without.predict(&start, &taus).unwrap();
+            assert_eq!(a, b);
+            assert!(with.memo.as_ref().is_some_and(|memo| !memo.is_empty()));
+            run(&mut sim, &taus);
+            let ra = with.observe(&start, &taus, sim.state()).unwrap();
+            let rb = without.observe(&start, &taus, sim.state()).unwrap();
+            assert_eq!(ra, rb);
+            assert_eq!(with.estimate(), without.estimate());
+        }
+        assert_ne!(*with.estimate(), Disturbance::default());
     }
 
     #[test]
