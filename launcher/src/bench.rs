@@ -29,8 +29,22 @@ use std::fs;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-/// Target for any in-process run, s.
+/// Target for an in-process run of a timing case, s.
 pub const IN_PROCESS_TARGET_S: f64 = 0.05;
+
+/// What an in-process run is held to.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum InProcessTarget {
+    /// At most this many seconds.
+    Seconds(f64),
+    /// At most this multiple of the paper case's in-process median per simulated second,
+    /// when the paper case is in the same bench (issue 8's bound on the predictor).
+    PaperPerSimulatedSecond(f64),
+}
+
+/// The predictor's bound: at most 3× the paper scenario's in-process time per simulated
+/// second.
+pub const PREDICTOR_PAPER_RATIO_TARGET: f64 = 3.0;
 
 /// Target for an ideal-link two-process run: at most this multiple of the Zenoh floor's
 /// median in the same bench.
@@ -45,6 +59,8 @@ pub struct Case {
     pub file: &'static str,
     /// Force both links to ideal.
     pub ideal_links: bool,
+    /// Target for the in-process run.
+    pub in_process_target: InProcessTarget,
     /// Target for the two-process run, s.
     pub two_process_target_s: f64,
 }
@@ -55,12 +71,14 @@ pub const CASES: [Case; 5] = [
         name: "paper",
         file: "paper.toml",
         ideal_links: true,
+        in_process_target: InProcessTarget::Seconds(IN_PROCESS_TARGET_S),
         two_process_target_s: 2.5,
     },
     Case {
         name: "bench-1km",
         file: "bench-1km.toml",
         ideal_links: false,
+        in_process_target: InProcessTarget::Seconds(IN_PROCESS_TARGET_S),
         two_process_target_s: 0.5,
     },
     // The paper's loop on a 1 km modem pair: it leaves the funnel at 0.69 s (a result).
@@ -68,6 +86,7 @@ pub const CASES: [Case; 5] = [
         name: "pair-1km",
         file: "pair-1km.toml",
         ideal_links: false,
+        in_process_target: InProcessTarget::Seconds(IN_PROCESS_TARGET_S),
         two_process_target_s: 0.5,
     },
     // A whole 60 s on the same pair (detuned, wide funnel): the lookahead under TDMA.
@@ -75,14 +94,17 @@ pub const CASES: [Case; 5] = [
         name: "bench-pair-1km",
         file: "bench-pair-1km.toml",
         ideal_links: false,
+        in_process_target: InProcessTarget::Seconds(IN_PROCESS_TARGET_S),
         two_process_target_s: 0.5,
     },
-    // The predictor over the 1 km pair, 120 s (issue 8: under 1 s as two processes; its
-    // in-process time is bounded by `cargo bench --bench scenario` against the paper's).
+    // The predictor over the 1 km pair, 120 s (issue 8: under 1 s as two processes, and in
+    // one process at most 3x the paper's time per simulated second; `cargo bench --bench
+    // scenario` has both in-process runs too).
     Case {
         name: "acoustic-1km",
         file: "acoustic-1km.toml",
         ideal_links: false,
+        in_process_target: InProcessTarget::PaperPerSimulatedSecond(PREDICTOR_PAPER_RATIO_TARGET),
         two_process_target_s: 1.0,
     },
 ];
@@ -321,6 +343,31 @@ pub fn run(o: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<CaseR
     Ok(results)
 }
 
+/// The paper case's result, if it was run.
+fn paper_result(results: &[CaseResult]) -> Option<&CaseResult> {
+    results.iter().find(|r| r.case.name == "paper")
+}
+
+/// `r`'s in-process median per simulated second over the paper case's, if both ran.
+fn paper_ratio(r: &CaseResult, results: &[CaseResult]) -> Option<f64> {
+    let p = paper_result(results)?;
+    let per_s = |c: &CaseResult| c.in_process.median_s() / c.simulated_s;
+    (p.simulated_s > 0.0 && r.simulated_s > 0.0).then(|| per_s(r) / per_s(p))
+}
+
+/// The in-process target of `r` in seconds (none when it is relative to a paper case that
+/// was not run).
+fn in_process_target(r: &CaseResult, results: &[CaseResult]) -> Option<f64> {
+    match r.case.in_process_target {
+        InProcessTarget::Seconds(s) => Some(s),
+        InProcessTarget::PaperPerSimulatedSecond(k) => {
+            let p = paper_result(results)?;
+            (p.simulated_s > 0.0)
+                .then(|| k * p.in_process.median_s() / p.simulated_s * r.simulated_s)
+        }
+    }
+}
+
 /// The side-by-side table of the results, with the targets and the trace check.
 pub fn table(results: &[CaseResult], runs: usize) -> String {
     let mut o = String::new();
@@ -345,7 +392,7 @@ pub fn table(results: &[CaseResult], runs: usize) -> String {
             .as_ref()
             .map(|f| FLOOR_RATIO_TARGET * f.timing.median_s());
         let mut rows = vec![
-            ("in-process", &r.in_process, Some(IN_PROCESS_TARGET_S)),
+            ("in-process", &r.in_process, in_process_target(r, results)),
             (
                 "two-process",
                 &r.two_process,
@@ -379,6 +426,15 @@ pub fn table(results: &[CaseResult], runs: usize) -> String {
     }
     let _ = writeln!(o);
     for r in results {
+        if let (InProcessTarget::PaperPerSimulatedSecond(k), Some(ratio)) =
+            (r.case.in_process_target, paper_ratio(r, results))
+        {
+            let _ = writeln!(
+                o,
+                "{}: in-process median per simulated second / paper's = {ratio:.2} (target <= {k})",
+                r.case.name
+            );
+        }
         if let (Some(f), Some(ratio)) = (&r.floor, r.floor_ratio()) {
             let _ = writeln!(
                 o,
@@ -405,4 +461,60 @@ pub fn table(results: &[CaseResult], runs: usize) -> String {
         );
     }
     o
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    fn result(name: &str, simulated_s: f64, in_process_s: f64) -> CaseResult {
+        let case = CASES.iter().find(|c| c.name == name).copied().unwrap();
+        let timing = |s: f64| Timing {
+            runs: vec![Duration::from_secs_f64(s); 3],
+        };
+        CaseResult {
+            case,
+            simulated_s,
+            in_process: timing(in_process_s),
+            two_process: timing(0.5),
+            identical_traces: 3,
+            floor: None,
+        }
+    }
+
+    #[test]
+    fn the_predictor_case_is_held_to_three_times_the_paper_per_simulated_second() {
+        // 60 s of paper in 0.05 s; 120 s of acoustic-1km may take 3 x 0.1 = 0.3 s.
+        let paper = result("paper", 60.0, 0.05);
+        let held = result("acoustic-1km", 120.0, 0.29);
+        let missed = result("acoustic-1km", 120.0, 0.31);
+        let both = [paper.clone(), held.clone()];
+        let target = in_process_target(&held, &both).unwrap();
+        assert!((target - 0.3).abs() < 1e-12, "{target}");
+        assert!((paper_ratio(&held, &both).unwrap() - 2.9).abs() < 1e-9);
+        let t = table(&both, 3);
+        assert!(t.contains("acoustic-1km in-process"), "{t}");
+        assert!(
+            t.contains("per simulated second / paper's = 2.90 (target <= 3)"),
+            "{t}"
+        );
+        let t = table(&[paper, missed.clone()], 3);
+        let row = t
+            .lines()
+            .find(|l| l.starts_with("acoustic-1km in-process"))
+            .unwrap();
+        assert!(row.ends_with("NO"), "{row}");
+        // Without the paper case there is no target to hold it to.
+        assert_eq!(
+            in_process_target(&missed, std::slice::from_ref(&missed)),
+            None
+        );
+        let t = table(&[missed], 3);
+        let row = t
+            .lines()
+            .find(|l| l.starts_with("acoustic-1km in-process"))
+            .unwrap();
+        assert!(row.ends_with('-'), "{row}");
+    }
 }
