@@ -31,13 +31,15 @@
 //! are, and [`PredictiveController::law_resyncs`] counts it.
 
 use crate::law::ControlLaw;
+use crate::memo::StepKey;
 use crate::ppc::{PacketPlanner, PlanError};
-use crate::predictor::{ObserverReport, PredictError, PredictedState, Predictor};
+use crate::predictor::{Disturbance, ObserverReport, PredictError, PredictedState, Predictor};
 use murmur_common::packet::{CommandPacket, SensorReport};
 use murmur_common::state::Actuation;
 use murmur_common::time::SimTime;
 use murmur_plant::actuators::ActuatorState;
 use murmur_plant::playback::{Applied, Playback};
+use std::sync::Arc;
 
 /// What the controller knows about a packet it sent.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -65,6 +67,42 @@ pub struct PredictiveController {
     law_resyncs: u64,
     last_observer: Option<ObserverReport>,
     reset_on_reanchor: bool,
+    replan_period: Option<SimTime>,
+    /// Shared with the trial copies of the controller (replaced whole, never changed).
+    trail: Arc<Trail>,
+    skips: u64,
+}
+
+/// What the law of the last packet planned went through, so that the next packet, when it
+/// retraces it exactly, can take the law's states instead of stepping the law again
+/// ([`PredictiveController::with_replan_period`]).
+#[derive(Debug, Clone, Default)]
+struct Trail {
+    /// θ̂ the samples were predicted under.
+    estimate: Disturbance,
+    /// Consecutive samples, the law stepped on each: the predicted state at the sample's
+    /// start and the command the vehicle plays over it.
+    steps: Vec<(PredictedState, Actuation)>,
+    /// The predicted state after the last sample.
+    end: Option<PredictedState>,
+    /// The law's states at the plan's start t₀ plus whole replan periods.
+    ahead: Vec<(SimTime, ControlLaw)>,
+}
+
+/// What [`PredictiveController::packet`] needs at the packet's first command: the law's
+/// states and the predicted state there, the law's states kept on the way, and the samples
+/// stepped on the way.
+type AtFirstCommand = (
+    ControlLaw,
+    PredictedState,
+    Vec<(SimTime, ControlLaw)>,
+    Vec<(PredictedState, Actuation)>,
+);
+
+/// Two commands with the same bits.
+fn same_bits(a: &Actuation, b: &Actuation) -> bool {
+    let bits = |t: &Actuation| [t.tau_x_n, t.tau_m_nm, t.tau_n_nm].map(f64::to_bits);
+    bits(a) == bits(b)
 }
 
 impl PredictiveController {
@@ -91,7 +129,28 @@ impl PredictiveController {
             law_resyncs: 0,
             last_observer: None,
             reset_on_reanchor: false,
+            replan_period: None,
+            trail: Arc::default(),
+            skips: 0,
         }
+    }
+
+    /// Packets are planned every `period` (the TDMA cycle), so a packet's first command is
+    /// the last one's plus whole periods: the planner keeps the law's states at those
+    /// instants, and a packet whose prediction to its first command retraces the last plan
+    /// bit for bit (the same measured state where the plan had predicted it, the same
+    /// commands, the same θ̂: a matched model) takes them instead of stepping the law over
+    /// the hundreds of samples again. The packets are the same bits either way; `None`
+    /// (the default) always steps.
+    pub fn with_replan_period(mut self, period: Option<SimTime>) -> Self {
+        self.replan_period = period.filter(|p| p.as_nanos() > 0);
+        self
+    }
+
+    /// How many packets took the law's states from the last plan
+    /// ([`Self::with_replan_period`]).
+    pub fn law_skips(&self) -> u64 {
+        self.skips
     }
 
     /// Restart the law's DSC filters and auxiliary signals ([`ControlLaw::reset_filters`])
@@ -202,34 +261,35 @@ impl PredictiveController {
             return Ok(None);
         };
         let t_m = last.t_sample;
-        let (mut law, fresh) = self.law_at(t_m);
-        if self.reset_on_reanchor && !fresh {
-            law.reset_filters();
-        }
         let period = self.sensor_period.as_nanos().max(1);
         let keep = |t: SimTime| t >= t_m && t.as_nanos().is_multiple_of(period);
-        let mut kept = Vec::new();
-        let mut s = state_of(&last);
-        for applied in self.mirror_applied(t_m, t_first) {
-            let tau = applied.tau;
-            if keep(s.t) {
-                kept.push((s.t, law.clone()));
+        let start = state_of(&last);
+        let applied = self.mirror_applied(t_m, t_first);
+        let (mut law, s, mut kept, mut steps) = match self.skip_to(&start, &applied, &keep) {
+            Some(at) => {
+                self.skips += 1;
+                at
             }
-            // A law that has never been in control starts at the first sample its own
-            // commands play: stepping it along the vehicle's default command would adapt
-            // Ŵ and ε̂ to errors it did not cause.
-            if !(fresh && applied.packet.is_none()) {
-                law.step(s.t, &s.x)?;
-            }
-            let (next, act) = self.predictor.step_sample(&s, &tau)?;
-            if self.planner.freezes_adaptation() {
-                law.freeze_adaptation(act.saturated.any());
-            }
-            s = next;
-        }
-        let plan = self.planner.plan(&mut law, &self.predictor, &s, &keep)?;
+            None => self.step_to(start, &applied, &keep)?,
+        };
+        let replan = self.replan_period.map(SimTime::as_nanos);
+        let t0 = s.t;
+        let ahead_at =
+            |t: SimTime| replan.is_some_and(|p| t > t0 && (t - t0).as_nanos().is_multiple_of(p));
+        let plan = self
+            .planner
+            .plan_keeping(&mut law, &self.predictor, &s, &keep, &ahead_at)?;
         kept.extend(plan.snapshots);
         self.snapshots = kept;
+        if self.replan_period.is_some() {
+            steps.extend(plan.trail);
+            self.trail = Arc::new(Trail {
+                estimate: *self.predictor.estimate(),
+                steps,
+                end: Some(plan.end),
+                ahead: plan.ahead,
+            });
+        }
         let packet = CommandPacket {
             seq: self.next_seq,
             t_sent: t_send,
@@ -240,6 +300,106 @@ impl PredictiveController {
         self.next_seq += 1;
         self.sent.push((packet.clone(), PacketFate::Unknown));
         Ok(Some(packet))
+    }
+
+    /// Steps 2 of the module docs: the law and the predictor from the measured `start` over
+    /// the `applied` commands to the packet's first command.
+    fn step_to(
+        &mut self,
+        start: PredictedState,
+        applied: &[Applied],
+        keep: &dyn Fn(SimTime) -> bool,
+    ) -> Result<AtFirstCommand, PlanError> {
+        let (mut law, fresh) = self.law_at(start.t);
+        if self.reset_on_reanchor && !fresh {
+            law.reset_filters();
+        }
+        let mut kept = Vec::new();
+        let mut steps = Vec::new();
+        let mut s = start;
+        for applied in applied {
+            let tau = applied.tau;
+            if keep(s.t) {
+                kept.push((s.t, law.clone()));
+            }
+            // A law that has never been in control starts at the first sample its own
+            // commands play: stepping it along the vehicle's default command would adapt
+            // Ŵ and ε̂ to errors it did not cause.
+            if fresh && applied.packet.is_none() {
+                steps.clear();
+            } else {
+                law.step(s.t, &s.x)?;
+                steps.push((s, tau));
+            }
+            let (next, act) = self.predictor.step_sample(&s, &tau)?;
+            if self.planner.freezes_adaptation() {
+                law.freeze_adaptation(act.saturated.any());
+            }
+            s = next;
+        }
+        Ok((law, s, kept, steps))
+    }
+
+    /// Step 2 without stepping, when the last plan went exactly this way
+    /// ([`Self::with_replan_period`]): the same law's states at `start.t` (a snapshot of
+    /// that plan, so not re-anchored or resynced), the same inputs to the first sample step
+    /// bit for bit, the same commands after it. Then every later sample repeats the plan's
+    /// too, and the law's states at the first command are the ones the plan kept there.
+    fn skip_to(
+        &self,
+        start: &PredictedState,
+        applied: &[Applied],
+        keep: &dyn Fn(SimTime) -> bool,
+    ) -> Option<AtFirstCommand> {
+        if self.replan_period.is_none() || self.reset_on_reanchor {
+            return None;
+        }
+        let snapshot = |t: SimTime| {
+            self.snapshots
+                .iter()
+                .find(|(ts, _)| *ts == t)
+                .map(|(_, law)| law.clone())
+        };
+        snapshot(start.t)?;
+        let trail = &self.trail;
+        let ts = self.predictor.sample().as_nanos();
+        let offset = start
+            .t
+            .as_nanos()
+            .checked_sub(trail.steps.first()?.0.t.as_nanos())?;
+        if !offset.is_multiple_of(ts) {
+            return None;
+        }
+        let i0 = usize::try_from(offset / ts).ok()?;
+        let n = applied.len();
+        let segment = trail.steps.get(i0..i0.checked_add(n)?)?;
+        let ((s0, tau0), a0) = segment.first().zip(applied.first())?;
+        let d = self.predictor.estimate();
+        if s0.t != start.t
+            || StepKey::new(s0, tau0, &trail.estimate) != StepKey::new(start, &a0.tau, d)
+            || segment
+                .iter()
+                .zip(applied)
+                .any(|((_, tau), a)| !same_bits(tau, &a.tau))
+        {
+            return None;
+        }
+        let at_first = match trail.steps.get(i0 + n) {
+            Some((s, _)) => *s,
+            None => trail.end?,
+        };
+        let law = trail
+            .ahead
+            .iter()
+            .find(|(t, _)| *t == at_first.t)
+            .map(|(_, law)| law.clone())?;
+        let mut kept = Vec::new();
+        for (s, _) in segment {
+            if keep(s.t) {
+                kept.push((s.t, snapshot(s.t)?));
+            }
+        }
+        Some((law, at_first, kept, segment.to_vec()))
     }
 
     /// The law's states at `t`: kept for `t`, else the newest kept before it (counted), else
@@ -333,6 +493,16 @@ mod tests {
     /// packet sent at 2.4k + 1.2 s, first command at 2.4k + 2.28 s), losing the packets in
     /// `lost`. Returns the observer's position residuals and the controller.
     fn closed_loop(cycles: u64, lost: &[u64], current: f64) -> (Vec<f64>, PredictiveController) {
+        closed_loop_with(cycles, lost, current, None)
+    }
+
+    /// [`closed_loop`] with the controller's replan period.
+    fn closed_loop_with(
+        cycles: u64,
+        lost: &[u64],
+        current: f64,
+        replan: Option<SimTime>,
+    ) -> (Vec<f64>, PredictiveController) {
         let s = scenario();
         let p = s.vehicle.params().unwrap();
         let (ts, h) = (s.time.sample(), s.time.plant_step());
@@ -358,7 +528,8 @@ mod tests {
         let pred = Predictor::new(&p, act, ts, h, ObserverConfig::default()).unwrap();
         let planner = PacketPlanner::new(19, SimTime::from_millis(320), ts, true).unwrap();
         let cycle = SimTime::from_millis(2400);
-        let mut ctl = PredictiveController::new(law, pred, planner, cycle, Actuation::default());
+        let mut ctl = PredictiveController::new(law, pred, planner, cycle, Actuation::default())
+            .with_replan_period(replan);
         let mut pb = Playback::new(Actuation::default());
         let mut inbox: Vec<(SimTime, SensorReport)> = Vec::new();
         let mut residuals = Vec::new();
@@ -431,5 +602,30 @@ mod tests {
         let e = ctl.predictor().estimate();
         assert!((e.current_ned[0] - 0.2).abs() < 0.01, "{e:?}");
         assert!(residuals.last().is_some_and(|r| *r < 0.01), "{residuals:?}");
+    }
+
+    #[test]
+    fn skipping_the_retraced_law_steps_sends_the_same_packets() {
+        let cycle = Some(SimTime::from_millis(2400));
+        let packets = |c: &PredictiveController| -> Vec<CommandPacket> {
+            c.sent().iter().map(|(p, _)| p.clone()).collect()
+        };
+        // Matched: every packet after the first two retraces the last plan. A lost packet
+        // breaks the retrace once (the vehicle plays the older one); a current makes θ̂
+        // move, so nothing is retraced while it does.
+        for (lost, current) in [(&[][..], 0.0), (&[2][..], 0.0), (&[][..], 0.2)] {
+            let (r_step, stepped) = closed_loop_with(7, lost, current, None);
+            let (r_skip, skipped) = closed_loop_with(7, lost, current, cycle);
+            assert_eq!(
+                packets(&stepped),
+                packets(&skipped),
+                "lost {lost:?}, current {current}"
+            );
+            assert_eq!(r_step, r_skip);
+            assert_eq!(stepped.law_skips(), 0);
+            if current == 0.0 {
+                assert!(skipped.law_skips() >= 3, "{}", skipped.law_skips());
+            }
+        }
     }
 }

@@ -51,10 +51,23 @@ impl Hash for StepKey {
 impl StepKey {
     /// The key of stepping `s` with `tau` under `d`.
     pub fn new(s: &PredictedState, tau: &Actuation, d: &Disturbance) -> Self {
-        let q = &s.positions;
-        let x = &s.x;
-        let mut k = [0u64; WORDS];
-        let rest = [
+        let (q, x) = (&s.positions, &s.x);
+        let (e, z, w) = (&x.eta, &x.zeta, &x.varpi);
+        let (c, f) = (&d.current_ned, &d.force);
+        // Written out: an iterator chain over the nalgebra vectors cost ten times as much.
+        let v = [
+            e[0],
+            e[1],
+            e[2],
+            z[0],
+            z[1],
+            z[2],
+            w[0],
+            w[1],
+            w[2],
+            w[3],
+            w[4],
+            w[5],
             q.x_n,
             q.m_nm,
             q.n_nm,
@@ -64,19 +77,17 @@ impl StepKey {
             tau.tau_x_n,
             tau.tau_m_nm,
             tau.tau_n_nm,
+            c[0],
+            c[1],
+            c[2],
+            f[0],
+            f[1],
+            f[2],
+            f[3],
+            f[4],
+            f[5],
         ];
-        let words = x
-            .eta
-            .iter()
-            .chain(x.zeta.iter())
-            .chain(x.varpi.iter())
-            .chain(&rest)
-            .chain(d.current_ned.iter())
-            .chain(d.force.iter());
-        for (slot, v) in k.iter_mut().zip(words) {
-            *slot = v.to_bits();
-        }
-        Self(k)
+        Self(v.map(f64::to_bits))
     }
 }
 

@@ -101,7 +101,9 @@ impl PredictiveSide {
             ControlLaw::new(&s.controller, &s.reference, &params, sample).map_err(|e| bad(&e))?;
         let default = s.default_command();
         Ok(Self {
-            pc: PredictiveController::new(law, predictor, planner, tdma.cycle(), default),
+            // Packets are planned once per actuator slot, one cycle apart.
+            pc: PredictiveController::new(law, predictor, planner, tdma.cycle(), default)
+                .with_replan_period(Some(tdma.cycle())),
             trigger: Trigger::new(&s.trigger, s.controller.kappa_1, s.controller.kappa_2),
             tdma,
             first_command_offset: s.packet_first_command(SimTime::ZERO),

@@ -59,6 +59,11 @@ pub struct Plan {
     pub end: PredictedState,
     /// The law's states at the requested instants.
     pub snapshots: Vec<(SimTime, ControlLaw)>,
+    /// The law's states at the instants `ahead_at` asked for ([`PacketPlanner::plan_keeping`]).
+    pub ahead: Vec<(SimTime, ControlLaw)>,
+    /// Every planned sample: the predicted state at its start and the command held over it
+    /// (the law stepped on each).
+    pub trail: Vec<(PredictedState, Actuation)>,
     /// Planned samples on which each axis [X, M, N] saturated.
     pub saturated_samples: [u64; 3],
 }
@@ -146,16 +151,38 @@ impl PacketPlanner {
         start: &PredictedState,
         snapshot_at: &dyn Fn(SimTime) -> bool,
     ) -> Result<Plan, PlanError> {
+        self.plan_keeping(law, predictor, start, snapshot_at, &|_| false)
+    }
+
+    /// [`Self::plan`], also copying the law's states out at the samples `ahead_at` names
+    /// (into [`Plan::ahead`], apart from [`Plan::snapshots`]).
+    ///
+    /// # Errors
+    /// As [`Self::plan`].
+    pub fn plan_keeping(
+        &self,
+        law: &mut ControlLaw,
+        predictor: &Predictor,
+        start: &PredictedState,
+        snapshot_at: &dyn Fn(SimTime) -> bool,
+        ahead_at: &dyn Fn(SimTime) -> bool,
+    ) -> Result<Plan, PlanError> {
         let per_command = self.spacing.as_nanos() / self.sample.as_nanos();
         let mut taus = Vec::with_capacity(self.commands);
         let mut states = Vec::with_capacity(self.commands);
         let mut snapshots = Vec::new();
+        let mut ahead = Vec::new();
+        let samples = per_command * self.commands as u64;
+        let mut trail = Vec::with_capacity(usize::try_from(samples).unwrap_or(0));
         let mut saturated_samples = [0u64; 3];
         let mut s = *start;
         let mut held = Actuation::default();
-        for k in 0..per_command * self.commands as u64 {
+        for k in 0..samples {
             if snapshot_at(s.t) {
                 snapshots.push((s.t, law.clone()));
+            }
+            if ahead_at(s.t) {
+                ahead.push((s.t, law.clone()));
             }
             let out = law.step(s.t, &s.x)?;
             if k % per_command == 0 {
@@ -174,6 +201,7 @@ impl PacketPlanner {
                 taus.push(held);
                 states.push(s);
             }
+            trail.push((s, held));
             let (next, act) = predictor.step_sample(&s, &held)?;
             for (n, sat) in saturated_samples.iter_mut().zip(act.saturated.as_array()) {
                 *n += u64::from(sat);
@@ -188,6 +216,8 @@ impl PacketPlanner {
             states,
             end: s,
             snapshots,
+            ahead,
+            trail,
             saturated_samples,
         })
     }
