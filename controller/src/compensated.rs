@@ -20,7 +20,9 @@
 //!    fresh at the first report);
 //! 2. steps the law and the predictor from x_m(t_m) to t₀ with the commands the vehicle will
 //!    play meanwhile (the mirror, assuming packets still in flight arrive), so the law's
-//!    states reach t₀ along the predicted trajectory;
+//!    states reach t₀ along the predicted trajectory (when that retraces the last plan bit
+//!    for bit, the states that plan kept at t₀ are taken instead:
+//!    [`PredictiveController::with_replan_period`]);
 //! 3. plans the H commands from x̂(t₀) ([`PacketPlanner::plan`]), keeping the law's states
 //!    at the next sensor instants t_m + k T_sensor for the next packet.
 //!
