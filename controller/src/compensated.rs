@@ -91,15 +91,18 @@ struct Trail {
     ahead: Vec<(SimTime, ControlLaw)>,
 }
 
-/// What [`PredictiveController::packet`] needs at the packet's first command: the law's
-/// states and the predicted state there, the law's states kept on the way, and the samples
-/// stepped on the way.
-type AtFirstCommand = (
-    ControlLaw,
-    PredictedState,
-    Vec<(SimTime, ControlLaw)>,
-    Vec<(PredictedState, Actuation)>,
-);
+/// Where step 2 leaves a packet: at its first command t₀.
+struct AtFirstCommand {
+    /// The law's states at t₀.
+    law: ControlLaw,
+    /// The predicted state at t₀.
+    state: PredictedState,
+    /// The law's states kept on the way.
+    kept: Vec<(SimTime, ControlLaw)>,
+    /// The samples the law stepped on the way ([`Trail::steps`]; empty without a replan
+    /// period).
+    steps: Vec<(PredictedState, Actuation)>,
+}
 
 /// Two commands with the same bits.
 fn same_bits(a: &Actuation, b: &Actuation) -> bool {
@@ -267,20 +270,30 @@ impl PredictiveController {
         let keep = |t: SimTime| t >= t_m && t.as_nanos().is_multiple_of(period);
         let start = state_of(&last);
         let applied = self.mirror_applied(t_m, t_first);
-        let (mut law, s, mut kept, mut steps) = match self.skip_to(&start, &applied, &keep) {
+        let at = match self.skip_to(&start, &applied, &keep) {
             Some(at) => {
                 self.skips += 1;
                 at
             }
             None => self.step_to(start, &applied, &keep)?,
         };
-        let replan = self.replan_period.map(SimTime::as_nanos);
+        let AtFirstCommand {
+            mut law,
+            state: s,
+            mut kept,
+            mut steps,
+        } = at;
         let t0 = s.t;
-        let ahead_at =
-            |t: SimTime| replan.is_some_and(|p| t > t0 && (t - t0).as_nanos().is_multiple_of(p));
-        let plan = self
-            .planner
-            .plan_keeping(&mut law, &self.predictor, &s, &keep, &ahead_at)?;
+        let ahead_at = self
+            .replan_period
+            .map(|p| move |t: SimTime| t > t0 && (t - t0).as_nanos().is_multiple_of(p.as_nanos()));
+        let plan = self.planner.plan_keeping(
+            &mut law,
+            &self.predictor,
+            &s,
+            &keep,
+            ahead_at.as_ref().map(|f| f as &dyn Fn(SimTime) -> bool),
+        )?;
         kept.extend(plan.snapshots);
         self.snapshots = kept;
         if self.replan_period.is_some() {
@@ -316,6 +329,7 @@ impl PredictiveController {
         if self.reset_on_reanchor && !fresh {
             law.reset_filters();
         }
+        let record = self.replan_period.is_some();
         let mut kept = Vec::new();
         let mut steps = Vec::new();
         let mut s = start;
@@ -331,7 +345,9 @@ impl PredictiveController {
                 steps.clear();
             } else {
                 law.step(s.t, &s.x)?;
-                steps.push((s, tau));
+                if record {
+                    steps.push((s, tau));
+                }
             }
             let (next, act) = self.predictor.step_sample(&s, &tau)?;
             if self.planner.freezes_adaptation() {
@@ -339,7 +355,12 @@ impl PredictiveController {
             }
             s = next;
         }
-        Ok((law, s, kept, steps))
+        Ok(AtFirstCommand {
+            law,
+            state: s,
+            kept,
+            steps,
+        })
     }
 
     /// Step 2 without stepping, when the last plan went exactly this way
@@ -356,13 +377,7 @@ impl PredictiveController {
         if self.replan_period.is_none() || self.reset_on_reanchor {
             return None;
         }
-        let snapshot = |t: SimTime| {
-            self.snapshots
-                .iter()
-                .find(|(ts, _)| *ts == t)
-                .map(|(_, law)| law.clone())
-        };
-        snapshot(start.t)?;
+        self.kept_at(start.t)?;
         let trail = &self.trail;
         let ts = self.predictor.sample().as_nanos();
         let offset = start
@@ -382,6 +397,7 @@ impl PredictiveController {
             || segment
                 .iter()
                 .zip(applied)
+                .skip(1)
                 .any(|((_, tau), a)| !same_bits(tau, &a.tau))
         {
             return None;
@@ -398,16 +414,29 @@ impl PredictiveController {
         let mut kept = Vec::new();
         for (s, _) in segment {
             if keep(s.t) {
-                kept.push((s.t, snapshot(s.t)?));
+                kept.push((s.t, self.kept_at(s.t)?.clone()));
             }
         }
-        Some((law, at_first, kept, segment.to_vec()))
+        Some(AtFirstCommand {
+            law,
+            state: at_first,
+            kept,
+            steps: segment.to_vec(),
+        })
+    }
+
+    /// The law's states kept for exactly `t`, if any.
+    fn kept_at(&self, t: SimTime) -> Option<&ControlLaw> {
+        self.snapshots
+            .iter()
+            .find(|(ts, _)| *ts == t)
+            .map(|(_, law)| law)
     }
 
     /// The law's states at `t`: kept for `t`, else the newest kept before it (counted), else
     /// the initial law (then `true`: the law has never run).
     fn law_at(&mut self, t: SimTime) -> (ControlLaw, bool) {
-        if let Some((_, law)) = self.snapshots.iter().find(|(ts, _)| *ts == t) {
+        if let Some(law) = self.kept_at(t) {
             return (law.clone(), false);
         }
         let newest = self

@@ -62,7 +62,7 @@ pub struct Plan {
     /// The law's states at the instants `ahead_at` asked for ([`PacketPlanner::plan_keeping`]).
     pub ahead: Vec<(SimTime, ControlLaw)>,
     /// Every planned sample: the predicted state at its start and the command held over it
-    /// (the law stepped on each).
+    /// (the law stepped on each); empty unless asked for ([`PacketPlanner::plan_keeping`]).
     pub trail: Vec<(PredictedState, Actuation)>,
     /// Planned samples on which each axis [X, M, N] saturated.
     pub saturated_samples: [u64; 3],
@@ -151,11 +151,12 @@ impl PacketPlanner {
         start: &PredictedState,
         snapshot_at: &dyn Fn(SimTime) -> bool,
     ) -> Result<Plan, PlanError> {
-        self.plan_keeping(law, predictor, start, snapshot_at, &|_| false)
+        self.plan_keeping(law, predictor, start, snapshot_at, None)
     }
 
-    /// [`Self::plan`], also copying the law's states out at the samples `ahead_at` names
-    /// (into [`Plan::ahead`], apart from [`Plan::snapshots`]).
+    /// [`Self::plan`], and with `ahead_at` also the trail of every planned sample
+    /// ([`Plan::trail`]) and the law's states at the samples it names (into [`Plan::ahead`],
+    /// apart from [`Plan::snapshots`]).
     ///
     /// # Errors
     /// As [`Self::plan`].
@@ -165,7 +166,7 @@ impl PacketPlanner {
         predictor: &Predictor,
         start: &PredictedState,
         snapshot_at: &dyn Fn(SimTime) -> bool,
-        ahead_at: &dyn Fn(SimTime) -> bool,
+        ahead_at: Option<&dyn Fn(SimTime) -> bool>,
     ) -> Result<Plan, PlanError> {
         let per_command = self.spacing.as_nanos() / self.sample.as_nanos();
         let mut taus = Vec::with_capacity(self.commands);
@@ -173,7 +174,10 @@ impl PacketPlanner {
         let mut snapshots = Vec::new();
         let mut ahead = Vec::new();
         let samples = per_command * self.commands as u64;
-        let mut trail = Vec::with_capacity(usize::try_from(samples).unwrap_or(0));
+        let mut trail = match ahead_at {
+            Some(_) => Vec::with_capacity(usize::try_from(samples).unwrap_or(0)),
+            None => Vec::new(),
+        };
         let mut saturated_samples = [0u64; 3];
         let mut s = *start;
         let mut held = Actuation::default();
@@ -181,7 +185,7 @@ impl PacketPlanner {
             if snapshot_at(s.t) {
                 snapshots.push((s.t, law.clone()));
             }
-            if ahead_at(s.t) {
+            if ahead_at.is_some_and(|at| at(s.t)) {
                 ahead.push((s.t, law.clone()));
             }
             let out = law.step(s.t, &s.x)?;
@@ -201,7 +205,9 @@ impl PacketPlanner {
                 taus.push(held);
                 states.push(s);
             }
-            trail.push((s, held));
+            if ahead_at.is_some() {
+                trail.push((s, held));
+            }
             let (next, act) = predictor.step_sample(&s, &held)?;
             for (n, sat) in saturated_samples.iter_mut().zip(act.saturated.as_array()) {
                 *n += u64::from(sat);

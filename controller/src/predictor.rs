@@ -254,9 +254,10 @@ impl Predictor {
     ) -> Result<(PredictedState, ActuatorOutput), PredictError> {
         let t = s.t + self.sample;
         // Only steps under θ̂ repeat (the Jacobian's perturbed θ do not): memoise those.
-        let memo = self.memo.as_ref().filter(|_| *d == self.estimate);
-        let key = memo.map(|_| StepKey::new(s, tau, d));
-        if let Some((x, out)) = memo.zip(key.as_ref()).and_then(|(m, k)| m.get(k)) {
+        let memo = (self.memo.as_ref())
+            .filter(|_| *d == self.estimate)
+            .map(|m| (m, StepKey::new(s, tau, d)));
+        if let Some((x, out)) = memo.as_ref().and_then(|(m, k)| m.get(k)) {
             return Ok((
                 PredictedState {
                     t,
@@ -281,7 +282,7 @@ impl Predictor {
         if !x.is_finite() {
             return Err(PredictError::NonFinite { t });
         }
-        if let Some((m, k)) = memo.zip(key) {
+        if let Some((m, k)) = memo {
             m.insert(k, (x, out));
         }
         Ok((
