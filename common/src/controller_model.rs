@@ -105,6 +105,39 @@ pub enum CompensationMode {
     Predictive,
 }
 
+/// Where the H commands of a packet fall in time (`command_grid`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum CommandGrid {
+    /// `"mission"`: every packet's commands lie on the one grid t = jΔ, j ∈ ℕ, from the
+    /// mission's start; a packet's first command is the first grid instant at or after its
+    /// latest arrival (up to Δ − T_s later than `"arrival"`). Consecutive packets then
+    /// command the same instants, as in packetised predictive control on a fixed control
+    /// period (Quevedo & Nešić 2012), and a packet that brings nothing new repeats the last
+    /// one's commands exactly.
+    #[default]
+    #[serde(rename = "mission")]
+    Mission,
+    /// `"arrival"`: a packet's first command at its latest arrival (rounded up to a sample),
+    /// the others every Δ after it; grids of consecutive packets are offset by the TDMA
+    /// cycle modulo Δ.
+    #[serde(rename = "arrival")]
+    Arrival,
+}
+
+impl CommandGrid {
+    /// The first instant at or after `t` (a sample) on which a packet's first command may
+    /// fall, for spacing Δ = `spacing`.
+    pub fn first_command_at(self, t: SimTime, spacing: SimTime) -> SimTime {
+        match self {
+            Self::Arrival => t,
+            Self::Mission => {
+                let d = spacing.as_nanos().max(1);
+                SimTime::from_nanos(t.as_nanos().div_ceil(d).saturating_mul(d))
+            }
+        }
+    }
+}
+
 /// `[controller.compensation]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -125,6 +158,11 @@ pub struct CompensationConfig {
     /// lost packets; default 2.5).
     #[serde(default = "default_coverage")]
     pub coverage_cycles: f64,
+    /// Where a packet's commands fall: `"mission"` (default) on the one grid t = jΔ from
+    /// the mission's start, so consecutive packets command the same instants; `"arrival"`
+    /// from each packet's latest arrival ([`CommandGrid`]).
+    #[serde(default)]
+    pub command_grid: CommandGrid,
     /// Clip each planned τ to what the actuators can produce at the predicted speed (the
     /// plant would saturate it anyway; clipping keeps the packet honest).
     #[serde(default = "yes")]
@@ -157,6 +195,7 @@ impl Default for CompensationConfig {
             commands: default_commands(),
             spacing_s: 0.0,
             coverage_cycles: default_coverage(),
+            command_grid: CommandGrid::default(),
             clip_to_authority: true,
             observer: ObserverConfig::default(),
             default_thrust_n: None,

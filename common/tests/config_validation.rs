@@ -350,3 +350,44 @@ fn sensor_rules_are_validated() {
     let s = with_settings(&["sensor.encoding=\"f32\""]).unwrap();
     assert_eq!(s.sensor.payload_bytes(), 65);
 }
+
+#[test]
+fn a_packets_first_command_falls_on_the_mission_grid_or_at_its_arrival() {
+    use murmur_common::time::SimTime;
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../scenarios/acoustic-1km.toml"
+    ))
+    .unwrap();
+    let s = Scenario::from_toml_str(&text).unwrap();
+    let d = s.command_spacing().unwrap();
+    let cycle = s.tdma().unwrap().cycle();
+    let mut later = 0;
+    for k in 0..10 {
+        let t_send = s.tdma().unwrap().sensor_slot + SimTime::from_nanos(k * cycle.as_nanos());
+        let arrive = s.packet_arrival(t_send);
+        let first = s.packet_first_command(t_send);
+        // On the grid jΔ, at or after the arrival, less than Δ later.
+        assert!(first.as_nanos().is_multiple_of(d.as_nanos()), "{first}");
+        assert!(first >= arrive && first < arrive + d, "{arrive} {first}");
+        later += u64::from(first > arrive);
+    }
+    assert!(later > 0);
+    // `command_grid = "arrival"`: the first command at the arrival.
+    let mut a = s.clone();
+    a.controller.compensation.command_grid = murmur_common::controller_model::CommandGrid::Arrival;
+    assert_eq!(
+        a.packet_first_command(SimTime::from_millis(1180)),
+        a.packet_arrival(SimTime::from_millis(1180))
+    );
+    let e = Scenario::from_toml_str(&text.replace(
+        "coverage_cycles = 2.5",
+        "coverage_cycles = 2.5\ncommand_grid = \"fixed\"",
+    ))
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("unknown variant `fixed`") && e.contains("mission"),
+        "{e}"
+    );
+}

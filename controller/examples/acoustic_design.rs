@@ -28,7 +28,7 @@ use clap::Parser;
 use murmur_common::actuators::ActuatorConfig;
 use murmur_common::config::{PerformanceConfig, Scenario, VehicleConfig};
 use murmur_common::controller_model::{
-    CompensationConfig, CompensationMode, ControllerModelConfig, ObserverConfig,
+    CommandGrid, CompensationConfig, CompensationMode, ControllerModelConfig, ObserverConfig,
 };
 use murmur_common::environment::{CurrentConfig, GaussMarkovConfig};
 use murmur_common::feasibility::{check_funnel, FeasibilityInput, LoopTiming};
@@ -376,6 +376,8 @@ fn run(a: &Args) -> Result<Outcome, String> {
         commands: a.commands,
         spacing_s: a.spacing_s,
         coverage_cycles: a.coverage,
+        // The study times each packet's first command from its own arrival.
+        command_grid: CommandGrid::Arrival,
         clip_to_authority: true,
         observer,
         default_thrust_n: None,

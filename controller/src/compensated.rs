@@ -34,7 +34,7 @@
 
 use crate::law::ControlLaw;
 use crate::memo::StepKey;
-use crate::ppc::{PacketPlanner, PlanError};
+use crate::ppc::{PacketPlanner, Plan, PlanError};
 use crate::predictor::{Disturbance, ObserverReport, PredictError, PredictedState, Predictor};
 use murmur_common::packet::{CommandPacket, SensorReport};
 use murmur_common::state::Actuation;
@@ -70,9 +70,14 @@ pub struct PredictiveController {
     last_observer: Option<ObserverReport>,
     reset_on_reanchor: bool,
     replan_period: Option<SimTime>,
+    /// Δ of the mission's command grid, if packets' commands lie on it.
+    command_grid: Option<SimTime>,
     /// Shared with the trial copies of the controller (replaced whole, never changed).
     trail: Arc<Trail>,
     skips: u64,
+    replays: u64,
+    /// True if the last packet planned retraced the trail it had whole (steps 2 and 3).
+    last_retraced: bool,
 }
 
 /// What the law of the last packet planned went through, so that the next packet, when it
@@ -85,10 +90,31 @@ struct Trail {
     /// Consecutive samples, the law stepped on each: the predicted state at the sample's
     /// start and the command the vehicle plays over it.
     steps: Vec<(PredictedState, Actuation)>,
+    /// The index in `steps` of the plan's first command t₀: the rollout of step 3 fills
+    /// `steps[rollout..]`.
+    rollout: usize,
+    /// The axes [X, M, N] the prediction saturated on, per rollout sample.
+    saturation: Vec<[bool; 3]>,
     /// The predicted state after the last sample.
     end: Option<PredictedState>,
-    /// The law's states at the plan's start t₀ plus whole replan periods.
+    /// The law's states after the last sample.
+    end_law: Option<ControlLaw>,
+    /// The law's states where a later packet's first command may fall: t₀ plus whole replan
+    /// periods, and the command grid's instants after t₀.
     ahead: Vec<(SimTime, ControlLaw)>,
+    /// The law's states at the sensor instants on the way (the snapshots the plan kept).
+    kept: Vec<(SimTime, ControlLaw)>,
+}
+
+impl Trail {
+    /// The law's states this trail kept for exactly `t`, at a sensor instant or ahead.
+    fn law_at(&self, t: SimTime) -> Option<&ControlLaw> {
+        self.kept
+            .iter()
+            .chain(&self.ahead)
+            .find(|(ts, _)| *ts == t)
+            .map(|(_, law)| law)
+    }
 }
 
 /// Where step 2 leaves a packet: at its first command t₀.
@@ -102,6 +128,8 @@ struct AtFirstCommand {
     /// The samples the law stepped on the way ([`Trail::steps`]; empty without a replan
     /// period).
     steps: Vec<(PredictedState, Actuation)>,
+    /// True if this is the trail's own path, taken without stepping ([`Self::skip_to`]).
+    retraced: bool,
 }
 
 /// Two commands with the same bits.
@@ -135,8 +163,11 @@ impl PredictiveController {
             last_observer: None,
             reset_on_reanchor: false,
             replan_period: None,
+            command_grid: None,
             trail: Arc::default(),
             skips: 0,
+            replays: 0,
+            last_retraced: false,
         }
     }
 
@@ -152,10 +183,37 @@ impl PredictiveController {
         self
     }
 
+    /// With a replan period: packets' commands lie on the mission's grid t = jΔ
+    /// (`command_grid = "mission"`, Δ = `spacing`), so the planner also keeps the law's
+    /// states at the grid's instants, and a packet whose first command t₀ falls inside the
+    /// last plan and whose prediction to t₀ retraced it bit for bit repeats that plan's
+    /// commands from t₀ to its end without stepping (the same law's states, predicted
+    /// states and θ̂ give the same commands) and plans only the samples after it. The
+    /// packets are the same bits either way.
+    pub fn with_command_grid(mut self, spacing: Option<SimTime>) -> Self {
+        self.command_grid = spacing.filter(|d| d.as_nanos() > 0);
+        self
+    }
+
     /// How many packets took the law's states from the last plan
     /// ([`Self::with_replan_period`]).
     pub fn law_skips(&self) -> u64 {
         self.skips
+    }
+
+    /// How many packets repeated the last plan's commands from their first command on
+    /// ([`Self::with_command_grid`]).
+    pub fn plan_replays(&self) -> u64 {
+        self.replays
+    }
+
+    /// A trial copy of this controller planned a packet that is not sent: keep its trail
+    /// if it retraced this controller's whole (then it is this controller's last plan
+    /// continued, and the next packet may retrace it further).
+    pub fn keep_trail_of(&mut self, trial: &Self) {
+        if trial.last_retraced && self.command_grid.is_some() {
+            self.trail = Arc::clone(&trial.trail);
+        }
     }
 
     /// Restart the law's DSC filters and auxiliary signals ([`ControlLaw::reset_filters`])
@@ -270,6 +328,7 @@ impl PredictiveController {
         let keep = |t: SimTime| t >= t_m && t.as_nanos().is_multiple_of(period);
         let start = state_of(&last);
         let applied = self.mirror_applied(t_m, t_first);
+        self.last_retraced = false;
         let at = match self.skip_to(&start, &applied, &keep) {
             Some(at) => {
                 self.skips += 1;
@@ -282,27 +341,60 @@ impl PredictiveController {
             state: s,
             mut kept,
             mut steps,
+            retraced,
         } = at;
         let t0 = s.t;
-        let ahead_at = self
-            .replan_period
-            .map(|p| move |t: SimTime| t > t0 && (t - t0).as_nanos().is_multiple_of(p.as_nanos()));
-        let plan = self.planner.plan_keeping(
-            &mut law,
-            &self.predictor,
-            &s,
-            &keep,
-            ahead_at.as_ref().map(|f| f as &dyn Fn(SimTime) -> bool),
-        )?;
+        let (period, grid) = (self.replan_period, self.command_grid);
+        // Where the next packet's first command may fall: on the grid, or (without one) t₀
+        // plus whole replan periods. Both are > 0 (see the builders).
+        let ahead_at = period.map(|p| {
+            move |t: SimTime| {
+                t > t0
+                    && match grid {
+                        Some(d) => t.as_nanos().is_multiple_of(d.as_nanos()),
+                        None => (t - t0).as_nanos().is_multiple_of(p.as_nanos()),
+                    }
+            }
+        });
+        let ahead_at = ahead_at.as_ref().map(|f| f as &dyn Fn(SimTime) -> bool);
+        let replay = if retraced {
+            self.replay(&s, &keep, ahead_at)
+        } else {
+            None
+        };
+        let plan = match replay {
+            Some((prefix, mut end_law, done)) => {
+                self.replays += 1;
+                self.last_retraced = true;
+                let plan = self.planner.resume(
+                    &mut end_law,
+                    &self.predictor,
+                    prefix,
+                    done,
+                    &keep,
+                    ahead_at,
+                )?;
+                law = end_law;
+                plan
+            }
+            None => self
+                .planner
+                .plan_keeping(&mut law, &self.predictor, &s, &keep, ahead_at)?,
+        };
         kept.extend(plan.snapshots);
         self.snapshots = kept;
         if self.replan_period.is_some() {
+            let rollout = steps.len();
             steps.extend(plan.trail);
             self.trail = Arc::new(Trail {
                 estimate: *self.predictor.estimate(),
                 steps,
+                rollout,
+                saturation: plan.saturation,
                 end: Some(plan.end),
+                end_law: Some(law),
                 ahead: plan.ahead,
+                kept: self.snapshots.clone(),
             });
         }
         let packet = CommandPacket {
@@ -360,6 +452,7 @@ impl PredictiveController {
             state: s,
             kept,
             steps,
+            retraced: false,
         })
     }
 
@@ -414,7 +507,7 @@ impl PredictiveController {
         let mut kept = Vec::new();
         for (s, _) in segment {
             if keep(s.t) {
-                kept.push((s.t, self.kept_at(s.t)?.clone()));
+                kept.push((s.t, trail.law_at(s.t)?.clone()));
             }
         }
         Some(AtFirstCommand {
@@ -422,7 +515,59 @@ impl PredictiveController {
             state: at_first,
             kept,
             steps: segment.to_vec(),
+            retraced: true,
         })
+    }
+
+    /// Step 3 up to the end of the last plan without stepping, after [`Self::skip_to`] took
+    /// that plan's path to `start` (the packet's first command, on the command grid, inside
+    /// that plan's rollout): the law's states, the predicted states and θ̂ are that plan's
+    /// there, and its command instants are this packet's, so the law would give the same
+    /// commands over the same samples. Returns the planned prefix (as
+    /// [`PacketPlanner::plan_keeping`] would have made it, `end` the last plan's end), the
+    /// law's states at its end, and the number of samples it covers.
+    fn replay(
+        &self,
+        start: &PredictedState,
+        keep: &dyn Fn(SimTime) -> bool,
+        ahead_at: Option<&dyn Fn(SimTime) -> bool>,
+    ) -> Option<(Plan, ControlLaw, u64)> {
+        let (d, ahead_at) = (self.command_grid?, ahead_at?);
+        let trail = &self.trail;
+        let ts = self.predictor.sample().as_nanos();
+        let t_rollout = trail.steps.get(trail.rollout)?.0.t;
+        let offset = start.t.as_nanos().checked_sub(t_rollout.as_nanos())?;
+        if !offset.is_multiple_of(d.as_nanos()) {
+            return None;
+        }
+        let i = trail.rollout + usize::try_from(offset / ts).ok()?;
+        let replayed = trail.steps.get(i..)?;
+        let per_command = usize::try_from(d.as_nanos() / ts).ok()?.max(1);
+        let done = u64::try_from(replayed.len()).ok()?;
+        let (first, _) = replayed.first()?;
+        if first.t != start.t || done >= self.planner.samples() {
+            return None;
+        }
+        let mut plan = Plan::starting_at(*trail.end.as_ref()?);
+        for (j, (s, held)) in replayed.iter().enumerate() {
+            if keep(s.t) {
+                plan.snapshots.push((s.t, trail.law_at(s.t)?.clone()));
+            }
+            if ahead_at(s.t) {
+                plan.ahead.push((s.t, trail.law_at(s.t)?.clone()));
+            }
+            if j % per_command == 0 {
+                plan.taus.push(*held);
+                plan.states.push(*s);
+            }
+            plan.trail.push((*s, *held));
+            let sat = *trail.saturation.get(i - trail.rollout + j)?;
+            plan.saturation.push(sat);
+            for (n, on) in plan.saturated_samples.iter_mut().zip(sat) {
+                *n += u64::from(on);
+            }
+        }
+        Some((plan, trail.end_law.clone()?, done))
     }
 
     /// The law's states kept for exactly `t`, if any.
@@ -524,15 +669,27 @@ mod tests {
     /// packet sent at 2.4k + 1.2 s, first command at 2.4k + 2.28 s), losing the packets in
     /// `lost`. Returns the observer's position residuals and the controller.
     fn closed_loop(cycles: u64, lost: &[u64], current: f64) -> (Vec<f64>, PredictiveController) {
-        closed_loop_with(cycles, lost, current, None)
+        closed_loop_with(cycles, lost, current, Replan::default())
     }
 
-    /// [`closed_loop`] with the controller's replan period.
+    /// How [`closed_loop_with`] plans and sends.
+    #[derive(Debug, Clone, Copy, Default)]
+    struct Replan {
+        /// The controller's replan period (the cycle) if any.
+        period: Option<SimTime>,
+        /// First commands on the mission's grid of Δ (else at 2.28 s into each cycle).
+        grid: bool,
+        /// Send every n-th packet planned (0 or 1: all); the others are held back as the
+        /// networked side holds them, their trail kept.
+        send_every: u64,
+    }
+
+    /// [`closed_loop`] with the controller's replan period, command grid and sending.
     fn closed_loop_with(
         cycles: u64,
         lost: &[u64],
         current: f64,
-        replan: Option<SimTime>,
+        replan: Replan,
     ) -> (Vec<f64>, PredictiveController) {
         let s = scenario();
         let p = s.vehicle.params().unwrap();
@@ -557,10 +714,17 @@ mod tests {
         .unwrap();
         let law = ControlLaw::new(&s.controller, &s.reference, &p, ts).unwrap();
         let pred = Predictor::new(&p, act, ts, h, ObserverConfig::default()).unwrap();
-        let planner = PacketPlanner::new(19, SimTime::from_millis(320), ts, true).unwrap();
+        let spacing = SimTime::from_millis(320);
+        let planner = PacketPlanner::new(19, spacing, ts, true).unwrap();
         let cycle = SimTime::from_millis(2400);
         let mut ctl = PredictiveController::new(law, pred, planner, cycle, Actuation::default())
-            .with_replan_period(replan);
+            .with_replan_period(replan.period)
+            .with_command_grid(replan.grid.then_some(spacing));
+        let grid = if replan.grid {
+            murmur_common::controller_model::CommandGrid::Mission
+        } else {
+            murmur_common::controller_model::CommandGrid::Arrival
+        };
         let mut pb = Playback::new(Actuation::default());
         let mut inbox: Vec<(SimTime, SensorReport)> = Vec::new();
         let mut residuals = Vec::new();
@@ -591,10 +755,17 @@ mod tests {
                 }
             }
             if phase == SimTime::from_millis(1200).as_nanos() {
-                let first = start + SimTime::from_millis(2280);
-                if let Some(p) = ctl.packet(t, first).unwrap() {
-                    if !lost.contains(&p.seq) {
-                        pb.deliver(start + SimTime::from_nanos(2_276_266_667), p);
+                let first = grid.first_command_at(start + SimTime::from_millis(2280), spacing);
+                let mut trial = ctl.clone();
+                let planned = trial.packet(t, first).unwrap();
+                if (k / 480) % replan.send_every.max(1) != 0 {
+                    ctl.keep_trail_of(&trial);
+                } else {
+                    ctl = trial;
+                    if let Some(p) = planned {
+                        if !lost.contains(&p.seq) {
+                            pb.deliver(start + SimTime::from_nanos(2_276_266_667), p);
+                        }
                     }
                 }
             }
@@ -635,18 +806,23 @@ mod tests {
         assert!(residuals.last().is_some_and(|r| *r < 0.01), "{residuals:?}");
     }
 
+    fn packets(c: &PredictiveController) -> Vec<CommandPacket> {
+        c.sent().iter().map(|(p, _)| p.clone()).collect()
+    }
+
     #[test]
     fn skipping_the_retraced_law_steps_sends_the_same_packets() {
         let cycle = Some(SimTime::from_millis(2400));
-        let packets = |c: &PredictiveController| -> Vec<CommandPacket> {
-            c.sent().iter().map(|(p, _)| p.clone()).collect()
-        };
         // Matched: every packet after the first two retraces the last plan. A lost packet
         // breaks the retrace once (the vehicle plays the older one); a current makes θ̂
         // move, so nothing is retraced while it does.
         for (lost, current) in [(&[][..], 0.0), (&[2][..], 0.0), (&[][..], 0.2)] {
-            let (r_step, stepped) = closed_loop_with(7, lost, current, None);
-            let (r_skip, skipped) = closed_loop_with(7, lost, current, cycle);
+            let (r_step, stepped) = closed_loop_with(7, lost, current, Replan::default());
+            let with_period = Replan {
+                period: cycle,
+                ..Replan::default()
+            };
+            let (r_skip, skipped) = closed_loop_with(7, lost, current, with_period);
             assert_eq!(
                 packets(&stepped),
                 packets(&skipped),
@@ -656,6 +832,43 @@ mod tests {
             assert_eq!(stepped.law_skips(), 0);
             if current == 0.0 {
                 assert!(skipped.law_skips() >= 3, "{}", skipped.law_skips());
+            }
+        }
+    }
+
+    #[test]
+    fn on_the_mission_grid_a_retraced_plan_is_replayed_with_the_same_packets() {
+        let cycle = Some(SimTime::from_millis(2400));
+        // Every packet sent, or every other one (the held-back plans' trails kept): the
+        // packets are the same bits with and without skipping and replaying, matched,
+        // through a lost packet, and in a current.
+        let cases: [(u64, &[u64], f64); 4] =
+            [(1, &[], 0.0), (2, &[], 0.0), (2, &[2], 0.0), (2, &[], 0.2)];
+        for (send_every, lost, current) in cases {
+            {
+                let plain = Replan {
+                    grid: true,
+                    send_every,
+                    ..Replan::default()
+                };
+                let fast = Replan {
+                    period: cycle,
+                    ..plain
+                };
+                let (r_step, stepped) = closed_loop_with(6, lost, current, plain);
+                let (r_fast, replayed) = closed_loop_with(6, lost, current, fast);
+                let case = format!("every {send_every}, lost {lost:?}, current {current}");
+                assert_eq!(packets(&stepped), packets(&replayed), "{case}");
+                assert_eq!(r_step, r_fast, "{case}");
+                assert_eq!(stepped.plan_replays(), 0, "{case}");
+                // On the grid every first command is a multiple of Δ.
+                for p in packets(&replayed) {
+                    assert!(p.t_first.as_nanos().is_multiple_of(320_000_000), "{case}");
+                }
+                if current == 0.0 && lost.is_empty() {
+                    let n = replayed.plan_replays();
+                    assert!(n >= 2, "{case}: {n} replays");
+                }
             }
         }
     }

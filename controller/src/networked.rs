@@ -7,7 +7,8 @@
 //! 2. at the first sample at or after the start of each actuator slot, a packet is planned
 //!    for t_send = t whose first command applies at t₀ = the packet's latest arrival
 //!    (airtime + propagation + jitter bound, [`Scenario::packet_first_command`]), rounded up
-//!    to a sample;
+//!    to a sample and, on the mission's command grid (`command_grid = "mission"`, the
+//!    default), up to the next instant jΔ;
 //! 3. **the trigger rule decides whether it is sent** (`[trigger]`, the rules of eqs.
 //!    (15)-(16) applied per packet): it sees the packet's first command as τ̌ and the
 //!    command the vehicle would play at t₀ without it as τ, with the slot index as the
@@ -27,6 +28,7 @@ use crate::predictor::Predictor;
 use crate::trigger::{Trigger, TriggerInput};
 use murmur_common::channel::TdmaSchedule;
 use murmur_common::config::Scenario;
+use murmur_common::controller_model::CommandGrid;
 use murmur_common::cosim::{Delivery, Inbox};
 use murmur_common::packet::{CommandPacket, SensorReport};
 use murmur_common::report::CompensationSummary;
@@ -56,8 +58,10 @@ pub struct PredictiveSide {
     pc: PredictiveController,
     trigger: Trigger,
     tdma: TdmaSchedule,
-    /// t₀ − t_send: the packet's latest arrival, on the sample grid (slots start on it).
-    first_command_offset: SimTime,
+    /// The packet's latest arrival − t_send, on the sample grid (slots start on it).
+    arrival_offset: SimTime,
+    /// Where the first command falls from the arrival on.
+    command_grid: CommandGrid,
     default: Actuation,
     inbox: Inbox<SensorReport>,
     last_slot: Option<u64>,
@@ -103,10 +107,12 @@ impl PredictiveSide {
         Ok(Self {
             // Packets are planned once per actuator slot, one cycle apart.
             pc: PredictiveController::new(law, predictor, planner, tdma.cycle(), default)
-                .with_replan_period(Some(tdma.cycle())),
+                .with_replan_period(Some(tdma.cycle()))
+                .with_command_grid((comp.command_grid == CommandGrid::Mission).then_some(spacing)),
             trigger: Trigger::new(&s.trigger, s.controller.kappa_1, s.controller.kappa_2),
             tdma,
-            first_command_offset: s.packet_first_command(SimTime::ZERO),
+            arrival_offset: s.packet_arrival(SimTime::ZERO),
+            command_grid: comp.command_grid,
             default,
             inbox: Inbox::default(),
             last_slot: None,
@@ -182,8 +188,11 @@ impl PredictiveSide {
     }
 
     fn plan(&mut self, t: SimTime, slot: u64) -> Option<CommandPacket> {
-        // t is a sample and the offset a whole number of samples.
-        let t_first = t + self.first_command_offset;
+        // t is a sample and the offset a whole number of samples: t + offset is
+        // `Scenario::packet_first_command(t)`.
+        let t_first = self
+            .command_grid
+            .first_command_at(t + self.arrival_offset, self.spacing);
         let mut trial = self.pc.clone();
         let packet = match trial.packet(t, t_first) {
             Ok(Some(p)) => p,
@@ -211,6 +220,10 @@ impl PredictiveSide {
             self.last_sent = Some(packet.clone());
             Some(packet)
         } else {
+            // The controller stays as if the packet had not been planned, but a plan that
+            // only continued its own last one is that plan's continuation: keep it so the
+            // next packet need not plan those samples again (the packets are the same).
+            self.pc.keep_trail_of(&trial);
             self.slots_skipped += 1;
             None
         }

@@ -64,8 +64,26 @@ pub struct Plan {
     /// Every planned sample: the predicted state at its start and the command held over it
     /// (the law stepped on each); empty unless asked for ([`PacketPlanner::plan_keeping`]).
     pub trail: Vec<(PredictedState, Actuation)>,
+    /// The axes [X, M, N] the prediction saturated on, per sample of [`Plan::trail`].
+    pub saturation: Vec<[bool; 3]>,
     /// Planned samples on which each axis [X, M, N] saturated.
     pub saturated_samples: [u64; 3],
+}
+
+impl Plan {
+    /// Nothing planned yet, from `start`.
+    pub fn starting_at(start: PredictedState) -> Self {
+        Self {
+            taus: Vec::new(),
+            states: Vec::new(),
+            end: start,
+            snapshots: Vec::new(),
+            ahead: Vec::new(),
+            trail: Vec::new(),
+            saturation: Vec::new(),
+            saturated_samples: [0; 3],
+        }
+    }
 }
 
 /// Produces the H commands of a packet.
@@ -132,6 +150,11 @@ impl PacketPlanner {
         self.spacing
     }
 
+    /// The samples HΔ / T_s a packet covers.
+    pub fn samples(&self) -> u64 {
+        self.spacing.as_nanos() / self.sample.as_nanos() * self.commands as u64
+    }
+
     /// The span HΔ a packet covers.
     pub fn span(&self) -> SimTime {
         SimTime::from_nanos(self.spacing.as_nanos() * self.commands as u64)
@@ -168,25 +191,50 @@ impl PacketPlanner {
         snapshot_at: &dyn Fn(SimTime) -> bool,
         ahead_at: Option<&dyn Fn(SimTime) -> bool>,
     ) -> Result<Plan, PlanError> {
+        self.resume(
+            law,
+            predictor,
+            Plan::starting_at(*start),
+            0,
+            snapshot_at,
+            ahead_at,
+        )
+    }
+
+    /// [`Self::plan_keeping`] from sample `done` on: `plan` holds what samples 0 ..
+    /// `done` gave (a multiple of Δ / T_s; its `end` the predicted state at sample `done`)
+    /// and `law` is at that sample.
+    ///
+    /// # Errors
+    /// As [`Self::plan`].
+    pub fn resume(
+        &self,
+        law: &mut ControlLaw,
+        predictor: &Predictor,
+        mut plan: Plan,
+        done: u64,
+        snapshot_at: &dyn Fn(SimTime) -> bool,
+        ahead_at: Option<&dyn Fn(SimTime) -> bool>,
+    ) -> Result<Plan, PlanError> {
         let per_command = self.spacing.as_nanos() / self.sample.as_nanos();
-        let mut taus = Vec::with_capacity(self.commands);
-        let mut states = Vec::with_capacity(self.commands);
-        let mut snapshots = Vec::new();
-        let mut ahead = Vec::new();
-        let samples = per_command * self.commands as u64;
-        let mut trail = match ahead_at {
-            Some(_) => Vec::with_capacity(usize::try_from(samples).unwrap_or(0)),
-            None => Vec::new(),
-        };
-        let mut saturated_samples = [0u64; 3];
-        let mut s = *start;
-        let mut held = Actuation::default();
-        for k in 0..samples {
+        let samples = self.samples();
+        plan.taus
+            .reserve(self.commands.saturating_sub(plan.taus.len()));
+        plan.states
+            .reserve(self.commands.saturating_sub(plan.states.len()));
+        if ahead_at.is_some() {
+            let more = usize::try_from(samples.saturating_sub(done)).unwrap_or(0);
+            plan.trail.reserve(more);
+            plan.saturation.reserve(more);
+        }
+        let mut s = plan.end;
+        let mut held = plan.taus.last().copied().unwrap_or_default();
+        for k in done..samples {
             if snapshot_at(s.t) {
-                snapshots.push((s.t, law.clone()));
+                plan.snapshots.push((s.t, law.clone()));
             }
             if ahead_at.is_some_and(|at| at(s.t)) {
-                ahead.push((s.t, law.clone()));
+                plan.ahead.push((s.t, law.clone()));
             }
             let out = law.step(s.t, &s.x)?;
             if k % per_command == 0 {
@@ -202,30 +250,25 @@ impl PacketPlanner {
                     }
                 }
                 held = Actuation::from_vector(&tau);
-                taus.push(held);
-                states.push(s);
-            }
-            if ahead_at.is_some() {
-                trail.push((s, held));
+                plan.taus.push(held);
+                plan.states.push(s);
             }
             let (next, act) = predictor.step_sample(&s, &held)?;
-            for (n, sat) in saturated_samples.iter_mut().zip(act.saturated.as_array()) {
-                *n += u64::from(sat);
+            let sat = act.saturated.as_array();
+            for (n, on) in plan.saturated_samples.iter_mut().zip(sat) {
+                *n += u64::from(on);
+            }
+            if ahead_at.is_some() {
+                plan.trail.push((s, held));
+                plan.saturation.push(sat);
             }
             if self.freeze_when_saturated {
                 law.freeze_adaptation(act.saturated.any());
             }
             s = next;
         }
-        Ok(Plan {
-            taus,
-            states,
-            end: s,
-            snapshots,
-            ahead,
-            trail,
-            saturated_samples,
-        })
+        plan.end = s;
+        Ok(plan)
     }
 }
 

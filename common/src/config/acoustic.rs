@@ -40,9 +40,52 @@ impl Scenario {
     }
 
     /// When a packet sent at `t_send` starts to apply: its arrival at the latest (airtime
-    /// of its modelled payload + propagation + jitter bound), rounded up to the next sample.
+    /// of its modelled payload + propagation + jitter bound), rounded up to the next sample,
+    /// then to the next instant of the command grid
+    /// ([`CommandGrid::first_command_at`](crate::controller_model::CommandGrid::first_command_at)).
     pub fn packet_first_command(&self, t_send: SimTime) -> SimTime {
+        let arrive = self.packet_arrival(t_send);
+        match self.command_spacing() {
+            Some(d) => self
+                .controller
+                .compensation
+                .command_grid
+                .first_command_at(arrive, d),
+            None => arrive,
+        }
+    }
+
+    /// When a packet sent at `t_send` has arrived at the latest (airtime of its modelled
+    /// payload + propagation + jitter bound), rounded up to the next sample.
+    pub fn packet_arrival(&self, t_send: SimTime) -> SimTime {
         self.on_sample_grid(t_send + self.worst_latency(LinkId::Actuator))
+    }
+
+    /// Δ, the spacing of a packet's commands, on a TDMA pair (the automatic spacing follows
+    /// the cycle).
+    pub fn command_spacing(&self) -> Option<SimTime> {
+        let cycle = self.tdma()?.cycle();
+        Some(
+            self.controller
+                .compensation
+                .spacing(self.time.sample(), cycle.as_secs_f64()),
+        )
+    }
+
+    /// The longest wait from a packet's transmission to its first command, s: the latest
+    /// arrival on the sample grid, plus up to Δ − T_s on the mission's command grid.
+    fn worst_first_command_s(&self) -> f64 {
+        let arrive = self.packet_arrival(SimTime::ZERO);
+        let wait = match (
+            self.controller.compensation.command_grid,
+            self.command_spacing(),
+        ) {
+            (crate::controller_model::CommandGrid::Mission, Some(d)) => {
+                d.saturating_sub(self.time.sample())
+            }
+            _ => SimTime::ZERO,
+        };
+        (arrive + wait).as_secs_f64()
     }
 
     /// The latest arrival after a transmission starts on `id`: the airtime of its modelled
@@ -123,8 +166,7 @@ impl Scenario {
         let t1 = self.first_command_s();
         let tp = match self.tdma() {
             Some(t) if self.is_predictive() => {
-                (self.packet_first_command(SimTime::ZERO).as_secs_f64())
-                    + t.cycle().as_secs_f64() * 2.0
+                self.worst_first_command_s() + t.cycle().as_secs_f64() * 2.0
             }
             _ => 0.0,
         };
