@@ -380,10 +380,10 @@ fn a_packets_first_command_falls_on_the_mission_grid_or_at_its_arrival() {
         a.packet_first_command(SimTime::from_millis(1180)),
         a.packet_arrival(SimTime::from_millis(1180))
     );
-    let e = Scenario::from_toml_str(&text.replace(
-        "coverage_cycles = 2.5",
-        "coverage_cycles = 2.5\ncommand_grid = \"fixed\"",
-    ))
+    assert!(text.contains("command_grid = \"mission\""));
+    let e = Scenario::from_toml_str(
+        &text.replace("command_grid = \"mission\"", "command_grid = \"fixed\""),
+    )
     .unwrap_err()
     .to_string();
     assert!(

@@ -24,7 +24,10 @@
 //!    for bit, the states that plan kept at t₀ are taken instead:
 //!    [`PredictiveController::with_replan_period`]);
 //! 3. plans the H commands from x̂(t₀) ([`PacketPlanner::plan`]), keeping the law's states
-//!    at the next sensor instants t_m + k T_sensor for the next packet.
+//!    at the next sensor instants t_m + k T_sensor for the next packet (on the mission's
+//!    command grid, when step 2 retraced the last plan, the part of the packet that overlaps
+//!    that plan repeats its commands without stepping:
+//!    [`PredictiveController::with_command_grid`]).
 //!
 //! If a packet is lost the vehicle plays on along the previous one, and the law states kept
 //! from the lost packet's plan are slightly off (they followed commands the vehicle did not
