@@ -103,7 +103,7 @@ struct Trail {
     /// The law's states after the last sample.
     end_law: Option<ControlLaw>,
     /// The law's states where a later packet's first command may fall: t₀ plus whole replan
-    /// periods, and the command grid's instants after t₀.
+    /// periods, or with a command grid its instants after t₀.
     ahead: Vec<(SimTime, ControlLaw)>,
     /// The law's states at the sensor instants on the way (the snapshots the plan kept).
     kept: Vec<(SimTime, ControlLaw)>,
