@@ -13,9 +13,7 @@ pub fn r1(zeta: &Vector3<f64>) -> Matrix3<f64> {
 
 /// Eq. (1): angular-velocity transform R2(ζ), so ζ̇ = R2(ζ) ω. Singular at θ = ±π/2.
 pub fn r2(zeta: &Vector3<f64>) -> Matrix3<f64> {
-    let (sphi, cphi) = zeta[0].sin_cos();
-    let (sth, cth) = zeta[1].sin_cos();
-    r2_of(sphi, cphi, sth, cth)
+    r2_of(zeta[0].sin_cos(), zeta[1].sin_cos())
 }
 
 /// The sines and cosines of ζ = [φ, θ, ψ], evaluated once for both R1(ζ) and R2(ζ) of
@@ -24,40 +22,25 @@ pub fn r2(zeta: &Vector3<f64>) -> Matrix3<f64> {
 /// `sin_cos` values enter the same expressions.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EulerTrig {
-    sphi: f64,
-    cphi: f64,
-    sth: f64,
-    cth: f64,
-    spsi: f64,
-    cpsi: f64,
+    /// (sin, cos) of φ, θ and ψ.
+    phi: (f64, f64),
+    theta: (f64, f64),
+    psi: (f64, f64),
 }
 
 impl EulerTrig {
     /// sin and cos of φ, θ and ψ.
     pub fn new(zeta: &Vector3<f64>) -> Self {
-        let (sphi, cphi) = zeta[0].sin_cos();
-        let (sth, cth) = zeta[1].sin_cos();
-        let (spsi, cpsi) = zeta[2].sin_cos();
         Self {
-            sphi,
-            cphi,
-            sth,
-            cth,
-            spsi,
-            cpsi,
+            phi: zeta[0].sin_cos(),
+            theta: zeta[1].sin_cos(),
+            psi: zeta[2].sin_cos(),
         }
     }
 
     /// R1(ζ) of eq. (1).
     pub fn r1(&self) -> Matrix3<f64> {
-        let Self {
-            sphi,
-            cphi,
-            sth,
-            cth,
-            spsi,
-            cpsi,
-        } = *self;
+        let ((sphi, cphi), (sth, cth), (spsi, cpsi)) = (self.phi, self.theta, self.psi);
         #[rustfmt::skip]
         let r = Matrix3::new(
             cth * cpsi, sth * cpsi * sphi - spsi * cphi, sth * cpsi * cphi + spsi * sphi,
@@ -69,12 +52,12 @@ impl EulerTrig {
 
     /// R2(ζ) of eq. (1).
     pub fn r2(&self) -> Matrix3<f64> {
-        r2_of(self.sphi, self.cphi, self.sth, self.cth)
+        r2_of(self.phi, self.theta)
     }
 }
 
-/// R2 from sin and cos of φ and θ.
-fn r2_of(sphi: f64, cphi: f64, sth: f64, cth: f64) -> Matrix3<f64> {
+/// R2 from (sin, cos) of φ and θ.
+fn r2_of((sphi, cphi): (f64, f64), (sth, cth): (f64, f64)) -> Matrix3<f64> {
     let tth = sth / cth;
     #[rustfmt::skip]
     let r = Matrix3::new(

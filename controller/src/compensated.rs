@@ -79,8 +79,6 @@ pub struct PredictiveController {
     trail: Arc<Trail>,
     skips: u64,
     replays: u64,
-    /// True if the last packet planned retraced the trail it had whole (steps 2 and 3).
-    last_retraced: bool,
 }
 
 /// What the law of the last packet planned went through, so that the next packet, when it
@@ -170,7 +168,6 @@ impl PredictiveController {
             trail: Arc::default(),
             skips: 0,
             replays: 0,
-            last_retraced: false,
         }
     }
 
@@ -211,10 +208,10 @@ impl PredictiveController {
     }
 
     /// A trial copy of this controller planned a packet that is not sent: keep its trail
-    /// if it retraced this controller's whole (then it is this controller's last plan
+    /// if that packet replayed this controller's last plan (then the trail is that plan
     /// continued, and the next packet may retrace it further).
     pub fn keep_trail_of(&mut self, trial: &Self) {
-        if trial.last_retraced && self.command_grid.is_some() {
+        if trial.replays > self.replays && self.command_grid.is_some() {
             self.trail = Arc::clone(&trial.trail);
         }
     }
@@ -331,7 +328,6 @@ impl PredictiveController {
         let keep = |t: SimTime| t >= t_m && t.as_nanos().is_multiple_of(period);
         let start = state_of(&last);
         let applied = self.mirror_applied(t_m, t_first);
-        self.last_retraced = false;
         let at = match self.skip_to(&start, &applied, &keep) {
             Some(at) => {
                 self.skips += 1;
@@ -365,25 +361,17 @@ impl PredictiveController {
         } else {
             None
         };
-        let plan = match replay {
-            Some((prefix, mut end_law, done)) => {
+        let prefix = match replay {
+            Some((prefix, end_law)) => {
                 self.replays += 1;
-                self.last_retraced = true;
-                let plan = self.planner.resume(
-                    &mut end_law,
-                    &self.predictor,
-                    prefix,
-                    done,
-                    &keep,
-                    ahead_at,
-                )?;
                 law = end_law;
-                plan
+                prefix
             }
-            None => self
-                .planner
-                .plan_keeping(&mut law, &self.predictor, &s, &keep, ahead_at)?,
+            None => Plan::starting_at(s),
         };
+        let plan = self
+            .planner
+            .resume(&mut law, &self.predictor, prefix, &keep, ahead_at)?;
         kept.extend(plan.snapshots);
         self.snapshots = kept;
         if self.replan_period.is_some() {
@@ -527,14 +515,14 @@ impl PredictiveController {
     /// that plan's rollout): the law's states, the predicted states and θ̂ are that plan's
     /// there, and its command instants are this packet's, so the law would give the same
     /// commands over the same samples. Returns the planned prefix (as
-    /// [`PacketPlanner::plan_keeping`] would have made it, `end` the last plan's end), the
-    /// law's states at its end, and the number of samples it covers.
+    /// [`PacketPlanner::resume`] would have made it, `end` the last plan's end) and the
+    /// law's states at its end.
     fn replay(
         &self,
         start: &PredictedState,
         keep: &dyn Fn(SimTime) -> bool,
         ahead_at: Option<&dyn Fn(SimTime) -> bool>,
-    ) -> Option<(Plan, ControlLaw, u64)> {
+    ) -> Option<(Plan, ControlLaw)> {
         let (d, ahead_at) = (self.command_grid?, ahead_at?);
         let trail = &self.trail;
         let ts = self.predictor.sample().as_nanos();
@@ -548,7 +536,11 @@ impl PredictiveController {
         let per_command = usize::try_from(d.as_nanos() / ts).ok()?.max(1);
         let done = u64::try_from(replayed.len()).ok()?;
         let (first, _) = replayed.first()?;
-        if first.t != start.t || done >= self.planner.samples() {
+        // The prefix must end on a command instant, short of the whole packet.
+        if first.t != start.t
+            || done >= self.planner.samples()
+            || !replayed.len().is_multiple_of(per_command)
+        {
             return None;
         }
         let mut plan = Plan::starting_at(*trail.end.as_ref()?);
@@ -570,7 +562,7 @@ impl PredictiveController {
                 *n += u64::from(on);
             }
         }
-        Some((plan, trail.end_law.clone()?, done))
+        Some((plan, trail.end_law.clone()?))
     }
 
     /// The law's states kept for exactly `t`, if any.

@@ -25,7 +25,7 @@ use crate::predictor::{Disturbance, PredictedState};
 use murmur_common::state::{Actuation, VehicleState};
 use murmur_plant::actuators::ActuatorOutput;
 use std::collections::HashMap;
-use std::hash::{BuildHasherDefault, Hash, Hasher};
+use std::hash::{Hash, Hasher};
 use std::sync::{Arc, Mutex};
 
 /// Entries per generation: a TDMA cycle of the acoustic scenarios inserts about 2 000
@@ -94,33 +94,9 @@ impl StepKey {
 /// What a sample step produced: the state after it and the actuator output over it.
 pub type StepValue = (VehicleState, ActuatorOutput);
 
-/// A multiply–rotate hasher for keys that are already well-mixed bit patterns (the
-/// standard SipHash would cost a sizeable fraction of what a hit saves).
-#[derive(Debug, Default, Clone, Copy)]
-pub struct WordHasher(u64);
-
-impl Hasher for WordHasher {
-    fn finish(&self) -> u64 {
-        self.0
-    }
-
-    fn write(&mut self, bytes: &[u8]) {
-        for b in bytes {
-            self.write_u64(u64::from(*b));
-        }
-    }
-
-    fn write_u64(&mut self, w: u64) {
-        // FxHash's step (rustc-hash): rotate, mix in, multiply by an odd constant.
-        self.0 = (self.0.rotate_left(5) ^ w).wrapping_mul(0x517c_c1b7_2722_0a95);
-    }
-
-    fn write_usize(&mut self, w: usize) {
-        self.write_u64(w as u64);
-    }
-}
-
-type Map = HashMap<StepKey, StepValue, BuildHasherDefault<WordHasher>>;
+/// FxHash (rustc-hash): the keys are already well-mixed bit patterns, and
+/// the standard SipHash would cost a sizeable fraction of what a hit saves.
+type Map = HashMap<StepKey, StepValue, rustc_hash::FxBuildHasher>;
 
 /// The two generations.
 #[derive(Debug, Default)]

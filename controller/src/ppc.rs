@@ -59,10 +59,10 @@ pub struct Plan {
     pub end: PredictedState,
     /// The law's states at the requested instants.
     pub snapshots: Vec<(SimTime, ControlLaw)>,
-    /// The law's states at the instants `ahead_at` asked for ([`PacketPlanner::plan_keeping`]).
+    /// The law's states at the instants `ahead_at` asked for ([`PacketPlanner::resume`]).
     pub ahead: Vec<(SimTime, ControlLaw)>,
     /// Every planned sample: the predicted state at its start and the command held over it
-    /// (the law stepped on each); empty unless asked for ([`PacketPlanner::plan_keeping`]).
+    /// (the law stepped on each); empty unless asked for ([`PacketPlanner::resume`]).
     pub trail: Vec<(PredictedState, Actuation)>,
     /// The axes [X, M, N] the prediction saturated on, per sample of [`Plan::trail`].
     pub saturation: Vec<[bool; 3]>,
@@ -174,36 +174,15 @@ impl PacketPlanner {
         start: &PredictedState,
         snapshot_at: &dyn Fn(SimTime) -> bool,
     ) -> Result<Plan, PlanError> {
-        self.plan_keeping(law, predictor, start, snapshot_at, None)
+        self.resume(law, predictor, Plan::starting_at(*start), snapshot_at, None)
     }
 
-    /// [`Self::plan`], and with `ahead_at` also the trail of every planned sample
-    /// ([`Plan::trail`]) and the law's states at the samples it names (into [`Plan::ahead`],
-    /// apart from [`Plan::snapshots`]).
-    ///
-    /// # Errors
-    /// As [`Self::plan`].
-    pub fn plan_keeping(
-        &self,
-        law: &mut ControlLaw,
-        predictor: &Predictor,
-        start: &PredictedState,
-        snapshot_at: &dyn Fn(SimTime) -> bool,
-        ahead_at: Option<&dyn Fn(SimTime) -> bool>,
-    ) -> Result<Plan, PlanError> {
-        self.resume(
-            law,
-            predictor,
-            Plan::starting_at(*start),
-            0,
-            snapshot_at,
-            ahead_at,
-        )
-    }
-
-    /// [`Self::plan_keeping`] from sample `done` on: `plan` holds what samples 0 ..
-    /// `done` gave (a multiple of Δ / T_s; its `end` the predicted state at sample `done`)
-    /// and `law` is at that sample.
+    /// [`Self::plan`] continued from a partial `plan`: its commands so far cover the
+    /// samples before the next command instant, its `end` is the predicted state there and
+    /// `law` is at that sample ([`Plan::starting_at`] for a whole packet). With `ahead_at`
+    /// it also records the trail of every planned sample ([`Plan::trail`]) and the law's
+    /// states at the samples it names (into [`Plan::ahead`], apart from
+    /// [`Plan::snapshots`]).
     ///
     /// # Errors
     /// As [`Self::plan`].
@@ -212,12 +191,12 @@ impl PacketPlanner {
         law: &mut ControlLaw,
         predictor: &Predictor,
         mut plan: Plan,
-        done: u64,
         snapshot_at: &dyn Fn(SimTime) -> bool,
         ahead_at: Option<&dyn Fn(SimTime) -> bool>,
     ) -> Result<Plan, PlanError> {
         let per_command = self.spacing.as_nanos() / self.sample.as_nanos();
         let samples = self.samples();
+        let done = plan.taus.len() as u64 * per_command;
         plan.taus
             .reserve(self.commands.saturating_sub(plan.taus.len()));
         plan.states

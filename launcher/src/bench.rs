@@ -343,16 +343,19 @@ pub fn run(o: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<CaseR
     Ok(results)
 }
 
-/// The paper case's result, if it was run.
-fn paper_result(results: &[CaseResult]) -> Option<&CaseResult> {
-    results.iter().find(|r| r.case.name == "paper")
+/// A case's in-process median per simulated second (none for an empty run).
+fn per_simulated_second(c: &CaseResult) -> Option<f64> {
+    (c.simulated_s > 0.0).then(|| c.in_process.median_s() / c.simulated_s)
+}
+
+/// The paper case's in-process median per simulated second, if it was run.
+fn paper_per_simulated_second(results: &[CaseResult]) -> Option<f64> {
+    per_simulated_second(results.iter().find(|r| r.case.name == "paper")?)
 }
 
 /// `r`'s in-process median per simulated second over the paper case's, if both ran.
 fn paper_ratio(r: &CaseResult, results: &[CaseResult]) -> Option<f64> {
-    let p = paper_result(results)?;
-    let per_s = |c: &CaseResult| c.in_process.median_s() / c.simulated_s;
-    (p.simulated_s > 0.0 && r.simulated_s > 0.0).then(|| per_s(r) / per_s(p))
+    Some(per_simulated_second(r)? / paper_per_simulated_second(results)?)
 }
 
 /// The in-process target of `r` in seconds (none when it is relative to a paper case that
@@ -361,9 +364,7 @@ fn in_process_target(r: &CaseResult, results: &[CaseResult]) -> Option<f64> {
     match r.case.in_process_target {
         InProcessTarget::Seconds(s) => Some(s),
         InProcessTarget::PaperPerSimulatedSecond(k) => {
-            let p = paper_result(results)?;
-            (p.simulated_s > 0.0)
-                .then(|| k * p.in_process.median_s() / p.simulated_s * r.simulated_s)
+            Some(k * paper_per_simulated_second(results)? * r.simulated_s)
         }
     }
 }

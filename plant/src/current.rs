@@ -167,11 +167,7 @@ impl RelativeFrame {
         tau6: &Vector6<f64>,
     ) -> StateDerivative {
         let r1m = &self.r1;
-        // R1ᵀ e3: the inertial "down" direction in body axes (third row of R1), as
-        // `Dynamics::restoring` takes it from R1(ζ).
-        let down_body = Vector3::new(r1m[(2, 0)], r1m[(2, 1)], r1m[(2, 2)]);
-        let force =
-            dynamics.coriolis_and_damping(&self.nu_r) + dynamics.restoring_along(&down_body) + tau6;
+        let force = dynamics.coriolis_and_damping(&self.nu_r) + dynamics.restoring_in(r1m) + tau6;
         let omega = x.omega();
         let vc_dot = -omega.cross(&self.vc_b);
         let v = x.v();

@@ -9,7 +9,7 @@ use crate::error::PlantError;
 use murmur_common::math::EulerTrig;
 use murmur_common::params::VehicleParams;
 use murmur_common::{Actuation, VehicleState};
-use nalgebra::{Matrix6, Vector3, Vector6};
+use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 
 /// Which terms of eq. (2) the plant includes. [`Default`] is the full model.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -158,11 +158,10 @@ impl Dynamics {
         }
     }
 
-    /// [`Dynamics::restoring`] for the inertial down direction `down_body` = R1ᵀ(ζ) e3 in
-    /// body axes (the third row of R1(ζ)), for a caller that has R1 already.
-    pub(crate) fn restoring_along(&self, down_body: &Vector3<f64>) -> Vector6<f64> {
+    /// [`Dynamics::restoring`] for a caller that has R1(ζ) already.
+    pub(crate) fn restoring_in(&self, r1: &Matrix3<f64>) -> Vector6<f64> {
         if self.model.hydrostatics {
-            self.hydrostatics_along(down_body)
+            self.hydrostatics_in(r1)
         } else {
             Vector6::zeros()
         }
@@ -180,9 +179,7 @@ impl Dynamics {
         let r1 = trig.r1();
         let mut force = self.coriolis_and_damping(varpi) + tau.tau6();
         if self.model.hydrostatics {
-            // R1ᵀ e3: the inertial "down" direction in body axes (third row of R1).
-            let down_body = Vector3::new(r1[(2, 0)], r1[(2, 1)], r1[(2, 2)]);
-            force += self.hydrostatics_along(&down_body);
+            force += self.hydrostatics_in(&r1);
         }
         StateDerivative {
             eta_dot: r1 * v,

@@ -9,7 +9,7 @@
 use crate::dynamics::Dynamics;
 use murmur_common::math::r1;
 use murmur_common::params::VehicleParams;
-use nalgebra::{Vector3, Vector6};
+use nalgebra::{Matrix3, Vector3, Vector6};
 
 impl Dynamics {
     /// The rigid-body Coriolis and centripetal terms moved to the right-hand side,
@@ -127,15 +127,16 @@ impl Dynamics {
     /// Prestero's printed K has −(y_g W − y_b B)cθ cφ; the cross product gives +, and the
     /// two agree for the REMUS 100, where y_g = y_b = 0.
     pub fn hydrostatics(&self, zeta: &Vector3<f64>) -> Vector6<f64> {
-        let r1 = r1(zeta);
-        self.hydrostatics_along(&Vector3::new(r1[(2, 0)], r1[(2, 1)], r1[(2, 2)]))
+        self.hydrostatics_in(&r1(zeta))
     }
 
-    /// G for a given inertial down direction `down_body` = R1ᵀ e3 in body axes.
-    pub(crate) fn hydrostatics_along(&self, down_body: &Vector3<f64>) -> Vector6<f64> {
+    /// G with R1(ζ) already evaluated: k = R1ᵀ e3, the inertial down direction in body
+    /// axes, is the third row of R1.
+    pub(crate) fn hydrostatics_in(&self, r1: &Matrix3<f64>) -> Vector6<f64> {
+        let down_body = Vector3::new(r1[(2, 0)], r1[(2, 1)], r1[(2, 2)]);
         let (net_weight, lever) = &self.hydrostatic_lever;
         let force = down_body * *net_weight;
-        let moment = lever.cross(down_body);
+        let moment = lever.cross(&down_body);
         Vector6::new(force.x, force.y, force.z, moment.x, moment.y, moment.z)
     }
 
