@@ -112,6 +112,12 @@ pub struct SensorReport {
     pub newest_received: Option<u64>,
     /// Actuator positions [δs (rad), δr (rad), n (rad/s)] held at `t_sample`.
     pub positions: [f64; 3],
+    /// The vehicle's onboard estimate d̂ = [X, Y, Z, K, M, N] of the body force its nominal
+    /// model misses, N and N m, at `t_sample` (`[sensor.estimator]`; all 0 without one).
+    pub force_estimate: [f64; 6],
+    /// The command [τX, τM, τN] the vehicle plays when no packet plays: its trim command
+    /// after `[initial.trim]`, else the scenario's default command.
+    pub default_command: [f64; 3],
 }
 
 impl SensorReport {
@@ -195,6 +201,8 @@ mod tests {
             applied_packet: Some(5),
             received_mask: 0b1011,
             newest_received: Some(7),
+            force_estimate: [0.0; 6],
+            default_command: [0.0; 3],
             positions: [0.0; 3],
         };
         assert!(r.received(7) && r.received(6) && !r.received(5) && r.received(4));

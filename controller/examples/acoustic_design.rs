@@ -428,6 +428,8 @@ fn run(a: &Args) -> Result<Outcome, String> {
             received_mask: 0,
             newest_received: None,
             positions: [0.0; 3],
+            force_estimate: [0.0; 6],
+            default_command: [default.tau_x_n, default.tau_m_nm, default.tau_n_nm],
         };
         ctl.on_sensor(rep).map_err(|e| format!("observer: {e}"))?;
         if let Some(p) = ctl
@@ -478,6 +480,8 @@ fn run(a: &Args) -> Result<Outcome, String> {
                 received_mask: playback.received_mask(),
                 newest_received: playback.newest_received(),
                 positions: [p.delta_s_rad, p.delta_r_rad, p.n_rad_s],
+                force_estimate: [0.0; 6],
+                default_command: [default.tau_x_n, default.tau_m_nm, default.tau_n_nm],
             };
             report_seq += 1;
             if rng.random::<f64>() >= a.loss {

@@ -44,6 +44,7 @@ use murmur_common::state::Actuation;
 use murmur_common::time::SimTime;
 use murmur_plant::actuators::ActuatorState;
 use murmur_plant::playback::{Applied, Playback};
+use nalgebra::Vector6;
 use std::sync::Arc;
 
 /// What the controller knows about a packet it sent.
@@ -79,6 +80,9 @@ pub struct PredictiveController {
     trail: Arc<Trail>,
     skips: u64,
     replays: u64,
+    /// θ̂'s force components taken from the vehicle's onboard estimate in each report
+    /// ([`Self::with_onboard_estimate`]).
+    onboard: bool,
 }
 
 /// What the law of the last packet planned went through, so that the next packet, when it
@@ -168,7 +172,19 @@ impl PredictiveController {
             trail: Arc::default(),
             skips: 0,
             replays: 0,
+            onboard: false,
         }
+    }
+
+    /// θ̂'s force from the vehicle (`[sensor.estimator] kind = "force"`) on the components
+    /// the predictor takes from outside ([`Predictor::with_external_force_axes`]): on each
+    /// new report the residual observer updates the current v̂_c and the other components,
+    /// and these become the report's onboard estimate d̂, made on board in still water,
+    /// minus what v̂_c looks like to such an estimate at the report's state
+    /// ([`Predictor::lumped_current_force`]).
+    pub fn with_onboard_estimate(mut self, on: bool) -> Self {
+        self.onboard = on;
+        self
     }
 
     /// Packets are planned every `period` (the TDMA cycle), so a packet's first command is
@@ -229,6 +245,12 @@ impl PredictiveController {
         &self.predictor
     }
 
+    /// What the vehicle plays when no packet plays, as its reports say (the default
+    /// command given at construction until the first report).
+    pub fn default_command(&self) -> Actuation {
+        self.default
+    }
+
     /// How often the law's states had to be taken from an older instant.
     pub fn law_resyncs(&self) -> u64 {
         self.law_resyncs
@@ -268,6 +290,14 @@ impl PredictiveController {
                 };
             }
         }
+        // The vehicle says what it plays without a packet (its trim command after a trim
+        // phase): the mirror of its playback plays the same.
+        let [x, m, n] = report.default_command;
+        self.default = Actuation {
+            tau_x_n: x,
+            tau_m_nm: m,
+            tau_n_nm: n,
+        };
         let previous = self.last.replace(report);
         if previous.is_none() {
             self.predictor.guess_current(&report.state);
@@ -276,6 +306,23 @@ impl PredictiveController {
             let taus = self.mirror(prev.t_sample, report.t_sample);
             let from = state_of(&prev);
             self.last_observer = Some(self.predictor.observe(&from, &taus, &report.state)?);
+        }
+        if self.onboard {
+            // The vehicle's d̂ lumps the current's effect (it assumes still water); the
+            // observer models the current itself, so take that part out.
+            let current = self.predictor.estimate().current_ned;
+            let lumped = self
+                .predictor
+                .lumped_current_force(&state_of(&report), &current);
+            let external = self.predictor.external_force_axes();
+            let onboard = Vector6::from(report.force_estimate) - lumped;
+            let mut estimate = *self.predictor.estimate();
+            for (k, take) in external.iter().enumerate() {
+                if *take {
+                    estimate.force[k] = onboard[k];
+                }
+            }
+            self.predictor.set_estimate(estimate);
         }
         Ok(())
     }
@@ -739,6 +786,8 @@ mod tests {
                         received_mask: pb.received_mask(),
                         newest_received: pb.newest_received(),
                         positions: [q.delta_s_rad, q.delta_r_rad, q.n_rad_s],
+                        force_estimate: [0.0; 6],
+                        default_command: [0.0; 3],
                     },
                 ));
             }

@@ -62,7 +62,6 @@ pub struct PredictiveSide {
     arrival_offset: SimTime,
     /// Where the first command falls from the arrival on.
     command_grid: CommandGrid,
-    default: Actuation,
     inbox: Inbox<SensorReport>,
     last_slot: Option<u64>,
     last_sent: Option<CommandPacket>,
@@ -90,6 +89,9 @@ impl PredictiveSide {
         let params = s.controller.model.params(&s.vehicle).map_err(|e| bad(&e))?;
         let act_cfg = s.controller.model.actuators(&s.vehicle.actuators);
         let actuators = ActuatorModel::new(act_cfg).map_err(|e| bad(&e))?;
+        // With an onboard estimate some of θ̂'s force comes from the vehicle: the residual
+        // observer fits the current and the rest.
+        let onboard = !s.sensor.estimator.is_none();
         let predictor = Predictor::new(
             &params,
             actuators,
@@ -97,6 +99,7 @@ impl PredictiveSide {
             s.time.plant_step(),
             comp.observer.clone(),
         )
+        .map(|p| p.with_external_force_axes(s.sensor.estimator.axes_mask()))
         .map_err(|e| bad(&e))?;
         let spacing = comp.spacing(sample, tdma.cycle().as_secs_f64());
         let planner = PacketPlanner::new(comp.commands, spacing, sample, comp.clip_to_authority)
@@ -108,12 +111,12 @@ impl PredictiveSide {
             // Packets are planned once per actuator slot, one cycle apart.
             pc: PredictiveController::new(law, predictor, planner, tdma.cycle(), default)
                 .with_replan_period(Some(tdma.cycle()))
-                .with_command_grid((comp.command_grid == CommandGrid::Mission).then_some(spacing)),
+                .with_command_grid((comp.command_grid == CommandGrid::Mission).then_some(spacing))
+                .with_onboard_estimate(onboard),
             trigger: Trigger::new(&s.trigger, s.controller.kappa_1, s.controller.kappa_2),
             tdma,
             arrival_offset: s.packet_arrival(SimTime::ZERO),
             command_grid: comp.command_grid,
-            default,
             inbox: Inbox::default(),
             last_slot: None,
             last_sent: None,
@@ -202,7 +205,11 @@ impl PredictiveSide {
                 return None;
             }
         };
-        let first = packet.taus.first().copied().unwrap_or(self.default);
+        let first = packet
+            .taus
+            .first()
+            .copied()
+            .unwrap_or(self.pc.default_command());
         let held = self.expected_at(packet.t_first);
         let runs_out = self
             .last_sent
@@ -237,7 +244,7 @@ impl PredictiveSide {
             .rev()
             .find(|(p, _)| p.t_first <= t)
             .and_then(|(p, _)| p.command_at(t).map(|(_, u)| u))
-            .unwrap_or(self.default)
+            .unwrap_or(self.pc.default_command())
     }
 
     /// The summary entry.

@@ -172,6 +172,9 @@ pub struct Predictor {
     /// The exact memo of sample steps under θ̂ ([`crate::memo`]); `None` for the coarse
     /// copy of the observer's Jacobian.
     memo: Option<StepMemo>,
+    /// Force components [X, Y, Z, K, M, N] set from outside (the vehicle's onboard
+    /// estimate), which the observer leaves alone.
+    external_force: [bool; 6],
 }
 
 impl Predictor {
@@ -204,6 +207,7 @@ impl Predictor {
             estimate: Disturbance::default(),
             coarse: false,
             memo: Some(StepMemo::default()),
+            external_force: [false; 6],
         })
     }
 
@@ -212,6 +216,19 @@ impl Predictor {
     pub fn with_memo(mut self, on: bool) -> Self {
         self.memo = on.then(StepMemo::default);
         self
+    }
+
+    /// The force components [X, Y, Z, K, M, N] that come from outside (the vehicle's
+    /// onboard estimate, [`Predictor::set_estimate`]): the observer fits only the others and
+    /// the current.
+    pub fn with_external_force_axes(mut self, axes: [bool; 6]) -> Self {
+        self.external_force = axes;
+        self
+    }
+
+    /// The force components set from outside ([`Self::with_external_force_axes`]).
+    pub fn external_force_axes(&self) -> [bool; 6] {
+        self.external_force
     }
 
     /// θ̂, the observer's current estimate.
@@ -363,6 +380,7 @@ impl Predictor {
         };
         let o = &self.observer;
         let active: Vec<usize> = (0..9)
+            .filter(|&k| k < 3 || !self.external_force[k - 3])
             .filter(|&k| match k {
                 0 | 1 => o.estimate_current,
                 2 => o.estimate_current && o.vertical_current,
@@ -444,6 +462,29 @@ impl Predictor {
             }
         }
         Ok(true)
+    }
+
+    /// What a current `current_ned` looks like to a force observer that assumes still
+    /// water, at state `s` with its held actuator positions: M̂ (ν̇(x; v_c) − ν̇(x; 0)), the
+    /// body force [X, Y, Z, K, M, N] that makes the still-water model's acceleration equal
+    /// the model's in the current. An onboard estimate d̂ made in still water, minus this,
+    /// is the force left once the current is modelled on its own
+    /// ([`crate::compensated::PredictiveController::with_onboard_estimate`]).
+    pub fn lumped_current_force(
+        &self,
+        s: &PredictedState,
+        current_ned: &Vector3<f64>,
+    ) -> Vector6<f64> {
+        let field = |c: Vector3<f64>| VehicleField {
+            dynamics: &self.dynamics,
+            actuators: &self.actuators,
+            positions: s.positions,
+            current_ned: c,
+            extra_force: Vector6::zeros(),
+        };
+        let still = field(Vector3::zeros()).derivative(&s.x, &Actuation::default());
+        let moving = field(*current_ned).derivative(&s.x, &Actuation::default());
+        self.dynamics.mass_matrix() * (moving.varpi_dot - still.varpi_dot)
     }
 
     /// The observer's first guess of the current from one measurement: the horizontal part

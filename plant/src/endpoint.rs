@@ -21,12 +21,14 @@
 
 use crate::actuators::ActuatorModel;
 use crate::current::CurrentModel;
+use crate::onboard::ForceObserver;
 use crate::playback::Playback;
 use crate::sensor::SensorGate;
+use crate::trim::Autopilot;
 use crate::vehicle::VehicleSim;
 use crate::{Dynamics, PlantError};
 use murmur_common::channel::{AcousticLink, ChannelError, LinkReport, Outcome, TxReport};
-use murmur_common::config::{Encoding, LinkId, Scenario};
+use murmur_common::config::{Encoding, LinkId, OnboardEstimator, Scenario};
 use murmur_common::cosim::{route_outcomes, Delivery, Inbox};
 use murmur_common::environment::CurrentConfig;
 use murmur_common::funnel::{Funnel, Side};
@@ -123,9 +125,15 @@ pub struct PlantEndpoint {
     /// Next sample index for phase B (`next_b < next_a` means B of `next_b` is pending).
     next_b: u64,
     commands: Commands,
+    /// The onboard force observer (`[sensor.estimator] kind = "force"`).
+    estimator: Option<ForceObserver>,
     /// Deliveries of the wrong kind for the mode, dropped.
     misfits: u64,
     tau: Actuation,
+    /// What the vehicle plays when no packet plays (its trim command after a trim phase).
+    default_command: Actuation,
+    /// The trim phase's samples, if it had one.
+    trim_samples: u64,
     actuator_stats: ActuatorStats,
     /// The rows recorded and not yet taken ([`Self::take_rows`]).
     rows: Vec<PlantRow>,
@@ -143,9 +151,20 @@ impl PlantEndpoint {
             .map_err(|e| EndpointError::Scenario(e.to_string()))?;
         let actuators = ActuatorModel::new(&s.vehicle.actuators)
             .map_err(|e| EndpointError::Scenario(e.to_string()))?;
-        let sim = VehicleSim::new(
+        let x0 = s.initial_state();
+        let start = match &s.initial.trim {
+            // The trim starts its duration back along the velocity over ground.
+            Some(trim) => {
+                let mut x = x0;
+                let v = murmur_common::math::r1(&x0.zeta) * x0.varpi.fixed_rows::<3>(0);
+                x.eta -= v * trim.duration_s;
+                x
+            }
+            None => x0,
+        };
+        let mut sim = VehicleSim::new(
             Dynamics::new(&params)?,
-            s.initial.state(),
+            start,
             s.time.plant_step(),
             actuators,
             CurrentModel::new(&s.environment.current, CurrentConfig::seed(s.seed)),
@@ -153,8 +172,40 @@ impl PlantEndpoint {
         let uplink = s
             .link_model(LinkId::Sensor)
             .map_err(|e| EndpointError::Scenario(e.to_string()))?;
+        let mut estimator = match &s.sensor.estimator {
+            OnboardEstimator::None {} => None,
+            OnboardEstimator::Force {
+                time_constant_s,
+                axes,
+            } => {
+                // The vehicle's software knows the nominal model only: [controller.model].
+                let model = &s.controller.model;
+                let nominal = model
+                    .params(&s.vehicle)
+                    .map_err(|e| EndpointError::Scenario(e.to_string()))?;
+                let act = ActuatorModel::new(model.actuators(&s.vehicle.actuators))
+                    .map_err(|e| EndpointError::Scenario(e.to_string()))?;
+                Some(ForceObserver::new(
+                    &nominal,
+                    act,
+                    s.time.sample(),
+                    s.time.plant_step(),
+                    *time_constant_s,
+                    murmur_common::config::ForceAxis::mask(axes),
+                )?)
+            }
+        };
+        let (default_command, trim_samples) = match &s.initial.trim {
+            Some(trim) => {
+                let mut ap =
+                    Autopilot::new(trim, &x0, s.default_command().tau_x_n, s.time.sample_s);
+                fly_trim(&mut sim, &mut ap, estimator.as_mut(), s.time.sample())?;
+                (ap.trim_command(), ap.samples())
+            }
+            None => (s.default_command(), 0),
+        };
         let commands = if s.is_predictive() {
-            Commands::Playback(Box::new(Playback::new(s.default_command())))
+            Commands::Playback(Box::new(Playback::new(default_command)))
         } else {
             Commands::Newest(Inbox::default())
         };
@@ -173,8 +224,11 @@ impl PlantEndpoint {
             next_a: 0,
             next_b: 0,
             commands,
+            estimator,
             misfits: 0,
             tau: Actuation::default(),
+            default_command,
+            trim_samples,
             actuator_stats: ActuatorStats::default(),
             rows: Vec::new(),
             rows_taken: 0,
@@ -314,6 +368,15 @@ impl PlantEndpoint {
                         received_mask: pb.received_mask(),
                         newest_received: pb.newest_received(),
                         positions: [p.delta_s_rad, p.delta_r_rad, p.n_rad_s],
+                        force_estimate: self
+                            .estimator
+                            .as_ref()
+                            .map_or([0.0; 6], |o| (*o.estimate()).into()),
+                        default_command: [
+                            self.default_command.tau_x_n,
+                            self.default_command.tau_m_nm,
+                            self.default_command.tau_n_nm,
+                        ],
                     }))
                 }
             };
@@ -352,8 +415,12 @@ impl PlantEndpoint {
             row.tau_m = self.tau.tau_m_nm;
             row.tau_n = self.tau.tau_n_nm;
         }
+        let before = *self.sim.state();
         match self.sim.advance_sample(t + self.sample, &self.tau) {
             Ok(rep) => {
+                if let Some(o) = &mut self.estimator {
+                    o.update(&before, &rep.positions, self.sim.state());
+                }
                 let st = &mut self.actuator_stats;
                 st.samples += 1;
                 let achieved = rep.achieved.as_vector();
@@ -368,6 +435,11 @@ impl PlantEndpoint {
             }
         }
         self.next_b = k + 1;
+    }
+
+    /// Samples of the trim phase flown before t = 0 (`[initial.trim]`; 0 without one).
+    pub fn trim_samples(&self) -> u64 {
+        self.trim_samples
     }
 
     /// Stop from outside (peer failure, interrupt). The rows so far are kept.
@@ -536,4 +608,25 @@ impl PlantEndpoint {
     pub fn simulated(&self) -> SimTime {
         self.t(self.next_b)
     }
+}
+
+/// The trim phase (`crate::trim`): `ap` flies `sim` for its samples from t = 0, the onboard
+/// estimator (if any) learning on the way, then the clock is set back to the mission's
+/// t = 0.
+fn fly_trim(
+    sim: &mut VehicleSim,
+    ap: &mut Autopilot,
+    mut estimator: Option<&mut ForceObserver>,
+    sample: SimTime,
+) -> Result<(), PlantError> {
+    for k in 0..ap.samples() {
+        let before = *sim.state();
+        let tau = ap.command(&before);
+        let rep = sim.advance_sample(SimTime::from_nanos((k + 1) * sample.as_nanos()), &tau)?;
+        if let Some(o) = estimator.as_deref_mut() {
+            o.update(&before, &rep.positions, sim.state());
+        }
+    }
+    sim.start_mission_clock();
+    Ok(())
 }

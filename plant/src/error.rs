@@ -58,6 +58,12 @@ pub enum PlantError {
         /// The offending actuation.
         tau: Actuation,
     },
+    /// A setting of the onboard estimator (`[sensor.estimator]`) is out of range.
+    #[error("sensor.estimator: {message}")]
+    Estimator {
+        /// What is wrong, with the allowed range.
+        message: String,
+    },
     /// Integration produced a NaN or infinite state (e.g. divergence, or θ = ±π/2 where
     /// R2 of eq. (1) is singular). The plant keeps the last finite state.
     #[error("the plant state became non-finite at {time} (last finite state at {last_finite})")]

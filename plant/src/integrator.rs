@@ -127,6 +127,12 @@ impl PlantSim {
         &self.state
     }
 
+    /// Set the clock back to t = 0, keeping the state (the start of a new phase of the same
+    /// run, such as the mission after a trim).
+    pub fn reset_clock(&mut self) {
+        self.time = SimTime::ZERO;
+    }
+
     /// The current simulation time.
     pub fn time(&self) -> SimTime {
         self.time

@@ -47,8 +47,10 @@ pub mod error;
 pub mod forces;
 pub mod integrator;
 pub mod node;
+pub mod onboard;
 pub mod playback;
 pub mod sensor;
+pub mod trim;
 pub mod vehicle;
 
 pub use dynamics::{Dynamics, ForceModel, StateDerivative, VectorField};

@@ -160,6 +160,13 @@ impl VehicleSim {
         })
     }
 
+    /// Set the clock back to t = 0, keeping the state, the actuator positions and the
+    /// current's process: the end of a trim phase is the mission's start
+    /// (`crate::trim`).
+    pub fn start_mission_clock(&mut self) {
+        self.sim.reset_clock();
+    }
+
     /// The current state.
     pub fn state(&self) -> &VehicleState {
         self.sim.state()

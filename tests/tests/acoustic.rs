@@ -107,7 +107,7 @@ fn the_predictor_holds_as_two_processes_equal_to_one() {
     assert_eq!(
         (reports, packets),
         (delivered("sensor"), delivered("actuator")),
-        "a tap on link/** sees one 165-byte report frame and one 498-byte packet frame per delivery"
+        "a tap on link/** sees one 237-byte report frame and one 498-byte packet frame per delivery"
     );
     let got = assemble_node_outputs(&s, &out);
     assert_same_run("two processes, predictor on a 1 km pair", &got, &want);

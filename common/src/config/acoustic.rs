@@ -150,7 +150,7 @@ impl Scenario {
         use crate::feasibility::{check_funnel, FeasibilityInput};
         use nalgebra::Vector3;
         let r = self.reference.at(0.0);
-        let x0 = self.initial.state();
+        let x0 = self.initial_state();
         let s0 = x0.eta - r.eta_d;
         let v0 = crate::math::r1(&x0.zeta) * x0.varpi.fixed_rows::<3>(0);
         let p = self.vehicle.params().ok();

@@ -17,6 +17,9 @@ pub enum Medium {
     Aloha,
 }
 
+/// Modelled bytes a report gains with `[initial.trim]`: the trim command, three f32 values.
+pub const TRIM_COMMAND_BYTES: usize = 3 * 4;
+
 impl LinkId {
     /// The direction of the pair this link carries.
     pub fn direction(self) -> Direction {
@@ -59,7 +62,10 @@ impl Scenario {
         let predictive = self.is_predictive();
         match id {
             LinkId::Sensor if predictive => {
-                self.sensor.payload_bytes() + crate::packet::SensorReport::EXTRA_BYTES
+                self.sensor.payload_bytes()
+                    + crate::packet::SensorReport::EXTRA_BYTES
+                    + self.sensor.estimator.extra_bytes()
+                    + self.initial.trim.as_ref().map_or(0, |_| TRIM_COMMAND_BYTES)
             }
             LinkId::Sensor => self.sensor.payload_bytes(),
             LinkId::Actuator if predictive => {

@@ -23,10 +23,10 @@ pub use controller::{
 pub use links::{LinkId, LinkSpec, LinksConfig};
 pub use medium::Medium;
 pub use overrides::{Setting, SettingError};
-pub use sensor::{Encoding, SensorConfig, SensorTrigger};
+pub use sensor::{Encoding, ForceAxis, OnboardEstimator, SensorConfig, SensorTrigger};
 pub use time::TimeConfig;
 pub use trigger::{TriggerConfig, TriggerRule};
-pub use vehicle::{InitialConfig, VehicleConfig};
+pub use vehicle::{InitialConfig, TrimConfig, VehicleConfig, VelocityFrame};
 
 use crate::channel::LinkConfig;
 use crate::environment::EnvironmentConfig;
@@ -169,6 +169,13 @@ impl Scenario {
         z ^ (z >> 31)
     }
 
+    /// The plant's state at t = 0 over ground (`[initial]`, with `velocity_frame = "water"`
+    /// drifting with the mean current).
+    pub fn initial_state(&self) -> crate::state::VehicleState {
+        self.initial
+            .state_in(&self.environment.current.velocity_ned_m_s)
+    }
+
     /// The funnel of the performance settings.
     pub fn funnel(&self) -> Funnel {
         Funnel::new(&self.controller.performance)
@@ -202,6 +209,15 @@ impl Scenario {
             v.finite(name, x);
         }
         self.validate_initial(&mut v);
+        if let Some(trim) = &self.initial.trim {
+            v.0.extend(trim.validate("initial.trim", self.time.horizon_s));
+            if !self.is_predictive() {
+                v.err(
+                    "initial.trim",
+                    "a trim phase hands over to timed packets: it needs controller.compensation.kind = \"predictor\"",
+                );
+            }
+        }
         self.validate_controller(&mut v);
         let mut links_ok = true;
         for id in [LinkId::Sensor, LinkId::Actuator] {
@@ -295,6 +311,44 @@ impl Scenario {
     }
 
     fn validate_sensor(&self, v: &mut Validator) {
+        if let OnboardEstimator::Force {
+            time_constant_s,
+            axes,
+        } = &self.sensor.estimator
+        {
+            let time_constant_s = *time_constant_s;
+            if axes.is_empty() {
+                v.err(
+                    "sensor.estimator.axes",
+                    "must name at least one of \"X\", \"Y\", \"Z\", \"K\", \"M\", \"N\"",
+                );
+            }
+            if !(time_constant_s.is_finite() && time_constant_s >= self.time.sample_s) {
+                v.err(
+                    "sensor.estimator.time_constant_s",
+                    format!(
+                        "must be finite and ≥ time.sample_s = {} s, got {time_constant_s}",
+                        self.time.sample_s
+                    ),
+                );
+            }
+            if !self.is_predictive() {
+                v.err(
+                    "sensor.estimator.kind",
+                    "an onboard estimate rides in the predictor's reports: it needs controller.compensation.kind = \"predictor\"",
+                );
+            } else if let Ok(cfg) = self.link(LinkId::Sensor) {
+                let bytes = self.payload_bytes(LinkId::Sensor);
+                if let Some(max) = cfg.max_payload_bytes.filter(|m| bytes > *m) {
+                    v.err(
+                        "sensor.estimator.kind",
+                        format!(
+                            "a report with the onboard estimate is {bytes} bytes: it must fit the sensor modem's {max}-byte payload"
+                        ),
+                    );
+                }
+            }
+        }
         match &self.sensor.trigger {
             SensorTrigger::Every {} | SensorTrigger::Slot {} => {}
             SensorTrigger::Period { n } => {

@@ -18,6 +18,10 @@ pub struct SensorConfig {
     /// Which samples are sent.
     #[serde(default)]
     pub trigger: SensorTrigger,
+    /// `[sensor.estimator]`: a disturbance estimate the vehicle computes on board and sends
+    /// in each report (only with `controller.compensation.kind = "predictor"`).
+    #[serde(default, skip_serializing_if = "OnboardEstimator::is_none")]
+    pub estimator: OnboardEstimator,
 }
 
 impl SensorConfig {
@@ -30,6 +34,122 @@ impl SensorConfig {
     /// version (1) + sequence (8) + sample time (8) + the 12 state values at 8 or 4 bytes.
     pub fn payload_bytes(&self) -> usize {
         SensorSample::modelled_len(self.encoding)
+    }
+}
+
+/// `[sensor.estimator]`: what the vehicle estimates on board from its own 200 Hz sensors and
+/// the commands it plays, and sends in every report (`murmur_plant::onboard` has the
+/// equations). It uses only the vehicle's measured state, its actuator positions and the
+/// nominal model of `[controller.model]` (the one model of the vehicle its operators have),
+/// never the plant's true parameters or the true current.
+///
+/// Field-less kinds are written `None {}` so that serde rejects extra keys on them.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum OnboardEstimator {
+    /// `"none"` (default): reports carry no estimate; the controller's residual observer
+    /// learns θ from one report per cycle.
+    None {},
+    /// `"force"`: a first-order disturbance observer of the body-frame generalised force
+    /// d = [X, Y, Z, K, M, N] that the nominal model misses (buoyancy, drag, lift, the
+    /// current's effect on them), updated every sample; the report carries d̂ (6 × f32 =
+    /// 24 bytes modelled), and the controller's predictor takes the components of `axes`
+    /// from it (less what its own current estimate explains) and fits the rest, and the
+    /// current, with its residual observer.
+    Force {
+        /// T_f, the observer's time constant, s (> 0; default 1 s): d̂ follows a step in d
+        /// as 1 − e^(−t/T_f).
+        #[serde(default = "default_time_constant_s")]
+        time_constant_s: f64,
+        /// The components the controller takes from the vehicle (default `["Z", "M"]`,
+        /// the vertical plane, where buoyancy and trim errors act and a horizontal current
+        /// hardly does; in the horizontal plane a current's drag and a force look alike, and
+        /// the controller's observer, which models the current, keeps them).
+        #[serde(default = "default_axes")]
+        axes: Vec<ForceAxis>,
+    },
+}
+
+fn default_time_constant_s() -> f64 {
+    1.0
+}
+
+fn default_axes() -> Vec<ForceAxis> {
+    vec![ForceAxis::Z, ForceAxis::M]
+}
+
+/// A component of the body-frame generalised force [X, Y, Z, K, M, N].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum ForceAxis {
+    /// Surge force, N.
+    X,
+    /// Sway force, N.
+    Y,
+    /// Heave force, N.
+    Z,
+    /// Roll moment, N m.
+    K,
+    /// Pitch moment, N m.
+    M,
+    /// Yaw moment, N m.
+    N,
+}
+
+impl ForceAxis {
+    /// The component's index in [X, Y, Z, K, M, N].
+    pub fn index(self) -> usize {
+        self as usize
+    }
+
+    /// The mask of `axes` over [X, Y, Z, K, M, N].
+    pub fn mask(axes: &[ForceAxis]) -> [bool; 6] {
+        let mut m = [false; 6];
+        for a in axes {
+            m[a.index()] = true;
+        }
+        m
+    }
+}
+
+impl OnboardEstimator {
+    /// The components the controller takes from the vehicle (none for `"none"`).
+    pub fn axes_mask(&self) -> [bool; 6] {
+        match self {
+            OnboardEstimator::None {} => [false; 6],
+            OnboardEstimator::Force { axes, .. } => ForceAxis::mask(axes),
+        }
+    }
+}
+
+impl Default for OnboardEstimator {
+    fn default() -> Self {
+        OnboardEstimator::None {}
+    }
+}
+
+impl OnboardEstimator {
+    /// Modelled bytes a report gains: d̂ as six f32 values.
+    pub const FORCE_BYTES: usize = 6 * 4;
+
+    /// True for `"none"`.
+    pub fn is_none(&self) -> bool {
+        matches!(self, OnboardEstimator::None {})
+    }
+
+    /// The modelled bytes a report gains.
+    pub fn extra_bytes(&self) -> usize {
+        match self {
+            OnboardEstimator::None {} => 0,
+            OnboardEstimator::Force { .. } => Self::FORCE_BYTES,
+        }
+    }
+
+    /// A short name for reports: `none`, `force`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            OnboardEstimator::None {} => "none",
+            OnboardEstimator::Force { .. } => "force",
+        }
     }
 }
 

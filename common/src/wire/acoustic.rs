@@ -5,7 +5,7 @@
 //! The paper's messages keep their bytes: an [`Uplink::Sample`] frame is exactly a
 //! [`SensorFrame`](super::SensorFrame) (121 bytes) and a [`Downlink::Command`] frame an
 //! [`ActuatorFrame`](super::ActuatorFrame) (49 bytes). A frame's **length** names its kind:
-//! a report frame is [`ReportMsg::FRAME_LEN`] = 165 bytes, and a packet frame is
+//! a report frame is [`ReportMsg::FRAME_LEN`] = 237 bytes, and a packet frame is
 //! 1 + 8 + 32 + 1 + 24 H ≥ 66 bytes (a 2-byte count from 128 commands on), never 49
 //! (golden-bytes tests pin all four).
 //!
@@ -44,12 +44,16 @@ pub struct ReportMsg {
     pub received_mask: u32,
     /// Actuator positions held at the sample time: δs (rad), δr (rad), n (rad/s).
     pub positions: [f64; 3],
+    /// The onboard force estimate d̂ [X, Y, Z, K, M, N], N and N m (0 without one).
+    pub force_estimate: [f64; 6],
+    /// The command [τX, τM, τN] the vehicle plays when no packet plays.
+    pub default_command: [f64; 3],
 }
 
 impl ReportMsg {
     /// Bytes of a report frame on the wire: version 1 + arrival 8 + sample 112 + 8 + 8 + 4
-    /// + 24 = 165.
-    pub const FRAME_LEN: usize = 1 + 8 + 112 + 8 + 8 + 4 + 24;
+    /// + 24 + 48 + 24 = 237.
+    pub const FRAME_LEN: usize = 1 + 8 + 112 + 8 + 8 + 4 + 24 + 48 + 24;
 
     /// The wire form of `r`.
     pub fn from_report(r: &SensorReport) -> Self {
@@ -59,6 +63,8 @@ impl ReportMsg {
             newest_received: r.newest_received.unwrap_or(NO_SEQ),
             received_mask: r.received_mask,
             positions: r.positions,
+            force_estimate: r.force_estimate,
+            default_command: r.default_command,
         }
     }
 
@@ -73,6 +79,8 @@ impl ReportMsg {
             received_mask: self.received_mask,
             newest_received: opt(self.newest_received),
             positions: self.positions,
+            force_estimate: self.force_estimate,
+            default_command: self.default_command,
         }
     }
 }
@@ -85,11 +93,23 @@ impl WireMessage for ReportMsg {
     /// Every float finite.
     fn check(&self) -> Result<(), WireError> {
         self.sample.check().map_err(|e| rename(e, Self::NAME))?;
-        match self.positions.iter().all(|v| v.is_finite()) {
+        if !self.positions.iter().all(|v| v.is_finite()) {
+            return Err(WireError::NonFinite {
+                message: Self::NAME,
+                field: "positions",
+            });
+        }
+        if !self.force_estimate.iter().all(|v| v.is_finite()) {
+            return Err(WireError::NonFinite {
+                message: Self::NAME,
+                field: "force_estimate",
+            });
+        }
+        match self.default_command.iter().all(|v| v.is_finite()) {
             true => Ok(()),
             false => Err(WireError::NonFinite {
                 message: Self::NAME,
-                field: "positions",
+                field: "default_command",
             }),
         }
     }

@@ -12,7 +12,7 @@
 //! | --- | --- | --- |
 //! | [`SensorFrame`] (a delivered [`SensorSample`]) | `link/sensor` | [`SensorFrame::ENCODED_LEN`] = 121, always |
 //! | [`ActuatorFrame`] (a delivered [`ActuatorCommand`]) | `link/actuator` | [`ActuatorFrame::ENCODED_LEN`] = 49, always |
-//! | a delivered [`ReportMsg`] (`controller.compensation.kind = "predictor"`) | `link/sensor` | [`ReportMsg::FRAME_LEN`] = 165, always |
+//! | a delivered [`ReportMsg`] (`controller.compensation.kind = "predictor"`) | `link/sensor` | [`ReportMsg::FRAME_LEN`] = 237, always |
 //! | a delivered [`PacketMsg`] of H commands (predictor) | `link/actuator` | [`PacketMsg::frame_len`]`(H)` = 42 + 24 H (H < 128) |
 //! | [`SyncMsg`] | `sync/to_*`, or the Zenoh attachment of a link frame (below) | 6 or more (postcard varints; a transmission report on an ALOHA pair adds its intervals; never link traffic) |
 //! | [`PlantTelemetry`], [`ControllerTelemetry`] | `telemetry/*` | any (batches of trace rows and link events, only with `--telemetry`; never link traffic) |
@@ -131,8 +131,10 @@ use serde::Serialize;
 /// transmissions on an ALOHA pair ([`TxReport`](crate::channel::TxReport)). 4: a sync
 /// message may ride as the Zenoh attachment of its sender's last link frame of a round
 /// (the bytes of every message are those of 3; a node of version 3 would miss those
-/// sync messages, so the version tells it).
-pub const WIRE_VERSION: u8 = 4;
+/// sync messages, so the version tells it). 5: [`ReportMsg`] carries the vehicle's onboard
+/// force estimate and the command it plays without a packet (`force_estimate`,
+/// `default_command`, 72 bytes; 237-byte report frames).
+pub const WIRE_VERSION: u8 = 5;
 
 mod sealed {
     /// Only the messages of this module go on the wire.

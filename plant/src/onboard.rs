@@ -1,0 +1,285 @@
+//! The vehicle's onboard disturbance observer (`[sensor.estimator] kind = "force"`): what
+//! the vehicle can learn about the model error from its own 200 Hz data, sent in every
+//! report so that the controller's predictor starts each prediction from an estimate that is
+//! seconds fresher than one it could fit from one report per TDMA cycle.
+//!
+//! **What it uses**: the measured state at both ends of each sample, the actuator positions
+//! the vehicle held over it (fin angles and propeller speed, from its own actuators), and
+//! the *nominal* model, the parameters and actuator model of `[controller.model]`. Never the
+//! plant's true parameters and never the true current.
+//!
+//! **Per sample** [t_k, t_k + T_s) ([`ForceObserver::update`]):
+//! 1. predict the sample with the nominal model in still water plus the estimate d̂_k,
+//!    integrated exactly as the plant integrates (RK4 at the plant step, the held positions):
+//!    ν̂_{k+1} = Φ_{T_s}(x_k; d̂_k);
+//! 2. the velocity residual e_k = ν_{k+1} − ν̂_{k+1}: to first order in T_s,
+//!    e_k = T_s M̂⁻¹ (d − d̂_k), so M̂ e_k / T_s is the force the estimate misses;
+//! 3. d̂_{k+1} = d̂_k + (T_s / T_f) · M̂ e_k / T_s = d̂_k + M̂ e_k / T_f, a first-order
+//!    filter of the lumped force with time constant T_f (a discrete disturbance observer,
+//!    Chen 2000, on the generalised momentum of (2)); axes not estimated stay 0.
+//!
+//! d̂ lumps everything the nominal model misses in the body frame: buoyancy and trim, drag
+//! and lift error, and the current's effect on them (the current is not separated from a
+//! force: over ground the vehicle's kinematics η̇ = R1 ν hold whatever the water does).
+//! With the nominal model equal to the plant in still water the residual is exactly zero, so
+//! d̂ stays exactly 0 and the controller's prediction stays exact to the bit.
+//!
+//! ```
+//! use murmur_common::actuators::ActuatorConfig;
+//! use murmur_common::params::VehicleParams;
+//! use murmur_common::{Actuation, SimTime, VehicleState};
+//! use murmur_plant::{actuators::ActuatorModel, current::CurrentModel, vehicle::VehicleSim, Dynamics};
+//! use murmur_plant::onboard::ForceObserver;
+//!
+//! // The plant is 7 N buoyant; the vehicle's software believes Prestero's neutral 299 N.
+//! let nominal = VehicleParams::prestero();
+//! let mut plant_params = nominal.clone();
+//! plant_params.buoyancy_n = 306.0;
+//! let act = ActuatorModel::new(&ActuatorConfig::remus100()).unwrap();
+//! let (ts, h) = (SimTime::from_millis(5), SimTime::from_millis(1));
+//! let mut x0 = VehicleState::rest();
+//! x0.varpi[0] = 1.2;
+//! let mut plant =
+//!     VehicleSim::new(Dynamics::new(&plant_params).unwrap(), x0, h, act.clone(), CurrentModel::still()).unwrap();
+//! let mut obs = ForceObserver::new(&nominal, act, ts, h, 0.5, ALL_BUT_ROLL).unwrap();
+//! let tau = Actuation { tau_x_n: 2.3, tau_m_nm: 0.0, tau_n_nm: 0.0 };
+//! for k in 0..400 {
+//!     let before = *plant.state();
+//!     plant.advance_sample(SimTime::from_millis(5 * (k + 1)), &tau).unwrap();
+//!     obs.update(&before, plant.positions(), plant.state());
+//! }
+//! // Two seconds (4 T_f) later d̂ has found the 7 N of heave force (Z is down, so −7 N).
+//! assert!((obs.estimate()[2] + 7.0).abs() < 0.5, "{}", obs.estimate()[2]);
+//! ```
+
+use crate::actuators::{ActuatorModel, ActuatorState};
+use crate::dynamics::Dynamics;
+use crate::error::PlantError;
+use crate::integrator::rk4_step;
+use crate::vehicle::VehicleField;
+use murmur_common::params::VehicleParams;
+use murmur_common::state::{Actuation, VehicleState};
+use murmur_common::time::SimTime;
+use nalgebra::{Matrix6, Vector3, Vector6};
+
+/// The onboard force observer (module docs).
+#[derive(Debug, Clone)]
+pub struct ForceObserver {
+    dynamics: Dynamics,
+    actuators: ActuatorModel,
+    mass: Matrix6<f64>,
+    step_s: f64,
+    steps_per_sample: u64,
+    /// 1 / T_f, 1/s.
+    inv_time_constant: f64,
+    /// 1 for the axes estimated, 0 for the others.
+    mask: Vector6<f64>,
+    estimate: Vector6<f64>,
+}
+
+impl ForceObserver {
+    /// An observer on the nominal `params` and `actuators`, for samples `sample` integrated
+    /// at `step` (the plant's), with time constant `time_constant_s`, estimating the
+    /// components `axes` of [X, Y, Z, K, M, N].
+    ///
+    /// # Errors
+    /// [`PlantError`] for bad parameters, or a sample that is not a positive multiple of the
+    /// step, or a time constant that is not positive.
+    pub fn new(
+        params: &VehicleParams,
+        actuators: ActuatorModel,
+        sample: SimTime,
+        step: SimTime,
+        time_constant_s: f64,
+        axes: [bool; 6],
+    ) -> Result<Self, PlantError> {
+        if step == SimTime::ZERO
+            || sample == SimTime::ZERO
+            || !sample.as_nanos().is_multiple_of(step.as_nanos())
+        {
+            return Err(PlantError::Estimator {
+                message: format!(
+                    "the sample time {sample} must be a positive multiple of the step {step}"
+                ),
+            });
+        }
+        if !(time_constant_s.is_finite() && time_constant_s > 0.0) {
+            return Err(PlantError::Estimator {
+                message: format!("time_constant_s must be > 0, got {time_constant_s}"),
+            });
+        }
+        let dynamics = Dynamics::new(params)?;
+        let mask = Vector6::from_fn(|k, _| if axes[k] { 1.0 } else { 0.0 });
+        Ok(Self {
+            mass: *dynamics.mass_matrix(),
+            dynamics,
+            actuators,
+            step_s: step.as_secs_f64(),
+            steps_per_sample: sample.as_nanos() / step.as_nanos(),
+            inv_time_constant: 1.0 / time_constant_s,
+            mask,
+            estimate: Vector6::zeros(),
+        })
+    }
+
+    /// d̂ = [X, Y, Z, K, M, N] in body axes, N and N m.
+    pub fn estimate(&self) -> &Vector6<f64> {
+        &self.estimate
+    }
+
+    /// Steps 1–3 of the module docs for the sample from `before` to `after`, over which the
+    /// vehicle held `positions`. A non-finite residual (a diverging vehicle) leaves d̂ as it
+    /// was.
+    pub fn update(
+        &mut self,
+        before: &VehicleState,
+        positions: &ActuatorState,
+        after: &VehicleState,
+    ) {
+        let field = VehicleField {
+            dynamics: &self.dynamics,
+            actuators: &self.actuators,
+            positions: *positions,
+            current_ned: Vector3::zeros(),
+            extra_force: self.estimate,
+        };
+        let mut x = *before;
+        for _ in 0..self.steps_per_sample {
+            x = rk4_step(&field, &x, &Actuation::default(), self.step_s);
+        }
+        let e = after.varpi - x.varpi;
+        // An exact prediction moves nothing: keeps a matched model's d̂ at exactly 0.
+        if e == Vector6::zeros() {
+            return;
+        }
+        let step = (self.mass * e * self.inv_time_constant).component_mul(&self.mask);
+        if step.iter().all(|v| v.is_finite()) {
+            self.estimate += step;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::current::CurrentModel;
+    use crate::vehicle::VehicleSim;
+    use murmur_common::actuators::ActuatorConfig;
+
+    const ALL_BUT_ROLL: [bool; 6] = [true, true, true, false, true, true];
+
+    fn run(
+        plant_params: &VehicleParams,
+        current: CurrentModel,
+        samples: u64,
+    ) -> (ForceObserver, VehicleSim) {
+        let nominal = VehicleParams::prestero();
+        let act = ActuatorModel::new(&ActuatorConfig::remus100()).unwrap();
+        let (ts, h) = (SimTime::from_millis(5), SimTime::from_millis(1));
+        let mut x0 = VehicleState::rest();
+        x0.varpi[0] = 1.2;
+        let mut plant = VehicleSim::new(
+            Dynamics::new(plant_params).unwrap(),
+            x0,
+            h,
+            act.clone(),
+            current,
+        )
+        .unwrap();
+        let mut obs = ForceObserver::new(&nominal, act, ts, h, 0.5, ALL_BUT_ROLL).unwrap();
+        let tau = Actuation {
+            tau_x_n: 2.3,
+            tau_m_nm: 0.2,
+            tau_n_nm: -0.3,
+        };
+        for k in 0..samples {
+            let before = *plant.state();
+            plant
+                .advance_sample(SimTime::from_millis(5 * (k + 1)), &tau)
+                .unwrap();
+            obs.update(&before, plant.positions(), plant.state());
+        }
+        (obs, plant)
+    }
+
+    #[test]
+    fn a_matched_model_in_still_water_estimates_exactly_zero() {
+        let (obs, _) = run(&VehicleParams::prestero(), CurrentModel::still(), 600);
+        assert_eq!(*obs.estimate(), Vector6::zeros());
+    }
+
+    #[test]
+    fn a_buoyancy_error_is_found_in_heave_and_the_estimate_predicts_the_next_sample() {
+        let mut p = VehicleParams::prestero();
+        p.buoyancy_n = 306.0;
+        let (mut obs, mut plant) = run(&p, CurrentModel::still(), 1000);
+        // W − B = −7 N acts along body z (down) at small pitch: d̂_Z ≈ −7 cos θ.
+        let theta = plant.state().zeta[1];
+        assert!(
+            (obs.estimate()[2] + 7.0 * theta.cos()).abs() < 0.5,
+            "d̂ = {:?}",
+            obs.estimate()
+        );
+        assert_eq!(obs.estimate()[3], 0.0, "roll moment not estimated");
+        // With d̂, the nominal model predicts the next sample's velocity far better than
+        // without it.
+        let before = *plant.state();
+        let tau = Actuation {
+            tau_x_n: 2.3,
+            tau_m_nm: 0.2,
+            tau_n_nm: -0.3,
+        };
+        plant
+            .advance_sample(SimTime::from_millis(5 * 1001), &tau)
+            .unwrap();
+        let pos = *plant.positions();
+        let predict = |d: Vector6<f64>| {
+            let field = VehicleField {
+                dynamics: &obs.dynamics,
+                actuators: &obs.actuators,
+                positions: pos,
+                current_ned: Vector3::zeros(),
+                extra_force: d,
+            };
+            let mut x = before;
+            for _ in 0..5 {
+                x = rk4_step(&field, &x, &Actuation::default(), 0.001);
+            }
+            (plant.state().varpi - x.varpi).norm()
+        };
+        let with = predict(*obs.estimate());
+        let without = predict(Vector6::zeros());
+        assert!(with < 0.2 * without, "with d̂ {with}, without {without}");
+        obs.update(&before, &pos, plant.state());
+    }
+
+    #[test]
+    fn a_current_shows_as_a_lumped_force() {
+        let cfg = murmur_common::environment::CurrentConfig {
+            velocity_ned_m_s: [0.0, 0.2, 0.0],
+            gauss_markov: None,
+        };
+        let current = CurrentModel::new(&cfg, 0);
+        let (obs, _) = run(&VehicleParams::prestero(), current, 400);
+        assert!(obs.estimate().norm() > 1.0, "d̂ = {:?}", obs.estimate());
+        assert!(obs.estimate().iter().all(|v| v.is_finite()));
+    }
+
+    #[test]
+    fn bad_settings_are_refused() {
+        let act = ActuatorModel::new(&ActuatorConfig::remus100()).unwrap();
+        let p = VehicleParams::prestero();
+        let (ts, h) = (SimTime::from_millis(5), SimTime::from_millis(1));
+        assert!(ForceObserver::new(&p, act.clone(), ts, h, 0.0, ALL_BUT_ROLL).is_err());
+        assert!(ForceObserver::new(&p, act.clone(), ts, h, f64::NAN, ALL_BUT_ROLL).is_err());
+        assert!(ForceObserver::new(
+            &p,
+            act,
+            ts,
+            SimTime::from_nanos(1_500_000),
+            1.0,
+            ALL_BUT_ROLL
+        )
+        .is_err());
+    }
+}
