@@ -391,3 +391,86 @@ fn a_packets_first_command_falls_on_the_mission_grid_or_at_its_arrival() {
         "{e}"
     );
 }
+
+const ACOUSTIC: &str = include_str!("../../scenarios/acoustic-1km.toml");
+
+/// acoustic-1km.toml with `extra` TOML appended; the messages of its rejection.
+fn acoustic_rejected(extra: &str) -> Vec<String> {
+    rejected_field(&format!("{ACOUSTIC}\n{extra}"))
+}
+
+fn assert_acoustic_rejects(extra: &str, field: &str) {
+    let msgs = acoustic_rejected(extra);
+    assert!(
+        msgs.iter().any(|m| m.contains(field)),
+        "{extra:?} should be rejected naming {field}; got {msgs:?}"
+    );
+}
+
+#[test]
+fn issue_17_a_trim_phase_longer_than_the_mission_is_refused() {
+    // acoustic-1km flies 120 s; `[initial]` already exists, so the trim is a sub-table.
+    assert_acoustic_rejects(
+        "[initial.trim]\nduration_s = 150.0\n",
+        "initial.trim.duration_s",
+    );
+    assert_acoustic_rejects(
+        "[initial.trim]\nduration_s = 20.0\naverage_s = 30.0\n",
+        "initial.trim.average_s",
+    );
+    assert_acoustic_rejects(
+        "[initial.trim]\nduration_s = 20.0\npitch_gains = [6.0, -1.0, 1.5]\n",
+        "initial.trim.pitch_gains[1]",
+    );
+    let ok = Scenario::from_toml_str(&format!("{ACOUSTIC}\n[initial.trim]\nduration_s = 20.0\n"));
+    assert!(ok.is_ok(), "{ok:?}");
+}
+
+#[test]
+fn issue_17_an_onboard_estimate_needs_the_predictor_a_time_constant_and_an_axis() {
+    assert_acoustic_rejects(
+        "[sensor.estimator]\nkind = \"force\"\ntime_constant_s = 0.001\n",
+        "sensor.estimator.time_constant_s",
+    );
+    assert_acoustic_rejects(
+        "[sensor.estimator]\nkind = \"force\"\naxes = []\n",
+        "sensor.estimator.axes",
+    );
+    // The paper scenario has no reports to carry an estimate in.
+    let paper = format!("{PAPER}\n[sensor.estimator]\nkind = \"force\"\n");
+    let msgs = rejected_field(&paper);
+    assert!(
+        msgs.iter().any(|m| m.contains("sensor.estimator.kind")),
+        "{msgs:?}"
+    );
+}
+
+#[test]
+fn issue_17_an_onboard_estimate_that_does_not_fit_the_report_frame_is_refused() {
+    use murmur_common::config::{LinkId, LinkSpec, OnboardEstimator};
+    // A 150-byte sensor frame holds the 133-byte report, not the 157 bytes with d̂.
+    let mut s = Scenario::from_toml_str(ACOUSTIC).unwrap();
+    let mut cfg = s.link(LinkId::Sensor).unwrap();
+    cfg.max_payload_bytes = Some(150);
+    s.links.sensor = LinkSpec {
+        preset: None,
+        custom: Some(cfg),
+    };
+    s.validate().expect("the plain report fits 150 bytes");
+    s.sensor.estimator = OnboardEstimator::Force {
+        time_constant_s: 1.0,
+        axes: vec![murmur_common::config::ForceAxis::Z],
+    };
+    let msgs = match s.validate() {
+        Ok(()) => panic!("accepted a report larger than its frame"),
+        Err(ConfigError::Invalid(errs)) => {
+            errs.into_iter().map(|e| format!("{e}")).collect::<Vec<_>>()
+        }
+        Err(e) => vec![format!("{e}")],
+    };
+    assert!(
+        msgs.iter()
+            .any(|m| m.contains("sensor.estimator.kind") && m.contains("150-byte")),
+        "{msgs:?}"
+    );
+}

@@ -165,7 +165,7 @@ mod tests {
     use murmur_common::time::SimTime;
 
     fn trim(duration_s: f64) -> TrimConfig {
-        toml::from_str(&format!("duration_s = {duration_s}")).unwrap()
+        TrimConfig::new(duration_s)
     }
 
     /// Fly the trim on a buoyant vehicle with real actuators; the state at its end.
@@ -214,8 +214,9 @@ mod tests {
         assert!((x.eta[2] - 20.0).abs() < 0.3, "depth {}", x.eta[2]);
         assert!(x.zeta[2].abs() < 0.02, "heading {}", x.zeta[2]);
         assert!((x.varpi[0] - 1.2).abs() < 0.05, "speed {}", x.varpi[0]);
+        // Pitch and yaw rates settled (roll is unactuated: the propeller's torque rocks it).
         assert!(
-            x.varpi.fixed_rows::<3>(3).norm() < 0.02,
+            x.varpi[4].abs() < 0.02 && x.varpi[5].abs() < 0.02,
             "rates {:?}",
             x.varpi
         );

@@ -132,6 +132,19 @@ pub struct TrimConfig {
 }
 
 impl TrimConfig {
+    /// A trim of `duration_s` with every other setting at its default.
+    pub fn new(duration_s: f64) -> Self {
+        Self {
+            duration_s,
+            average_s: Self::default_average_s(),
+            speed_gains: Self::default_speed_gains(),
+            depth_gains: Self::default_depth_gains(),
+            pitch_gains: Self::default_pitch_gains(),
+            heading_gains: Self::default_heading_gains(),
+            max_pitch_deg: Self::default_max_pitch_deg(),
+        }
+    }
+
     fn default_average_s() -> f64 {
         2.0
     }
