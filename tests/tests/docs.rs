@@ -16,6 +16,8 @@
 //!    - `<!-- docs-check: scale: ARGS (why) -->`: run it with `ARGS` added to every
 //!      `murmur run`, `collect`, `bandwidth`, `sweep` (not `sweep merge`), `frontier` and
 //!      `bench`, and to both nodes (for commands that run for minutes);
+//!    - `<!-- docs-check: expect: TEXT | TEXT… (why) -->`: run it as written, and each
+//!      `TEXT` must be in its output (the figures a page quotes from that output);
 //!    - `<!-- docs-check: skip: why -->`: do not run it.
 //!
 //!    A marker without a reason is an error. The files whose owners keep them as their
@@ -440,6 +442,8 @@ enum Plan {
     Run,
     /// Run it with these arguments added to murmur's long commands.
     Scale(String),
+    /// Run it as written; each of these must be in its output.
+    Expect(Vec<String>),
     /// Do not run it, for this reason.
     Skip(String),
 }
@@ -465,16 +469,24 @@ fn plan(comment: Option<&str>) -> Result<Plan, String> {
         }
         return Ok(Plan::Skip(why.to_string()));
     }
-    if let Some(s) = rest.strip_prefix("scale:") {
-        let (args, why) = s.split_once('(').unwrap_or((s, ""));
+    for (key, what) in [("scale:", "ARGS"), ("expect:", "TEXT | TEXT…")] {
+        let Some(s) = rest.strip_prefix(key) else {
+            continue;
+        };
+        let (args, why) = s.rsplit_once(" (").unwrap_or((s, ""));
         let why = why.trim().trim_end_matches(')').trim();
         if args.trim().is_empty() || why.is_empty() {
-            return Err(format!("`{c}`: write `scale: ARGS (why)`"));
+            return Err(format!("`{c}`: write `{key} {what} (why)`"));
         }
-        return Ok(Plan::Scale(args.trim().to_string()));
+        return Ok(if key == "scale:" {
+            Plan::Scale(args.trim().to_string())
+        } else {
+            Plan::Expect(args.split(" | ").map(|t| t.trim().to_string()).collect())
+        });
     }
     Err(format!(
-        "`{c}`: a docs-check marker is `skip: why` or `scale: ARGS (why)`"
+        "`{c}`: a docs-check marker is `skip: why`, `scale: ARGS (why)` or \
+         `expect: TEXT | TEXT… (why)`"
     ))
 }
 
@@ -496,6 +508,16 @@ fn markers_parse_and_need_a_reason() {
         )),
         Ok(Plan::Scale("--set time.horizon_s=1".into()))
     );
+    assert_eq!(
+        plan(Some(
+            "<!-- docs-check: expect: MSE s1 (t >= 10 s) | 1811 / 12000 (the page's table) -->"
+        )),
+        Ok(Plan::Expect(vec![
+            "MSE s1 (t >= 10 s)".into(),
+            "1811 / 12000".into()
+        ]))
+    );
+    assert!(plan(Some("<!-- docs-check: expect: (why) -->")).is_err());
     assert!(plan(Some("<!-- docs-check: skip: -->")).is_err());
     assert!(plan(Some("<!-- docs-check: scale: --set a=1 -->")).is_err());
     assert!(plan(Some("<!-- docs-check: later -->")).is_err());
@@ -551,8 +573,9 @@ fn scratch(root: &Path, bins: &Path, tag: &str) -> TempDir {
     tmp
 }
 
-/// Run `script` with bash in `dir`; `Err` with the output's tail if it fails or times out.
-fn run_block(dir: &Path, script: &str, scale: &str) -> Result<Duration, String> {
+/// Run `script` with bash in `dir`: its time and output, or `Err` with the output's tail if
+/// it fails or times out.
+fn run_block(dir: &Path, script: &str, scale: &str) -> Result<(Duration, String), String> {
     use std::os::unix::process::CommandExt;
     let path = std::env::var("PATH").unwrap_or_default();
     let bin = dir.join("target/release");
@@ -588,7 +611,7 @@ fn run_block(dir: &Path, script: &str, scale: &str) -> Result<Duration, String> 
     let tail: Vec<&str> = text.lines().rev().take(25).collect();
     let tail: Vec<&str> = tail.into_iter().rev().collect();
     match status {
-        Some(st) if st.success() => Ok(start.elapsed()),
+        Some(st) if st.success() => Ok((start.elapsed(), text)),
         Some(st) => Err(format!("{st}; output's tail:\n{}", tail.join("\n"))),
         None => Err(format!(
             "timed out after {BLOCK_TIMEOUT:?}; output's tail:\n{}",
@@ -606,7 +629,8 @@ fn a_failing_block_is_reported_with_its_output() {
     let tmp = TempDir::new("docs-fail");
     let err = run_block(tmp.path(), "echo before\nfalse\necho after", "").unwrap_err();
     assert!(err.contains("before") && !err.contains("after"), "{err}");
-    assert!(run_block(tmp.path(), "echo fine | cat", "").is_ok());
+    let (_, out) = run_block(tmp.path(), "echo fine | cat", "").unwrap();
+    assert_eq!(out, "fine\n");
     assert!(
         run_block(tmp.path(), "false | cat", "").is_err(),
         "pipefail"
@@ -649,14 +673,15 @@ fn every_shell_block_in_the_docs_runs_or_says_why_not() {
                     continue;
                 }
             };
-            let scale = match plan {
+            let (scale, expect) = match plan {
                 Plan::Skip(why) => {
                     println!("{at}: not run: {why}");
                     skipped += 1;
                     continue;
                 }
-                Plan::Scale(args) => args,
-                Plan::Run => String::new(),
+                Plan::Scale(args) => (args, vec![]),
+                Plan::Expect(texts) => (String::new(), texts),
+                Plan::Run => (String::new(), vec![]),
             };
             if !only.is_empty() && !name.contains(&only) {
                 continue;
@@ -669,8 +694,18 @@ fn every_shell_block_in_the_docs_runs_or_says_why_not() {
                 scratch(&root, &bins, &format!("docs-{tag}"))
             });
             match run_block(d.path(), &b.body, &scale) {
-                Ok(t) => {
+                Ok((t, output)) => {
                     ran += 1;
+                    let absent: Vec<&String> = expect
+                        .iter()
+                        .filter(|e| !output.contains(e.as_str()))
+                        .collect();
+                    if !absent.is_empty() {
+                        failures.push(format!(
+                            "{at}: the output lacks {absent:?}, which the page quotes\n\
+                             --- the output:\n{output}"
+                        ));
+                    }
                     let how = if scale.is_empty() {
                         String::new()
                     } else {
