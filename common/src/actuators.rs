@@ -19,7 +19,7 @@
 //! assumes, and the paper run stays byte-identical. The plant-side model is
 //! `murmur_plant::actuators`. [`ActuatorConfig::validate`] names every bad field.
 
-use crate::config::FieldError;
+use crate::config::{FieldError, Range};
 use serde::{Deserialize, Serialize};
 
 /// Prestero's propeller thrust coefficient c of X_prop = c n|n|, N/(rad/s)² (S1 transcription).
@@ -32,7 +32,7 @@ pub const MSS_MAX_RPM: f64 = 1525.0;
 pub const MSS_MAX_FIN_DEG: f64 = 20.0;
 
 /// The actuator model of the plant. Off by default.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema, Default)]
 #[serde(deny_unknown_fields)]
 pub struct ActuatorConfig {
     /// If false (default) the plant applies τ exactly as commanded, as the paper assumes.
@@ -73,79 +73,45 @@ impl ActuatorConfig {
     /// Every problem, each naming its field under `prefix` (e.g. `vehicle.actuators`).
     pub fn validate(&self, prefix: &str) -> Vec<FieldError> {
         let mut errs = Vec::new();
-        let mut positive = |field: &str, x: f64| {
-            if !(x.is_finite() && x > 0.0) {
-                errs.push(FieldError {
-                    field: format!("{prefix}.{field}"),
-                    message: format!("must be finite and > 0, got {x}"),
-                });
-            }
+        let mut check = |field: &str, x: f64, range: &Range| {
+            errs.extend(range.check(&format!("{prefix}.{field}"), x).err());
         };
         match &self.thrust {
             ThrustConfig::Unlimited => {}
-            ThrustConfig::Limit { max_n } => positive("thrust.max_n", *max_n),
+            ThrustConfig::Limit { max_n } => check("thrust.max_n", *max_n, &Range::POSITIVE),
             ThrustConfig::Propeller {
                 coefficient,
                 max_rpm,
                 torque_coefficient,
                 rate_limit_rpm_s,
             } => {
-                positive("thrust.coefficient", *coefficient);
-                positive("thrust.max_rpm", *max_rpm);
+                check("thrust.coefficient", *coefficient, &Range::POSITIVE);
+                check("thrust.max_rpm", *max_rpm, &Range::POSITIVE);
                 if let Some(r) = rate_limit_rpm_s {
-                    positive("thrust.rate_limit_rpm_s", *r);
+                    check("thrust.rate_limit_rpm_s", *r, &Range::POSITIVE);
                 }
-                if !torque_coefficient.is_finite() {
-                    errs.push(FieldError {
-                        field: format!("{prefix}.thrust.torque_coefficient"),
-                        message: format!("must be finite, got {torque_coefficient}"),
-                    });
-                }
+                check(
+                    "thrust.torque_coefficient",
+                    *torque_coefficient,
+                    &Range::FINITE,
+                );
             }
         }
         let f = &self.fins;
-        if !(f.max_angle_deg.is_finite() && f.max_angle_deg > 0.0 && f.max_angle_deg < 90.0) {
-            errs.push(FieldError {
-                field: format!("{prefix}.fins.max_angle_deg"),
-                message: format!("must be in (0, 90), got {}", f.max_angle_deg),
-            });
-        }
+        check("fins.max_angle_deg", f.max_angle_deg, &FinConfig::MAX_ANGLE);
         if let Some(r) = f.rate_limit_deg_s {
-            if !(r.is_finite() && r > 0.0) {
-                errs.push(FieldError {
-                    field: format!("{prefix}.fins.rate_limit_deg_s"),
-                    message: format!("must be finite and > 0, got {r}"),
-                });
-            }
+            check("fins.rate_limit_deg_s", r, &Range::POSITIVE);
         }
-        for (name, x) in [
-            ("fins.m_uu_delta_s", f.m_uu_delta_s),
-            ("fins.n_uu_delta_r", f.n_uu_delta_r),
-        ] {
-            if !(x.is_finite() && x != 0.0) {
-                errs.push(FieldError {
-                    field: format!("{prefix}.{name}"),
-                    message: format!("must be finite and non-zero, got {x}"),
-                });
-            }
-        }
-        for (name, x) in [
-            ("fins.y_uu_delta_r", f.y_uu_delta_r),
-            ("fins.z_uu_delta_s", f.z_uu_delta_s),
-        ] {
-            if !x.is_finite() {
-                errs.push(FieldError {
-                    field: format!("{prefix}.{name}"),
-                    message: format!("must be finite, got {x}"),
-                });
-            }
-        }
+        check("fins.m_uu_delta_s", f.m_uu_delta_s, &Range::NONZERO);
+        check("fins.n_uu_delta_r", f.n_uu_delta_r, &Range::NONZERO);
+        check("fins.y_uu_delta_r", f.y_uu_delta_r, &Range::FINITE);
+        check("fins.z_uu_delta_s", f.z_uu_delta_s, &Range::FINITE);
         errs
     }
 }
 
 /// How the surge force τX is produced.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema, Default)]
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum ThrustConfig {
     /// τX as commanded (the paper).
@@ -154,6 +120,7 @@ pub enum ThrustConfig {
     /// |τX| ≤ `max_n`.
     Limit {
         /// X_max, N.
+        #[schemars(extend("x-range" = Range::POSITIVE))]
         max_n: f64,
     },
     /// Prestero's propeller: X_prop = c n|n| with |n| ≤ n_max; the commanded τX is met by
@@ -162,16 +129,22 @@ pub enum ThrustConfig {
     Propeller {
         /// c, N/(rad/s)² (default 1.569759e−4).
         #[serde(default = "default_thrust_coefficient")]
+        #[schemars(extend("x-range" = Range::POSITIVE))]
+        #[schemars(extend("x-unit" = "N/(rad/s)²"))]
         coefficient: f64,
         /// n_max, rpm (default 1525).
         #[serde(default = "default_max_rpm")]
+        #[schemars(extend("x-range" = Range::POSITIVE))]
         max_rpm: f64,
         /// c_K of the roll torque K_prop = c_K n|n|, N m/(rad/s)² (default −2.242e−5; 0 turns
         /// it off).
         #[serde(default = "default_torque_coefficient")]
+        #[schemars(extend("x-range" = Range::FINITE))]
+        #[schemars(extend("x-unit" = "N m/(rad/s)²"))]
         torque_coefficient: f64,
         /// Largest |ṅ|, rpm/s (default: none).
         #[serde(default)]
+        #[schemars(extend("x-range" = Range::POSITIVE))]
         rate_limit_rpm_s: Option<f64>,
     },
 }
@@ -187,29 +160,39 @@ fn default_torque_coefficient() -> f64 {
 }
 
 /// The stern planes (δs → τM) and the rudder (δr → τN).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct FinConfig {
     /// |δs|, |δr| ≤ δ_max, deg (default 20, MSS).
     #[serde(default = "default_max_fin")]
+    #[schemars(extend("x-range" = FinConfig::MAX_ANGLE))]
     pub max_angle_deg: f64,
     /// M_uuδs, kg/rad (default −6.15, Prestero).
     #[serde(default = "default_fin_moment")]
+    #[schemars(extend("x-range" = Range::NONZERO))]
+    #[schemars(extend("x-unit" = "kg/rad"))]
     pub m_uu_delta_s: f64,
     /// N_uuδr, kg/rad (default −6.15, Prestero).
     #[serde(default = "default_fin_moment")]
+    #[schemars(extend("x-range" = Range::NONZERO))]
+    #[schemars(extend("x-unit" = "kg/rad"))]
     pub n_uu_delta_r: f64,
     /// Include the fin side forces Y_uuδr u_r² δr and Z_uuδs u_r² δs (default false).
     #[serde(default)]
     pub side_forces: bool,
     /// Y_uuδr, kg/(m rad) (default 9.64, Prestero).
     #[serde(default = "default_fin_force")]
+    #[schemars(extend("x-range" = Range::FINITE))]
+    #[schemars(extend("x-unit" = "kg/(m rad)"))]
     pub y_uu_delta_r: f64,
     /// Z_uuδs, kg/(m rad) (default −9.64, Prestero).
     #[serde(default = "default_fin_force_z")]
+    #[schemars(extend("x-range" = Range::FINITE))]
+    #[schemars(extend("x-unit" = "kg/(m rad)"))]
     pub z_uu_delta_s: f64,
     /// Largest |δ̇|, deg/s (default: none).
     #[serde(default)]
+    #[schemars(extend("x-range" = Range::POSITIVE))]
     pub rate_limit_deg_s: Option<f64>,
 }
 
@@ -224,6 +207,11 @@ fn default_fin_force() -> f64 {
 }
 fn default_fin_force_z() -> f64 {
     -9.64
+}
+
+impl FinConfig {
+    /// The allowed fin-angle limit δ_max, deg.
+    pub const MAX_ANGLE: Range = Range::open(0.0, 90.0);
 }
 
 impl Default for FinConfig {

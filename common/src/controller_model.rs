@@ -15,14 +15,14 @@
 //! settings (`murmur_controller::predictor` documents its equations).
 
 use crate::actuators::ActuatorConfig;
-use crate::config::{FieldError, VehicleConfig};
+use crate::config::{FieldError, Range, VehicleConfig};
 use crate::params::{ParamSet, VehicleParams};
 use crate::time::SimTime;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
 /// `[controller.model]`: the controller's model of the vehicle (default: the plant's).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema, Default)]
 #[serde(deny_unknown_fields)]
 pub struct ControllerModelConfig {
     /// The parameter table; `None` (default) takes the plant's `[vehicle]` set and overrides.
@@ -30,6 +30,7 @@ pub struct ControllerModelConfig {
     pub set: Option<ParamSet>,
     /// Per-coefficient overrides on top of that table, by field name of [`VehicleParams`].
     #[serde(default)]
+    #[schemars(extend("x-keys" = crate::config::VehicleConfig::override_names()))]
     pub overrides: BTreeMap<String, f64>,
     /// The actuator model; `None` (default) takes the plant's `[vehicle.actuators]`.
     #[serde(default)]
@@ -93,7 +94,9 @@ impl ControllerModelConfig {
 }
 
 /// How the controller deals with the loop's delay.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema, Default,
+)]
 pub enum CompensationMode {
     /// `"none"`: the paper's loop: the law is fed the last state received, commands apply
     /// on arrival.
@@ -106,7 +109,9 @@ pub enum CompensationMode {
 }
 
 /// Where the H commands of a packet fall in time (`command_grid`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema, Default,
+)]
 pub enum CommandGrid {
     /// `"mission"`: every packet's commands lie on the one grid t = jΔ, j ∈ ℕ, from the
     /// mission's start; a packet's first command is the first grid instant at or after its
@@ -139,7 +144,7 @@ impl CommandGrid {
 }
 
 /// `[controller.compensation]`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct CompensationConfig {
     /// `kind`: `"none"` (the paper) or `"predictor"`.
@@ -148,6 +153,7 @@ pub struct CompensationConfig {
     /// H, commands per packet (≥ 1; bounded by the modem payload,
     /// `crate::packet::CommandPacket::max_commands`).
     #[serde(default = "default_commands")]
+    #[schemars(extend("x-range" = CompensationConfig::COMMANDS))]
     pub commands: usize,
     /// Δ, the spacing of the commands in a packet, s: a multiple of the sample time, or 0
     /// (default) for automatic, the smallest multiple with HΔ ≥ `coverage_cycles` TDMA
@@ -157,6 +163,7 @@ pub struct CompensationConfig {
     /// With automatic spacing, how many TDMA cycles one packet covers (> 1 rides through
     /// lost packets; default 2.5).
     #[serde(default = "default_coverage")]
+    #[schemars(extend("x-range" = Range::POSITIVE))]
     pub coverage_cycles: f64,
     /// Where a packet's commands fall: `"mission"` (default) on the one grid t = jΔ from
     /// the mission's start, so consecutive packets command the same instants; `"arrival"`
@@ -206,7 +213,7 @@ impl Default for CompensationConfig {
 /// The residual observer of the predictor: a damped Gauss–Newton estimate of a constant
 /// current and a constant body-frame generalised force from the residual between the
 /// predicted and the measured state (equations in `murmur_controller::predictor`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ObserverConfig {
     /// Estimate anything at all (default true).
@@ -228,9 +235,11 @@ pub struct ObserverConfig {
     pub roll_moment: bool,
     /// k_o ∈ (0, 1], the fraction of the Gauss–Newton step taken per measurement.
     #[serde(default = "default_gain")]
+    #[schemars(extend("x-range" = Range::FRACTION))]
     pub gain: f64,
     /// Gauss–Newton iterations per measurement (≥ 1), each re-linearising at the new θ̂.
     #[serde(default = "default_iterations")]
+    #[schemars(extend("x-range" = ObserverConfig::ITERATIONS))]
     pub iterations: usize,
     /// At the first report, take the horizontal part of R1(ζ)[0, v, w]ᵀ as the current: a
     /// torpedo vehicle cruising straight has almost no sideslip through the water, so the
@@ -240,23 +249,32 @@ pub struct ObserverConfig {
     /// Residual scales σ: position (m), attitude (rad), linear (m/s) and angular (rad/s)
     /// velocity.
     #[serde(default = "default_sigma")]
+    #[schemars(extend("x-range" = Range::POSITIVE))]
+    #[schemars(extend("x-unit" = "m, rad, m/s, rad/s"))]
     pub sigma: [f64; 4],
     /// Prior scales of one step: current (m/s) and force (N; the moments use N m).
     #[serde(default = "default_prior")]
+    #[schemars(extend("x-range" = Range::POSITIVE))]
+    #[schemars(extend("x-unit" = "m/s, N"))]
     pub prior: [f64; 2],
     /// Bounds |v̂_c,i| ≤ b0 (m/s) and |d̂_i| ≤ b1 (N, N m).
     #[serde(default = "default_bounds")]
+    #[schemars(extend("x-range" = Range::POSITIVE))]
+    #[schemars(extend("x-unit" = "m/s, N"))]
     pub bounds: [f64; 2],
     /// How the finite-difference Jacobian's predictions are integrated: `"plant-step"`
     /// (default: RK4 at the plant's step, like the prediction itself) or `"sample-step"`
     /// (one RK4 step per sample, against a base integrated the same way: about five times
     /// cheaper; the residual itself is always exact).
     #[serde(default, skip_serializing_if = "JacobianStep::is_default")]
+    #[schemars(extend("default" = JacobianStep::default()))]
     pub jacobian: JacobianStep,
 }
 
 /// The integration step of the observer's Jacobian ([`ObserverConfig::jacobian`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema, Default,
+)]
 #[serde(rename_all = "kebab-case")]
 pub enum JacobianStep {
     /// RK4 at the plant's step.
@@ -289,6 +307,11 @@ fn default_bounds() -> [f64; 2] {
     [1.5, 30.0]
 }
 
+impl ObserverConfig {
+    /// The allowed Gauss–Newton iterations per measurement.
+    pub const ITERATIONS: Range = Range::closed(1.0, 20.0);
+}
+
 impl Default for ObserverConfig {
     fn default() -> Self {
         Self {
@@ -309,6 +332,9 @@ impl Default for ObserverConfig {
 }
 
 impl CompensationConfig {
+    /// The allowed command count H (the modem's payload may bound it further).
+    pub const COMMANDS: Range = Range::closed(1.0, 4096.0);
+
     /// True for the default (`kind = "none"` with default settings).
     pub fn is_default(&self) -> bool {
         *self == Self::default()
@@ -332,17 +358,28 @@ impl CompensationConfig {
     /// Every problem, naming its field (`sample_s`: the controller's sample time).
     pub fn validate(&self, sample_s: f64) -> Vec<FieldError> {
         let mut errs = Vec::new();
-        let mut err = |field: &str, message: String| {
-            errs.push(FieldError {
-                field: format!("controller.compensation.{field}"),
-                message,
-            })
+        let mut check = |field: &str, x: f64, range: &Range| {
+            let field = format!("controller.compensation.{field}");
+            errs.extend(range.check(&field, x).err());
         };
-        if self.commands == 0 || self.commands > 4096 {
-            err(
-                "commands",
-                format!("must be in [1, 4096], got {}", self.commands),
-            );
+        // Counts are far below 2^53, where f64 is exact.
+        check("commands", self.commands as f64, &Self::COMMANDS);
+        check("coverage_cycles", self.coverage_cycles, &Range::POSITIVE);
+        let o = &self.observer;
+        check(
+            "observer.iterations",
+            o.iterations as f64,
+            &ObserverConfig::ITERATIONS,
+        );
+        check("observer.gain", o.gain, &Range::FRACTION);
+        for (k, s) in o.sigma.iter().enumerate() {
+            check(&format!("observer.sigma[{k}]"), *s, &Range::POSITIVE);
+        }
+        for (k, s) in o.prior.iter().enumerate() {
+            check(&format!("observer.prior[{k}]"), *s, &Range::POSITIVE);
+        }
+        for (k, s) in o.bounds.iter().enumerate() {
+            check(&format!("observer.bounds[{k}]"), *s, &Range::POSITIVE);
         }
         let ratio = self.spacing_s / sample_s;
         if self.spacing_s != 0.0
@@ -350,50 +387,13 @@ impl CompensationConfig {
                 || (ratio - ratio.round()).abs() > 1e-9
                 || ratio.round() < 1.0)
         {
-            err(
-                "spacing_s",
-                format!(
+            errs.push(FieldError {
+                field: "controller.compensation.spacing_s".into(),
+                message: format!(
                     "must be 0 (automatic) or a positive multiple of the sample time {sample_s} s, got {}",
                     self.spacing_s
                 ),
-            );
-        }
-        if !(self.coverage_cycles.is_finite() && self.coverage_cycles > 0.0) {
-            err(
-                "coverage_cycles",
-                format!("must be finite and > 0, got {}", self.coverage_cycles),
-            );
-        }
-        let o = &self.observer;
-        if o.iterations == 0 || o.iterations > 20 {
-            err(
-                "observer.iterations",
-                format!("must be in [1, 20], got {}", o.iterations),
-            );
-        }
-        if !(o.gain > 0.0 && o.gain <= 1.0) {
-            err(
-                "observer.gain",
-                format!("must be in (0, 1], got {}", o.gain),
-            );
-        }
-        for (k, s) in o.sigma.iter().enumerate() {
-            if !(s.is_finite() && *s > 0.0) {
-                err(
-                    &format!("observer.sigma[{k}]"),
-                    format!("must be finite and > 0, got {s}"),
-                );
-            }
-        }
-        for (k, s) in o.prior.iter().chain(o.bounds.iter()).enumerate() {
-            if !(s.is_finite() && *s > 0.0) {
-                let name = if k < 2 {
-                    format!("observer.prior[{k}]")
-                } else {
-                    format!("observer.bounds[{}]", k - 2)
-                };
-                err(&name, format!("must be finite and > 0, got {s}"));
-            }
+            });
         }
         errs
     }

@@ -14,11 +14,11 @@
 //!
 //! [`EnvironmentConfig::default`] is still water: the paper run is unchanged.
 
-use crate::config::FieldError;
+use crate::config::{FieldError, Range};
 use serde::{Deserialize, Serialize};
 
 /// The environment of the run.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema, Default)]
 #[serde(deny_unknown_fields)]
 pub struct EnvironmentConfig {
     /// The ocean current (default: none).
@@ -39,11 +39,12 @@ impl EnvironmentConfig {
 }
 
 /// A constant current in NED plus an optional Gauss–Markov variation.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema, Default)]
 #[serde(deny_unknown_fields)]
 pub struct CurrentConfig {
     /// v̄_c = [north, east, down] velocity of the water, m/s (default 0).
     #[serde(default)]
+    #[schemars(extend("x-range" = Range::FINITE))]
     pub velocity_ned_m_s: [f64; 3],
     /// The variation b(t) (default: none).
     #[serde(default)]
@@ -51,12 +52,14 @@ pub struct CurrentConfig {
 }
 
 /// First-order Gauss–Markov process per NED axis: ḃ = −b/T + w, stationary std σ.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct GaussMarkovConfig {
     /// Correlation time T, s.
+    #[schemars(extend("x-range" = Range::POSITIVE))]
     pub time_constant_s: f64,
     /// Stationary standard deviation σ per axis [north, east, down], m/s (≥ 0).
+    #[schemars(extend("x-range" = Range::NON_NEGATIVE))]
     pub sigma_m_s: [f64; 3],
 }
 
@@ -95,27 +98,15 @@ impl CurrentConfig {
     pub fn validate(&self, prefix: &str) -> Vec<FieldError> {
         let mut errs = Vec::new();
         for (k, v) in self.velocity_ned_m_s.iter().enumerate() {
-            if !v.is_finite() {
-                errs.push(FieldError {
-                    field: format!("{prefix}.velocity_ned_m_s[{k}]"),
-                    message: format!("must be finite, got {v}"),
-                });
-            }
+            let field = format!("{prefix}.velocity_ned_m_s[{k}]");
+            errs.extend(Range::FINITE.check(&field, *v).err());
         }
         if let Some(g) = &self.gauss_markov {
-            if !(g.time_constant_s.is_finite() && g.time_constant_s > 0.0) {
-                errs.push(FieldError {
-                    field: format!("{prefix}.gauss_markov.time_constant_s"),
-                    message: format!("must be finite and > 0, got {}", g.time_constant_s),
-                });
-            }
+            let field = format!("{prefix}.gauss_markov.time_constant_s");
+            errs.extend(Range::POSITIVE.check(&field, g.time_constant_s).err());
             for (k, s) in g.sigma_m_s.iter().enumerate() {
-                if !(s.is_finite() && *s >= 0.0) {
-                    errs.push(FieldError {
-                        field: format!("{prefix}.gauss_markov.sigma_m_s[{k}]"),
-                        message: format!("must be finite and ≥ 0, got {s}"),
-                    });
-                }
+                let field = format!("{prefix}.gauss_markov.sigma_m_s[{k}]");
+                errs.extend(Range::NON_NEGATIVE.check(&field, *s).err());
             }
         }
         errs

@@ -15,7 +15,9 @@ use serde::{Deserialize, Serialize};
 pub const GRAVITY_M_S2: f64 = 9.81;
 
 /// Which transcription of Prestero's tables a parameter set starts from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema, Default,
+)]
 #[serde(rename_all = "kebab-case")]
 pub enum ParamSet {
     /// The first value of every row of the parameter table (neutrally buoyant, W = B = 299 N).

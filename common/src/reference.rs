@@ -1,40 +1,51 @@
 //! Reference trajectories η_d(t) with their first and second derivatives (Assumption 2).
 
+use crate::config::Range;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 /// A desired trajectory η_d(t) in the NED frame. Every variant is given by parameters.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum Reference {
     /// The paper's helix (Section 4): η_d = [R cos(ω t), R sin(ω t), c + v_z t], with
     /// R = 30 m, ω = 0.15 rad/s, v_z = 2 m/s by default.
     Helix {
         /// Radius R, m.
+        #[schemars(extend("x-range" = Range::FINITE))]
         radius_m: f64,
         /// Angular rate ω, rad/s.
+        #[schemars(extend("x-range" = Range::FINITE))]
         rate_rad_s: f64,
         /// Vertical speed v_z (positive down), m/s.
+        #[schemars(extend("x-range" = Range::FINITE))]
         descent_m_s: f64,
         /// Centre [x, y] of the helix and its depth c at t = 0, m.
+        #[schemars(extend("x-range" = Range::FINITE))]
         centre_m: [f64; 3],
     },
     /// A straight line η_d = p0 + v t.
     Line {
         /// Start point p0, m.
+        #[schemars(extend("x-range" = Range::FINITE))]
         start_m: [f64; 3],
         /// Constant velocity v, m/s.
+        #[schemars(extend("x-range" = Range::FINITE))]
         velocity_m_s: [f64; 3],
     },
     /// A circle at constant depth: η_d = [cx + R cos(ω t), cy + R sin(ω t), depth].
     Circle {
         /// Radius R, m.
+        #[schemars(extend("x-range" = Range::FINITE))]
         radius_m: f64,
         /// Angular rate ω, rad/s.
+        #[schemars(extend("x-range" = Range::FINITE))]
         rate_rad_s: f64,
         /// Centre [cx, cy], m.
+        #[schemars(extend("x-range" = Range::FINITE))]
         centre_m: [f64; 2],
         /// Depth, m (positive down).
+        #[schemars(extend("x-range" = Range::FINITE))]
         depth_m: f64,
     },
 }

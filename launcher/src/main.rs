@@ -12,6 +12,8 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Duration;
 
+mod scenario_cmd;
+
 #[derive(Parser, Debug)]
 #[command(
     name = "murmur",
@@ -185,6 +187,9 @@ enum Command {
     Sweep(sweep::SweepArgs),
     /// The largest actuator delay at which the funnel holds, per loss (× bit rate).
     Frontier(frontier::FrontierArgs),
+    /// The scenario reference (`reference`: every field, its unit, default and range), or
+    /// one scenario's effective values and where each came from (`explain FILE`).
+    Scenario(scenario_cmd::ScenarioArgs),
 }
 
 /// Command-line overrides of a scenario's links and seed.
@@ -453,6 +458,7 @@ fn run() -> Result<()> {
         Command::Bandwidth(args) => bandwidth::cmd_bandwidth(&args)?,
         Command::Sweep(args) => sweep::cmd_sweep(&args)?,
         Command::Frontier(args) => frontier::cmd_frontier(&args)?,
+        Command::Scenario(args) => scenario_cmd::cmd_scenario(&args)?,
     }
     Ok(())
 }

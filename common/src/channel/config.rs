@@ -1,6 +1,7 @@
 //! The configuration of one acoustic link, as read from a scenario's TOML.
 
 use super::ChannelError;
+use crate::config::Range;
 use crate::time::SimTime;
 use serde::{Deserialize, Serialize};
 
@@ -17,6 +18,24 @@ pub const MAX_BITRATE_BPS: f64 = 1e9;
 pub const MAX_GUARD_S: f64 = 60.0;
 /// Largest accepted frame overhead, minimum frame size or maximum payload, in bytes.
 pub const MAX_FRAME_BYTES: usize = 1 << 20;
+
+/// A fixed propagation delay or a jitter bound, s: `[0, MAX_DELAY_S]`.
+pub const DELAY_RANGE: Range = Range::closed(0.0, MAX_DELAY_S);
+/// A range, m: `[0, MAX_RANGE_M]`.
+pub const RANGE_RANGE: Range = Range::closed(0.0, MAX_RANGE_M);
+/// A speed of sound, m/s: [`SOUND_SPEED_RANGE_M_S`].
+pub const SOUND_SPEED_RANGE: Range =
+    Range::closed(SOUND_SPEED_RANGE_M_S.0, SOUND_SPEED_RANGE_M_S.1);
+/// A bit rate, bit/s: `(0, MAX_BITRATE_BPS]`.
+pub const BITRATE_RANGE: Range = Range::open_closed(0.0, MAX_BITRATE_BPS);
+/// A guard time, s: `[0, MAX_GUARD_S]`.
+pub const GUARD_RANGE: Range = Range::closed(0.0, MAX_GUARD_S);
+/// Frame overhead or minimum frame size, bytes: `[0, MAX_FRAME_BYTES]`.
+pub const FRAME_BYTES_RANGE: Range = Range::closed(0.0, MAX_FRAME_BYTES as f64);
+/// A maximum payload, bytes: `[1, MAX_FRAME_BYTES]`.
+pub const PAYLOAD_BYTES_RANGE: Range = Range::closed(1.0, MAX_FRAME_BYTES as f64);
+/// A modem power, W: `[0, MAX_POWER_W]`.
+pub const POWER_RANGE: Range = Range::closed(0.0, MAX_POWER_W);
 
 /// The default speed of sound in sea water, in m/s (`shared/channel-facts.md` line 7).
 pub const DEFAULT_SOUND_SPEED_M_S: f64 = 1500.0;
@@ -53,22 +72,27 @@ fn default_sound_speed() -> f64 {
 ///
 /// Parse and check one with [`LinkConfig::from_toml_str`], or check a deserialised one
 /// (e.g. inside a scenario file) with [`LinkConfig::validate`].
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct LinkConfig {
     /// One-way propagation delay.
     pub propagation: Propagation,
     /// Bit rate on the air, bits per second; `None` is unlimited (zero airtime).
     #[serde(skip_serializing_if = "Option::is_none")]
+    #[schemars(extend("x-range" = BITRATE_RANGE))]
     pub bitrate_bps: Option<f64>,
     /// Header/CRC bytes added to every packet.
+    #[schemars(extend("x-range" = FRAME_BYTES_RANGE))]
     pub frame_overhead_bytes: usize,
     /// Every packet is padded to at least this many bytes (overhead included).
+    #[schemars(extend("x-range" = FRAME_BYTES_RANGE))]
     pub min_frame_bytes: usize,
     /// Largest payload one packet carries; a larger message is fragmented. `None`: no limit.
     #[serde(skip_serializing_if = "Option::is_none")]
+    #[schemars(extend("x-range" = PAYLOAD_BYTES_RANGE))]
     pub max_payload_bytes: Option<usize>,
     /// Preamble/guard time added to the airtime of every packet, seconds.
+    #[schemars(extend("x-range" = GUARD_RANGE))]
     pub guard_s: f64,
     /// What happens to a message that arrives while the channel is busy.
     pub queue: QueuePolicy,
@@ -86,14 +110,17 @@ pub const MAX_POWER_W: f64 = 10_000.0;
 
 /// A modem's electrical power in each state (`shared/channel-facts.md`, "Energy"). Both
 /// ends of a link are taken to be the same modem.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ModemPower {
     /// Transmitting, W.
+    #[schemars(extend("x-range" = POWER_RANGE))]
     pub tx_w: f64,
     /// Receiving, W.
+    #[schemars(extend("x-range" = POWER_RANGE))]
     pub rx_w: f64,
     /// Idle (listening for a preamble), W.
+    #[schemars(extend("x-range" = POWER_RANGE))]
     pub idle_w: f64,
 }
 
@@ -116,20 +143,23 @@ impl Default for LinkConfig {
 }
 
 /// One-way propagation delay.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum Propagation {
     /// A fixed delay.
     Fixed {
         /// Seconds, in `[0, MAX_DELAY_S]`.
+        #[schemars(extend("x-range" = DELAY_RANGE))]
         delay_s: f64,
     },
     /// Range divided by the speed of sound.
     Range {
         /// Metres, in `[0, MAX_RANGE_M]`.
+        #[schemars(extend("x-range" = RANGE_RANGE))]
         range_m: f64,
         /// Metres per second, in `SOUND_SPEED_RANGE_M_S`; default 1500.
         #[serde(default = "default_sound_speed")]
+        #[schemars(extend("x-range" = SOUND_SPEED_RANGE))]
         sound_speed_m_s: f64,
     },
 }
@@ -148,7 +178,7 @@ impl Propagation {
 }
 
 /// What the modem does with a message offered while the channel is busy.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(from = "QueueRepr", into = "QueueRepr")]
 pub enum QueuePolicy {
     /// First in, first out. A message offered while `capacity` messages already wait is
@@ -163,7 +193,7 @@ pub enum QueuePolicy {
 }
 
 /// Extra random delay added to each arrival.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(from = "JitterRepr", into = "JitterRepr")]
 pub enum Jitter {
     /// No jitter.
@@ -176,7 +206,7 @@ pub enum Jitter {
 }
 
 /// Packet loss model.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(from = "LossRepr", into = "LossRepr")]
 pub enum LossModel {
     /// No loss.
@@ -206,13 +236,19 @@ pub enum LossModel {
 // silently accept extra keys (`{ kind = "none", p = 0.1 }`); an empty struct variant with
 // `deny_unknown_fields` rejects them.
 
-#[derive(Serialize, Deserialize)]
+#[derive(Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+/// What the modem does with a message offered while the channel is busy (its schema: the
+/// reference prints these docs).
 enum QueueRepr {
+    /// First in, first out; a message offered while `capacity` messages already wait is
+    /// dropped ("overflow").
     Fifo {
+        /// How many messages may wait; absent: unbounded; 0: no buffer.
         #[serde(default, skip_serializing_if = "Option::is_none")]
         capacity: Option<usize>,
     },
+    /// At most one message waits; a newer one replaces it ("replaced").
     KeepLatest {},
 }
 
@@ -234,11 +270,18 @@ impl From<QueuePolicy> for QueueRepr {
     }
 }
 
-#[derive(Serialize, Deserialize)]
+#[derive(Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+/// Extra random delay added to each arrival.
 enum JitterRepr {
+    /// No jitter.
     None {},
-    Uniform { max_s: f64 },
+    /// Uniform on `[0, max_s]` (whole nanoseconds); arrivals may reorder.
+    Uniform {
+        /// The bound, s.
+        #[schemars(extend("x-range" = DELAY_RANGE))]
+        max_s: f64,
+    },
 }
 
 impl From<JitterRepr> for Jitter {
@@ -259,17 +302,32 @@ impl From<Jitter> for JitterRepr {
     }
 }
 
-#[derive(Serialize, Deserialize)]
+#[derive(Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+/// Packet loss model.
 enum LossRepr {
+    /// No loss.
     None {},
+    /// Each packet is lost independently with probability `p`.
     Bernoulli {
+        /// The loss probability.
+        #[schemars(extend("x-range" = Range::PROBABILITY))]
         p: f64,
     },
+    /// Two-state Markov chain stepped once per packet (Gilbert–Elliott); the first state
+    /// is drawn from the stationary distribution π_bad = p_gb / (p_gb + p_bg).
     GilbertElliott {
+        /// P(good → bad) per packet.
+        #[schemars(extend("x-range" = Range::PROBABILITY))]
         p_gb: f64,
+        /// P(bad → good) per packet.
+        #[schemars(extend("x-range" = Range::PROBABILITY))]
         p_bg: f64,
+        /// Loss probability in the good state.
+        #[schemars(extend("x-range" = Range::PROBABILITY))]
         loss_good: f64,
+        /// Loss probability in the bad state.
+        #[schemars(extend("x-range" = Range::PROBABILITY))]
         loss_bad: f64,
     },
 }
@@ -351,34 +409,21 @@ fn field(prefix: &str, name: &str) -> String {
     }
 }
 
-fn check_f64(prefix: &str, name: &str, v: f64, lo: f64, hi: f64) -> Result<(), ChannelError> {
-    if (lo..=hi).contains(&v) {
+fn check_f64(prefix: &str, name: &str, v: f64, range: &Range) -> Result<(), ChannelError> {
+    if range.contains(v) {
         Ok(())
     } else {
         Err(ChannelError::InvalidField {
             field: field(prefix, name),
-            expected: format!("must be in [{lo}, {hi}]"),
+            expected: format!("must be {}", range.phrase()),
             got: format!("{v}"),
         })
     }
 }
 
-fn check_usize(
-    prefix: &str,
-    name: &str,
-    v: usize,
-    lo: usize,
-    hi: usize,
-) -> Result<(), ChannelError> {
-    if (lo..=hi).contains(&v) {
-        Ok(())
-    } else {
-        Err(ChannelError::InvalidField {
-            field: field(prefix, name),
-            expected: format!("must be in [{lo}, {hi}]"),
-            got: format!("{v}"),
-        })
-    }
+fn check_usize(prefix: &str, name: &str, v: usize, range: &Range) -> Result<(), ChannelError> {
+    // Frame sizes are far below 2^53, where f64 is exact.
+    check_f64(prefix, name, v as f64, range)
 }
 
 impl LinkConfig {
@@ -403,22 +448,26 @@ impl LinkConfig {
         let p = field_prefix;
         match self.propagation {
             Propagation::Fixed { delay_s } => {
-                check_f64(p, "propagation.delay_s", delay_s, 0.0, MAX_DELAY_S)?;
+                check_f64(p, "propagation.delay_s", delay_s, &DELAY_RANGE)?;
             }
             Propagation::Range {
                 range_m,
                 sound_speed_m_s,
             } => {
-                check_f64(p, "propagation.range_m", range_m, 0.0, MAX_RANGE_M)?;
-                let (lo, hi) = SOUND_SPEED_RANGE_M_S;
-                check_f64(p, "propagation.sound_speed_m_s", sound_speed_m_s, lo, hi)?;
+                check_f64(p, "propagation.range_m", range_m, &RANGE_RANGE)?;
+                check_f64(
+                    p,
+                    "propagation.sound_speed_m_s",
+                    sound_speed_m_s,
+                    &SOUND_SPEED_RANGE,
+                )?;
             }
         }
         if let Some(r) = self.bitrate_bps {
-            if !(r > 0.0 && r <= MAX_BITRATE_BPS) {
+            if !BITRATE_RANGE.contains(r) {
                 return Err(ChannelError::InvalidField {
                     field: field(p, "bitrate_bps"),
-                    expected: format!("must be in (0, {MAX_BITRATE_BPS}] (omit it for unlimited)"),
+                    expected: format!("must be {} (omit it for unlimited)", BITRATE_RANGE.phrase()),
                     got: format!("{r}"),
                 });
             }
@@ -427,41 +476,39 @@ impl LinkConfig {
             p,
             "frame_overhead_bytes",
             self.frame_overhead_bytes,
-            0,
-            MAX_FRAME_BYTES,
+            &FRAME_BYTES_RANGE,
         )?;
         check_usize(
             p,
             "min_frame_bytes",
             self.min_frame_bytes,
-            0,
-            MAX_FRAME_BYTES,
+            &FRAME_BYTES_RANGE,
         )?;
         if let Some(m) = self.max_payload_bytes {
-            check_usize(p, "max_payload_bytes", m, 1, MAX_FRAME_BYTES)?;
+            check_usize(p, "max_payload_bytes", m, &PAYLOAD_BYTES_RANGE)?;
         }
-        check_f64(p, "guard_s", self.guard_s, 0.0, MAX_GUARD_S)?;
+        check_f64(p, "guard_s", self.guard_s, &GUARD_RANGE)?;
         if let Jitter::Uniform { max_s } = self.jitter {
-            check_f64(p, "jitter.max_s", max_s, 0.0, MAX_DELAY_S)?;
+            check_f64(p, "jitter.max_s", max_s, &DELAY_RANGE)?;
         }
         if let Some(pw) = &self.power {
-            check_f64(p, "power.tx_w", pw.tx_w, 0.0, MAX_POWER_W)?;
-            check_f64(p, "power.rx_w", pw.rx_w, 0.0, MAX_POWER_W)?;
-            check_f64(p, "power.idle_w", pw.idle_w, 0.0, MAX_POWER_W)?;
+            check_f64(p, "power.tx_w", pw.tx_w, &POWER_RANGE)?;
+            check_f64(p, "power.rx_w", pw.rx_w, &POWER_RANGE)?;
+            check_f64(p, "power.idle_w", pw.idle_w, &POWER_RANGE)?;
         }
         match self.loss {
             LossModel::None => {}
-            LossModel::Bernoulli { p: prob } => check_f64(p, "loss.p", prob, 0.0, 1.0)?,
+            LossModel::Bernoulli { p: prob } => check_f64(p, "loss.p", prob, &Range::PROBABILITY)?,
             LossModel::GilbertElliott {
                 p_gb,
                 p_bg,
                 loss_good,
                 loss_bad,
             } => {
-                check_f64(p, "loss.p_gb", p_gb, 0.0, 1.0)?;
-                check_f64(p, "loss.p_bg", p_bg, 0.0, 1.0)?;
-                check_f64(p, "loss.loss_good", loss_good, 0.0, 1.0)?;
-                check_f64(p, "loss.loss_bad", loss_bad, 0.0, 1.0)?;
+                check_f64(p, "loss.p_gb", p_gb, &Range::PROBABILITY)?;
+                check_f64(p, "loss.p_bg", p_bg, &Range::PROBABILITY)?;
+                check_f64(p, "loss.loss_good", loss_good, &Range::PROBABILITY)?;
+                check_f64(p, "loss.loss_bad", loss_bad, &Range::PROBABILITY)?;
             }
         }
         Ok(())

@@ -41,6 +41,7 @@
 //!            Some(SimTime::from_millis(2400)));
 //! ```
 
+use crate::config::Range;
 use crate::time::SimTime;
 use serde::{Deserialize, Serialize};
 
@@ -50,6 +51,11 @@ pub const DEFAULT_TDMA_GUARD_S: f64 = 0.05;
 /// Largest accepted TDMA slot or guard, s.
 pub const MAX_SLOT_S: f64 = 3600.0;
 
+/// A given TDMA slot, s: `(0, MAX_SLOT_S]` (and it must hold one message of its direction).
+pub const SLOT_RANGE: Range = Range::open_closed(0.0, MAX_SLOT_S);
+/// A TDMA guard, s: `[0, MAX_SLOT_S]`.
+pub const GUARD_RANGE: Range = Range::closed(0.0, MAX_SLOT_S);
+
 fn default_guard() -> f64 {
     DEFAULT_TDMA_GUARD_S
 }
@@ -58,7 +64,7 @@ fn default_guard() -> f64 {
 ///
 /// The variants without fields are written `Independent {}` so that serde rejects extra
 /// keys on them (an internally tagged unit variant would ignore them).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum MediumConfig {
     /// Two independent links: both directions may be on the air at once (the default,
@@ -86,19 +92,22 @@ impl MediumConfig {
 }
 
 /// `[medium.mac]`: when each modem of a pair may transmit.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum MacConfig {
     /// A cycle of one sensor slot then one actuator slot.
     Tdma {
         /// Guard added to a derived slot, s (default [`DEFAULT_TDMA_GUARD_S`]).
         #[serde(default = "default_guard")]
+        #[schemars(extend("x-range" = GUARD_RANGE))]
         guard_s: f64,
         /// Length of the sensor (vehicle → controller) slot, s; derived if absent.
         #[serde(default, skip_serializing_if = "Option::is_none")]
+        #[schemars(extend("x-range" = SLOT_RANGE))]
         sensor_slot_s: Option<f64>,
         /// Length of the actuator (controller → vehicle) slot, s; derived if absent.
         #[serde(default, skip_serializing_if = "Option::is_none")]
+        #[schemars(extend("x-range" = SLOT_RANGE))]
         actuator_slot_s: Option<f64>,
     },
     /// Send when the own modem is idle; receptions that overlap the receiver's own

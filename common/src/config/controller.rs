@@ -1,22 +1,30 @@
 //! Every gain and design constant of the control law (Section 3).
 
+use super::Range;
 use crate::controller_model::{CompensationConfig, ControllerModelConfig};
 use serde::{Deserialize, Serialize};
 
 /// Performance functions μ_i(t) = (μ_i,0 − μ_i,∞) e^{−g_i t} + μ_i,∞ and the funnel
 /// constants of eq. (4).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct PerformanceConfig {
     /// δ1,i ∈ (0, 1].
+    #[schemars(extend("x-range" = Range::FRACTION))]
     pub delta_1: [f64; 3],
     /// δ2,i ∈ (0, 1].
+    #[schemars(extend("x-range" = Range::FRACTION))]
     pub delta_2: [f64; 3],
     /// g_i > 0, 1/s.
+    #[schemars(extend("x-range" = Range::POSITIVE))]
+    #[schemars(extend("x-unit" = "1/s"))]
     pub g: [f64; 3],
-    /// μ_i,0, m.
+    /// μ_i,0, m, > μ_i,∞.
+    #[schemars(extend("x-unit" = "m"))]
     pub mu_0: [f64; 3],
     /// μ_i,∞, m, with μ_i,0 > μ_i,∞ > 0.
+    #[schemars(extend("x-range" = Range::POSITIVE))]
+    #[schemars(extend("x-unit" = "m"))]
     pub mu_inf: [f64; 3],
 }
 
@@ -34,27 +42,35 @@ impl PerformanceConfig {
 }
 
 /// Adaptive laws (19)-(20).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct AdaptationConfig {
     /// ς_{f,l}, learning rate of every RBF weight (Section 4 prints it as "ζ_{f,l} = 30").
+    #[schemars(extend("x-range" = Range::POSITIVE))]
     pub varsigma: f64,
     /// ι, learning rate of ε̂.
+    #[schemars(extend("x-range" = Range::POSITIVE))]
     pub iota: f64,
     /// σ1, leakage of Ŵ.
+    #[schemars(extend("x-range" = Range::POSITIVE))]
     pub sigma_1: f64,
     /// σ2, leakage of ε̂.
+    #[schemars(extend("x-range" = Range::POSITIVE))]
     pub sigma_2: f64,
     /// Ŵ_f(0), every weight (default 0).
     #[serde(default)]
+    #[schemars(extend("x-range" = Range::FINITE))]
     pub w_hat_0: f64,
     /// ε̂(0) (default 0).
     #[serde(default)]
+    #[schemars(extend("x-range" = Range::FINITE))]
     pub epsilon_hat_0: f64,
 }
 
 /// Which signals feed the RBF networks (NOTES.md, "The RBF networks").
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema, Default,
+)]
 #[serde(rename_all = "kebab-case")]
 pub enum RbfInput {
     /// The paper's x̄ = [ωᵀ, ζᵀ]ᵀ, literally (ψ grows without bound on a helix).
@@ -65,6 +81,11 @@ pub enum RbfInput {
     WrappedAngles,
     /// x̄ = [ϖᵀ, wrap(φ), θ]ᵀ: all six velocities (drag depends on u, v, w) and roll, pitch.
     VelocityAttitude,
+}
+
+impl RbfConfig {
+    /// The allowed node count n.
+    pub const NODES: Range = Range::closed(1.0, 4096.0);
 }
 
 impl RbfInput {
@@ -79,25 +100,31 @@ impl RbfInput {
 
 /// The Gaussian RBF networks of (14): one network per force component f = 1..6, each with
 /// n nodes Ω_{f,l}(x̄) = exp(−‖x̄ − c_l‖² / b²).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct RbfConfig {
     /// The input vector x̄.
     #[serde(default)]
     pub input: RbfInput,
     /// Nodes n per network.
+    #[schemars(extend("x-range" = RbfConfig::NODES))]
     pub nodes: usize,
     /// Centres c_l lie evenly on the diagonal of the input space, every component from
     /// `centre_min` to `centre_max`.
+    #[schemars(extend("x-range" = Range::FINITE))]
     pub centre_min: f64,
     /// See `centre_min`.
+    #[schemars(extend("x-range" = Range::FINITE))]
     pub centre_max: f64,
     /// Width b > 0.
+    #[schemars(extend("x-range" = Range::POSITIVE))]
     pub width: f64,
 }
 
 /// How the auxiliary signals β start (NOTES.md, "Initial conditions").
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema, Default,
+)]
 #[serde(rename_all = "kebab-case")]
 pub enum BetaInit {
     /// β(0) = \[v, w, p\](0), so Γ2,2..4(0) = 0.
@@ -108,7 +135,9 @@ pub enum BetaInit {
 }
 
 /// How the controller's own states (ᾱ, β, Ŵ, ε̂) advance (NOTES.md, "Controller time").
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema, Default,
+)]
 #[serde(rename_all = "kebab-case")]
 pub enum ControllerUpdate {
     /// Forward Euler once per sample, like a digital controller that only sees samples.
@@ -117,22 +146,29 @@ pub enum ControllerUpdate {
 }
 
 /// Every gain and design constant of Section 3 (values of Section 4 in `paper.toml`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ControllerConfig {
     /// γ1 = diag[γ1,1, γ1,2, γ1,3] of (10), > 0.
+    #[schemars(extend("x-range" = Range::POSITIVE))]
     pub gamma_1: [f64; 3],
     /// γ2 = diag[γ2,1 … γ2,6] of (17)-(18), > 0.
+    #[schemars(extend("x-range" = Range::POSITIVE))]
     pub gamma_2: [f64; 6],
     /// ξ, time constant of the DSC filters (8), s.
+    #[schemars(extend("x-range" = Range::POSITIVE))]
     pub xi_s: f64,
-    /// ϱ, radius of the error surface in (3), m; non-zero.
+    /// ϱ, radius of the error surface in (3), m; non-zero (det N = H11 ϱ²).
+    #[schemars(extend("x-range" = Range::NONZERO))]
     pub varrho_m: f64,
     /// ϑ of the tanh terms, > 0.
+    #[schemars(extend("x-range" = Range::POSITIVE))]
     pub vartheta: f64,
     /// κ1 of (16)-(17), > 0.
+    #[schemars(extend("x-range" = Range::POSITIVE))]
     pub kappa_1: f64,
     /// κ2 of (16)-(17), > 0.
+    #[schemars(extend("x-range" = Range::POSITIVE))]
     pub kappa_2: f64,
     /// Performance functions and funnel.
     pub performance: PerformanceConfig,

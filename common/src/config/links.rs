@@ -5,10 +5,11 @@ use crate::channel::{preset, preset_names, LinkConfig};
 use serde::{Deserialize, Serialize};
 
 /// One link's channel: a named preset (`ideal`, `whoi-fsk80`, …) or a custom table.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema, Default)]
 #[serde(deny_unknown_fields)]
 pub struct LinkSpec {
     /// A preset name (see [`preset_names`]). Neither `preset` nor `custom` means `ideal`.
+    #[schemars(extend("x-values" = crate::channel::preset_names()))]
     pub preset: Option<String>,
     /// A full link configuration (see [`LinkConfig`]).
     pub custom: Option<LinkConfig>,
@@ -63,7 +64,7 @@ impl LinkSpec {
 }
 
 /// The two links of the loop.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema, Default)]
 #[serde(deny_unknown_fields)]
 pub struct LinksConfig {
     /// Sensor uplink, plant → controller.

@@ -2,7 +2,7 @@
 //! channel model of each link on the scenario's medium.
 
 use super::{FieldError, LinkId, Scenario};
-use crate::channel::medium::MAX_SLOT_S;
+use crate::channel::medium::{GUARD_RANGE, SLOT_RANGE};
 use crate::channel::{AcousticLink, Direction, MacConfig, MediumConfig, TdmaSchedule};
 use crate::time::SimTime;
 
@@ -36,10 +36,10 @@ impl LinkId {
 }
 
 fn secs(field: &str, x: f64) -> Result<SimTime, FieldError> {
-    if !(x.is_finite() && x > 0.0 && x <= MAX_SLOT_S) {
+    if !SLOT_RANGE.contains(x) {
         return Err(FieldError {
             field: field.into(),
-            message: format!("must be in (0, {MAX_SLOT_S}] s, got {x}"),
+            message: format!("must be {} s, got {x}", SLOT_RANGE.phrase()),
         });
     }
     SimTime::from_secs_f64(x).ok_or_else(|| FieldError {
@@ -102,10 +102,10 @@ impl Scenario {
                 actuator_slot_s,
             } => (*guard_s, [*sensor_slot_s, *actuator_slot_s]),
         };
-        if !(guard_s.is_finite() && (0.0..=MAX_SLOT_S).contains(&guard_s)) {
+        if !GUARD_RANGE.contains(guard_s) {
             return Err(FieldError {
                 field: "medium.mac.guard_s".into(),
-                message: format!("must be in [0, {MAX_SLOT_S}] s, got {guard_s}"),
+                message: format!("must be {} s, got {guard_s}", GUARD_RANGE.phrase()),
             });
         }
         let guard = SimTime::from_secs_f64(guard_s).unwrap_or(SimTime::ZERO);

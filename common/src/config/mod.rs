@@ -9,6 +9,8 @@ mod controller;
 mod links;
 mod medium;
 mod overrides;
+mod range;
+pub mod reference;
 mod sensor;
 mod time;
 mod trigger;
@@ -23,6 +25,7 @@ pub use controller::{
 pub use links::{LinkId, LinkSpec, LinksConfig};
 pub use medium::Medium;
 pub use overrides::{Setting, SettingError};
+pub use range::{End, Range};
 pub use sensor::{Encoding, SensorConfig, SensorTrigger};
 pub use time::TimeConfig;
 pub use trigger::{TriggerConfig, TriggerRule};
@@ -86,7 +89,7 @@ impl ConfigError {
 }
 
 /// A complete experiment: vehicle, reference, initial state, controller, trigger and time.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Scenario {
     /// A short name, used in reports.
@@ -114,12 +117,15 @@ pub struct Scenario {
     pub links: LinksConfig,
     /// How the two links share the water (default: independent links).
     #[serde(default, skip_serializing_if = "MediumConfig::is_independent")]
+    #[schemars(extend("default" = MediumConfig::default()))]
     pub medium: MediumConfig,
     /// What the sensor link sends (default: every sample, f64).
     #[serde(default, skip_serializing_if = "SensorConfig::is_default")]
+    #[schemars(extend("default" = SensorConfig::default()))]
     pub sensor: SensorConfig,
     /// `[environment]`: the ocean current (default: still water).
     #[serde(default, skip_serializing_if = "EnvironmentConfig::is_default")]
+    #[schemars(extend("default" = EnvironmentConfig::default()))]
     pub environment: EnvironmentConfig,
 }
 
@@ -220,23 +226,17 @@ impl Scenario {
         match &self.trigger.rule {
             TriggerRule::Paper => {}
             TriggerRule::TimeTriggered { every } => {
-                if *every == 0 {
-                    v.err(
-                        "trigger.rule.every",
-                        "must be ≥ 1 (samples between sends), got 0",
-                    );
-                }
+                v.range(
+                    "trigger.rule.every",
+                    f64::from(*every),
+                    &Range::AT_LEAST_ONE,
+                );
             }
             TriggerRule::FixedThreshold { m } => {
                 v.positive("trigger.rule.m", *m);
             }
             TriggerRule::RelativeThreshold { delta, m } => {
-                if !(*delta > 0.0 && *delta < 1.0) {
-                    v.err(
-                        "trigger.rule.delta",
-                        format!("must be in (0, 1), got {delta}"),
-                    );
-                }
+                v.range("trigger.rule.delta", *delta, &Range::OPEN_UNIT);
                 v.positive("trigger.rule.m", *m);
             }
             TriggerRule::SendOnDelta { delta } => {
@@ -298,12 +298,7 @@ impl Scenario {
         match &self.sensor.trigger {
             SensorTrigger::Every {} | SensorTrigger::Slot {} => {}
             SensorTrigger::Period { n } => {
-                if *n == 0 {
-                    v.err(
-                        "sensor.trigger.n",
-                        "must be ≥ 1 (samples between sends), got 0",
-                    );
-                }
+                v.range("sensor.trigger.n", f64::from(*n), &Range::AT_LEAST_ONE);
             }
             SensorTrigger::SendOnDelta {
                 position_m,
@@ -409,35 +404,16 @@ impl Scenario {
         v.positive("controller.vartheta", c.vartheta);
         v.positive("controller.kappa_1", c.kappa_1);
         v.positive("controller.kappa_2", c.kappa_2);
-        if !(c.varrho_m.is_finite() && c.varrho_m != 0.0) {
-            v.err(
-                "controller.varrho_m",
-                format!(
-                    "must be finite and non-zero (det N = H11 ϱ²), got {}",
-                    c.varrho_m
-                ),
-            );
-        }
+        v.range("controller.varrho_m", c.varrho_m, &Range::NONZERO);
         let p = &c.performance;
         let mut funnel_ok = true;
         for k in 0..3 {
             for (name, d) in [("delta_1", p.delta_1[k]), ("delta_2", p.delta_2[k])] {
-                if !(d > 0.0 && d <= 1.0) {
-                    v.err(
-                        format!("controller.performance.{name}[{k}]"),
-                        format!("must be in (0, 1], got {d}"),
-                    );
-                    funnel_ok = false;
-                }
+                let field = format!("controller.performance.{name}[{k}]");
+                funnel_ok &= v.range(&field, d, &Range::FRACTION);
             }
             funnel_ok &= v.positive(&format!("controller.performance.g[{k}]"), p.g[k]);
-            if !(p.mu_inf[k] > 0.0 && p.mu_inf[k].is_finite()) {
-                v.err(
-                    format!("controller.performance.mu_inf[{k}]"),
-                    format!("must be > 0, got {}", p.mu_inf[k]),
-                );
-                funnel_ok = false;
-            }
+            funnel_ok &= v.positive(&format!("controller.performance.mu_inf[{k}]"), p.mu_inf[k]);
             if !(p.mu_0[k] > p.mu_inf[k] && p.mu_0[k].is_finite()) {
                 v.err(
                     format!("controller.performance.mu_0[{k}]"),
@@ -473,12 +449,7 @@ impl Scenario {
         v.finite("controller.adaptation.w_hat_0", a.w_hat_0);
         v.finite("controller.adaptation.epsilon_hat_0", a.epsilon_hat_0);
         let r = &c.rbf;
-        if r.nodes == 0 || r.nodes > 4096 {
-            v.err(
-                "controller.rbf.nodes",
-                format!("must be in [1, 4096], got {}", r.nodes),
-            );
-        }
+        v.range("controller.rbf.nodes", r.nodes as f64, &RbfConfig::NODES);
         v.positive("controller.rbf.width", r.width);
         v.finite("controller.rbf.centre_min", r.centre_min);
         v.finite("controller.rbf.centre_max", r.centre_max);

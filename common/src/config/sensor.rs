@@ -5,11 +5,12 @@
 //! the vehicle's modem is offered; between samples the controller holds the last state it
 //! received.
 
+use super::Range;
 use crate::wire::SensorSample;
 use serde::{Deserialize, Serialize};
 
 /// `[sensor]`.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct SensorConfig {
     /// How the state is encoded in a sample (the modelled payload follows it).
@@ -34,7 +35,9 @@ impl SensorConfig {
 }
 
 /// The number format of the twelve state values of a sensor sample.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, schemars::JsonSchema,
+)]
 #[serde(rename_all = "kebab-case")]
 pub enum Encoding {
     /// IEEE-754 double precision (8 bytes each; 113-byte samples).
@@ -48,7 +51,7 @@ pub enum Encoding {
 /// `[sensor.trigger]`: which samples the vehicle offers to its modem.
 ///
 /// Field-less kinds are written `Every {}` so that serde rejects extra keys on them.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum SensorTrigger {
     /// Every sample (the paper).
@@ -59,6 +62,7 @@ pub enum SensorTrigger {
     /// Every n-th sample: samples 0, n, 2n, …
     Period {
         /// Samples between sends, ≥ 1.
+        #[schemars(extend("x-range" = Range::AT_LEAST_ONE))]
         n: u32,
     },
     /// Per-axis send-on-delta: a sample is sent when any component differs from the last
@@ -67,16 +71,21 @@ pub enum SensorTrigger {
     SendOnDelta {
         /// Thresholds on [x, y, z], m.
         #[serde(default, skip_serializing_if = "Option::is_none")]
+        #[schemars(extend("x-range" = Range::POSITIVE))]
         position_m: Option<[f64; 3]>,
         /// Thresholds on [φ, θ, ψ], rad.
         #[serde(default, skip_serializing_if = "Option::is_none")]
+        #[schemars(extend("x-range" = Range::POSITIVE))]
         attitude_rad: Option<[f64; 3]>,
         /// Thresholds on [u, v, w] (m/s) and [p, q, r] (rad/s).
         #[serde(default, skip_serializing_if = "Option::is_none")]
+        #[schemars(extend("x-range" = Range::POSITIVE))]
+        #[schemars(extend("x-unit" = "m/s (u, v, w), rad/s (p, q, r)"))]
         velocity: Option<[f64; 6]>,
         /// Send at the latest this long after the last sample sent, s (a heartbeat);
         /// absent: never on time alone.
         #[serde(default, skip_serializing_if = "Option::is_none")]
+        #[schemars(extend("x-range" = Range::POSITIVE))]
         max_interval_s: Option<f64>,
     },
 }

@@ -1,20 +1,25 @@
 //! Simulation time settings.
 
+use super::Range;
 use crate::time::SimTime;
 use serde::{Deserialize, Serialize};
 
 /// Simulation time settings. Seconds in the file; integer nanoseconds in the run.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct TimeConfig {
     /// Controller sample time T_s, s (the paper: 0.005).
+    #[schemars(extend("x-range" = Range::POSITIVE))]
     pub sample_s: f64,
     /// Plant RK4 step, s; `sample_s` must be an integer multiple of it (default 0.001).
     #[serde(default = "default_plant_step")]
+    #[schemars(extend("x-range" = Range::POSITIVE))]
     pub plant_step_s: f64,
     /// Horizon, s (the paper: 60); an integer multiple of `sample_s`.
+    #[schemars(extend("x-range" = Range::POSITIVE))]
     pub horizon_s: f64,
-    /// Start of the steady-state window for the MSE, s (the paper: 10).
+    /// Start of the steady-state window for the MSE, s (the paper: 10), in
+    /// [0, `horizon_s`).
     pub steady_state_from_s: f64,
 }
 

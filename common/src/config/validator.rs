@@ -1,6 +1,6 @@
 //! Collecting field errors during validation.
 
-use super::{ConfigError, FieldError};
+use super::{ConfigError, FieldError, Range};
 
 /// Collects field errors.
 #[derive(Default)]
@@ -14,22 +14,23 @@ impl Validator {
         });
     }
 
-    pub(crate) fn finite(&mut self, field: &str, x: f64) -> bool {
-        if x.is_finite() {
-            true
-        } else {
-            self.err(field, format!("must be finite, got {x}"));
-            false
+    /// Checks `x` against `range`, recording the error; true if it is inside.
+    pub(crate) fn range(&mut self, field: &str, x: f64, range: &Range) -> bool {
+        match range.check(field, x) {
+            Ok(()) => true,
+            Err(e) => {
+                self.0.push(e);
+                false
+            }
         }
     }
 
+    pub(crate) fn finite(&mut self, field: &str, x: f64) -> bool {
+        self.range(field, x, &Range::FINITE)
+    }
+
     pub(crate) fn positive(&mut self, field: &str, x: f64) -> bool {
-        if x.is_finite() && x > 0.0 {
-            true
-        } else {
-            self.err(field, format!("must be finite and > 0, got {x}"));
-            false
-        }
+        self.range(field, x, &Range::POSITIVE)
     }
 
     pub(crate) fn finish(self) -> Result<(), ConfigError> {

@@ -1,6 +1,6 @@
 //! The vehicle: its parameter table and its state at t = 0.
 
-use super::FieldError;
+use super::{FieldError, Range};
 use crate::actuators::ActuatorConfig;
 use crate::params::{ParamSet, VehicleParams};
 use crate::state::VehicleState;
@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
 /// Which vehicle parameters the plant uses, and which the controller's M is built from.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct VehicleConfig {
     /// The starting table: `prestero` (default) or `prestero-alternative`.
@@ -17,6 +17,8 @@ pub struct VehicleConfig {
     pub set: ParamSet,
     /// Per-coefficient overrides by field name of [`VehicleParams`], e.g. `y_vv = -131.0`.
     #[serde(default)]
+    #[schemars(extend("x-range" = Range::FINITE))]
+    #[schemars(extend("x-keys" = crate::config::VehicleConfig::override_names()))]
     pub overrides: BTreeMap<String, f64>,
     /// `[vehicle.actuators]`: the propeller and fin limits (default: off, τ reaches the
     /// plant exactly as commanded, as the paper assumes).
@@ -31,6 +33,15 @@ impl VehicleConfig {
             set,
             overrides,
             actuators: ActuatorConfig::default(),
+        }
+    }
+
+    /// The names `overrides` accepts: the fields of [`VehicleParams`], as [`Self::params`]
+    /// checks them.
+    pub fn override_names() -> Vec<String> {
+        match toml::Value::try_from(VehicleParams::prestero()) {
+            Ok(toml::Value::Table(t)) => t.keys().cloned().collect(),
+            _ => Vec::new(),
         }
     }
 
@@ -69,16 +80,20 @@ impl VehicleConfig {
 
 /// The plant state at t = 0. Only η(0) is given by the paper; the rest is a documented
 /// choice (NOTES.md, "Initial conditions").
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct InitialConfig {
     /// η(0), m.
+    #[schemars(extend("x-range" = Range::FINITE))]
     pub eta_m: [f64; 3],
     /// ζ(0) = [φ, θ, ψ], rad.
     #[serde(default)]
+    #[schemars(extend("x-range" = Range::FINITE))]
     pub zeta_rad: [f64; 3],
     /// ϖ(0) = [u, v, w, p, q, r], m/s and rad/s.
     #[serde(default)]
+    #[schemars(extend("x-range" = Range::FINITE))]
+    #[schemars(extend("x-unit" = "m/s (u, v, w), rad/s (p, q, r)"))]
     pub varpi: [f64; 6],
 }
 

@@ -1,0 +1,324 @@
+use super::*;
+use crate::config::End;
+use std::path::PathBuf;
+
+fn repo(rel: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join(rel)
+}
+
+fn set(s: &str) -> Setting {
+    s.parse().unwrap()
+}
+
+const REGENERATE: &str =
+    "cargo run -p murmur-launcher -- scenario reference > docs/scenario-reference.md";
+
+#[test]
+fn committed_reference_is_current() {
+    let path = repo("docs/scenario-reference.md");
+    let now = markdown();
+    if std::env::var_os("MURMUR_WRITE_REFERENCE").is_some() {
+        std::fs::write(&path, &now).unwrap();
+    }
+    let committed = std::fs::read_to_string(&path).unwrap_or_default();
+    if committed != now {
+        let line = committed
+            .lines()
+            .zip(now.lines())
+            .position(|(a, b)| a != b)
+            .unwrap_or_else(|| committed.lines().count().min(now.lines().count()));
+        panic!(
+            "{} is out of date (first difference at line {}):\n  committed: {:?}\n  generated: {:?}\nregenerate it with\n  {REGENERATE}\n(or run this test with MURMUR_WRITE_REFERENCE=1)",
+            path.display(),
+            line + 1,
+            committed.lines().nth(line).unwrap_or("<end>"),
+            now.lines().nth(line).unwrap_or("<end>"),
+        );
+    }
+}
+
+#[test]
+fn every_field_has_a_description() {
+    let missing: Vec<String> = fields()
+        .into_iter()
+        .filter(|f| f.description.trim().is_empty())
+        .map(|f| f.path)
+        .collect();
+    assert!(
+        missing.is_empty(),
+        "fields without a doc comment (the reference prints it): {missing:?}"
+    );
+}
+
+#[test]
+fn the_reference_lists_known_fields_with_their_ranges_and_defaults() {
+    let all = fields();
+    let get = |p: &str| {
+        all.iter()
+            .find(|f| f.path == p)
+            .unwrap_or_else(|| panic!("{p} missing from the reference"))
+    };
+    let k = get("controller.kappa_1");
+    assert_eq!((k.ty.as_str(), k.allowed.as_str()), ("float", "> 0"));
+    assert_eq!(k.default, "required");
+    let p = get("time.plant_step_s");
+    assert_eq!((p.unit.as_str(), p.default.as_str()), ("s", "0.001"));
+    let d = get("controller.performance.delta_1");
+    assert_eq!(
+        (d.ty.as_str(), d.allowed.as_str()),
+        ("[float; 3]", "each (0, 1]")
+    );
+    let m = get("medium.kind");
+    assert_eq!(m.default, "\"independent\"");
+    assert!(m.allowed.contains("\"half-duplex-pair\""), "{m:?}");
+    let g = get("medium.mac.guard_s");
+    assert_eq!(g.default, "0.05");
+    assert!(
+        g.when.iter().any(|w| w == "medium.mac.kind = \"tdma\""),
+        "{g:?}"
+    );
+    let l = get("links.actuator.custom.loss.p");
+    assert_eq!(l.allowed, "[0, 1]");
+    let preset = get("links.sensor.preset");
+    assert!(preset.allowed.contains("\"whoi-psk5000\""), "{preset:?}");
+    let o = get("vehicle.overrides");
+    assert!(o.allowed.contains("y_vv"), "{o:?}");
+}
+
+/// The scenarios the range test starts from: a file and settings that make more variants
+/// active. A field with a range that none of them reaches fails the test: add a setup.
+fn setups() -> Vec<(PathBuf, Vec<Setting>)> {
+    let paper = repo("scenarios/paper.toml");
+    let acoustic = repo("scenarios/acoustic-1km.toml");
+    let mut out = vec![(paper.clone(), vec![]), (acoustic.clone(), vec![])];
+    let on_paper = [
+        "trigger.rule={ kind = \"time-triggered\", every = 2 }",
+        "trigger.rule={ kind = \"fixed-threshold\", m = 1.0 }",
+        "trigger.rule={ kind = \"relative-threshold\", delta = 0.5, m = 1.0 }",
+        "trigger.rule={ kind = \"send-on-delta\", delta = [1.0, 1.0, 1.0] }",
+        "sensor.trigger={ kind = \"period\", n = 2 }",
+        "sensor.trigger={ kind = \"send-on-delta\", position_m = [1.0, 1.0, 1.0], attitude_rad = [0.1, 0.1, 0.1], velocity = [0.1, 0.1, 0.1, 0.1, 0.1, 0.1], max_interval_s = 1.0 }",
+        "reference={ kind = \"line\", start_m = [40.0, 5.0, 5.0], velocity_m_s = [1.0, 0.0, 0.0] }",
+        "reference={ kind = \"circle\", radius_m = 30.0, rate_rad_s = 0.1, centre_m = [0.0, 0.0], depth_m = 5.0 }",
+        "vehicle.actuators={ enabled = true, thrust = { kind = \"limit\", max_n = 10.0 }, fins = { rate_limit_deg_s = 30.0 } }",
+        "vehicle.actuators={ enabled = true, thrust = { kind = \"propeller\", rate_limit_rpm_s = 100.0 } }",
+        "controller.model.actuators={ enabled = true, thrust = { kind = \"limit\", max_n = 10.0 }, fins = { rate_limit_deg_s = 30.0 } }",
+        "controller.model.actuators={ enabled = true, thrust = { kind = \"propeller\", rate_limit_rpm_s = 100.0 } }",
+        "environment.current={ velocity_ned_m_s = [0.1, 0.0, 0.0], gauss_markov = { time_constant_s = 10.0, sigma_m_s = [0.01, 0.01, 0.0] } }",
+    ];
+    for s in on_paper {
+        out.push((paper.clone(), vec![set(s)]));
+    }
+    for link in ["sensor", "actuator"] {
+        out.push((
+            paper.clone(),
+            vec![set(&format!(
+                "links.{link}.custom={{ bitrate_bps = 5000.0, max_payload_bytes = 256, \
+                 propagation = {{ kind = \"range\", range_m = 1000.0 }}, \
+                 jitter = {{ kind = \"uniform\", max_s = 0.01 }}, \
+                 loss = {{ kind = \"bernoulli\", p = 0.1 }}, \
+                 power = {{ tx_w = 1.0, rx_w = 1.0, idle_w = 1.0 }} }}"
+            ))],
+        ));
+        out.push((
+            paper.clone(),
+            vec![set(&format!(
+                "links.{link}.custom={{ propagation = {{ kind = \"fixed\", delay_s = 0.1 }}, \
+                 loss = {{ kind = \"gilbert_elliott\", p_gb = 0.1, p_bg = 0.1, loss_good = 0.0, loss_bad = 0.5 }} }}"
+            ))],
+        ));
+    }
+    out
+}
+
+fn toml_number(x: f64, integer: bool) -> String {
+    if x.is_nan() {
+        "nan".into()
+    } else if integer {
+        format!("{}", x as i64)
+    } else {
+        format!("{x:?}")
+    }
+}
+
+/// An integer range's ends and the integers just outside them.
+fn integer_probes(r: &Range) -> Vec<(f64, bool)> {
+    let mut v = Vec::new();
+    if let End::Closed(l) = r.lo {
+        v.extend([(l, true), (l - 1.0, false)]);
+    }
+    if let End::Closed(h) = r.hi {
+        v.extend([(h, true), (h + 1.0, false)]);
+    }
+    v
+}
+
+/// Every field with a range: its boundary values fed through the validation (as `--set`)
+/// are accepted or rejected exactly as the reference says.
+#[test]
+fn reference_ranges_agree_with_the_validation() {
+    let bases: Vec<(PathBuf, Vec<Setting>, Vec<String>)> = setups()
+        .into_iter()
+        .map(|(p, s)| {
+            let (_, rows) = explain(&p, &s)
+                .unwrap_or_else(|e| panic!("setup {} {s:?} must be valid: {e}", p.display()));
+            let paths = rows.into_iter().map(|r| r.path).collect();
+            (p, s, paths)
+        })
+        .collect();
+    let mut checked = 0;
+    let mut uncovered = Vec::new();
+    for f in fields() {
+        let Some(range) = f.range else { continue };
+        let base = bases.iter().find(|(_, _, paths)| {
+            paths
+                .iter()
+                .any(|p| *p == f.path || p.starts_with(&format!("{}.", f.path)))
+        });
+        let Some((file, settings, _)) = base else {
+            uncovered.push(f.path.clone());
+            continue;
+        };
+        let key = if f.ty.starts_with('[') {
+            format!("{}[0]", f.path)
+        } else if f.ty.starts_with("table of") {
+            format!("{}.{}", f.path, f.keys.first().map_or("x", |k| k.as_str()))
+        } else {
+            f.path.clone()
+        };
+        let integer = f.ty == "integer";
+        let probes = if integer {
+            integer_probes(&range)
+        } else {
+            range.probes()
+        };
+        for (x, allowed) in probes {
+            let probe = set(&format!("{key}={}", toml_number(x, integer)));
+            let mut all = settings.clone();
+            all.push(probe.clone());
+            let result = Scenario::from_file_with(file, &all);
+            let names_field = match &result {
+                Ok(_) => false,
+                Err(e) => e.to_string().contains(&f.path),
+            };
+            assert_eq!(
+                !names_field,
+                allowed,
+                "{probe} on {} (+{settings:?}): the reference says {} ({range}), the validation said {:?}",
+                file.display(),
+                if allowed { "allowed" } else { "rejected" },
+                result.err().map(|e| e.to_string())
+            );
+            checked += 1;
+        }
+    }
+    assert!(
+        uncovered.is_empty(),
+        "fields with a range that no setup in setups() makes active (add one): {uncovered:?}"
+    );
+    assert!(checked > 150, "only {checked} probes ran");
+}
+
+/// Every value the scenario serialises is visited by `explain` (so by the reference): a
+/// type whose schema and serde forms disagreed would leave a key out.
+#[test]
+fn explain_visits_every_serialised_value() {
+    for (file, settings) in setups() {
+        let (s, rows) = explain(&file, &settings).unwrap();
+        let paths: Vec<String> = rows.iter().map(|r| r.path.clone()).collect();
+        let mut leaves = Vec::new();
+        json_leaves(&serde_json::to_value(&s).unwrap(), "", &mut leaves);
+        for l in leaves {
+            assert!(
+                paths
+                    .iter()
+                    .any(|p| *p == l || l.starts_with(&format!("{p}."))),
+                "{l} (of {} {settings:?}) is not explained",
+                file.display()
+            );
+        }
+        let reference: Vec<String> = fields().into_iter().map(|f| f.path).collect();
+        for p in &paths {
+            assert!(
+                reference
+                    .iter()
+                    .any(|r| r == p || p.starts_with(&format!("{r}."))),
+                "{p} is explained but not in the reference"
+            );
+        }
+    }
+}
+
+fn json_leaves(v: &Value, path: &str, out: &mut Vec<String>) {
+    match v {
+        Value::Object(m) if !m.is_empty() => {
+            for (k, x) in m {
+                json_leaves(x, &join(path, k), out);
+            }
+        }
+        _ => out.push(path.to_string()),
+    }
+}
+
+#[test]
+fn explain_names_the_source_of_each_value() {
+    let (s, rows) = explain(
+        repo("scenarios/paper.toml"),
+        &[set("controller.kappa_1=50"), set("initial.eta_m[1]=6.5")],
+    )
+    .unwrap();
+    assert_eq!(s.controller.kappa_1, 50.0);
+    let get = |p: &str| {
+        rows.iter()
+            .find(|r| r.path == p)
+            .unwrap_or_else(|| panic!("{p} not explained"))
+    };
+    assert_eq!(
+        get("controller.kappa_1").source,
+        Source::Set("controller.kappa_1=50".into())
+    );
+    assert_eq!(get("controller.kappa_1").value, serde_json::json!(50.0));
+    assert_eq!(get("time.sample_s").source, Source::File);
+    assert_eq!(
+        get("controller.compensation.commands").source,
+        Source::Default
+    );
+    assert_eq!(
+        get("controller.compensation.commands").value,
+        serde_json::json!(19)
+    );
+    assert_eq!(get("medium.kind").source, Source::Default);
+    assert_eq!(get("medium.kind").value, serde_json::json!("independent"));
+    assert_eq!(
+        get("initial.eta_m").source,
+        Source::Mixed(vec!["initial.eta_m[1]=6.5".into()])
+    );
+    // A table replaced by a setting: what the setting leaves out is the default again.
+    let (_, rows) = explain(
+        repo("scenarios/acoustic-1km.toml"),
+        &[set("controller.compensation={ kind = \"predictor\" }")],
+    )
+    .unwrap();
+    let get = |p: &str| rows.iter().find(|r| r.path == p).unwrap();
+    assert_eq!(get("controller.compensation.kind").source.label(), "--set");
+    assert_eq!(
+        get("controller.compensation.coverage_cycles").source,
+        Source::Default
+    );
+    assert_eq!(get("links.sensor.preset").source, Source::File);
+}
+
+#[test]
+fn explain_errors_name_the_file_and_the_field() {
+    let e = explain(repo("scenarios/nope.toml"), &[])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("nope.toml"), "{e}");
+    let e = explain(
+        repo("scenarios/paper.toml"),
+        &[set("controller.kappa_1=-1")],
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("controller.kappa_1") && e.contains("> 0"), "{e}");
+}

@@ -1,0 +1,156 @@
+//! `murmur scenario explain` and `murmur scenario reference` with the real binary: each
+//! value's source (file, --set, default), the JSON form, and errors that name the file and
+//! the field.
+
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // tests may panic
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn murmur(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_murmur"))
+        .args(args)
+        .env_remove("RUST_BACKTRACE")
+        .output()
+        .expect("run murmur")
+}
+
+fn repo(rel: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("..")
+        .join(rel)
+        .display()
+        .to_string()
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// The line of `field` in the aligned table, split into its columns.
+fn row(out: &str, field: &str) -> Vec<String> {
+    let line = out
+        .lines()
+        .find(|l| l.split_whitespace().next() == Some(field))
+        .unwrap_or_else(|| panic!("{field} not in:\n{out}"));
+    line.split("  ")
+        .map(str::trim)
+        .filter(|c| !c.is_empty())
+        .map(String::from)
+        .collect()
+}
+
+#[test]
+fn explain_says_where_each_value_came_from() {
+    let p = repo("scenarios/paper.toml");
+    let o = murmur(&[
+        "scenario",
+        "explain",
+        &p,
+        "--set",
+        "controller.kappa_1=50",
+        "--set",
+        "links.actuator.preset=whoi-psk5000",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = stdout(&o);
+    assert_eq!(
+        row(&out, "time.sample_s"),
+        ["time.sample_s", "0.005", "file"]
+    );
+    assert_eq!(
+        row(&out, "controller.kappa_1"),
+        ["controller.kappa_1", "50.0", "--set"]
+    );
+    assert_eq!(
+        row(&out, "links.actuator.preset"),
+        ["links.actuator.preset", "\"whoi-psk5000\"", "--set"]
+    );
+    assert_eq!(
+        row(&out, "controller.compensation.commands"),
+        ["controller.compensation.commands", "19", "default"]
+    );
+    assert_eq!(
+        row(&out, "medium.kind"),
+        ["medium.kind", "\"independent\"", "default"]
+    );
+    // The file order: name and seed first, the environment last.
+    let first = out.lines().nth(2).unwrap();
+    assert!(first.starts_with("name "), "{out}");
+    assert!(out.contains("values: "), "{out}");
+}
+
+#[test]
+fn explain_json_gives_every_field_with_its_source() {
+    let p = repo("scenarios/acoustic-1km.toml");
+    let o = murmur(&[
+        "scenario",
+        "explain",
+        &p,
+        "--json",
+        "--set",
+        "medium.mac.guard_s=0.2",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let fields = v["fields"].as_array().unwrap();
+    let get = |f: &str| {
+        fields
+            .iter()
+            .find(|x| x["field"] == f)
+            .unwrap_or_else(|| panic!("{f} missing"))
+    };
+    assert_eq!(get("medium.mac.guard_s")["value"], 0.2);
+    assert_eq!(get("medium.mac.guard_s")["source"], "--set");
+    assert_eq!(
+        get("medium.mac.guard_s")["settings"][0],
+        "medium.mac.guard_s=0.2"
+    );
+    assert_eq!(get("controller.compensation.kind")["source"], "file");
+    assert_eq!(
+        get("controller.compensation.observer.gain")["source"],
+        "default"
+    );
+    assert_eq!(get("controller.compensation.observer.gain")["value"], 0.7);
+    assert_eq!(v["scenario"]["name"], "acoustic-1km");
+    assert_eq!(v["settings"][0], "medium.mac.guard_s=0.2");
+}
+
+#[test]
+fn explain_errors_name_the_file_and_the_field() {
+    let p = repo("scenarios/paper.toml");
+    let o = murmur(&["scenario", "explain", &p, "--set", "controller.kappa_1=-1"]);
+    assert_eq!(o.status.code(), Some(1));
+    let e = stderr(&o);
+    assert!(
+        e.contains("paper.toml")
+            && e.contains("controller.kappa_1: must be finite and > 0, got -1"),
+        "{e}"
+    );
+    let o = murmur(&["scenario", "explain", &p, "--set", "controller.kapa_1=1"]);
+    assert_eq!(o.status.code(), Some(1));
+    let e = stderr(&o);
+    assert!(e.contains("paper.toml") && e.contains("kapa_1"), "{e}");
+    let o = murmur(&["scenario", "explain", "/nonexistent/murmur/nope.toml"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains("/nonexistent/murmur/nope.toml"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+#[test]
+fn reference_prints_the_committed_file() {
+    let o = murmur(&["scenario", "reference"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let committed = std::fs::read_to_string(repo("docs/scenario-reference.md")).unwrap();
+    assert!(
+        stdout(&o) == committed,
+        "docs/scenario-reference.md is out of date: run\n  murmur scenario reference > docs/scenario-reference.md"
+    );
+}
