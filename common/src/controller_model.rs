@@ -159,6 +159,7 @@ pub struct CompensationConfig {
     /// (default) for automatic, the smallest multiple with HΔ ≥ `coverage_cycles` TDMA
     /// cycles ([`CompensationConfig::spacing`]).
     #[serde(default)]
+    #[schemars(extend("x-range" = Range::NON_NEGATIVE))]
     pub spacing_s: f64,
     /// With automatic spacing, how many TDMA cycles one packet covers (> 1 rides through
     /// lost packets; default 2.5).

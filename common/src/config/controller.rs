@@ -21,6 +21,7 @@ pub struct PerformanceConfig {
     pub g: [f64; 3],
     /// μ_i,0, m, > μ_i,∞.
     #[schemars(extend("x-unit" = "m"))]
+    #[schemars(extend("x-range" = Range::POSITIVE))]
     pub mu_0: [f64; 3],
     /// μ_i,∞, m, with μ_i,0 > μ_i,∞ > 0.
     #[schemars(extend("x-range" = Range::POSITIVE))]

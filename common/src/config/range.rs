@@ -125,12 +125,6 @@ impl Range {
         }
     }
 
-    /// [`Range::check`] for an integer.
-    pub fn check_count(&self, field: &str, n: u64) -> Result<(), FieldError> {
-        // Counts in a scenario are far below 2^53, where f64 is exact.
-        self.check(field, n as f64)
-    }
-
     /// Values just outside each finite end and, for a closed end, the end itself: what a
     /// test feeds through the validation. `(value, allowed)`.
     pub fn probes(&self) -> Vec<(f64, bool)> {

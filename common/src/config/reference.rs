@@ -5,7 +5,7 @@
 //! source), the serde default, the enum variants and their docs, and three annotations of
 //! murmur's own:
 //!
-//! - `x-range`: the field's [`Range`](super::Range), the same constant the validation checks;
+//! - `x-range`: the field's [`Range`], the same constant the validation checks;
 //! - `x-unit`: the unit, where the name does not end in one (`_s`, `_m`, `_m_s`, …);
 //! - `x-values` / `x-keys`: the names a string or a table accepts (presets, vehicle
 //!   parameters), from the functions the validation uses.

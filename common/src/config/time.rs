@@ -20,6 +20,7 @@ pub struct TimeConfig {
     pub horizon_s: f64,
     /// Start of the steady-state window for the MSE, s (the paper: 10), in
     /// [0, `horizon_s`).
+    #[schemars(extend("x-range" = Range::NON_NEGATIVE))]
     pub steady_state_from_s: f64,
 }
 

@@ -216,7 +216,48 @@ fn reference_ranges_agree_with_the_validation() {
         uncovered.is_empty(),
         "fields with a range that no setup in setups() makes active (add one): {uncovered:?}"
     );
+    println!("{checked} boundary probes agree with the validation");
     assert!(checked > 150, "only {checked} probes ran");
+}
+
+/// The converse: a float the reference shows without a range is not bounded by the
+/// validation either (NaN passes), or the reference would say less than the validation.
+#[test]
+fn fields_without_a_range_are_not_bounded_by_the_validation() {
+    let bases: Vec<(PathBuf, Vec<Setting>, Vec<String>)> = setups()
+        .into_iter()
+        .map(|(p, s)| {
+            let (_, rows) = explain(&p, &s).unwrap();
+            (p, s, rows.into_iter().map(|r| r.path).collect())
+        })
+        .collect();
+    let mut unannotated = Vec::new();
+    for f in fields() {
+        if f.range.is_some() || !(f.ty == "float" || f.ty.starts_with("[float")) {
+            continue;
+        }
+        let Some((file, settings, _)) = bases.iter().find(|(_, _, p)| p.contains(&f.path)) else {
+            continue;
+        };
+        let key = if f.ty.starts_with('[') {
+            format!("{}[0]", f.path)
+        } else {
+            f.path.clone()
+        };
+        let mut all = settings.clone();
+        all.push(set(&format!("{key}=nan")));
+        if let Err(e) = Scenario::from_file_with(file, &all) {
+            if e.to_string().contains(&f.path) {
+                unannotated.push(format!("{}: {e}", f.path));
+            }
+        }
+    }
+    assert!(
+        unannotated.is_empty(),
+        "the validation bounds these fields but the reference shows no range: give each the \
+         #[schemars(extend(\"x-range\" = ...))] of the Range its validation checks:\n{}",
+        unannotated.join("\n")
+    );
 }
 
 /// Every value the scenario serialises is visited by `explain` (so by the reference): a
