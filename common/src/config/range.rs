@@ -5,7 +5,7 @@
 //! ([`Range::check`], whose message is the one `FieldError` shows), and the field carries
 //! the same constant as a schema annotation,
 //!
-//! ```ignore
+//! ```text
 //! /// κ1 of (16)-(17).
 //! #[schemars(extend("x-range" = Range::POSITIVE))]
 //! pub kappa_1: f64,
@@ -15,6 +15,15 @@
 //! annotated field's boundary values through [`Scenario::validate`](super::Scenario::validate),
 //! so the two cannot disagree. Ranges that depend on another field (μ_0 > μ_∞, a sample time
 //! that divides the horizon) stay in the validation and the field's doc comment.
+//!
+//! ```
+//! use murmur_common::config::Range;
+//!
+//! assert_eq!(Range::FRACTION.to_string(), "(0, 1]");
+//! assert!(Range::FRACTION.contains(1.0) && !Range::FRACTION.contains(0.0));
+//! let e = Range::POSITIVE.check("controller.kappa_1", -1.0).unwrap_err();
+//! assert_eq!(e.to_string(), "controller.kappa_1: must be finite and > 0, got -1");
+//! ```
 
 use super::FieldError;
 use serde::{Deserialize, Serialize};

@@ -1,5 +1,6 @@
 use super::*;
-use crate::config::End;
+use crate::config::{End, Setting};
+use std::path::Path;
 use std::path::PathBuf;
 
 fn repo(rel: &str) -> PathBuf {
