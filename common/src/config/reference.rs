@@ -196,13 +196,7 @@ impl Walker<'_> {
                 when: when.to_vec(),
                 ty: "table".into(),
                 unit: String::new(),
-                default: if required {
-                    "required".into()
-                } else if n.nullable {
-                    "absent".into()
-                } else {
-                    String::new()
-                },
+                default: table_default(required, n.nullable),
                 allowed: String::new(),
                 description,
                 range: None,
@@ -214,10 +208,13 @@ impl Walker<'_> {
                 .iter()
                 .map(|(k, var)| variant_doc(k, &text(var.get("description"))))
                 .collect();
+            // Without a default, `kind` must be given wherever the table is; an optional
+            // table whose schema lost its default (serde's `skip_serializing_if`) shows
+            // none, and a test asks for `#[schemars(extend("default" = …))]`.
             let kind_default = match default_kind(s.get("default")) {
                 Some(k) => format!("\"{k}\""),
-                None if required => "required".into(),
-                None => "required in the table".into(),
+                None if required || n.nullable => "required".into(),
+                None => String::new(),
             };
             out.push(Field {
                 path: kind_path.clone(),
@@ -254,13 +251,7 @@ impl Walker<'_> {
                 when: when.to_vec(),
                 ty: "table".into(),
                 unit: String::new(),
-                default: if required {
-                    "required".into()
-                } else if n.nullable {
-                    "absent".into()
-                } else {
-                    String::new()
-                },
+                default: table_default(required, n.nullable),
                 allowed: String::new(),
                 description,
                 range: None,
@@ -352,6 +343,16 @@ impl Walker<'_> {
             }
             _ => ("value".into(), range),
         }
+    }
+}
+
+/// A table's default: `required`, `absent` (an option), or `optional` (left out, each of
+/// its fields takes its default).
+fn table_default(required: bool, nullable: bool) -> String {
+    match (required, nullable) {
+        (true, _) => "required".into(),
+        (false, true) => "absent".into(),
+        (false, false) => "optional".into(),
     }
 }
 
@@ -590,7 +591,8 @@ How to read a row:
 - **Unit**: from the name's suffix (`_s` seconds, `_m` metres, `_m_s` m/s, `_rad`, `_bps`,
   `_n` newtons, …) or, where the name has none, from the field's annotation.
 - **Default**: the value taken when the field is left out; `required` must be given (inside
-  its table, if the table is present); `absent` means the option is off when left out.
+  its table, if the table is present); `absent` means the option is off when left out;
+  `optional` (a table) means that, left out, each of its fields takes its default.
 - **Allowed**: the range the validation enforces, printed from the same constant
   (`> 0` is finite and positive, `(0, 1]` excludes 0 and includes 1); for strings, the
   accepted values. Ranges that depend on another field (μ_0 > μ_∞, a horizon that is a
@@ -649,7 +651,7 @@ pub fn markdown() -> String {
                 let _ = write!(field, "<br>*if {}*", w.join(" and "));
             }
             let default = match f.default.as_str() {
-                "" | "required" | "absent" | "required in the table" => f.default.clone(),
+                "" | "required" | "absent" | "optional" => f.default.clone(),
                 d => format!("`{d}`"),
             };
             let _ = writeln!(

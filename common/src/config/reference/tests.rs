@@ -39,6 +39,20 @@ fn committed_reference_is_current() {
 }
 
 #[test]
+fn every_optional_field_shows_its_default() {
+    let missing: Vec<String> = fields()
+        .into_iter()
+        .filter(|f| f.default.is_empty())
+        .map(|f| f.path)
+        .collect();
+    assert!(
+        missing.is_empty(),
+        "optional fields whose schema has no default (serde's skip_serializing_if drops it): \
+         add #[schemars(extend(\"default\" = TYPE::default()))] to each: {missing:?}"
+    );
+}
+
+#[test]
 fn every_field_has_a_description() {
     let missing: Vec<String> = fields()
         .into_iter()
