@@ -14,8 +14,15 @@
 //! fields carry the `kind` they belong to); [`markdown`] renders `docs/scenario-reference.md`;
 //! [`explain`] walks an effective scenario the same way and says where each value came from.
 //! A new field needs its doc comment, and an `x-range` annotation if the validation bounds
-//! it; the test `committed_reference_is_current` fails until the committed file is
-//! regenerated (`murmur scenario reference > docs/scenario-reference.md`).
+//! it (a new config type also derives `schemars::JsonSchema`, or its parent does not
+//! compile). The tests fail until the rest is in place: `committed_reference_is_current`
+//! until the committed file is regenerated (`murmur scenario reference >
+//! docs/scenario-reference.md`), `every_field_has_a_description` without the doc comment,
+//! `reference_ranges_agree_with_the_validation` if the annotation and the validation
+//! disagree at a boundary (or no setup there reaches the field),
+//! `fields_without_a_range_are_not_bounded_by_the_validation` if the validation rejects NaN
+//! for a float the reference shows unbounded, and `every_optional_field_shows_its_default`
+//! where `skip_serializing_if` hid a default from the schema.
 //!
 //! ```
 //! use murmur_common::config::reference::fields;
