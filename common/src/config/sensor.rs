@@ -22,6 +22,7 @@ pub struct SensorConfig {
     /// `[sensor.estimator]`: a disturbance estimate the vehicle computes on board and sends
     /// in each report (only with `controller.compensation.kind = "predictor"`).
     #[serde(default, skip_serializing_if = "OnboardEstimator::is_none")]
+    #[schemars(extend("default" = OnboardEstimator::default()))]
     pub estimator: OnboardEstimator,
 }
 
@@ -45,7 +46,7 @@ impl SensorConfig {
 /// never the plant's true parameters or the true current.
 ///
 /// Field-less kinds are written `None {}` so that serde rejects extra keys on them.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum OnboardEstimator {
     /// `"none"` (default): reports carry no estimate; the controller's residual observer
@@ -58,9 +59,10 @@ pub enum OnboardEstimator {
     /// from it (less what its own current estimate explains) and fits the rest, and the
     /// current, with its residual observer.
     Force {
-        /// T_f, the observer's time constant, s (> 0; default 1 s): d̂ follows a step in d
-        /// as 1 − e^(−t/T_f).
+        /// T_f, the observer's time constant, s (≥ time.sample_s; default 1 s): d̂ follows a
+        /// step in d as 1 − e^(−t/T_f).
         #[serde(default = "default_time_constant_s")]
+        #[schemars(extend("x-range" = Range::POSITIVE))]
         time_constant_s: f64,
         /// The components the controller takes from the vehicle (default `["Z", "M"]`,
         /// the vertical plane, where buoyancy and trim errors act and a horizontal current
@@ -80,7 +82,7 @@ fn default_axes() -> Vec<ForceAxis> {
 }
 
 /// A component of the body-frame generalised force [X, Y, Z, K, M, N].
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 pub enum ForceAxis {
     /// Surge force, N.
     X,

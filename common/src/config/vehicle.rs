@@ -1,6 +1,6 @@
 //! The vehicle: its parameter table and its state at t = 0.
 
-use super::{FieldError, Range};
+use super::{End, FieldError, Range};
 use crate::actuators::ActuatorConfig;
 use crate::params::{ParamSet, VehicleParams};
 use crate::state::VehicleState;
@@ -100,6 +100,7 @@ pub struct InitialConfig {
     /// the mean current of `[environment.current]`, ν(0) = ν_r(0) + R1(ζ)ᵀ v̄_c, as one that
     /// has been cruising in it).
     #[serde(default, skip_serializing_if = "VelocityFrame::is_ground")]
+    #[schemars(extend("default" = VelocityFrame::default()))]
     pub velocity_frame: VelocityFrame,
     /// `[initial.trim]`: a trim phase flown before the mission's t = 0 (default: none).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -116,37 +117,47 @@ pub struct InitialConfig {
 /// state then is the one the funnel starts from. Until the first packet plays, the vehicle
 /// holds the autopilot's mean command over the trim's last `average_s` (its trim command),
 /// and tells the controller in every report.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct TrimConfig {
-    /// How long the trim lasts, s (> 0, at most 600).
+    /// How long the trim lasts, s (> 0, at most 600 and at most `time.horizon_s`).
+    #[schemars(extend("x-range" = Range::POSITIVE))]
     pub duration_s: f64,
     /// The trim command is the autopilot's mean command over this last part, s (> 0,
     /// ≤ `duration_s`; default 2).
     #[serde(default = "TrimConfig::default_average_s")]
+    #[schemars(extend("x-range" = Range::POSITIVE))]
     pub average_s: f64,
     /// [k_u (N per m/s), k_ui (N per m)] of the surge PI (default [20, 2]).
     #[serde(default = "TrimConfig::default_speed_gains")]
+    #[schemars(extend("x-range" = Range::NON_NEGATIVE))]
     pub speed_gains: [f64; 2],
     /// [k_z (rad/m), k_zi (rad per m s)] of the depth loop that sets the pitch reference
     /// (default [0.2, 0.01]).
     #[serde(default = "TrimConfig::default_depth_gains")]
+    #[schemars(extend("x-range" = Range::NON_NEGATIVE))]
     pub depth_gains: [f64; 2],
     /// [k_θ (N m/rad), k_q (N m s/rad), k_θi (N m per rad s)] of the pitch PID (default
     /// [6, 8, 1.5]).
     #[serde(default = "TrimConfig::default_pitch_gains")]
+    #[schemars(extend("x-range" = Range::NON_NEGATIVE))]
     pub pitch_gains: [f64; 3],
     /// [k_ψ (N m/rad), k_r (N m s/rad), k_ψi (N m per rad s)] of the heading PID (default
     /// [3, 15, 0.3]: [4, 6, 0.5] left `prestero-alternative`, ten times less damped in
     /// sway, turning at 0.07 rad/s after 20 s in a 0.2 m/s cross current).
     #[serde(default = "TrimConfig::default_heading_gains")]
+    #[schemars(extend("x-range" = Range::NON_NEGATIVE))]
     pub heading_gains: [f64; 3],
     /// The largest pitch reference the depth loop asks for, deg (default 15, in (0, 45]).
     #[serde(default = "TrimConfig::default_max_pitch_deg")]
+    #[schemars(extend("x-range" = TrimConfig::MAX_PITCH_DEG))]
     pub max_pitch_deg: f64,
 }
 
 impl TrimConfig {
+    /// The allowed bound of the pitch reference, deg.
+    pub const MAX_PITCH_DEG: Range = Range::new(End::Open(0.0), End::Closed(45.0));
+
     /// A trim of `duration_s` with every other setting at its default.
     pub fn new(duration_s: f64) -> Self {
         Self {
@@ -213,24 +224,22 @@ impl TrimConfig {
         ];
         for (name, g) in groups {
             for (k, x) in g.iter().enumerate() {
-                if !(x.is_finite() && *x >= 0.0) {
-                    err(
-                        &format!("{name}[{k}]"),
-                        format!("must be finite and ≥ 0, got {x}"),
-                    );
+                if let Err(e) = Range::NON_NEGATIVE.check(&format!("{prefix}.{name}[{k}]"), *x) {
+                    errs.push(e);
                 }
             }
         }
-        let m = self.max_pitch_deg;
-        if !(m.is_finite() && m > 0.0 && m <= 45.0) {
-            err("max_pitch_deg", format!("must be in (0, 45] deg, got {m}"));
-        }
+        let pitch =
+            Self::MAX_PITCH_DEG.check(&format!("{prefix}.max_pitch_deg"), self.max_pitch_deg);
+        errs.extend(pitch.err());
         errs
     }
 }
 
 /// The frame of the initial linear velocity ([`InitialConfig::velocity_frame`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, schemars::JsonSchema,
+)]
 #[serde(rename_all = "kebab-case")]
 pub enum VelocityFrame {
     /// Over ground: `varpi` is the plant's ν(0).

@@ -124,6 +124,14 @@ fn setups() -> Vec<(PathBuf, Vec<Setting>)> {
     for s in on_paper {
         out.push((paper.clone(), vec![set(s)]));
     }
+    // Issue 17's options, on the predictor's scenario.
+    for s in [
+        "initial.trim={ duration_s = 20.0, speed_gains = [20.0, 2.0], depth_gains = [0.2, 0.01], \
+         pitch_gains = [6.0, 8.0, 1.5], heading_gains = [3.0, 15.0, 0.3] }",
+        "sensor.estimator={ kind = \"force\" }",
+    ] {
+        out.push((acoustic.clone(), vec![set(s)]));
+    }
     for link in ["sensor", "actuator"] {
         out.push((
             paper.clone(),
