@@ -15,6 +15,11 @@ pub struct SideEnd {
     pub detail: Option<String>,
     /// Funnel violation (plant only).
     pub violation: Option<FunnelExit>,
+    /// The simulated time at which this side stopped before its horizon, s: the sample it
+    /// could not complete (its funnel check, law, step or link failed there) or the first
+    /// one it did not reach. Absent for a side that reached its horizon.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub t_s: Option<f64>,
 }
 
 /// Where the plant's true error left the funnel.
@@ -35,6 +40,7 @@ impl SideEnd {
             status: RunStatus::Complete,
             detail: None,
             violation: None,
+            t_s: None,
         }
     }
 
@@ -44,7 +50,14 @@ impl SideEnd {
             status,
             detail: Some(why.into()),
             violation: None,
+            t_s: None,
         }
+    }
+
+    /// This end, stopped at simulated time `t`.
+    pub fn at(mut self, t: crate::time::SimTime) -> Self {
+        self.t_s = Some(t.as_secs_f64());
+        self
     }
 }
 

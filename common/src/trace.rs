@@ -455,6 +455,36 @@ pub enum RunStatus {
     Interrupted,
 }
 
+impl RunStatus {
+    /// The status as `summary.json` spells it (`complete`, `funnel-violation`, `diverged`,
+    /// `incomplete`, `interrupted`).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            RunStatus::Complete => "complete",
+            RunStatus::FunnelViolation => "funnel-violation",
+            RunStatus::Diverged => "diverged",
+            RunStatus::Incomplete => "incomplete",
+            RunStatus::Interrupted => "interrupted",
+        }
+    }
+}
+
+/// Where and why a run stopped before its horizon: `summary.json` `stop`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Stop {
+    /// When the run stopped, simulated time, s: the sample at which the side that ended
+    /// the run stopped (a funnel violation: the violation's sample, `violation.t`; a law
+    /// that could not be evaluated or a state that is not finite: the sample that failed;
+    /// a cut or an interrupt: the time reached). It can be later than `simulated_s`: on a
+    /// delayed link the controller runs ahead of the vehicle, and the trace ends where both
+    /// sides have a row.
+    pub t_s: f64,
+    /// Why, in words (the same text as `status_detail`), e.g. `plant: the state is not
+    /// finite …`, `controller: …`, `s2 left the funnel at t = 1.250 s` or
+    /// `murmur: interrupted by SIGINT`.
+    pub cause: String,
+}
+
 /// Where the funnel was left.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Violation {
@@ -467,6 +497,19 @@ pub struct Violation {
 }
 
 /// The run summary written as `summary.json`. The top-level keys are an interface.
+///
+/// # Did the run hold the funnel?
+///
+/// `funnel_held` is true only for a run that reached its horizon (`status` `complete`)
+/// with every s_i inside its funnel at every sample: a script may filter on it alone. A
+/// run that stopped early has `funnel_held` false, says why in `status`
+/// (`funnel-violation`, `diverged`, `incomplete`, `interrupted`) and `status_detail`, and
+/// where in `stop` (`t_s`, the simulated time reached, and `cause`); one that left the
+/// funnel also in `violation` (`t`, `axis`, `side`). A complete run has no `stop` key and
+/// a null `violation`. ([`Summary::set_end`] keeps the four consistent.)
+///
+/// (Summaries written before `stop` existed may say `funnel_held` true for a run that
+/// diverged or was cut short; [`Summary::held_to_horizon`] reads those right too.)
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
     /// Scenario name.
@@ -475,10 +518,14 @@ pub struct Summary {
     pub status: RunStatus,
     /// Why, in words, if not complete.
     pub status_detail: Option<String>,
-    /// Whether every s_i stayed inside its funnel for every sample simulated.
+    /// Whether the run reached its horizon with every s_i inside its funnel at every
+    /// sample (false for every run that stopped early, whatever the cause).
     pub funnel_held: bool,
     /// The first funnel violation, if any.
     pub violation: Option<Violation>,
+    /// Where and why the run stopped before its horizon (absent for a complete run).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stop: Option<Stop>,
     /// Steady-state mean square error of s1, s2, s3 (t ≥ `steady_state_from_s`), m²;
     /// null when the run ended before the steady-state window.
     pub mse: [Option<f64>; 3],
@@ -511,6 +558,32 @@ pub struct Summary {
     /// What the predictor did (absent with `kind = "none"`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub compensation: Option<crate::report::CompensationSummary>,
+}
+
+impl Summary {
+    /// Sets how the run ended, and with it `funnel_held` (true only for a complete run
+    /// without a violation) and `stop` (for every other status: at the end of the
+    /// simulated span, which the launcher replaces with the stopping side's own time when
+    /// it has one, and with `detail` or else the status as the cause). Every place that
+    /// decides or changes a run's status goes through here.
+    pub fn set_end(&mut self, status: RunStatus, detail: Option<String>) {
+        let complete = status == RunStatus::Complete;
+        self.funnel_held = complete && self.violation.is_none();
+        self.stop = (!complete).then(|| Stop {
+            t_s: self.simulated_s,
+            cause: detail
+                .clone()
+                .unwrap_or_else(|| status.as_str().to_string()),
+        });
+        self.status = status;
+        self.status_detail = detail;
+    }
+
+    /// Whether the run reached its horizon inside the funnel: `funnel_held` of a complete
+    /// run (the same as `funnel_held` alone for a summary written by this version).
+    pub fn held_to_horizon(&self) -> bool {
+        self.status == RunStatus::Complete && self.funnel_held
+    }
 }
 
 /// One link's traffic over a run, as measured by its channel model.
@@ -630,7 +703,7 @@ impl SummaryBuilder {
         }
     }
 
-    /// The summary so far, with the given status.
+    /// The summary so far, ended with `status` ([`Summary::set_end`]).
     pub fn finish(&self, status: RunStatus, detail: Option<String>) -> Summary {
         let mse = if self.n_steady == 0 {
             [None; 3]
@@ -645,12 +718,13 @@ impl SummaryBuilder {
             _ => (None, None),
         };
         let simulated = self.last_t.map_or(SimTime::ZERO, |t| t + self.sample);
-        Summary {
+        let mut summary = Summary {
             scenario: self.scenario.clone(),
             status,
-            status_detail: detail,
-            funnel_held: self.violation.is_none(),
+            status_detail: None,
+            funnel_held: false,
             violation: self.violation.clone(),
+            stop: None,
             mse,
             steady_state_from_s: self.steady_from.as_secs_f64(),
             events: self.events,
@@ -669,7 +743,9 @@ impl SummaryBuilder {
             links: None,
             actuators: None,
             compensation: None,
-        }
+        };
+        summary.set_end(status, detail);
+        summary
     }
 }
 
@@ -772,10 +848,12 @@ mod tests {
         let mut b = SummaryBuilder::new("t", "paper", SimTime::ZERO, SimTime::from_millis(5));
         b.violate(SimTime::from_millis(1500), 1, Side::Lower);
         b.violate(SimTime::from_millis(2000), 2, Side::Upper);
-        let s = b.finish(RunStatus::FunnelViolation, None);
+        let s = b.finish(RunStatus::FunnelViolation, Some("s2 left".into()));
         assert!(!s.funnel_held);
         let v = s.violation.clone().expect("violation");
         assert_eq!((v.t, v.axis, v.side.as_str()), (1.5, 2, "lower"));
+        let stop = s.stop.clone().expect("a violation stops the run");
+        assert_eq!((stop.t_s, stop.cause.as_str()), (0.0, "s2 left"));
         let json = serde_json::to_value(&s).expect("json");
         for key in [
             "funnel_held",
@@ -791,6 +869,63 @@ mod tests {
         ] {
             assert!(json.get(key).is_some(), "missing key {key}");
         }
+    }
+
+    fn rows_until(b: &mut SummaryBuilder, samples: u64) {
+        for k in 0..samples {
+            let t = SimTime::from_millis(5 * k);
+            b.record(t, &row(t.as_secs_f64(), [0.0; 3], false, [0.0; 3], 0.0));
+        }
+    }
+
+    #[test]
+    fn a_diverged_run_did_not_hold_the_funnel_and_says_where_it_stopped() {
+        let mut b = SummaryBuilder::new("t", "paper", SimTime::ZERO, SimTime::from_millis(5));
+        rows_until(&mut b, 7);
+        let s = b.finish(RunStatus::Diverged, Some("plant: not finite".into()));
+        assert!(
+            !s.funnel_held,
+            "no violation, but the horizon was not reached"
+        );
+        assert!(!s.held_to_horizon());
+        assert_eq!(s.violation, None);
+        let stop = s.stop.clone().expect("a stop");
+        assert!((stop.t_s - 0.035).abs() < 1e-12, "{}", stop.t_s);
+        assert_eq!(stop.t_s, s.simulated_s);
+        assert_eq!(stop.cause, "plant: not finite");
+        let json = serde_json::to_value(&s).expect("json");
+        assert_eq!(json["funnel_held"], false);
+        assert_eq!(json["stop"]["cause"], "plant: not finite");
+        assert_eq!(json["stop"]["t_s"], 0.035);
+    }
+
+    #[test]
+    fn a_complete_run_has_no_stop_key_and_an_interrupt_after_it_ends_the_hold() {
+        let mut b = SummaryBuilder::new("t", "paper", SimTime::ZERO, SimTime::from_millis(5));
+        rows_until(&mut b, 4);
+        let mut s = b.finish(RunStatus::Complete, None);
+        assert!(s.funnel_held && s.held_to_horizon());
+        let text = serde_json::to_string(&s).expect("json");
+        assert!(!text.contains("\"stop\""), "{text}");
+        let back: Summary = serde_json::from_str(&text).expect("reads back");
+        assert_eq!(back, s);
+        s.set_end(RunStatus::Interrupted, None);
+        assert!(!s.funnel_held);
+        let stop = s.stop.expect("a stop");
+        assert_eq!((stop.t_s, stop.cause.as_str()), (0.02, "interrupted"));
+    }
+
+    #[test]
+    fn an_old_summary_that_says_held_for_a_diverged_run_is_not_held_to_the_horizon() {
+        let mut b = SummaryBuilder::new("t", "paper", SimTime::ZERO, SimTime::from_millis(5));
+        rows_until(&mut b, 2);
+        let mut s = b.finish(RunStatus::Diverged, None);
+        // As written before `stop` existed.
+        s.funnel_held = true;
+        s.stop = None;
+        let text = serde_json::to_string(&s).expect("json");
+        let old: Summary = serde_json::from_str(&text).expect("reads without `stop`");
+        assert!(!old.held_to_horizon());
     }
 
     /// A small deterministic generator for the tests below.

@@ -366,8 +366,10 @@ impl ControllerEndpoint {
 
     /// How the controller ended, as a report entry.
     pub fn side_end(&self) -> SideEnd {
-        match &self.stop {
-            Some(ControllerStop::Horizon) => SideEnd::complete(),
+        // Where a stop happened: the sample whose law or link failed (its row is not
+        // recorded), or the first one not reached.
+        let end = match &self.stop {
+            Some(ControllerStop::Horizon) => return SideEnd::complete(),
             Some(ControllerStop::Failed(why)) => {
                 SideEnd::stopped(RunStatus::Diverged, format!("controller: {why}"))
             }
@@ -378,7 +380,8 @@ impl ControllerEndpoint {
                 RunStatus::Incomplete,
                 "controller: stopped before the horizon",
             ),
-        }
+        };
+        end.at(self.simulated())
     }
 
     /// The controller's end-of-run report. Closes the actuator link at the end of the

@@ -106,6 +106,11 @@ pub fn finish_summary(
         _ => p,
     };
     let mut summary = b.finish(end.status, end.detail.clone());
+    // The stop's time is the stopping side's own (the controller may have run ahead of
+    // the joined trace on a delayed link); the end of the trace where it gave none.
+    if let (Some(stop), Some(t)) = (summary.stop.as_mut(), end.t_s) {
+        stop.t_s = t;
+    }
     let samples = samples.max(1) as f64;
     let link = |sender: &SideReport, receiver: &SideReport, label: String| LinkSummary {
         channel: label,

@@ -42,8 +42,8 @@ pub fn run(scenario: &Scenario) -> Result<Run, RunError> {
     let interrupted = drive(&mut plant, &mut ctl, |_, _| Ok::<(), RunError>(()))?;
     let mut run = finish(scenario, &mut plant, &mut ctl);
     if let Some(i) = interrupted {
-        run.summary.status = RunStatus::Interrupted;
-        run.summary.status_detail = Some(format!("murmur: {i}"));
+        run.summary
+            .set_end(RunStatus::Interrupted, Some(format!("murmur: {i}")));
     }
     Ok(run)
 }
@@ -110,8 +110,7 @@ pub fn run_to_folder(
     let finished = folder.finish(scenario, |b, samples| {
         let mut summary = finish_summary(scenario, b, samples, &p, &c);
         if let Some(i) = interrupted {
-            summary.status = RunStatus::Interrupted;
-            summary.status_detail = Some(format!("murmur: {i}"));
+            summary.set_end(RunStatus::Interrupted, Some(format!("murmur: {i}")));
         }
         summary
     })?;

@@ -862,10 +862,12 @@ pub fn mark_interrupted(run: &mut Run, i: Interrupt) {
         run.summary.status,
         RunStatus::Incomplete | RunStatus::Interrupted
     ) {
-        run.summary.status = RunStatus::Interrupted;
-        if run.summary.status_detail.is_none() {
-            run.summary.status_detail = Some(format!("murmur: {i}"));
-        }
+        let detail = run
+            .summary
+            .status_detail
+            .take()
+            .unwrap_or_else(|| format!("murmur: {i}"));
+        run.summary.set_end(RunStatus::Interrupted, Some(detail));
     }
 }
 

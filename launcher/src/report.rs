@@ -8,6 +8,20 @@ pub const PAPER_MSE: [f64; 3] = [0.0177, 0.0052, 4.0268e-4];
 /// Section 4: events are 18.03% of the 12,000 samples.
 pub const PAPER_EVENT_RATIO: f64 = 0.1803;
 
+/// The funnel's line of the table: `held` (the horizon reached inside the funnel),
+/// `left: sI at T s` (a violation), or `stopped at T s` (a run that ended early for
+/// another reason, named on the status line: the funnel was not shown to hold).
+pub fn funnel_word(s: &Summary) -> String {
+    if s.held_to_horizon() {
+        return "held".to_string();
+    }
+    match (&s.violation, &s.stop) {
+        (Some(v), _) => format!("left: s{} at {:.3} s", v.axis, v.t),
+        (None, Some(stop)) => format!("stopped at {:.3} s", stop.t_s),
+        (None, None) => format!("stopped at {:.3} s", s.simulated_s),
+    }
+}
+
 /// A plain-text table of the summary against the paper's claims.
 pub fn tracking_table(s: &Summary) -> String {
     let mut o = String::new();
@@ -22,14 +36,7 @@ pub fn tracking_table(s: &Summary) -> String {
     );
     let _ = writeln!(o, "{:<34} {:>16} {:>16}", "quantity", "measured", "paper");
     let _ = writeln!(o, "{}", "-".repeat(68));
-    let funnel = if s.funnel_held {
-        "held".to_string()
-    } else {
-        match &s.violation {
-            Some(v) => format!("left: s{} at {:.3} s", v.axis, v.t),
-            None => "left".to_string(),
-        }
-    };
+    let funnel = funnel_word(s);
     let _ = writeln!(
         o,
         "{:<34} {:>16} {:>16}",

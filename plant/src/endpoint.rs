@@ -455,8 +455,10 @@ impl PlantEndpoint {
 
     /// How the plant ended, as a report entry (`None` stop: cut short).
     pub fn side_end(&self) -> SideEnd {
-        match &self.stop {
-            Some(PlantStop::Horizon) => SideEnd::complete(),
+        // Where a stop happened: the sample the plant could not complete (a violation is
+        // found before the sample's row, a failed step after it) or did not reach.
+        let end = match &self.stop {
+            Some(PlantStop::Horizon) => return SideEnd::complete(),
             Some(PlantStop::Funnel { t, axis, side }) => SideEnd {
                 status: RunStatus::FunnelViolation,
                 detail: Some(format!(
@@ -472,6 +474,7 @@ impl PlantEndpoint {
                         Side::Upper => "upper".into(),
                     },
                 }),
+                t_s: None,
             },
             Some(PlantStop::Diverged(why)) => {
                 SideEnd::stopped(RunStatus::Diverged, format!("plant: {why}"))
@@ -480,7 +483,8 @@ impl PlantEndpoint {
                 SideEnd::stopped(RunStatus::Incomplete, format!("plant: {why}"))
             }
             None => SideEnd::stopped(RunStatus::Incomplete, "plant: stopped before the horizon"),
-        }
+        };
+        end.at(self.simulated())
     }
 
     /// The plant's end-of-run report. Closes the sensor link at the end of the simulated

@@ -35,6 +35,10 @@ fn the_predictor_holds_as_two_processes_equal_to_one() {
     let want = in_process_files(&s, &tmp.sub("in-process"));
     assert_eq!(want.summary["status"], "complete", "{}", want.summary);
     assert_eq!(want.summary["funnel_held"], true);
+    assert!(
+        want.summary.get("stop").is_none(),
+        "a complete run has no stop"
+    );
     let comp = &want.summary["compensation"];
     assert_eq!(comp["kind"], "predictor");
     assert!(comp["packets_sent"].as_u64().unwrap() >= 5, "{comp}");
@@ -125,4 +129,28 @@ fn the_paper_loop_fails_on_the_same_links() {
     let got = in_process_files(&s, &tmp.sub("in-process"));
     assert_ne!(got.summary["status"], "complete", "{}", got.summary);
     assert!(got.summary["simulated_s"].as_f64().unwrap() < 30.0);
+}
+
+/// Issue 21: a run that ended `diverged` said `"funnel_held": true` with a null violation.
+/// It did not reach its horizon, so the funnel was not shown to hold: `funnel_held` is
+/// false, and `stop` says when (the controller's failing sample, ahead of the joined
+/// trace on this delayed link) and why.
+#[test]
+fn issue_21_a_diverged_run_did_not_hold_the_funnel_and_says_where_it_stopped() {
+    let tmp = TempDir::new("acoustic-diverged");
+    let s = acoustic(&["controller.compensation.kind=\"none\""]);
+    let sum = in_process_files(&s, &tmp.sub("in-process")).summary;
+    assert_eq!(sum["status"], "diverged", "{sum}");
+    assert_eq!(sum["funnel_held"], false, "{sum}");
+    assert!(sum["violation"].is_null(), "{sum}");
+    let stop = &sum["stop"];
+    let t = stop["t_s"].as_f64().expect("stop.t_s");
+    let simulated = sum["simulated_s"].as_f64().unwrap();
+    assert!(t > 0.0 && t < 30.0 && t >= simulated, "{sum}");
+    let cause = stop["cause"].as_str().expect("stop.cause");
+    assert_eq!(Some(cause), sum["status_detail"].as_str());
+    assert!(
+        cause.starts_with("controller: ") && cause.contains(&format!("t = {t:.6} s")),
+        "the cause names the same time: {cause}"
+    );
 }

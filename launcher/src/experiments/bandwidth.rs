@@ -119,7 +119,8 @@ pub struct BandwidthRow {
     pub channel: String,
     /// How the run ended.
     pub status: RunStatus,
-    /// Whether the funnel held over the simulated span.
+    /// Whether the run reached its horizon inside the funnel (`summary.json`
+    /// `funnel_held`: false for a run that stopped early).
     pub funnel_held: bool,
     /// Simulated span, s.
     pub simulated_s: f64,
@@ -311,7 +312,11 @@ pub fn bandwidth_table(rows: &[BandwidthRow]) -> String {
             vec![
                 r.rule.clone(),
                 r.channel.clone(),
-                if r.funnel_held { "held" } else { "left" }.to_string(),
+                match (r.funnel_held, r.status) {
+                    (true, _) => "held".to_string(),
+                    (false, RunStatus::FunnelViolation) => "left".to_string(),
+                    (false, other) => other.as_str().to_string(),
+                },
                 r.sent.to_string(),
                 format!("{:.2}", r.percent_of_time_triggered),
                 r.payload_bytes.to_string(),

@@ -37,7 +37,7 @@ use murmur_common::channel::{
     MAX_RANGE_M,
 };
 use murmur_common::config::{LinkId, LinkSpec, Scenario, Setting};
-use murmur_common::trace::{RunStatus, Summary};
+use murmur_common::trace::Summary;
 use ranges::Domain;
 use std::path::Path;
 
@@ -61,9 +61,10 @@ pub fn actuator_link(s: &Scenario) -> Result<LinkConfig> {
         .map_err(|e| anyhow::anyhow!("the scenario's actuator link: {e}"))
 }
 
-/// Whether a run succeeded: the whole horizon was simulated and the funnel held.
+/// Whether a run succeeded: the whole horizon was simulated and the funnel held
+/// ([`Summary::held_to_horizon`], which is `funnel_held`).
 pub fn succeeded(s: &Summary) -> bool {
-    s.status == RunStatus::Complete && s.funnel_held
+    s.held_to_horizon()
 }
 
 /// How the actuator link's signal travels at one experiment point.

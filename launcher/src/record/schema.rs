@@ -214,9 +214,18 @@ pub fn summary() -> Vec<u8> {
             (
                 "status",
                 "string",
-                "complete, funnel-violation, diverged or incomplete",
+                "complete, funnel-violation, diverged, incomplete or interrupted",
             ),
-            ("funnel_held", "boolean", "s stayed inside the funnel"),
+            (
+                "funnel_held",
+                "boolean",
+                "the horizon was reached with s inside the funnel (false for every run that stopped early)",
+            ),
+            (
+                "stop",
+                "object",
+                "a run that stopped before its horizon: t_s (simulated time reached, s) and cause",
+            ),
             ("events", "integer", "trigger events"),
             ("samples", "integer", "samples simulated"),
         ],

@@ -131,7 +131,8 @@ pub struct RunRow {
     pub status: RowStatus,
     /// Whole horizon simulated and funnel held.
     pub success: bool,
-    /// Whether the funnel held over the simulated span.
+    /// Whether the run reached its horizon inside the funnel (`summary.json`
+    /// `funnel_held`: false for a run that stopped early, so equal to `success`).
     pub funnel_held: bool,
     /// When the funnel was first left, s.
     pub violation_t_s: Option<f64>,
