@@ -10,7 +10,9 @@ use std::path::Path;
 pub const MURMUR_VERSION: &str = env!("CARGO_PKG_VERSION");
 
 /// The git revision this build was made from (`build.rs`): a commit hash, with `-dirty`
-/// when tracked files differed from it, or `unknown` when built outside a checkout.
+/// when a file the binary is built from (the workspace manifest and lockfile, the
+/// crates' manifests and sources) differed from it, or `unknown` when built outside a
+/// checkout.
 pub const GIT_REVISION: &str = env!("MURMUR_GIT_REVISION");
 
 /// The contents of `provenance.json`.
