@@ -248,3 +248,42 @@ pub fn bandwidth_table(s: &Summary) -> String {
     );
     o
 }
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
+mod tests {
+    use super::*;
+    use murmur_common::funnel::Side;
+    use murmur_common::time::SimTime;
+    use murmur_common::trace::SummaryBuilder;
+
+    fn ended(status: RunStatus, violate: bool) -> Summary {
+        let mut b = SummaryBuilder::new("t", "paper", SimTime::ZERO, SimTime::from_millis(5));
+        if violate {
+            b.violate(SimTime::from_millis(1250), 1, Side::Upper);
+        }
+        let mut s = b.finish(status, Some("why".into()));
+        if let Some(stop) = s.stop.as_mut() {
+            stop.t_s = 2.865;
+        }
+        s
+    }
+
+    #[test]
+    fn the_funnel_line_says_held_only_for_a_run_that_reached_its_horizon() {
+        assert_eq!(funnel_word(&ended(RunStatus::Complete, false)), "held");
+        assert_eq!(
+            funnel_word(&ended(RunStatus::FunnelViolation, true)),
+            "left: s2 at 1.250 s"
+        );
+        for status in [
+            RunStatus::Diverged,
+            RunStatus::Incomplete,
+            RunStatus::Interrupted,
+        ] {
+            let s = ended(status, false);
+            assert_eq!(funnel_word(&s), "stopped at 2.865 s", "{status:?}");
+            assert!(tracking_table(&s).contains("stopped at 2.865 s"));
+        }
+    }
+}
