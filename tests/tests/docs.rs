@@ -58,10 +58,7 @@ const EXEMPT: &[(&str, &str)] = &[
 /// Pages another branch is writing, linked before they exist: a link to one of them passes
 /// while the file is missing (saying so), and is checked like any other once it exists.
 /// Remove an entry when its page has been merged.
-const PENDING: &[(&str, &str)] = &[(
-    "docs/scenario-reference.md",
-    "the scenario reference of issue 21 item 2, written on another branch",
-)];
+const PENDING: &[(&str, &str)] = &[];
 
 /// The longest one block may run before it is killed and reported.
 const BLOCK_TIMEOUT: Duration = Duration::from_secs(900);
