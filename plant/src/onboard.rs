@@ -40,7 +40,7 @@
 //! let mut x0 = VehicleState::rest();
 //! x0.varpi[0] = 1.2;
 //! let mut plant =
-//!     VehicleSim::new(Dynamics::new(&plant_params).unwrap(), x0, h, act.clone(), CurrentModel::still()).unwrap();
+//!     VehicleSim::new(Dynamics::new(&plant_params).unwrap(), x0, h, act, CurrentModel::still()).unwrap();
 //! let mut obs = ForceObserver::new(&nominal, act, ts, h, 0.5, ALL_BUT_ROLL).unwrap();
 //! let tau = Actuation { tau_x_n: 2.3, tau_m_nm: 0.0, tau_n_nm: 0.0 };
 //! for k in 0..400 {
@@ -182,7 +182,7 @@ mod tests {
             Dynamics::new(plant_params).unwrap(),
             x0,
             h,
-            act.clone(),
+            act,
             current,
         )
         .unwrap();
@@ -270,8 +270,8 @@ mod tests {
         let act = ActuatorModel::new(&ActuatorConfig::remus100()).unwrap();
         let p = VehicleParams::prestero();
         let (ts, h) = (SimTime::from_millis(5), SimTime::from_millis(1));
-        assert!(ForceObserver::new(&p, act.clone(), ts, h, 0.0, ALL_BUT_ROLL).is_err());
-        assert!(ForceObserver::new(&p, act.clone(), ts, h, f64::NAN, ALL_BUT_ROLL).is_err());
+        assert!(ForceObserver::new(&p, act, ts, h, 0.0, ALL_BUT_ROLL).is_err());
+        assert!(ForceObserver::new(&p, act, ts, h, f64::NAN, ALL_BUT_ROLL).is_err());
         assert!(ForceObserver::new(
             &p,
             act,

@@ -181,7 +181,7 @@ mod tests {
             Dynamics::new(&p).unwrap(),
             x0,
             h,
-            act.clone(),
+            act,
             CurrentModel::still(),
         )
         .unwrap();
