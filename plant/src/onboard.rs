@@ -178,14 +178,8 @@ mod tests {
         let (ts, h) = (SimTime::from_millis(5), SimTime::from_millis(1));
         let mut x0 = VehicleState::rest();
         x0.varpi[0] = 1.2;
-        let mut plant = VehicleSim::new(
-            Dynamics::new(plant_params).unwrap(),
-            x0,
-            h,
-            act,
-            current,
-        )
-        .unwrap();
+        let mut plant =
+            VehicleSim::new(Dynamics::new(plant_params).unwrap(), x0, h, act, current).unwrap();
         let mut obs = ForceObserver::new(&nominal, act, ts, h, 0.5, ALL_BUT_ROLL).unwrap();
         let tau = Actuation {
             tau_x_n: 2.3,
