@@ -154,3 +154,65 @@ fn issue_21_a_diverged_run_did_not_hold_the_funnel_and_says_where_it_stopped() {
         "the cause names the same time: {cause}"
     );
 }
+
+/// Issue 17's onboard options (the force observer in the vehicle, its estimate in every
+/// report, a trim phase before t = 0 whose command the vehicle plays and reports) keep the
+/// co-simulation exact: on the mismatched plant in a current, two processes give the
+/// in-process run byte for byte.
+#[test]
+fn issue_17_the_onboard_options_run_as_two_processes_equal_to_one() {
+    let tmp = TempDir::new("acoustic-onboard");
+    let base = must(
+        Scenario::from_file(workspace_root().join("scenarios/acoustic-1km-mismatch.toml")),
+        "scenarios/acoustic-1km-mismatch.toml",
+    );
+    let settings: Vec<Setting> = [
+        "time.horizon_s=9.0",
+        "time.steady_state_from_s=4.0",
+        "sensor.estimator={ kind = \"force\" }",
+        "initial.trim={ duration_s = 5.0 }",
+    ]
+    .iter()
+    .map(|s| s.parse().unwrap())
+    .collect();
+    let s = must(base.with_settings(&settings), "the onboard options");
+    let want = in_process_files(&s, &tmp.sub("in-process"));
+    let comp = &want.summary["compensation"];
+    assert!(comp["packets_sent"].as_u64().unwrap() >= 1, "{comp}");
+    // The trim moved the vehicle off [initial]: its first row is not the configured start.
+    let trace = String::from_utf8(want.trace.clone()).unwrap();
+    let first = trace.lines().nth(1).unwrap().to_string();
+    assert!(
+        first.starts_with("0.0,") && !first.starts_with("0.0,30.6,0.3,20.2,"),
+        "{first}"
+    );
+
+    let plant_port = free_port();
+    let out = tmp.sub("net");
+    let plant = NodeArgs {
+        config: write_scenario(tmp.path(), "onboard.toml", &s),
+        listen: vec![endpoint(plant_port)],
+        connect: vec![],
+        run_id: run_id("onboard"),
+        out: out.clone(),
+        extra: vec![],
+    };
+    let ctl = NodeArgs {
+        listen: vec![endpoint(free_port())],
+        connect: vec![endpoint(plant_port)],
+        ..plant.clone()
+    };
+    let mut p = plant.spawn(Role::Plant);
+    let mut c = ctl.spawn(Role::Controller);
+    for n in [&mut p, &mut c] {
+        let st = n.wait(RUN_TIMEOUT);
+        assert!(st.success(), "a node failed ({st}):\n{}", n.log_tail(30));
+    }
+    let got = assemble_node_outputs(&s, &out);
+    assert_same_run("two processes, onboard estimate and trim", &got, &want);
+    assert_eq!(
+        fs::read(out.join("links.csv")).unwrap(),
+        fs::read(tmp.sub("in-process").join("links.csv")).unwrap(),
+        "links.csv of two processes equals the in-process one"
+    );
+}
