@@ -41,7 +41,8 @@
 //! x0.varpi[0] = 1.2;
 //! let mut plant =
 //!     VehicleSim::new(Dynamics::new(&plant_params).unwrap(), x0, h, act, CurrentModel::still()).unwrap();
-//! let mut obs = ForceObserver::new(&nominal, act, ts, h, 0.5, ALL_BUT_ROLL).unwrap();
+//! let heave_and_pitch = [false, false, true, false, true, false];
+//! let mut obs = ForceObserver::new(&nominal, act, ts, h, 0.5, heave_and_pitch).unwrap();
 //! let tau = Actuation { tau_x_n: 2.3, tau_m_nm: 0.0, tau_n_nm: 0.0 };
 //! for k in 0..400 {
 //!     let before = *plant.state();

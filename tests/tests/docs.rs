@@ -227,6 +227,11 @@ fn parse(text: &str) -> Doc {
         let mut rest = plain.as_str();
         while let Some(j) = rest.find("](") {
             let after = &rest[j + 2..];
+            // `\]` is an escaped bracket, not the end of a link's text.
+            if rest[..j].ends_with('\\') {
+                rest = after;
+                continue;
+            }
             let end = after.find([')', ' ']).unwrap_or(after.len());
             let target = after[..end].trim_matches(|c| c == '<' || c == '>');
             if !target.is_empty() {
@@ -364,7 +369,7 @@ fn the_link_checker_finds_a_missing_file_and_a_missing_anchor() {
     fs::write(
         tmp.path().join("README.md"),
         "# Top\n[ok](docs/a.md#part-two) [gone](docs/none.md) [bad](docs/a.md#part-3)\n\
-         `[in code](docs/none.md)` [web](https://example.invalid/x) [self](#top)\n",
+         `[in code](docs/none.md)` [web](https://example.invalid/x) [self](#top) \\[v\\](0)\n",
     )
     .unwrap();
     fs::write(
