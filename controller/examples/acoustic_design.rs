@@ -429,7 +429,7 @@ fn run(a: &Args) -> Result<Outcome, String> {
             newest_received: None,
             positions: [0.0; 3],
             force_estimate: [0.0; 6],
-            default_command: [default.tau_x_n, default.tau_m_nm, default.tau_n_nm],
+            default_command: default.as_vector().into(),
         };
         ctl.on_sensor(rep).map_err(|e| format!("observer: {e}"))?;
         if let Some(p) = ctl
@@ -481,7 +481,7 @@ fn run(a: &Args) -> Result<Outcome, String> {
                 newest_received: playback.newest_received(),
                 positions: [p.delta_s_rad, p.delta_r_rad, p.n_rad_s],
                 force_estimate: [0.0; 6],
-                default_command: [default.tau_x_n, default.tau_m_nm, default.tau_n_nm],
+                default_command: default.as_vector().into(),
             };
             report_seq += 1;
             if rng.random::<f64>() >= a.loss {

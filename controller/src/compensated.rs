@@ -80,9 +80,6 @@ pub struct PredictiveController {
     trail: Arc<Trail>,
     skips: u64,
     replays: u64,
-    /// θ̂'s force components taken from the vehicle's onboard estimate in each report
-    /// ([`Self::with_onboard_estimate`]).
-    onboard: bool,
 }
 
 /// What the law of the last packet planned went through, so that the next packet, when it
@@ -172,19 +169,7 @@ impl PredictiveController {
             trail: Arc::default(),
             skips: 0,
             replays: 0,
-            onboard: false,
         }
-    }
-
-    /// θ̂'s force from the vehicle (`[sensor.estimator] kind = "force"`) on the components
-    /// the predictor takes from outside ([`Predictor::with_external_force_axes`]): on each
-    /// new report the residual observer updates the current v̂_c and the other components,
-    /// and these become the report's onboard estimate d̂, made on board in still water,
-    /// minus what v̂_c looks like to such an estimate at the report's state
-    /// ([`Predictor::lumped_current_force`]).
-    pub fn with_onboard_estimate(mut self, on: bool) -> Self {
-        self.onboard = on;
-        self
     }
 
     /// Packets are planned every `period` (the TDMA cycle), so a packet's first command is
@@ -292,12 +277,7 @@ impl PredictiveController {
         }
         // The vehicle says what it plays without a packet (its trim command after a trim
         // phase): the mirror of its playback plays the same.
-        let [x, m, n] = report.default_command;
-        self.default = Actuation {
-            tau_x_n: x,
-            tau_m_nm: m,
-            tau_n_nm: n,
-        };
+        self.default = Actuation::from_vector(&report.default_command.into());
         let previous = self.last.replace(report);
         if previous.is_none() {
             self.predictor.guess_current(&report.state);
@@ -307,14 +287,17 @@ impl PredictiveController {
             let from = state_of(&prev);
             self.last_observer = Some(self.predictor.observe(&from, &taus, &report.state)?);
         }
-        if self.onboard {
-            // The vehicle's d̂ lumps the current's effect (it assumes still water); the
-            // observer models the current itself, so take that part out.
+        // θ̂'s force on the components the predictor takes from outside
+        // ([`Predictor::with_external_force_axes`], `[sensor.estimator]`): the vehicle's d̂,
+        // made on board in still water, less what the observer's v̂_c looks like to such an
+        // estimate at the report's state ([`Predictor::lumped_current_force`]); the
+        // observer above fitted v̂_c and the other components.
+        let external = self.predictor.external_force_axes();
+        if external.contains(&true) {
             let current = self.predictor.estimate().current_ned;
             let lumped = self
                 .predictor
                 .lumped_current_force(&state_of(&report), &current);
-            let external = self.predictor.external_force_axes();
             let onboard = Vector6::from(report.force_estimate) - lumped;
             let mut estimate = *self.predictor.estimate();
             for (k, take) in external.iter().enumerate() {

@@ -89,9 +89,9 @@ impl PredictiveSide {
         let params = s.controller.model.params(&s.vehicle).map_err(|e| bad(&e))?;
         let act_cfg = s.controller.model.actuators(&s.vehicle.actuators);
         let actuators = ActuatorModel::new(act_cfg).map_err(|e| bad(&e))?;
-        // With an onboard estimate some of θ̂'s force comes from the vehicle: the residual
-        // observer fits the current and the rest.
-        let onboard = !s.sensor.estimator.is_none();
+        // With an onboard estimate some of θ̂'s force comes from the vehicle
+        // (`PredictiveController::on_sensor`): the residual observer fits the current and the
+        // rest.
         let predictor = Predictor::new(
             &params,
             actuators,
@@ -111,8 +111,7 @@ impl PredictiveSide {
             // Packets are planned once per actuator slot, one cycle apart.
             pc: PredictiveController::new(law, predictor, planner, tdma.cycle(), default)
                 .with_replan_period(Some(tdma.cycle()))
-                .with_command_grid((comp.command_grid == CommandGrid::Mission).then_some(spacing))
-                .with_onboard_estimate(onboard),
+                .with_command_grid((comp.command_grid == CommandGrid::Mission).then_some(spacing)),
             trigger: Trigger::new(&s.trigger, s.controller.kappa_1, s.controller.kappa_2),
             tdma,
             arrival_offset: s.packet_arrival(SimTime::ZERO),

@@ -83,7 +83,7 @@ use murmur_plant::actuators::{ActuatorModel, ActuatorOutput, ActuatorState};
 use murmur_plant::current::relative_velocity;
 use murmur_plant::dynamics::VectorField;
 use murmur_plant::vehicle::VehicleField;
-use murmur_plant::{rk4_step, Dynamics, PlantError};
+use murmur_plant::{rk4_step, rk4_steps, steps_per_sample, Dynamics, PlantError};
 use nalgebra::{DMatrix, DVector, Vector3, Vector6};
 
 /// Why a prediction failed.
@@ -191,18 +191,15 @@ impl Predictor {
         step: SimTime,
         observer: ObserverConfig,
     ) -> Result<Self, PredictError> {
-        if step == SimTime::ZERO
-            || sample == SimTime::ZERO
-            || !sample.as_nanos().is_multiple_of(step.as_nanos())
-        {
+        let Some(steps_per_sample) = steps_per_sample(sample, step) else {
             return Err(PredictError::Step { sample, step });
-        }
+        };
         Ok(Self {
             dynamics: Dynamics::new(params)?,
             actuators,
             step,
             sample,
-            steps_per_sample: sample.as_nanos() / step.as_nanos(),
+            steps_per_sample,
             observer,
             estimate: Disturbance::default(),
             coarse: false,
@@ -316,12 +313,7 @@ impl Predictor {
         if self.coarse {
             return rk4_step(field, x, &Actuation::default(), self.sample.as_secs_f64());
         }
-        let h = self.step.as_secs_f64();
-        let mut x = *x;
-        for _ in 0..self.steps_per_sample {
-            x = rk4_step(field, &x, &Actuation::default(), h);
-        }
-        x
+        rk4_steps(field, x, self.step.as_secs_f64(), self.steps_per_sample)
     }
 
     /// This predictor integrating one RK4 step per sample (for the observer's Jacobian
@@ -469,7 +461,7 @@ impl Predictor {
     /// body force [X, Y, Z, K, M, N] that makes the still-water model's acceleration equal
     /// the model's in the current. An onboard estimate d̂ made in still water, minus this,
     /// is the force left once the current is modelled on its own
-    /// ([`crate::compensated::PredictiveController::with_onboard_estimate`]).
+    /// ([`crate::compensated::PredictiveController::on_sensor`]).
     pub fn lumped_current_force(
         &self,
         s: &PredictedState,

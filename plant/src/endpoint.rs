@@ -372,11 +372,7 @@ impl PlantEndpoint {
                             .estimator
                             .as_ref()
                             .map_or([0.0; 6], |o| (*o.estimate()).into()),
-                        default_command: [
-                            self.default_command.tau_x_n,
-                            self.default_command.tau_m_nm,
-                            self.default_command.tau_n_nm,
-                        ],
+                        default_command: self.default_command.as_vector().into(),
                     }))
                 }
             };
@@ -415,10 +411,11 @@ impl PlantEndpoint {
             row.tau_m = self.tau.tau_m_nm;
             row.tau_n = self.tau.tau_n_nm;
         }
-        let before = *self.sim.state();
+        // The state before the sample, for the onboard observer only.
+        let before = self.estimator.as_ref().map(|_| *self.sim.state());
         match self.sim.advance_sample(t + self.sample, &self.tau) {
             Ok(rep) => {
-                if let Some(o) = &mut self.estimator {
+                if let (Some(o), Some(before)) = (&mut self.estimator, before) {
                     o.update(&before, &rep.positions, self.sim.state());
                 }
                 let st = &mut self.actuator_stats;

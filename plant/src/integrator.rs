@@ -149,6 +149,29 @@ impl PlantSim {
     }
 }
 
+/// `n` RK4 steps of `h_s` seconds of `field` from `x` with τ = 0 passed to it: a model's
+/// sample from an arbitrary state, computed as [`PlantSim::advance_to_with`] computes the
+/// plant's (the predictor's and the onboard observer's; no finiteness check per step).
+pub fn rk4_steps<F: VectorField + ?Sized>(
+    field: &F,
+    x: &VehicleState,
+    h_s: f64,
+    n: u64,
+) -> VehicleState {
+    let mut x = *x;
+    for _ in 0..n {
+        x = rk4_step(field, &x, &Actuation::default(), h_s);
+    }
+    x
+}
+
+/// The whole number of integration steps `step` in a sample `sample`; `None` unless both
+/// are positive and `step` divides `sample`.
+pub fn steps_per_sample(sample: SimTime, step: SimTime) -> Option<u64> {
+    let (s, h) = (sample.as_nanos(), step.as_nanos());
+    (h > 0 && s > 0 && s.is_multiple_of(h)).then(|| s / h)
+}
+
 /// The body of [`PlantSim::advance_to`]: whole fixed RK4 steps of `field` from `time` to
 /// `t_end` with `tau` held, keeping the last finite state on failure.
 fn advance<F: VectorField + ?Sized>(

@@ -55,4 +55,4 @@ pub mod vehicle;
 
 pub use dynamics::{Dynamics, ForceModel, StateDerivative, VectorField};
 pub use error::PlantError;
-pub use integrator::{rk4_step, PlantSim};
+pub use integrator::{rk4_step, rk4_steps, steps_per_sample, PlantSim};

@@ -56,19 +56,18 @@
 use crate::actuators::{ActuatorModel, ActuatorState};
 use crate::dynamics::Dynamics;
 use crate::error::PlantError;
-use crate::integrator::rk4_step;
+use crate::integrator::{rk4_steps, steps_per_sample};
 use crate::vehicle::VehicleField;
 use murmur_common::params::VehicleParams;
-use murmur_common::state::{Actuation, VehicleState};
+use murmur_common::state::VehicleState;
 use murmur_common::time::SimTime;
-use nalgebra::{Matrix6, Vector3, Vector6};
+use nalgebra::{Vector3, Vector6};
 
 /// The onboard force observer (module docs).
 #[derive(Debug, Clone)]
 pub struct ForceObserver {
     dynamics: Dynamics,
     actuators: ActuatorModel,
-    mass: Matrix6<f64>,
     step_s: f64,
     steps_per_sample: u64,
     /// 1 / T_f, 1/s.
@@ -94,16 +93,13 @@ impl ForceObserver {
         time_constant_s: f64,
         axes: [bool; 6],
     ) -> Result<Self, PlantError> {
-        if step == SimTime::ZERO
-            || sample == SimTime::ZERO
-            || !sample.as_nanos().is_multiple_of(step.as_nanos())
-        {
+        let Some(steps_per_sample) = steps_per_sample(sample, step) else {
             return Err(PlantError::Estimator {
                 message: format!(
                     "the sample time {sample} must be a positive multiple of the step {step}"
                 ),
             });
-        }
+        };
         if !(time_constant_s.is_finite() && time_constant_s > 0.0) {
             return Err(PlantError::Estimator {
                 message: format!("time_constant_s must be > 0, got {time_constant_s}"),
@@ -112,11 +108,10 @@ impl ForceObserver {
         let dynamics = Dynamics::new(params)?;
         let mask = Vector6::from_fn(|k, _| if axes[k] { 1.0 } else { 0.0 });
         Ok(Self {
-            mass: *dynamics.mass_matrix(),
             dynamics,
             actuators,
             step_s: step.as_secs_f64(),
-            steps_per_sample: sample.as_nanos() / step.as_nanos(),
+            steps_per_sample,
             inv_time_constant: 1.0 / time_constant_s,
             mask,
             estimate: Vector6::zeros(),
@@ -144,16 +139,14 @@ impl ForceObserver {
             current_ned: Vector3::zeros(),
             extra_force: self.estimate,
         };
-        let mut x = *before;
-        for _ in 0..self.steps_per_sample {
-            x = rk4_step(&field, &x, &Actuation::default(), self.step_s);
-        }
+        let x = rk4_steps(&field, before, self.step_s, self.steps_per_sample);
         let e = after.varpi - x.varpi;
         // An exact prediction moves nothing: keeps a matched model's d̂ at exactly 0.
         if e == Vector6::zeros() {
             return;
         }
-        let step = (self.mass * e * self.inv_time_constant).component_mul(&self.mask);
+        let step =
+            (self.dynamics.mass_matrix() * e * self.inv_time_constant).component_mul(&self.mask);
         if step.iter().all(|v| v.is_finite()) {
             self.estimate += step;
         }
@@ -166,6 +159,7 @@ mod tests {
     use crate::current::CurrentModel;
     use crate::vehicle::VehicleSim;
     use murmur_common::actuators::ActuatorConfig;
+    use murmur_common::state::Actuation;
 
     const ALL_BUT_ROLL: [bool; 6] = [true, true, true, false, true, true];
 
@@ -236,10 +230,7 @@ mod tests {
                 current_ned: Vector3::zeros(),
                 extra_force: d,
             };
-            let mut x = before;
-            for _ in 0..5 {
-                x = rk4_step(&field, &x, &Actuation::default(), 0.001);
-            }
+            let x = rk4_steps(&field, &before, 0.001, 5);
             (plant.state().varpi - x.varpi).norm()
         };
         let with = predict(*obs.estimate());

@@ -22,6 +22,7 @@
 use murmur_common::config::TrimConfig;
 use murmur_common::math::wrap_pi;
 use murmur_common::state::{Actuation, VehicleState};
+use nalgebra::Vector3;
 
 /// Bound on each integral's contribution, in the units of its output (N, N m, rad).
 const INTEGRAL_LIMIT: [f64; 4] = [4.0, 0.2, 3.0, 3.0];
@@ -38,10 +39,9 @@ pub struct Autopilot {
     sample_s: f64,
     /// ∫ of the speed, depth, pitch and heading errors.
     integral: [f64; 4],
-    /// Samples of the averaging window taken, and their sum.
-    averaged: u64,
-    sum: [f64; 3],
-    /// Samples before the averaging window starts, and in the whole trim.
+    /// The sum of the commands [τX, τM, τN] in the averaging window so far.
+    sum: Vector3<f64>,
+    /// Samples before the averaging window starts, in the whole trim, and taken so far.
     window_start: u64,
     samples: u64,
     taken: u64,
@@ -61,8 +61,7 @@ impl Autopilot {
             thrust_n,
             sample_s,
             integral: [0.0; 4],
-            averaged: 0,
-            sum: [0.0; 3],
+            sum: Vector3::zeros(),
             window_start: samples - window,
             samples,
             taken: 0,
@@ -121,14 +120,7 @@ impl Autopilot {
             tau_n_nm: c.heading_gains[0] * e_psi - c.heading_gains[1] * x.varpi[5] + i_psi,
         };
         if self.taken >= self.window_start {
-            self.averaged += 1;
-            for (s, v) in self
-                .sum
-                .iter_mut()
-                .zip([tau.tau_x_n, tau.tau_m_nm, tau.tau_n_nm])
-            {
-                *s += v;
-            }
+            self.sum += tau.as_vector();
         }
         self.taken += 1;
         tau
@@ -137,18 +129,14 @@ impl Autopilot {
     /// The trim command: the mean command over the averaging window (the nominal thrust
     /// alone if no sample was averaged).
     pub fn trim_command(&self) -> Actuation {
-        if self.averaged == 0 {
+        let averaged = self.taken.saturating_sub(self.window_start);
+        if averaged == 0 {
             return Actuation {
                 tau_x_n: self.thrust_n,
                 ..Actuation::default()
             };
         }
-        let n = self.averaged as f64;
-        Actuation {
-            tau_x_n: self.sum[0] / n,
-            tau_m_nm: self.sum[1] / n,
-            tau_n_nm: self.sum[2] / n,
-        }
+        Actuation::from_vector(&(self.sum / averaged as f64))
     }
 }
 

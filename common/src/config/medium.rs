@@ -1,7 +1,7 @@
 //! Resolving `[medium]` against the two links: the TDMA slots (given or derived), and the
 //! channel model of each link on the scenario's medium.
 
-use super::{FieldError, LinkId, Scenario};
+use super::{FieldError, LinkId, Scenario, TrimConfig};
 use crate::channel::medium::{GUARD_RANGE, SLOT_RANGE};
 use crate::channel::{AcousticLink, Direction, MacConfig, MediumConfig, TdmaSchedule};
 use crate::time::SimTime;
@@ -16,9 +16,6 @@ pub enum Medium {
     /// A half-duplex pair under ALOHA.
     Aloha,
 }
-
-/// Modelled bytes a report gains with `[initial.trim]`: the trim command, three f32 values.
-pub const TRIM_COMMAND_BYTES: usize = 3 * 4;
 
 impl LinkId {
     /// The direction of the pair this link carries.
@@ -65,7 +62,11 @@ impl Scenario {
                 self.sensor.payload_bytes()
                     + crate::packet::SensorReport::EXTRA_BYTES
                     + self.sensor.estimator.extra_bytes()
-                    + self.initial.trim.as_ref().map_or(0, |_| TRIM_COMMAND_BYTES)
+                    + self
+                        .initial
+                        .trim
+                        .as_ref()
+                        .map_or(0, |_| TrimConfig::REPORT_BYTES)
             }
             LinkId::Sensor => self.sensor.payload_bytes(),
             LinkId::Actuator if predictive => {

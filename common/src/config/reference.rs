@@ -49,6 +49,14 @@ pub fn schema() -> Value {
     schemars::schema_for!(Scenario).to_value()
 }
 
+/// The `$defs` of a schema (the definitions its `$ref`s name), empty if it has none.
+fn definitions(root: &Value) -> Map<String, Value> {
+    root.get("$defs")
+        .and_then(Value::as_object)
+        .cloned()
+        .unwrap_or_default()
+}
+
 /// One field of a scenario file.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Field {
@@ -73,15 +81,28 @@ pub struct Field {
     pub keys: Vec<String>,
 }
 
+impl Field {
+    /// The row of a table itself (its fields have rows of their own).
+    fn table(path: &str, when: &[String], default: String, description: String) -> Self {
+        Self {
+            path: path.into(),
+            when: when.to_vec(),
+            ty: "table".into(),
+            unit: String::new(),
+            default,
+            allowed: String::new(),
+            description,
+            range: None,
+            keys: Vec::new(),
+        }
+    }
+}
+
 /// Every field of a scenario file, tables included, in path order (`kind` first in each
 /// table).
 pub fn fields() -> Vec<Field> {
     let root = schema();
-    let defs = root
-        .get("$defs")
-        .and_then(Value::as_object)
-        .cloned()
-        .unwrap_or_default();
+    let defs = definitions(&root);
     let mut out = Vec::new();
     let w = Walker { defs: &defs };
     w.table(&root, "", &[], &mut out);
@@ -198,17 +219,12 @@ impl Walker<'_> {
             if !n.type_doc.is_empty() && n.type_doc != description {
                 description = join_text(&description, &n.type_doc);
             }
-            out.push(Field {
-                path: path.into(),
-                when: when.to_vec(),
-                ty: "table".into(),
-                unit: String::new(),
-                default: table_default(required, n.nullable),
-                allowed: String::new(),
+            out.push(Field::table(
+                path,
+                when,
+                table_default(required, n.nullable),
                 description,
-                range: None,
-                keys: Vec::new(),
-            });
+            ));
             let kind_path = join(path, "kind");
             let list: Vec<String> = variants.iter().map(|(k, _)| format!("`\"{k}\"`")).collect();
             let docs: Vec<String> = variants
@@ -253,17 +269,12 @@ impl Walker<'_> {
             if !n.type_doc.is_empty() && n.type_doc != description {
                 description = join_text(&description, &n.type_doc);
             }
-            out.push(Field {
-                path: path.into(),
-                when: when.to_vec(),
-                ty: "table".into(),
-                unit: String::new(),
-                default: table_default(required, n.nullable),
-                allowed: String::new(),
+            out.push(Field::table(
+                path,
+                when,
+                table_default(required, n.nullable),
                 description,
-                range: None,
-                keys: Vec::new(),
-            });
+            ));
             self.table(&Value::Object(s.clone()), path, when, out);
             return;
         }

@@ -155,6 +155,9 @@ pub struct TrimConfig {
 }
 
 impl TrimConfig {
+    /// Modelled bytes a report gains with a trim phase: the trim command, three f32 values.
+    pub const REPORT_BYTES: usize = 3 * 4;
+
     /// The allowed bound of the pitch reference, deg.
     pub const MAX_PITCH_DEG: Range = Range::new(End::Open(0.0), End::Closed(45.0));
 

@@ -93,23 +93,19 @@ impl WireMessage for ReportMsg {
     /// Every float finite.
     fn check(&self) -> Result<(), WireError> {
         self.sample.check().map_err(|e| rename(e, Self::NAME))?;
-        if !self.positions.iter().all(|v| v.is_finite()) {
-            return Err(WireError::NonFinite {
+        let groups: [(&'static str, &[f64]); 3] = [
+            ("positions", &self.positions),
+            ("force_estimate", &self.force_estimate),
+            ("default_command", &self.default_command),
+        ];
+        match groups
+            .into_iter()
+            .find(|(_, g)| !g.iter().all(|v| v.is_finite()))
+        {
+            None => Ok(()),
+            Some((field, _)) => Err(WireError::NonFinite {
                 message: Self::NAME,
-                field: "positions",
-            });
-        }
-        if !self.force_estimate.iter().all(|v| v.is_finite()) {
-            return Err(WireError::NonFinite {
-                message: Self::NAME,
-                field: "force_estimate",
-            });
-        }
-        match self.default_command.iter().all(|v| v.is_finite()) {
-            true => Ok(()),
-            false => Err(WireError::NonFinite {
-                message: Self::NAME,
-                field: "default_command",
+                field,
             }),
         }
     }

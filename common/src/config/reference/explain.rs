@@ -8,7 +8,7 @@
 //! setting gave has its marker; any other is the default (serde's, which the serialised
 //! scenario shows, or the schema's where serialisation leaves a default out).
 
-use super::{join, ordered, schema, tagged_variants, Walker};
+use super::{definitions, join, ordered, schema, tagged_variants, Walker};
 use crate::config::overrides::scenario_from_table;
 use crate::config::{ConfigError, Scenario, Setting, SettingError};
 use serde_json::{Map, Value};
@@ -90,11 +90,7 @@ pub fn explain(
         })
     })?;
     let root = schema();
-    let defs = root
-        .get("$defs")
-        .and_then(Value::as_object)
-        .cloned()
-        .unwrap_or_default();
+    let defs = definitions(&root);
     let w = Walker { defs: &defs };
     let mut out = Vec::new();
     let names: Vec<String> = settings.iter().map(|s| s.to_string()).collect();
