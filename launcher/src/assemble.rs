@@ -20,7 +20,7 @@ use murmur_common::trace::{
 };
 use std::collections::VecDeque;
 use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
 /// A finished (or stopped) run: the per-sample trace and its summary.
@@ -175,127 +175,13 @@ impl Joiner {
 
 /// Writes a run's joined rows to `trace.csv` as they come (buffered), keeping every
 /// `every`-th sample ([`keeps_sample`]), and records every sample into the summary.
-///
-/// The header and the first kept row go through the `csv` crate's serde writer, as
-/// [`write_trace`](crate::output::write_trace) writes them; the later rows through
-/// [`RowFormatter`], which writes the same bytes in less time (a sixth of the paper run's
-/// CPU was formatting this file).
 pub struct TraceStream {
     path: PathBuf,
-    writer: Option<csv::Writer<Vec<u8>>>,
-    out: BufWriter<File>,
-    format: RowFormatter,
+    writer: csv::Writer<BufWriter<File>>,
     every: u64,
     samples: u64,
     builder: SummaryBuilder,
     sample_ns: u64,
-}
-
-/// Formats [`TraceRow`]s as CSV lines byte for byte as the `csv` crate's serde writer
-/// does with its default settings (fields in declaration order, `,`, `\n`; an `f64` as
-/// `ryu` prints it, `NaN` and `inf` included; the event flag as an integer; no field of
-/// these needs quotes), remembering each column's last value and text: a value that
-/// repeats (the funnel's bounds once settled, τ held between events) is copied, not
-/// formatted again.
-#[derive(Debug)]
-pub struct RowFormatter {
-    last: [Option<(u64, Field)>; 38],
-}
-
-impl Default for RowFormatter {
-    fn default() -> Self {
-        Self { last: [None; 38] }
-    }
-}
-
-/// One formatted `f64`: ryu's text is at most 24 bytes.
-#[derive(Debug, Clone, Copy)]
-struct Field {
-    len: u8,
-    text: [u8; 24],
-}
-
-impl RowFormatter {
-    /// The row's `f64` columns in declaration order, without the event flag (the 32nd
-    /// column, after `tau_check_n`).
-    fn floats(r: &TraceRow) -> [f64; 38] {
-        [
-            r.t_s,
-            r.x,
-            r.y,
-            r.z,
-            r.phi,
-            r.theta,
-            r.psi,
-            r.u,
-            r.v,
-            r.w,
-            r.p,
-            r.q,
-            r.r,
-            r.x_d,
-            r.y_d,
-            r.z_d,
-            r.s1,
-            r.s2,
-            r.s3,
-            r.lower1,
-            r.lower2,
-            r.lower3,
-            r.upper1,
-            r.upper2,
-            r.upper3,
-            r.tau_x,
-            r.tau_m,
-            r.tau_n,
-            r.tau_check_x,
-            r.tau_check_m,
-            r.tau_check_n,
-            // `event` goes here (see `EVENT_AT`).
-            r.nn1,
-            r.nn2,
-            r.nn3,
-            r.nn4,
-            r.nn5,
-            r.nn6,
-            r.epsilon_hat,
-        ]
-    }
-
-    /// The index in [`floats`](Self::floats) before which the event flag is written.
-    const EVENT_AT: usize = 31;
-
-    /// Appends `row` as one CSV line (with its `\n`) to `out`.
-    pub fn line(&mut self, row: &TraceRow, out: &mut Vec<u8>) {
-        let mut buf = ryu::Buffer::new();
-        for (i, (v, last)) in Self::floats(row).iter().zip(&mut self.last).enumerate() {
-            if i > 0 {
-                out.push(b',');
-            }
-            if i == Self::EVENT_AT {
-                // Writing into a Vec cannot fail.
-                let _ = write!(out, "{},", row.event);
-            }
-            let bits = v.to_bits();
-            match last {
-                Some((b, f)) if *b == bits => out.extend_from_slice(&f.text[..f.len as usize]),
-                _ => {
-                    let text = buf.format(*v).as_bytes();
-                    out.extend_from_slice(text);
-                    let mut f = Field {
-                        len: 0,
-                        text: [0; 24],
-                    };
-                    if let Some(dst) = f.text.get_mut(..text.len()) {
-                        dst.copy_from_slice(text);
-                        f.len = text.len() as u8;
-                        *last = Some((bits, f));
-                    }
-                }
-            }
-        }
-        out.push(b'\n');
-    }
 }
 
 impl std::fmt::Debug for TraceStream {
@@ -323,9 +209,7 @@ impl TraceStream {
         })?;
         Ok(Self {
             path: path.to_path_buf(),
-            writer: Some(csv::Writer::from_writer(Vec::new())),
-            out: BufWriter::with_capacity(1 << 16, file),
-            format: RowFormatter::default(),
+            writer: csv::Writer::from_writer(BufWriter::with_capacity(1 << 16, file)),
             every: every.max(1),
             samples: 0,
             builder: summary_builder(s, trigger),
@@ -340,26 +224,12 @@ impl TraceStream {
             .record(SimTime::from_nanos(k * self.sample_ns), row);
         self.samples += 1;
         if keeps_sample(k, self.every) {
-            let io = |source| OutputError::Io {
-                path: self.path.display().to_string(),
-                source,
-            };
-            match self.writer.take() {
-                // The header and the first row, by the csv crate.
-                Some(mut w) => {
-                    w.serialize(row).map_err(|source| OutputError::Csv {
-                        path: self.path.display().to_string(),
-                        source,
-                    })?;
-                    let bytes = w.into_inner().map_err(|e| io(e.into_error()))?;
-                    std::io::Write::write_all(&mut self.out, &bytes).map_err(io)?;
-                }
-                None => {
-                    let mut line = Vec::with_capacity(512);
-                    self.format.line(row, &mut line);
-                    std::io::Write::write_all(&mut self.out, &line).map_err(io)?;
-                }
-            }
+            self.writer
+                .serialize(row)
+                .map_err(|source| OutputError::Csv {
+                    path: self.path.display().to_string(),
+                    source,
+                })?;
         }
         Ok(())
     }
@@ -371,137 +241,10 @@ impl TraceStream {
 
     /// Flushes `trace.csv` and gives back the summary builder and the sample count.
     pub fn finish(mut self) -> Result<(SummaryBuilder, u64), OutputError> {
-        if let Some(w) = self.writer.take() {
-            // No row kept: the file is empty, as the csv crate leaves it.
-            let bytes = w.into_inner().map_err(|e| OutputError::Io {
-                path: self.path.display().to_string(),
-                source: e.into_error(),
-            })?;
-            std::io::Write::write_all(&mut self.out, &bytes).map_err(|source| OutputError::Io {
-                path: self.path.display().to_string(),
-                source,
-            })?;
-        }
-        std::io::Write::flush(&mut self.out).map_err(|source| OutputError::Io {
+        self.writer.flush().map_err(|source| OutputError::Io {
             path: self.path.display().to_string(),
             source,
         })?;
         Ok((self.builder, self.samples))
-    }
-}
-
-#[cfg(test)]
-#[allow(clippy::unwrap_used, clippy::expect_used)]
-mod tests {
-    use super::*;
-
-    /// A row whose every column is drawn from `vals` (by a small deterministic generator).
-    fn row(state: &mut u64, vals: &[f64]) -> TraceRow {
-        let mut next = || {
-            *state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            vals[(*state >> 33) as usize % vals.len()]
-        };
-        let mut r: TraceRow = serde_json::from_value(serde_json::json!({
-            "t_s": 0.0, "x": 0.0, "y": 0.0, "z": 0.0, "phi": 0.0, "theta": 0.0, "psi": 0.0,
-            "u": 0.0, "v": 0.0, "w": 0.0, "p": 0.0, "q": 0.0, "r": 0.0,
-            "x_d": 0.0, "y_d": 0.0, "z_d": 0.0, "s1": 0.0, "s2": 0.0, "s3": 0.0,
-            "lower1": 0.0, "lower2": 0.0, "lower3": 0.0,
-            "upper1": 0.0, "upper2": 0.0, "upper3": 0.0,
-            "tau_x": 0.0, "tau_m": 0.0, "tau_n": 0.0,
-            "tau_check_x": 0.0, "tau_check_m": 0.0, "tau_check_n": 0.0, "event": 0,
-            "nn1": 0.0, "nn2": 0.0, "nn3": 0.0, "nn4": 0.0, "nn5": 0.0, "nn6": 0.0,
-            "epsilon_hat": 0.0
-        }))
-        .unwrap();
-        for f in [
-            &mut r.t_s,
-            &mut r.x,
-            &mut r.y,
-            &mut r.z,
-            &mut r.phi,
-            &mut r.theta,
-            &mut r.psi,
-            &mut r.u,
-            &mut r.v,
-            &mut r.w,
-            &mut r.p,
-            &mut r.q,
-            &mut r.r,
-            &mut r.x_d,
-            &mut r.y_d,
-            &mut r.z_d,
-            &mut r.s1,
-            &mut r.s2,
-            &mut r.s3,
-            &mut r.lower1,
-            &mut r.lower2,
-            &mut r.lower3,
-            &mut r.upper1,
-            &mut r.upper2,
-            &mut r.upper3,
-            &mut r.tau_x,
-            &mut r.tau_m,
-            &mut r.tau_n,
-            &mut r.tau_check_x,
-            &mut r.tau_check_m,
-            &mut r.tau_check_n,
-            &mut r.nn1,
-            &mut r.nn2,
-            &mut r.nn3,
-            &mut r.nn4,
-            &mut r.nn5,
-            &mut r.nn6,
-            &mut r.epsilon_hat,
-        ] {
-            *f = next();
-        }
-        r.event = u8::from(next() > 0.0);
-        r
-    }
-
-    #[test]
-    fn the_row_formatter_writes_the_csv_crates_bytes() {
-        // Repeats (the memo), signs, zeros, extremes, the values ryu writes longest, and
-        // the ones that are not finite.
-        let vals = [
-            0.0,
-            -0.0,
-            1.0,
-            -1.5,
-            0.005,
-            1e-7,
-            123456789.125,
-            -1.2345678901234567e-308,
-            f64::MAX,
-            f64::MIN_POSITIVE,
-            1e21,
-            f64::NAN,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            std::f64::consts::PI,
-            -2.0 / 3.0,
-        ];
-        let mut st = 11;
-        let rows: Vec<TraceRow> = (0..2000).map(|_| row(&mut st, &vals)).collect();
-        let mut want = csv::Writer::from_writer(Vec::new());
-        for r in &rows {
-            want.serialize(r).unwrap();
-        }
-        let want = String::from_utf8(want.into_inner().unwrap()).unwrap();
-        let mut f = RowFormatter::default();
-        let mut got = Vec::new();
-        for r in &rows {
-            f.line(r, &mut got);
-        }
-        let got = String::from_utf8(got).unwrap();
-        let want_rows: Vec<&str> = want.lines().skip(1).collect();
-        let got_rows: Vec<&str> = got.lines().collect();
-        assert_eq!(got_rows.len(), rows.len());
-        for (k, (g, w)) in got_rows.iter().zip(&want_rows).enumerate() {
-            assert_eq!(g, w, "row {k}");
-        }
-        assert!(want.ends_with('\n') && got.ends_with('\n'));
     }
 }
