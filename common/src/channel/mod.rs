@@ -25,6 +25,7 @@ mod config;
 mod link;
 mod loss;
 pub mod medium;
+pub mod phy;
 mod presets;
 mod stats;
 
