@@ -33,6 +33,8 @@ mod stats;
 mod tests;
 #[cfg(test)]
 mod tests_medium;
+#[cfg(test)]
+mod tests_phy;
 
 pub use config::{
     Jitter, LinkConfig, LossModel, ModemPower, Propagation, QueuePolicy, DEFAULT_SOUND_SPEED_M_S,
