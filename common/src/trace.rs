@@ -179,7 +179,7 @@ pub fn merge(plant: &[PlantRow], controller: &[ControllerRow]) -> Vec<TraceRow> 
 ///
 /// Times are simulation time in seconds; the empty cells are values that do not exist
 /// (no transmission, no arrival).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct LinkEvent {
     /// `sensor` or `actuator`.
     pub link: String,
@@ -193,7 +193,7 @@ pub struct LinkEvent {
     pub tx_end_s: Option<f64>,
     /// `delivered`, `lost`, `dropped` (by the queue) or `unsent` (still queued at the end).
     pub fate: String,
-    /// Why it was lost or dropped: `bernoulli`, `good_state`, `bad_state`, `deaf`,
+    /// Why it was lost or dropped: `bernoulli`, `good_state`, `bad_state`, `deaf`, `snr`,
     /// `overflow`, `replaced`.
     pub cause: Option<String>,
     /// When it reached the receiver's modem, s.
@@ -204,12 +204,29 @@ pub struct LinkEvent {
     pub payload_bytes: u64,
     /// Bits on the air (0 if never transmitted).
     pub air_bits: u64,
+    /// Range between the modems when the last bit left the sender, m (a link with a
+    /// geometry or a physical layer).
+    #[serde(default)]
+    pub range_m: Option<f64>,
+    /// Received level, dB re 1 µPa (a link with a physical layer).
+    #[serde(default)]
+    pub rl_db: Option<f64>,
+    /// Noise in the receiver's band, dB re 1 µPa².
+    #[serde(default)]
+    pub noise_db: Option<f64>,
+    /// SINR the loss was drawn against, dB.
+    #[serde(default)]
+    pub sinr_db: Option<f64>,
+    /// Probability of loss at that SINR.
+    #[serde(default)]
+    pub per: Option<f64>,
 }
 
 impl LinkEvent {
     /// The row of outcome `o` on the link called `link`.
     pub fn from_outcome(link: &str, o: &Outcome) -> Self {
         let secs = |t: crate::time::SimTime| t.as_secs_f64();
+        let phy = o.path.and_then(|p| p.phy);
         let (fate, cause, arrive) = match o.fate {
             Fate::Delivered { at } => ("delivered", None, Some(at)),
             Fate::Lost(c) => (
@@ -219,6 +236,7 @@ impl LinkEvent {
                     LossCause::GoodState => "good_state",
                     LossCause::BadState => "bad_state",
                     LossCause::Deaf => "deaf",
+                    LossCause::Snr => "snr",
                 }),
                 None,
             ),
@@ -244,6 +262,11 @@ impl LinkEvent {
             latency_s: arrive.map(|a| secs(a.saturating_sub(o.offered_at))),
             payload_bytes: o.payload_bytes as u64,
             air_bits: o.air_bits,
+            range_m: o.path.map(|p| p.range_m),
+            rl_db: phy.map(|p| p.rl_db),
+            noise_db: phy.map(|p| p.noise_db),
+            sinr_db: phy.map(|p| p.sinr_db),
+            per: phy.map(|p| p.per),
         }
     }
 }
@@ -1001,6 +1024,7 @@ mod tests {
             latency_s: None,
             payload_bytes: 1,
             air_bits: 8,
+            ..Default::default()
         }
     }
 

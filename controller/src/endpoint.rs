@@ -9,7 +9,9 @@
 
 use crate::networked::{PredictiveSetupError, PredictiveSide};
 use crate::{ControlError, EventTriggeredController};
-use murmur_common::channel::{AcousticLink, ChannelError, LinkReport, Outcome, TxReport};
+use murmur_common::channel::{
+    AcousticLink, ChannelError, LinkReport, Outcome, TrackPoint, TxReport,
+};
 use murmur_common::config::{LinkId, Scenario};
 use murmur_common::cosim::{route_outcomes, Delivery, Inbox};
 use murmur_common::report::{SideEnd, SideReport};
@@ -124,6 +126,21 @@ impl ControllerEndpoint {
     /// [`advance`](Self::advance).
     pub fn peer_tx(&mut self, report: &TxReport) {
         self.downlink.peer_transmissions(report);
+    }
+
+    /// The vehicle modem's track from the plant's side
+    /// ([`take_track`](murmur_plant::endpoint::PlantEndpoint::take_track)), for an actuator
+    /// link whose delay comes from the geometry. Only the channel model sees it, never the
+    /// law. Call before [`advance`](Self::advance). A point the geometry cannot take (out
+    /// of order, too fast for the lookahead) stops the controller.
+    pub fn vehicle_track(&mut self, points: &[TrackPoint]) {
+        for p in points {
+            if let Err(e) = self.downlink.observe(*p) {
+                self.stop
+                    .get_or_insert(ControllerStop::Failed(format!("actuator link: {e}")));
+                return;
+            }
+        }
     }
 
     /// On an ALOHA pair: the controller modem's transmissions for the plant's side, every

@@ -260,10 +260,12 @@ impl net::Driver for ControllerDriver {
                 until_ns,
                 sensor_published,
                 tx,
+                track,
                 ..
             }) => {
-                // Transmission reports are idempotent: apply even a repeated one.
+                // Transmission reports and tracks are idempotent: apply even a repeated one.
                 self.ctl.peer_tx(&tx);
+                self.ctl.vehicle_track(&track);
                 let bound = SimTime::from_nanos(until_ns);
                 if self.last.is_some_and(|l| bound <= l) || self.order.is_some() {
                     tracing::warn!(until_ns, "ignoring a stale or repeated Grant");

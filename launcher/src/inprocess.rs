@@ -198,6 +198,7 @@ fn drive<E>(
             return Ok(None);
         }
         ctl.peer_tx(&plant.tx_report());
+        ctl.vehicle_track(&plant.take_track());
         let cp = ctl.advance(pp.sensor_known_before, &mut actuator_out);
         ctl_tx = ctl.tx_report();
         for d in actuator_out.drain(..) {

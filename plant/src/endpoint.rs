@@ -27,9 +27,11 @@ use crate::sensor::SensorGate;
 use crate::trim::Autopilot;
 use crate::vehicle::VehicleSim;
 use crate::{Dynamics, PlantError};
-use murmur_common::channel::{AcousticLink, ChannelError, LinkReport, Outcome, TxReport};
+use murmur_common::channel::{
+    AcousticLink, ChannelError, LinkReport, Outcome, TrackPoint, TxReport,
+};
 use murmur_common::config::{Encoding, LinkId, OnboardEstimator, Scenario};
-use murmur_common::cosim::{route_outcomes, Delivery, Inbox};
+use murmur_common::cosim::{known_before, route_outcomes, Delivery, Inbox};
 use murmur_common::environment::CurrentConfig;
 use murmur_common::funnel::{Funnel, Side};
 use murmur_common::packet::SensorReport;
@@ -139,6 +141,10 @@ pub struct PlantEndpoint {
     rows: Vec<PlantRow>,
     /// Rows handed out by [`Self::take_rows`] so far.
     rows_taken: u64,
+    /// The vehicle modem's track points not yet handed to the controller's side
+    /// ([`Self::take_track`]); `None` unless the actuator link's delay comes from the
+    /// geometry.
+    track: Option<Vec<TrackPoint>>,
     stop: Option<PlantStop>,
 }
 
@@ -232,8 +238,22 @@ impl PlantEndpoint {
             actuator_stats: ActuatorStats::default(),
             rows: Vec::new(),
             rows_taken: 0,
+            track: s
+                .link(LinkId::Actuator)
+                .map_err(|e| EndpointError::Scenario(e.to_string()))?
+                .propagation
+                .is_geometry()
+                .then(Vec::new),
             stop: None,
         })
+    }
+
+    /// The vehicle modem's track since the last call, for the actuator link's channel
+    /// model on the controller's side (empty unless that link's delay comes from the
+    /// geometry). Simulation machinery: the control law never sees it. Call after
+    /// [`advance`](Self::advance).
+    pub fn take_track(&mut self) -> Vec<TrackPoint> {
+        self.track.as_mut().map(std::mem::take).unwrap_or_default()
     }
 
     /// On an ALOHA pair: the controller modem's transmissions, for the deafness of sensor
@@ -305,7 +325,13 @@ impl PlantEndpoint {
             SimTime::MAX
         } else {
             let last = self.next_a.checked_sub(1).map(|k| self.t(k));
-            self.uplink.known_before(last)
+            let bound = self.uplink.known_before(last);
+            match self.track {
+                // The actuator link's model needs the track up to every sample the
+                // controller processes: no sensor lookahead is granted.
+                Some(_) => bound.min(known_before(last, SimTime::ZERO)),
+                None => bound,
+            }
         };
         PlantProgress {
             sensor_known_before,
@@ -353,6 +379,14 @@ impl PlantEndpoint {
             tau_m: 0.0,
             tau_n: 0.0,
         });
+        let point = TrackPoint::of(t, &x);
+        if let Err(e) = self.uplink.observe(point) {
+            self.stop = Some(PlantStop::Diverged(format!("sensor link: {e}")));
+            return;
+        }
+        if let Some(track) = &mut self.track {
+            track.push(point);
+        }
         // Sensor sequence numbers are sample indices.
         if self.gate.fires(k, t, &x) {
             let sample = SensorSample::new(k, t, &x).quantised(self.encoding);

@@ -269,6 +269,7 @@ impl PlantDriver {
                     until_ns: SimTime::MAX.as_nanos(),
                     sensor_published: n,
                     tx: self.plant.tx_report(),
+                    track: self.plant.take_track(),
                 },
                 Some(stop) => SyncMsg::Finish {
                     at_ns: self.t(self.plant.rows_recorded()).as_nanos(),
@@ -291,6 +292,7 @@ impl PlantDriver {
             until_ns: pp.sensor_known_before.as_nanos(),
             sensor_published: n,
             tx: self.plant.tx_report(),
+            track: self.plant.take_track(),
         };
         node.publish_and_sync(&mut self.out, &grant)?;
         Ok(Step::Round)

@@ -103,6 +103,11 @@ pub struct LinkConfig {
     /// The modems' electrical power, for the energy report (absent: no energy reported).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub power: Option<ModemPower>,
+    /// The physical layer (source level, carrier, band, error model): each message is lost
+    /// with the packet error rate at its SNR over the range (absent: no physical layer,
+    /// loss only from `loss`). Needs `propagation` of kind `range` or `geometry`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub phy: Option<super::phy::PhyConfig>,
 }
 
 /// Largest accepted modem power, W.
@@ -138,6 +143,7 @@ impl Default for LinkConfig {
             jitter: Jitter::None,
             loss: LossModel::None,
             power: None,
+            phy: None,
         }
     }
 }
@@ -162,6 +168,21 @@ pub enum Propagation {
         #[schemars(extend("x-range" = SOUND_SPEED_RANGE))]
         sound_speed_m_s: f64,
     },
+    /// The distance between the vehicle's modem (on the vehicle, at η) and the station's
+    /// (`[station]`), per message, divided by the speed of sound
+    /// ([`geometry`](super::geometry)).
+    Geometry {
+        /// Metres per second, in `SOUND_SPEED_RANGE_M_S`; default 1500.
+        #[serde(default = "default_sound_speed")]
+        #[schemars(extend("x-range" = SOUND_SPEED_RANGE))]
+        sound_speed_m_s: f64,
+        /// The range a TDMA slot is sized for, m; default: the distance from the station
+        /// to the vehicle's start. A reception that ends after its slot because the vehicle
+        /// went farther is counted as a slot overrun.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        #[schemars(extend("x-range" = RANGE_RANGE))]
+        design_range_m: Option<f64>,
+    },
 }
 
 impl Propagation {
@@ -173,7 +194,29 @@ impl Propagation {
                 range_m,
                 sound_speed_m_s,
             } => range_m / sound_speed_m_s,
+            Propagation::Geometry {
+                sound_speed_m_s,
+                design_range_m,
+            } => design_range_m.unwrap_or(0.0) / sound_speed_m_s,
         }
+    }
+
+    /// The speed of sound, m/s (`None` for a fixed delay).
+    pub fn sound_speed_m_s(&self) -> Option<f64> {
+        match *self {
+            Propagation::Fixed { .. } => None,
+            Propagation::Range {
+                sound_speed_m_s, ..
+            }
+            | Propagation::Geometry {
+                sound_speed_m_s, ..
+            } => Some(sound_speed_m_s),
+        }
+    }
+
+    /// True for [`Propagation::Geometry`].
+    pub fn is_geometry(&self) -> bool {
+        matches!(self, Propagation::Geometry { .. })
     }
 }
 
@@ -462,6 +505,20 @@ impl LinkConfig {
                     &SOUND_SPEED_RANGE,
                 )?;
             }
+            Propagation::Geometry {
+                sound_speed_m_s,
+                design_range_m,
+            } => {
+                check_f64(
+                    p,
+                    "propagation.sound_speed_m_s",
+                    sound_speed_m_s,
+                    &SOUND_SPEED_RANGE,
+                )?;
+                if let Some(r) = design_range_m {
+                    check_f64(p, "propagation.design_range_m", r, &RANGE_RANGE)?;
+                }
+            }
         }
         if let Some(r) = self.bitrate_bps {
             if !BITRATE_RANGE.contains(r) {
@@ -495,6 +552,17 @@ impl LinkConfig {
             check_f64(p, "power.tx_w", pw.tx_w, &POWER_RANGE)?;
             check_f64(p, "power.rx_w", pw.rx_w, &POWER_RANGE)?;
             check_f64(p, "power.idle_w", pw.idle_w, &POWER_RANGE)?;
+        }
+        if let Some(phy) = &self.phy {
+            phy.validate(p)?;
+            if let Propagation::Fixed { .. } = self.propagation {
+                return Err(ChannelError::InvalidField {
+                    field: field(p, "phy"),
+                    expected: "needs a distance: propagation of kind \"range\" or \"geometry\""
+                        .into(),
+                    got: "propagation of kind \"fixed\"".into(),
+                });
+            }
         }
         match self.loss {
             LossModel::None => {}

@@ -1,8 +1,10 @@
 //! The pure, seeded model of one half-duplex acoustic link.
 
 use super::config::{Jitter, LinkConfig, ModemPower, QueuePolicy};
+use super::geometry::{Path, TrackPoint};
 use super::loss::LossProcess;
 use super::medium::{SlotGate, TxReport};
+use super::phy::{self, PhyConfig, WaterConfig};
 use super::stats::{LinkReport, LinkStats};
 use super::ChannelError;
 use crate::time::{SimTime, NANOS_PER_SEC};
@@ -24,6 +26,9 @@ pub enum LossCause {
     /// The receiving modem of a half-duplex pair was transmitting during the reception
     /// (see [`medium`](super::medium)).
     Deaf,
+    /// The physical layer's draw against the packet error rate at the receiver's SINR
+    /// (see [`phy`](super::phy)).
+    Snr,
 }
 
 /// Why a message was dropped by the queue before it was transmitted.
@@ -53,8 +58,32 @@ pub enum Fate {
     Unsent,
 }
 
+/// What the geometry and the physical layer gave one transmitted message.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct PathRecord {
+    /// Range between the modems when the last bit left the sender, m.
+    pub range_m: f64,
+    /// The physical layer's budget, if the link has one.
+    pub phy: Option<PhyRecord>,
+}
+
+/// One message's link budget at the receiver (for a message of several packets: its
+/// first packet's levels, the worst packet's SINR and the message's PER).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct PhyRecord {
+    /// Received level, dB re 1 µPa.
+    pub rl_db: f64,
+    /// Noise in the band, dB re 1 µPa².
+    pub noise_db: f64,
+    /// Signal to interference and noise ratio the PER was drawn against, dB (fading
+    /// included).
+    pub sinr_db: f64,
+    /// Probability that the message was lost to the SINR.
+    pub per: f64,
+}
+
 /// The decided fate of one offered message.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Outcome {
     /// The caller's id, as given to [`AcousticLink::offer`].
     pub id: u64,
@@ -70,6 +99,9 @@ pub struct Outcome {
     pub air_bits: u64,
     /// What became of it.
     pub fate: Fate,
+    /// Its range and link budget, on a link with a geometry or a physical layer (`None`
+    /// if never transmitted).
+    pub path: Option<PathRecord>,
 }
 
 impl Outcome {
@@ -82,8 +114,37 @@ impl Outcome {
             payload_bytes: m.payload_bytes,
             air_bits: 0,
             fate,
+            path: None,
         }
     }
+}
+
+/// A link's physical layer: its modems, the water, and the noise in its band (which
+/// depends on nothing else, so it is computed once).
+#[derive(Debug, Clone, Copy)]
+struct PhyLayer {
+    cfg: PhyConfig,
+    water: WaterConfig,
+    noise_db: f64,
+    /// The range of a `range` propagation (without a geometry), m.
+    fixed_range_m: Option<f64>,
+}
+
+impl PhyLayer {
+    fn new(cfg: PhyConfig, water: WaterConfig, fixed_range_m: Option<f64>) -> Self {
+        Self {
+            noise_db: phy::noise_in_band_db(cfg.carrier_khz, cfg.bandwidth_khz, &water),
+            cfg,
+            water,
+            fixed_range_m,
+        }
+    }
+}
+
+/// One message's physical-layer draws.
+struct PhyDraw {
+    record: PhyRecord,
+    lost: bool,
 }
 
 /// The deafness bookkeeping of a link on an ALOHA pair: the receiving modem's
@@ -155,6 +216,11 @@ pub struct AcousticLink {
     gate: Option<SlotGate>,
     /// Deafness bookkeeping, on an ALOHA pair.
     deaf: Option<Deafness>,
+    /// The modems' geometry, when the delay comes from it.
+    path: Option<Path>,
+    /// The physical layer, when the loss comes from the SNR.
+    phy: Option<PhyLayer>,
+    bitrate_bps: Option<f64>,
     power: Option<ModemPower>,
 
     rng: ChaCha8Rng,
@@ -199,6 +265,18 @@ impl AcousticLink {
             lookahead: SimTime::ZERO,
             gate: None,
             deaf: None,
+            path: None,
+            phy: cfg.phy.map(|c| {
+                PhyLayer::new(
+                    c,
+                    WaterConfig::default(),
+                    match cfg.propagation {
+                        super::config::Propagation::Range { range_m, .. } => Some(range_m),
+                        _ => None,
+                    },
+                )
+            }),
+            bitrate_bps: cfg.bitrate_bps,
             power: cfg.power,
             rng,
             loss,
@@ -236,8 +314,40 @@ impl AcousticLink {
         self
     }
 
+    /// This link with its delay from the modems' geometry ([`Path`]): each message's
+    /// flight is solved from the station and the vehicle's track, fed by
+    /// [`observe`](Self::observe). The configured propagation (the design range) still
+    /// sizes TDMA slots ([`reception_tail`](Self::reception_tail)).
+    pub fn with_path(mut self, path: Path) -> Self {
+        self.path = Some(path);
+        self
+    }
+
+    /// This link in `water` (its ambient noise and spreading; the default is
+    /// [`WaterConfig::default`]). Does nothing without a physical layer.
+    pub fn with_water(mut self, water: WaterConfig) -> Self {
+        if let Some(p) = self.phy.take() {
+            self.phy = Some(PhyLayer::new(p.cfg, water, p.fixed_range_m));
+        }
+        self
+    }
+
+    /// True if the delay comes from the geometry.
+    pub fn has_path(&self) -> bool {
+        self.path.is_some()
+    }
+
+    /// A point of the vehicle's track, for a link with a [`Path`] (ignored otherwise).
+    /// Give every point at or before a time before advancing the link to that time.
+    pub fn observe(&mut self, p: TrackPoint) -> Result<(), ChannelError> {
+        match &mut self.path {
+            Some(path) => path.push(p),
+            None => Ok(()),
+        }
+    }
+
     /// How long after a transmission ends its reception may still go on: the propagation
-    /// delay plus the jitter bound.
+    /// delay (with a [`Path`], the design range's) plus the jitter bound.
     pub fn reception_tail(&self) -> SimTime {
         self.prop + SimTime::from_nanos(self.jitter_max_ns)
     }
@@ -329,9 +439,10 @@ impl AcousticLink {
             None => Some(earliest_start),
             Some(g) => g.next_start(earliest_start, min_air),
         };
-        let mut bound = match start {
-            Some(s) => s.saturating_add(min_air).saturating_add(self.prop),
-            None => SimTime::MAX,
+        let mut bound = match (start, &self.path) {
+            (Some(s), None) => s.saturating_add(min_air).saturating_add(self.prop),
+            (Some(s), Some(path)) => path.min_arrival(s, s.saturating_add(min_air)),
+            (None, _) => SimTime::MAX,
         };
         if let Some(d) = &self.deaf {
             for (o, _) in &d.held {
@@ -481,8 +592,16 @@ impl AcousticLink {
         Ok(self.decided.drain(..).map(|(_, o)| o))
     }
 
-    /// Starts, in order, every queued transmission whose start time is at or before `t`.
+    /// Starts, in order, every queued transmission whose start time is at or before `t`,
+    /// then forgets the track points no later transmission needs.
     fn start_due(&mut self, t: SimTime) {
+        self.start_due_queue(t);
+        if let Some(path) = &mut self.path {
+            path.forget_before(self.now);
+        }
+    }
+
+    fn start_due_queue(&mut self, t: SimTime) {
         while let Some(head) = self.queue.front() {
             let start = self.start_of(head);
             if start > t {
@@ -505,6 +624,7 @@ impl AcousticLink {
     fn transmit(&mut self, m: Pending, start: SimTime) {
         let shape = self.shape(m.payload_bytes);
         let end = start + shape.airtime;
+        let mut outcome_path = None;
         self.busy_until = end;
         self.stats
             .record_transmission(start, end, &shape, m.payload_bytes);
@@ -512,7 +632,26 @@ impl AcousticLink {
             d.unreported.push([start.as_nanos(), end.as_nanos()]);
         }
 
+        let flight = self.path.as_ref().map(|p| p.flight(start, end));
+        let range = flight.map(|f| (f.range_m, f.path_m)).or_else(|| {
+            self.phy
+                .as_ref()
+                .and_then(|p| p.fixed_range_m.map(|r| (r, r)))
+        });
         let mut cause = None;
+        if let Some((range_m, path_m)) = range {
+            let phy = match self.phy {
+                Some(layer) => {
+                    let rec = self.phy_draws(&layer, path_m, &shape);
+                    if rec.lost {
+                        cause = Some(LossCause::Snr);
+                    }
+                    Some(rec.record)
+                }
+                None => None,
+            };
+            outcome_path = Some(PathRecord { range_m, phy });
+        }
         if !self.loss.is_none() {
             for _ in 0..shape.packets {
                 if let Some(c) = self.loss.packet(&mut self.rng) {
@@ -528,7 +667,12 @@ impl AcousticLink {
             payload_bytes: m.payload_bytes,
             air_bits: shape.air_bits,
             fate: Fate::Unsent,
+            path: outcome_path,
         };
+        self.stats.record_path(
+            outcome_path.map(|p| p.range_m),
+            outcome_path.and_then(|p| p.phy.map(|x| x.sinr_db)),
+        );
         match cause {
             Some(c) => {
                 self.stats.lost.add(c);
@@ -542,7 +686,16 @@ impl AcousticLink {
                 } else {
                     0
                 };
-                let at = end + self.prop + SimTime::from_nanos(jitter);
+                let prop = match &flight {
+                    None => self.prop,
+                    Some(f) => f.delay,
+                };
+                let at = end + prop + SimTime::from_nanos(jitter);
+                if let Some(g) = &self.gate {
+                    if self.path.is_some() && at > g.slot_end(start) {
+                        self.stats.slot_overruns += 1;
+                    }
+                }
                 outcome.fate = Fate::Delivered { at };
                 if let Some(mut d) = self.deaf.take() {
                     d.held.push((outcome, shape.airtime));
@@ -558,6 +711,55 @@ impl AcousticLink {
             }
         }
         self.decided.push_back((start, outcome));
+    }
+
+    /// The physical layer's draws for one message over `path_m`: per packet, a fading draw
+    /// (Rayleigh only) then one uniform against the packet's PER. Every packet draws, lost
+    /// or not, so the random stream does not depend on the SNR (a sweep over range sees
+    /// the same draws at every range).
+    fn phy_draws(&mut self, layer: &PhyLayer, path_m: f64, shape: &Shape) -> PhyDraw {
+        let tl = phy::transmission_loss_db(path_m, layer.cfg.carrier_khz, layer.water.spreading_k);
+        let rl_db = layer.cfg.source_level_db - tl;
+        let snr_db = rl_db - layer.noise_db;
+        let full_bits = if shape.packets > 1 {
+            self.full_frame.0
+        } else {
+            0
+        };
+        let last_bits = shape.air_bits - full_bits * (shape.packets - 1);
+        let (mut worst, mut survive, mut lost) = (f64::INFINITY, 1.0, false);
+        for k in 0..shape.packets {
+            let bits = if k + 1 == shape.packets {
+                last_bits
+            } else {
+                full_bits
+            };
+            let sinr = match layer.cfg.fading {
+                phy::Fading::None => snr_db,
+                phy::Fading::Rayleigh => snr_db + phy::rayleigh_gain_db(self.rng.random::<f64>()),
+            };
+            let per = phy::per(
+                &layer.cfg.error,
+                sinr,
+                layer.cfg.bandwidth_hz(),
+                self.bitrate_bps,
+                bits,
+            );
+            if self.rng.random::<f64>() < per {
+                lost = true;
+            }
+            worst = worst.min(sinr);
+            survive *= 1.0 - per;
+        }
+        PhyDraw {
+            record: PhyRecord {
+                rl_db,
+                noise_db: layer.noise_db,
+                sinr_db: worst,
+                per: 1.0 - survive,
+            },
+            lost,
+        }
     }
 
     /// Counts a delivery arriving at `at` of a message offered at `offered_at`.
@@ -613,7 +815,15 @@ impl AcousticLink {
                 Fate::Delivered { at } => Some(at.saturating_sub(*air)),
                 _ => None,
             })
-            .fold(next_own_start.saturating_add(self.prop), SimTime::min);
+            .fold(
+                // With a path no propagation is credited: its lower bound needs the track.
+                next_own_start.saturating_add(if self.path.is_some() {
+                    SimTime::ZERO
+                } else {
+                    self.prop
+                }),
+                SimTime::min,
+            );
         while let Some((&s, &e)) = d.peer_tx.first_key_value() {
             if e > horizon {
                 break;

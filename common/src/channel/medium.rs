@@ -217,6 +217,14 @@ impl SlotGate {
         Some(self.offset_ns + k * self.cycle_ns)
     }
 
+    /// The end of the own slot that contains `t` (or of the latest one before it).
+    pub fn slot_end(&self, t: SimTime) -> SimTime {
+        let start = self
+            .slot_start_at_or_before(t.as_nanos())
+            .unwrap_or(self.offset_ns);
+        SimTime::from_nanos(start.saturating_add(self.len_ns))
+    }
+
     /// The earliest time at or after `t` at which a transmission of `airtime` may start:
     /// `t` itself if `[t, t + airtime + tail]` lies in one own slot, else the start of the
     /// next own slot. `None` if it fits in no slot at all.

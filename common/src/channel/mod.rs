@@ -22,6 +22,7 @@
 //! ```
 
 mod config;
+pub mod geometry;
 mod link;
 mod loss;
 pub mod medium;
@@ -32,6 +33,8 @@ mod stats;
 #[cfg(test)]
 mod tests;
 #[cfg(test)]
+mod tests_geometry;
+#[cfg(test)]
 mod tests_medium;
 #[cfg(test)]
 mod tests_phy;
@@ -41,10 +44,13 @@ pub use config::{
     MAX_BITRATE_BPS, MAX_DELAY_S, MAX_FRAME_BYTES, MAX_GUARD_S, MAX_POWER_W, MAX_RANGE_M,
     SOUND_SPEED_RANGE_M_S,
 };
-pub use link::{AcousticLink, DropCause, Fate, LossCause, Outcome, Shape};
+pub use geometry::{Flight, Path, StationConfig, TrackPoint};
+pub use link::{AcousticLink, DropCause, Fate, LossCause, Outcome, PathRecord, PhyRecord, Shape};
 pub use medium::{Direction, MacConfig, MediumConfig, SlotGate, TdmaSchedule, TxReport};
 pub use presets::{preset, preset_names, Preset, EVOLOGICS_POWER, PRESET_RANGE_M, WHOI_POWER};
-pub use stats::{DropCounts, Energy, LatencySummary, LinkReport, LinkStats, LossCounts};
+pub use stats::{
+    DropCounts, Energy, LatencySummary, LinkReport, LinkStats, LossCounts, PathSummary, Spread,
+};
 
 use crate::time::SimTime;
 use thiserror::Error;
@@ -89,4 +95,8 @@ pub enum ChannelError {
     /// The link was already finished.
     #[error("the link was already finished")]
     Finished,
+    /// The modems' geometry cannot be used (a track point out of order, not finite, or
+    /// faster than the lookahead assumes; a link that needs a station without one).
+    #[error("geometry: {0}")]
+    Geometry(String),
 }

@@ -254,6 +254,11 @@ impl Default for WaterConfig {
 }
 
 impl WaterConfig {
+    /// True for the default water (what a scenario without `[water]` gets).
+    pub fn is_default(&self) -> bool {
+        *self == Self::default()
+    }
+
     /// Checks every field. Errors name the field as `{prefix}.water.{name}` (`water.{name}`
     /// for an empty prefix), e.g. `water.shipping: must be in [0, 1], got 1.5`.
     pub fn validate(&self, prefix: &str) -> Result<(), ChannelError> {

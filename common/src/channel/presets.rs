@@ -17,6 +17,7 @@
 //!   published figure there says which one it borrows; `ideal` is no modem and has none.
 
 use super::config::{Jitter, LinkConfig, LossModel, ModemPower, Propagation, QueuePolicy};
+use super::phy::{ErrorModel, Fading, Modulation, PhyConfig};
 use super::ChannelError;
 use serde::{Deserialize, Serialize};
 
@@ -134,6 +135,34 @@ impl Preset {
             })
     }
 
+    /// The preset's modem for the physical layer, used when a scenario switches it on
+    /// (`[links.*] phy = {}`); the preset's [`config`](Self::config) alone has none, so a
+    /// preset's loss stays what it was. From `shared/channel-facts.md`, "The physical
+    /// layer" and "Link budgets": the WHOI Micro-Modem class at 185 dB re 1 µPa at 1 m on a
+    /// 25 kHz carrier with 5 kHz of band (BPSK for its PSK rates, non-coherent FSK for
+    /// FH-FSK), the Nanomodem v3 at 168 dB, 28 kHz, 8 kHz, BPSK. The facts give no source
+    /// level for the Sonardyne Modem 6 or the EvoLogics S2CR: both borrow the WHOI class's
+    /// 185 dB and BPSK; the S2CR keeps its own 18–34 kHz band (26 kHz, 16 kHz), the
+    /// Sonardyne the WHOI's band. `ideal` and `desert-ge` are no modem: `None`.
+    pub fn phy(self) -> Option<PhyConfig> {
+        let modem = |source_level_db, carrier_khz, bandwidth_khz, modulation| PhyConfig {
+            source_level_db,
+            carrier_khz,
+            bandwidth_khz,
+            error: ErrorModel::Modulated { modulation },
+            fading: Fading::None,
+        };
+        match self {
+            Preset::Ideal | Preset::DesertGe => None,
+            Preset::WhoiFsk80 => Some(modem(185.0, 25.0, 5.0, Modulation::Fsk)),
+            Preset::WhoiPsk5000 | Preset::Sonardyne9000 => {
+                Some(modem(185.0, 25.0, 5.0, Modulation::Bpsk))
+            }
+            Preset::Nanomodem => Some(modem(168.0, 28.0, 8.0, Modulation::Bpsk)),
+            Preset::EvologicsS2cr => Some(modem(185.0, 26.0, 16.0, Modulation::Bpsk)),
+        }
+    }
+
     /// The preset's link configuration.
     pub fn config(self) -> LinkConfig {
         let modem =
@@ -148,6 +177,7 @@ impl Preset {
                 jitter: Jitter::None,
                 loss: LossModel::None,
                 power: Some(power),
+                phy: None,
             };
         match self {
             Preset::Ideal => LinkConfig::default(),

@@ -19,6 +19,13 @@ pub struct LossCounts {
     /// Lost because the receiving modem of a half-duplex pair was transmitting.
     #[serde(default)]
     pub deaf: u64,
+    /// Lost to the signal-to-noise ratio at the receiver (the physical layer's PER draw).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub snr: u64,
+}
+
+fn is_zero(x: &u64) -> bool {
+    *x == 0
 }
 
 impl LossCounts {
@@ -29,6 +36,7 @@ impl LossCounts {
             LossCause::GoodState => self.good_state += 1,
             LossCause::BadState => self.bad_state += 1,
             LossCause::Deaf => self.deaf += 1,
+            LossCause::Snr => self.snr += 1,
         }
     }
 }
@@ -115,6 +123,63 @@ impl WindowAcc {
     }
 }
 
+/// Min, sum and max of one per-message quantity.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct MinMeanMax {
+    count: u64,
+    sum: f64,
+    min: f64,
+    max: f64,
+}
+
+impl MinMeanMax {
+    fn add(&mut self, x: f64) {
+        if self.count == 0 {
+            (self.min, self.max) = (x, x);
+        } else {
+            self.min = self.min.min(x);
+            self.max = self.max.max(x);
+        }
+        self.count += 1;
+        self.sum += x;
+    }
+
+    fn summary(&self) -> Option<Spread> {
+        (self.count > 0).then(|| Spread {
+            min: self.min,
+            mean: self.sum / self.count as f64,
+            max: self.max,
+        })
+    }
+}
+
+/// The geometry and the physical layer of the transmitted messages.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct PathAcc {
+    range_m: MinMeanMax,
+    sinr_db: MinMeanMax,
+}
+
+/// Min, mean and max of a per-message quantity over the transmitted messages.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Spread {
+    /// Smallest.
+    pub min: f64,
+    /// Mean.
+    pub mean: f64,
+    /// Largest.
+    pub max: f64,
+}
+
+/// What the geometry and the physical layer gave a link's transmitted messages.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PathSummary {
+    /// Range between the modems at emission, m.
+    pub range_m: Option<Spread>,
+    /// SINR at the receiver, dB (`null` without a physical layer).
+    pub sinr_db: Option<Spread>,
+}
+
 fn as_secs<S: Serializer>(t: &SimTime, s: S) -> Result<S::Ok, S::Error> {
     s.serialize_f64(t.as_secs_f64())
 }
@@ -161,10 +226,16 @@ pub struct LinkStats {
         deserialize_with = "from_secs"
     )]
     pub airtime: SimTime,
+    /// Deliveries whose reception ended after the end of their TDMA slot because the
+    /// geometry made the flight longer than the slot's design range allowed.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub slot_overruns: u64,
     /// Airtime of the transmissions lost to deafness (the receiver was transmitting, so it
     /// spent no receive energy on them).
     #[serde(skip)]
     pub deaf_airtime: SimTime,
+    #[serde(skip)]
+    path: PathAcc,
     #[serde(skip)]
     latency: LatencyAcc,
     #[serde(skip)]
@@ -185,6 +256,25 @@ impl LinkStats {
         self.air_bits = self.air_bits.saturating_add(shape.air_bits);
         self.airtime += shape.airtime;
         self.window.record(start, end, shape.air_bits);
+    }
+
+    /// A transmitted message's range (with a geometry) and SINR (with a physical layer).
+    pub(crate) fn record_path(&mut self, range_m: Option<f64>, sinr_db: Option<f64>) {
+        if let Some(r) = range_m {
+            self.path.range_m.add(r);
+        }
+        if let Some(x) = sinr_db {
+            self.path.sinr_db.add(x);
+        }
+    }
+
+    /// The range and SINR spread; `None` for a link with neither.
+    pub fn path(&self) -> Option<PathSummary> {
+        let s = PathSummary {
+            range_m: self.path.range_m.summary(),
+            sinr_db: self.path.sinr_db.summary(),
+        };
+        (s.range_m.is_some() || s.sinr_db.is_some()).then_some(s)
     }
 
     pub(crate) fn record_delivery(&mut self, latency: SimTime) {
@@ -238,6 +328,7 @@ impl LinkStats {
             peak_bps_1s: self.peak_bps_1s(),
             latency_s: self.latency(),
             energy_j: power.map(|p| Energy::of(p, self.airtime, self.deaf_airtime)),
+            path: self.path(),
         }
     }
 }
@@ -274,6 +365,10 @@ pub struct LinkReport {
     /// Energy the two modems spent on this link; `null` if the link has no power figures.
     #[serde(default)]
     pub energy_j: Option<Energy>,
+    /// Range and SINR of the transmitted messages; absent for a link whose delay and loss
+    /// do not come from the geometry and the physical layer.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub path: Option<PathSummary>,
 }
 
 /// Energy spent on one link's messages, joules: what an AUV pays for each message

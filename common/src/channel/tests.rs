@@ -1011,6 +1011,7 @@ mod props {
                     jitter,
                     loss,
                     power: None,
+                    phy: None,
                 },
             )
     }

@@ -3,7 +3,9 @@
 
 use super::{FieldError, LinkId, Scenario, TrimConfig};
 use crate::channel::medium::{GUARD_RANGE, SLOT_RANGE};
-use crate::channel::{AcousticLink, Direction, MacConfig, MediumConfig, TdmaSchedule};
+use crate::channel::{
+    AcousticLink, Direction, MacConfig, MediumConfig, Path, Propagation, TdmaSchedule, TrackPoint,
+};
 use crate::time::SimTime;
 
 /// The scenario's medium, resolved.
@@ -166,7 +168,18 @@ impl Scenario {
     /// The channel model of link `id` on the scenario's medium (gated by its TDMA slot, or
     /// deciding deafness on an ALOHA pair), seeded for this scenario.
     pub fn link_model(&self, id: LinkId) -> Result<AcousticLink, FieldError> {
-        let link = self.bare_link(id)?;
+        let mut link = self.bare_link(id)?.with_water(self.water);
+        let cfg = self.link(id)?;
+        if let (
+            Propagation::Geometry {
+                sound_speed_m_s, ..
+            },
+            Some(station),
+        ) = (cfg.propagation, self.station)
+        {
+            let first = TrackPoint::of(SimTime::ZERO, &self.initial_state());
+            link = link.with_path(Path::new(id.direction(), station, sound_speed_m_s, first));
+        }
         Ok(match self.medium()? {
             Medium::Independent => link,
             Medium::Aloha => link.with_deafness(),

@@ -50,6 +50,27 @@ pub struct FieldError {
     pub message: String,
 }
 
+impl FieldError {
+    /// A channel error as a field error: an invalid field keeps its own path; any other
+    /// error is put on `field`.
+    pub fn from_channel(field: &str, e: crate::channel::ChannelError) -> Self {
+        match e {
+            crate::channel::ChannelError::InvalidField {
+                field,
+                expected,
+                got,
+            } => FieldError {
+                field,
+                message: format!("{expected}, got {got}"),
+            },
+            other => FieldError {
+                field: field.to_string(),
+                message: other.to_string(),
+            },
+        }
+    }
+}
+
 impl fmt::Display for FieldError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(f, "{}: {}", self.field, self.message)
@@ -127,6 +148,18 @@ pub struct Scenario {
     #[serde(default, skip_serializing_if = "EnvironmentConfig::is_default")]
     #[schemars(extend("default" = EnvironmentConfig::default()))]
     pub environment: EnvironmentConfig,
+    /// `[station]`: where the controller's modem is (a buoy or a ship), for links whose
+    /// `propagation` is `{ kind = "geometry" }`. Absent: no geometry.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub station: Option<crate::channel::StationConfig>,
+    /// `[water]`: ambient noise (wind, shipping) and spreading, for links with a physical
+    /// layer (`[links.*] phy`).
+    #[serde(
+        default,
+        skip_serializing_if = "crate::channel::phy::WaterConfig::is_default"
+    )]
+    #[schemars(extend("default" = crate::channel::phy::WaterConfig::default()))]
+    pub water: crate::channel::phy::WaterConfig,
 }
 
 impl Scenario {
@@ -155,10 +188,30 @@ impl Scenario {
 
     /// The resolved channel configuration of one link.
     pub fn link(&self, id: LinkId) -> Result<LinkConfig, FieldError> {
-        match id {
-            LinkId::Sensor => self.links.sensor.resolve("links.sensor"),
-            LinkId::Actuator => self.links.actuator.resolve("links.actuator"),
+        let field = format!("links.{}", id.as_str());
+        let mut cfg = match id {
+            LinkId::Sensor => self.links.sensor.resolve(&field),
+            LinkId::Actuator => self.links.actuator.resolve(&field),
+        }?;
+        if let crate::channel::Propagation::Geometry { design_range_m, .. } = &mut cfg.propagation {
+            let Some(station) = &self.station else {
+                return Err(FieldError {
+                    field: format!("{field}.propagation"),
+                    message:
+                        "kind = \"geometry\" needs a [station] (position_m = [x, y, z], NED, m)"
+                            .into(),
+                });
+            };
+            if design_range_m.is_none() {
+                *design_range_m = Some(self.station_range_at_start_m(station));
+            }
         }
+        Ok(cfg)
+    }
+
+    /// The distance from `station` to the vehicle's position at t = 0, m.
+    pub fn station_range_at_start_m(&self, station: &crate::channel::StationConfig) -> f64 {
+        (station.at(0.0) - nalgebra::Vector3::from(self.initial.eta_m)).norm()
     }
 
     /// The seed of one link's random draws, derived from the scenario seed so the two
@@ -225,6 +278,26 @@ impl Scenario {
             }
         }
         self.validate_controller(&mut v);
+        if let Some(station) = &self.station {
+            match station.validate("station") {
+                Err(e) => v.0.push(FieldError::from_channel("station", e)),
+                Ok(()) => {
+                    let r = self.station_range_at_start_m(station);
+                    if r < crate::channel::geometry::MIN_STATION_RANGE_M {
+                        v.err(
+                            "station.position_m",
+                            format!(
+                                "is {r:.3} m from the vehicle's start (initial.eta_m): inside the vehicle; it must be at least {} m away",
+                                crate::channel::geometry::MIN_STATION_RANGE_M
+                            ),
+                        );
+                    }
+                }
+            }
+        }
+        if let Err(e) = self.water.validate("") {
+            v.0.push(FieldError::from_channel("water", e));
+        }
         let mut links_ok = true;
         for id in [LinkId::Sensor, LinkId::Actuator] {
             if let Err(e) = self.link(id) {

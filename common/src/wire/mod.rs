@@ -133,8 +133,9 @@ use serde::Serialize;
 /// (the bytes of every message are those of 3; a node of version 3 would miss those
 /// sync messages, so the version tells it). 5: [`ReportMsg`] carries the vehicle's onboard
 /// force estimate and the command it plays without a packet (`force_estimate`,
-/// `default_command`, 72 bytes; 237-byte report frames).
-pub const WIRE_VERSION: u8 = 5;
+/// `default_command`, 72 bytes; 237-byte report frames). 6: `Grant.track`, the vehicle
+/// modem's track for an actuator link whose delay comes from the geometry.
+pub const WIRE_VERSION: u8 = 6;
 
 mod sealed {
     /// Only the messages of this module go on the wire.

@@ -2,7 +2,7 @@
 //! [the protocol](super#lockstep-protocol).
 
 use super::{sealed, WireError, WireMessage};
-use crate::channel::TxReport;
+use crate::channel::{TrackPoint, TxReport};
 use crate::keys::Role;
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -14,7 +14,7 @@ use std::fmt;
 /// message is idempotent: a repeated or stale one changes nothing, and a node may resend
 /// its latest one at will. All times are simulation time in integer ns (as
 /// [`SimTime`](crate::time::SimTime)).
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum SyncMsg {
     /// Handshake, both directions. The controller sends it, repeating it (in wall time)
     /// until the plant answers, once it has declared its subscribers and seen the plant's
@@ -45,6 +45,10 @@ pub enum SyncMsg {
         /// On an ALOHA pair, the vehicle modem's transmissions since the last report (for
         /// deafness of actuator messages); empty otherwise.
         tx: TxReport,
+        /// When the actuator link's delay comes from the geometry, the vehicle modem's
+        /// track since the last grant (one point per sample), for that link's channel
+        /// model; empty otherwise. Never seen by the control law.
+        track: Vec<TrackPoint>,
     },
     /// Controller → plant: the controller has processed every sample before the last
     /// grant's `until_ns` (or, first, nothing at all).
@@ -119,6 +123,8 @@ impl fmt::Display for FinishReason {
 
 /// The most transmission intervals one [`TxReport`] in a sync message may carry.
 pub const MAX_TX_REPORT: usize = 100_000;
+/// The most track points one `Grant` may carry.
+pub const MAX_TRACK_POINTS: usize = 1_000_000;
 
 impl sealed::Sealed for SyncMsg {}
 
@@ -126,8 +132,28 @@ impl WireMessage for SyncMsg {
     const NAME: &'static str = "SyncMsg";
 
     /// A transmission report holds at most [`MAX_TX_REPORT`] intervals, each with
-    /// start ≤ end. Ordering rules (monotone bounds, roles) are the protocol's to enforce.
+    /// start ≤ end; a track at most [`MAX_TRACK_POINTS`] finite points. Ordering rules (monotone bounds, roles) are the protocol's to enforce.
     fn check(&self) -> Result<(), WireError> {
+        if let SyncMsg::Grant { track, .. } = self {
+            if track.len() > MAX_TRACK_POINTS {
+                return Err(WireError::Invalid {
+                    message: Self::NAME,
+                    reason: "a track with more than MAX_TRACK_POINTS points",
+                });
+            }
+            let finite = |p: &TrackPoint| {
+                p.position_m
+                    .iter()
+                    .chain(&p.velocity_m_s)
+                    .all(|x| x.is_finite())
+            };
+            if !track.iter().all(finite) {
+                return Err(WireError::Invalid {
+                    message: Self::NAME,
+                    reason: "a track point that is not finite",
+                });
+            }
+        }
         let tx = match self {
             SyncMsg::Grant { tx, .. } | SyncMsg::Done { tx, .. } => tx,
             _ => return Ok(()),

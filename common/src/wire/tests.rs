@@ -31,7 +31,7 @@ fn golden_sensor() -> SensorSample {
 
 #[rustfmt::skip]
 const GOLDEN_SENSOR: [u8; 113] = [
-    0x05, // WIRE_VERSION
+    0x06, // WIRE_VERSION
     0x2a, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // seq = 42, u64 LE
     0xd2, 0x02, 0x96, 0x49, 0x00, 0x00, 0x00, 0x00, // t_sample_ns = 1_234_567_890, u64 LE
     0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xf0, 0x3f, // eta[0] = 1.0, f64 LE
@@ -58,7 +58,7 @@ fn golden_actuator() -> ActuatorCommand {
 
 #[rustfmt::skip]
 const GOLDEN_ACTUATOR: [u8; 41] = [
-    0x05, // WIRE_VERSION
+    0x06, // WIRE_VERSION
     0x07, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // seq = 7, u64 LE
     0x40, 0x4b, 0x4c, 0x00, 0x00, 0x00, 0x00, 0x00, // t_sent_ns = 5_000_000, u64 LE
     0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x24, 0x40, // tau[0] = 10.0 N
@@ -73,16 +73,16 @@ fn golden_sync() -> Vec<(SyncMsg, &'static [u8])> {
     vec![
         (
             SyncMsg::Hello { role: Role::Controller, scenario_hash: 0x0123_4567_89ab_cdef },
-            &[0x05, 0x00, 0x01, 0xef, 0x9b, 0xaf, 0xcd, 0xf8, 0xac, 0xd1, 0x91, 0x01],
+            &[0x06, 0x00, 0x01, 0xef, 0x9b, 0xaf, 0xcd, 0xf8, 0xac, 0xd1, 0x91, 0x01],
         ),
         (
-            SyncMsg::Grant { plant_ns: 5_000_000, until_ns: 30_000_000, sensor_published: 2, tx: TxReport::default() },
-            // ..., tx: empty interval list (0x00), until_ns 0 (0x00)
-            &[0x05, 0x01, 0xc0, 0x96, 0xb1, 0x02, 0x80, 0x87, 0xa7, 0x0e, 0x02, 0x00, 0x00],
+            SyncMsg::Grant { plant_ns: 5_000_000, until_ns: 30_000_000, sensor_published: 2, tx: TxReport::default(), track: Vec::new() },
+            // ..., tx: empty interval list (0x00), until_ns 0 (0x00), track: no points (0x00)
+            &[0x06, 0x01, 0xc0, 0x96, 0xb1, 0x02, 0x80, 0x87, 0xa7, 0x0e, 0x02, 0x00, 0x00, 0x00],
         ),
         (
             SyncMsg::Done { until_ns: 50_000_000, actuator_published: 1, tx: TxReport::default() },
-            &[0x05, 0x02, 0x80, 0xe1, 0xeb, 0x17, 0x01, 0x00, 0x00],
+            &[0x06, 0x02, 0x80, 0xe1, 0xeb, 0x17, 0x01, 0x00, 0x00],
         ),
         (
             SyncMsg::Done {
@@ -91,15 +91,15 @@ fn golden_sync() -> Vec<(SyncMsg, &'static [u8])> {
                 tx: TxReport { intervals: vec![[1, 3], [300, 301]], until_ns: 5 },
             },
             // tx: 2 intervals [1, 3] and [300 (0xac 0x02), 301 (0xad 0x02)], until_ns 5
-            &[0x05, 0x02, 0x05, 0x01, 0x02, 0x01, 0x03, 0xac, 0x02, 0xad, 0x02, 0x05],
+            &[0x06, 0x02, 0x05, 0x01, 0x02, 0x01, 0x03, 0xac, 0x02, 0xad, 0x02, 0x05],
         ),
         (
             SyncMsg::Finish { at_ns: 60_000_000_000, reason: FinishReason::EndOfRun, published: 12_000 },
-            &[0x05, 0x03, 0x80, 0xb0, 0x9d, 0xc2, 0xdf, 0x01, 0x00, 0xe0, 0x5d],
+            &[0x06, 0x03, 0x80, 0xb0, 0x9d, 0xc2, 0xdf, 0x01, 0x00, 0xe0, 0x5d],
         ),
         (
             SyncMsg::Finish { at_ns: 0, reason: FinishReason::FunnelViolation, published: 0 },
-            &[0x05, 0x03, 0x00, 0x05, 0x00],
+            &[0x06, 0x03, 0x00, 0x05, 0x00],
         ),
     ]
 }
@@ -107,7 +107,7 @@ fn golden_sync() -> Vec<(SyncMsg, &'static [u8])> {
 #[test]
 fn golden_bytes_sensor() {
     assert_eq!(
-        WIRE_VERSION, 5,
+        WIRE_VERSION, 6,
         "bumped the version? regenerate every golden vector"
     );
     assert_eq!(encode(&golden_sensor()).unwrap(), GOLDEN_SENSOR);
@@ -141,7 +141,7 @@ fn golden_sensor_frame() -> SensorFrame {
 /// The sensor frame's header; the rest is [`GOLDEN_SENSOR`] without its version byte.
 #[rustfmt::skip]
 const GOLDEN_SENSOR_FRAME_HEAD: [u8; 9] = [
-    0x05, // WIRE_VERSION
+    0x06, // WIRE_VERSION
     0x00, 0x6d, 0x7c, 0x4d, 0x00, 0x00, 0x00, 0x00, // t_arrive_ns = 1_300_000_000, u64 LE
 ];
 
@@ -154,7 +154,7 @@ fn golden_actuator_frame() -> ActuatorFrame {
 
 #[rustfmt::skip]
 const GOLDEN_ACTUATOR_FRAME: [u8; 49] = [
-    0x05, // WIRE_VERSION
+    0x06, // WIRE_VERSION
     0xc1, 0x8e, 0xc7, 0x51, 0x01, 0x00, 0x00, 0x00, // t_arrive_ns = 5_667_000_001, u64 LE
     0x07, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // seq = 7, u64 LE
     0x40, 0x4b, 0x4c, 0x00, 0x00, 0x00, 0x00, 0x00, // t_sent_ns = 5_000_000, u64 LE
@@ -322,9 +322,10 @@ fn sizes() {
         until_ns: u64::MAX,
         sensor_published: u64::MAX,
         tx: TxReport::default(),
+        track: Vec::new(),
     };
     assert_eq!(encoded_len(&small).unwrap(), 6);
-    assert_eq!(encoded_len(&big).unwrap(), 34);
+    assert_eq!(encoded_len(&big).unwrap(), 35);
     for (msg, bytes) in golden_sync() {
         assert_eq!(encoded_len(&msg).unwrap(), bytes.len());
     }
@@ -581,6 +582,7 @@ fn arb_sync() -> impl Strategy<Value = SyncMsg> {
                     until_ns,
                     sensor_published,
                     tx: TxReport::default(),
+                    track: Vec::new(),
                 }
             }
         ),
@@ -682,7 +684,7 @@ proptest! {
     #[test]
     fn sync_round_trip(m in arb_sync()) {
         let b = encode(&m).unwrap();
-        prop_assert!((4..=34).contains(&b.len()));
+        prop_assert!((4..=35).contains(&b.len()));
         prop_assert_eq!(encoded_len(&m).unwrap(), b.len());
         prop_assert_eq!(decode_sync(&b).unwrap(), m);
         check_truncations::<SyncMsg>(&b)?;
@@ -815,6 +817,7 @@ mod lockstep {
                     until_ns: self.next_sample + self.p.min_sensor_delay,
                     sensor_published: self.published,
                     tx: TxReport::default(),
+                    track: Vec::new(),
                 }
             };
             net.to_controller.push_back(encode(&msg).unwrap());
@@ -1148,6 +1151,7 @@ fn golden_controller_telemetry() -> ControllerTelemetry {
             latency_s: None,
             payload_bytes: 41,
             air_bits: 328,
+            ..Default::default()
         }],
         last: false,
     }
@@ -1176,7 +1180,7 @@ fn golden_plant_telemetry() -> PlantTelemetry {
 
 #[rustfmt::skip]
 const GOLDEN_CONTROLLER_TELEMETRY: &[u8] = &[
-    0x05, // WIRE_VERSION
+    0x06, // WIRE_VERSION
     0x02, // first_row = 2 (varint)
     0x01, // rows: 1 (varint length)
     0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xe0, 0x3f, // t_s = 0.5, f64 LE
@@ -1204,12 +1208,13 @@ const GOLDEN_CONTROLLER_TELEMETRY: &[u8] = &[
     0x00, // latency_s = None
     0x29, // payload_bytes = 41 (varint)
     0xc8, 0x02, // air_bits = 328 (varint)
+    0x00, 0x00, 0x00, 0x00, 0x00, // range_m, rl_db, noise_db, sinr_db, per = None
     0x00, // last = false
 ];
 
 #[rustfmt::skip]
 const GOLDEN_PLANT_TELEMETRY: &[u8] = &[
-    0x05, // WIRE_VERSION
+    0x06, // WIRE_VERSION
     0xac, 0x02, // first_row = 300 (varint)
     0x01, // rows: 1
     0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xe0, 0x3f, // t_s = 0.5

@@ -80,10 +80,7 @@ fn with_point(
         if let Some(d) = delay_s {
             cfg.propagation = Propagation::Fixed { delay_s: d };
         }
-        let spec = LinkSpec {
-            preset: None,
-            custom: Some(cfg),
-        };
+        let spec = LinkSpec::from_custom(cfg);
         match id {
             LinkId::Sensor => out.links.sensor = spec,
             LinkId::Actuator => out.links.actuator = spec,

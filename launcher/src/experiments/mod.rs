@@ -97,12 +97,10 @@ impl LinkPoint {
             Distance::Delay(delay_s) => Propagation::Fixed { delay_s },
             Distance::Range(range_m) => Propagation::Range {
                 range_m,
-                sound_speed_m_s: match base.propagation {
-                    Propagation::Range {
-                        sound_speed_m_s, ..
-                    } => sound_speed_m_s,
-                    Propagation::Fixed { .. } => DEFAULT_SOUND_SPEED_M_S,
-                },
+                sound_speed_m_s: base
+                    .propagation
+                    .sound_speed_m_s()
+                    .unwrap_or(DEFAULT_SOUND_SPEED_M_S),
             },
         };
         cfg.loss = LossModel::Bernoulli { p: self.loss };
@@ -121,10 +119,7 @@ impl LinkPoint {
     pub fn scenario(&self, base: &Scenario, seed: u64) -> Result<Scenario> {
         let link = actuator_link(base)?;
         let mut s = base.clone();
-        s.links.actuator = LinkSpec {
-            preset: None,
-            custom: Some(self.link(&link)),
-        };
+        s.links.actuator = LinkSpec::from_custom(self.link(&link));
         s.seed = seed;
         s.validate()
             .context("the scenario with this experiment point's actuator link")?;

@@ -64,10 +64,7 @@ pub fn with_bitrate(s: &Scenario, links: &[LinkId], bps: f64) -> Result<Scenario
             .link(*id)
             .map_err(|e| anyhow::anyhow!("the scenario's {} link: {e}", id.as_str()))?;
         cfg.bitrate_bps = Some(bps);
-        let spec = LinkSpec {
-            preset: None,
-            custom: Some(cfg),
-        };
+        let spec = LinkSpec::from_custom(cfg);
         match id {
             LinkId::Sensor => out.links.sensor = spec,
             LinkId::Actuator => out.links.actuator = spec,
