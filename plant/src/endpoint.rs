@@ -104,6 +104,14 @@ struct ActuatorStats {
     peak: [f64; 3],
 }
 
+/// How often the vehicle's track goes to the actuator link's model on the controller's
+/// side: a point every 0.2 s of simulation (or every sample, if samples are longer).
+/// Grants then stay far below the Zenoh low-latency transport's 48 KB batch (a point is
+/// about 56 bytes; a 2.5 s round carries 13 of them), and the model extrapolates the
+/// vehicle over at most 0.2 s more: `a s² / 2` grows from 3 cm to 4 cm on the helix of
+/// `acoustic-1km` (`a` = 0.048 m/s², `s` ≤ 1.3 s), 27 µs of delay.
+pub const TRACK_PERIOD: SimTime = SimTime::from_millis(200);
+
 /// The plant side: vehicle, clock, sensor link.
 #[derive(Debug)]
 pub struct PlantEndpoint {
@@ -145,6 +153,8 @@ pub struct PlantEndpoint {
     /// ([`Self::take_track`]); `None` unless the actuator link's delay comes from the
     /// geometry.
     track: Option<Vec<TrackPoint>>,
+    /// Every how many samples a track point goes to the controller's side.
+    track_every: u64,
     stop: Option<PlantStop>,
 }
 
@@ -244,6 +254,7 @@ impl PlantEndpoint {
                 .propagation
                 .is_geometry()
                 .then(Vec::new),
+            track_every: (TRACK_PERIOD.as_nanos() / s.time.sample().as_nanos().max(1)).max(1),
             stop: None,
         })
     }
@@ -385,7 +396,9 @@ impl PlantEndpoint {
             return;
         }
         if let Some(track) = &mut self.track {
-            track.push(point);
+            if k.is_multiple_of(self.track_every) {
+                track.push(point);
+            }
         }
         // Sensor sequence numbers are sample indices.
         if self.gate.fires(k, t, &x) {

@@ -123,8 +123,11 @@ impl fmt::Display for FinishReason {
 
 /// The most transmission intervals one [`TxReport`] in a sync message may carry.
 pub const MAX_TX_REPORT: usize = 100_000;
-/// The most track points one `Grant` may carry.
-pub const MAX_TRACK_POINTS: usize = 1_000_000;
+/// The most track points one `Grant` may carry: 700 points of about 56 bytes stay below
+/// the 48 KB batch of Zenoh's low-latency transport, which does not fragment (a larger
+/// message closes the session). The plant sends a point per 0.2 s, so this covers a round
+/// of 140 s, twice the flight time over the largest accepted range.
+pub const MAX_TRACK_POINTS: usize = 700;
 
 impl sealed::Sealed for SyncMsg {}
 
