@@ -5,6 +5,7 @@
 //! sides' results; [`output`] writes a run's folder; [`report`] prints it against the
 //! paper; [`bench`](mod@bench) times both modes side by side, against the Zenoh
 //! [`floor`];
+//! [`budget`](mod@budget) tabulates each modem preset's link budget against range;
 //! [`plot`] draws a run's or a sweep's figures; [`experiments`] runs many (bandwidth per rule,
 //! sweeps, delay frontiers); [`provenance`] records what made each output folder;
 //! [`record`] writes `run.mcap`, serves the live view and replays a recording (Foxglove).
@@ -12,6 +13,7 @@
 
 pub mod assemble;
 pub mod bench;
+pub mod budget;
 pub mod experiments;
 pub mod floor;
 pub mod inprocess;

@@ -187,6 +187,10 @@ enum Command {
     Sweep(sweep::SweepArgs),
     /// The largest actuator delay at which the funnel holds, per loss (× bit rate).
     Frontier(frontier::FrontierArgs),
+    /// The link budget of each modem preset against range, from murmur's physical layer
+    /// (TL, received level, noise, SNR, Eb/N0, PER of one packet, one-way delay): a
+    /// table, OUT/budget.csv and OUT/link_budget.png.
+    Budget(murmur_launcher::budget::BudgetArgs),
     /// The scenario reference (`reference`: every field, its unit, default and range), or
     /// one scenario's effective values and where each came from (`explain FILE`).
     Scenario(scenario_cmd::ScenarioArgs),
@@ -458,6 +462,7 @@ fn run() -> Result<()> {
         Command::Bandwidth(args) => bandwidth::cmd_bandwidth(&args)?,
         Command::Sweep(args) => sweep::cmd_sweep(&args)?,
         Command::Frontier(args) => frontier::cmd_frontier(&args)?,
+        Command::Budget(args) => murmur_launcher::budget::cmd_budget(&args)?,
         Command::Scenario(args) => scenario_cmd::cmd_scenario(&args)?,
     }
     Ok(())

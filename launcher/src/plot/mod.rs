@@ -28,9 +28,12 @@
 //! `grid.csv` holds several values of a point column off the axes: one figure per
 //! combination ([`sweep`] says how axes are chosen, [`scatter`] how influence is ranked).
 //!
+//! `murmur budget` draws `link_budget.png` ([`budget`]) into its own output folder.
+//!
 //! 1050 px is 3.5 in, a single paper column, at 300 dpi; fonts are sized for that
 //! ([`style`]). Text uses an embedded font, so no system font is needed.
 
+pub mod budget;
 mod panel;
 mod run;
 pub mod scatter;
