@@ -452,10 +452,7 @@ fn issue_17_an_onboard_estimate_that_does_not_fit_the_report_frame_is_refused() 
     let mut s = Scenario::from_toml_str(ACOUSTIC).unwrap();
     let mut cfg = s.link(LinkId::Sensor).unwrap();
     cfg.max_payload_bytes = Some(150);
-    s.links.sensor = LinkSpec {
-        preset: None,
-        custom: Some(cfg),
-    };
+    s.links.sensor = LinkSpec::from_custom(cfg);
     s.validate().expect("the plain report fits 150 bytes");
     s.sensor.estimator = OnboardEstimator::Force {
         time_constant_s: 1.0,

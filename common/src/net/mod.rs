@@ -126,6 +126,7 @@ mod tests {
                     until_ns: 9,
                     sensor_published: 1,
                     tx: Default::default(),
+                    track: Vec::new(),
                 };
                 n.node().publish_and_sync(&mut out, &grant).unwrap();
                 assert!(out.is_empty());

@@ -47,6 +47,10 @@ pub enum Over {
     /// The slowest bit rate at which the funnel holds, per loss (× delay): the slowest
     /// modem, measured in closed loop ([`modem`](super::modem)).
     Bitrate,
+    /// The largest station range at which the funnel holds, the delays and losses
+    /// following from the geometry and the physical layer
+    /// ([`frontier_range`](super::frontier_range)).
+    Range,
 }
 
 /// Arguments of `murmur frontier`.
@@ -98,6 +102,15 @@ pub struct FrontierArgs {
     /// Bisection tolerance, s: the result is within this of the threshold.
     #[arg(long, value_name = "S", default_value_t = 0.005)]
     pub tol: f64,
+    /// Closest station range tried (--over range), m from the vehicle's start.
+    #[arg(long, value_name = "M", default_value_t = 100.0)]
+    pub min_range: f64,
+    /// Farthest station range tried (--over range), m.
+    #[arg(long, value_name = "M", default_value_t = 10_000.0)]
+    pub max_range: f64,
+    /// Bisection tolerance of --over range, m.
+    #[arg(long, value_name = "M", default_value_t = 50.0)]
+    pub range_tol: f64,
     /// Success rate a delay needs to pass.
     #[arg(long, value_name = "RATE", default_value_t = 0.95)]
     pub min_success: f64,
@@ -232,8 +245,10 @@ pub(super) fn check_args(args: &FrontierArgs) -> Result<()> {
 
 /// Run `murmur frontier`.
 pub fn cmd_frontier(args: &FrontierArgs) -> Result<()> {
-    if args.over == Over::Bitrate {
-        return super::frontier_rate::cmd_frontier_bitrate(args);
+    match args.over {
+        Over::Bitrate => return super::frontier_rate::cmd_frontier_bitrate(args),
+        Over::Range => return super::frontier_range::cmd_frontier_range(args),
+        Over::Delay => {}
     }
     check_args(args)?;
     let base = load_scenario(&args.scenario, &args.set)?;

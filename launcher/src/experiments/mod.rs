@@ -19,6 +19,7 @@ pub mod bandwidth;
 pub mod csvio;
 pub mod fit;
 pub mod frontier;
+pub mod frontier_range;
 pub mod frontier_rate;
 pub mod modem;
 pub mod pool;
@@ -103,6 +104,9 @@ impl LinkPoint {
                     .unwrap_or(DEFAULT_SOUND_SPEED_M_S),
             },
         };
+        // A point sets the delay and the loss by hand: no physical layer on top (a fixed
+        // delay has no range for it; a range point's loss is the point's own).
+        cfg.phy = None;
         cfg.loss = LossModel::Bernoulli { p: self.loss };
         if let Some(r) = self.bitrate_bps {
             cfg.bitrate_bps = Some(r);

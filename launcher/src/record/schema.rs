@@ -154,6 +154,17 @@ pub struct LinkMessage {
     pub dropped: u8,
     /// 1 if still queued at the end.
     pub unsent: u8,
+    /// Range between the modems when the last bit left the sender, m (null without a
+    /// geometry or a physical layer).
+    pub range_m: Option<f64>,
+    /// Received level, dB re 1 µPa (null without a physical layer).
+    pub rl_db: Option<f64>,
+    /// Noise in the band, dB re 1 µPa².
+    pub noise_db: Option<f64>,
+    /// SINR the loss was drawn against, dB.
+    pub sinr_db: Option<f64>,
+    /// Probability of loss at that SINR.
+    pub per: Option<f64>,
 }
 
 impl From<&LinkEvent> for LinkMessage {
@@ -177,6 +188,11 @@ impl From<&LinkEvent> for LinkMessage {
             lost: is("lost"),
             dropped: is("dropped"),
             unsent: is("unsent"),
+            range_m: e.range_m,
+            rl_db: e.rl_db,
+            noise_db: e.noise_db,
+            sinr_db: e.sinr_db,
+            per: e.per,
         }
     }
 }
@@ -269,6 +285,7 @@ mod tests {
             latency_s: None,
             payload_bytes: 41,
             air_bits: 328,
+            ..Default::default()
         };
         let m = LinkMessage::from(&e);
         assert_eq!((m.sent, m.lost, m.delivered, m.dropped), (1, 1, 0, 0));
