@@ -265,6 +265,9 @@ fn warn_infeasible(s: &murmur_common::config::Scenario) {
             "the funnel may not be holdable over these links"
         );
     }
+    for w in s.geometry_warnings() {
+        tracing::warn!(scenario = %s.name, warning = %w, "the vehicle leaves the range the TDMA slots were sized for");
+    }
 }
 
 fn run() -> Result<()> {

@@ -189,4 +189,59 @@ impl Scenario {
             }
         })
     }
+
+    /// Where the reference path takes the vehicle farther from the station than a link's
+    /// TDMA slot was sized for: a message per link whose delay comes from the geometry,
+    /// naming the farthest range on the path (sampled every 0.5 s) and the largest range
+    /// whose reception still ends inside its slot (the slot minus the message's airtime and
+    /// the jitter bound, times the speed of sound). Beyond it receptions overrun their
+    /// slot, which the run counts (`slot_overruns`). Empty off TDMA or without a geometry.
+    pub fn geometry_warnings(&self) -> Vec<String> {
+        let (Some(station), Ok(Medium::Tdma(tdma))) = (&self.station, self.medium()) else {
+            return Vec::new();
+        };
+        let mut out = Vec::new();
+        for id in [LinkId::Sensor, LinkId::Actuator] {
+            let (Ok(cfg), Ok(link)) = (self.link(id), self.bare_link(id)) else {
+                continue;
+            };
+            let Propagation::Geometry {
+                sound_speed_m_s, ..
+            } = cfg.propagation
+            else {
+                continue;
+            };
+            let slot = match id {
+                LinkId::Sensor => tdma.sensor_slot,
+                LinkId::Actuator => tdma.actuator_slot,
+            };
+            let jitter = link
+                .reception_tail()
+                .saturating_sub(link.propagation_delay());
+            let room = slot
+                .saturating_sub(link.airtime(self.payload_bytes(id)))
+                .saturating_sub(jitter);
+            let max_range = room.as_secs_f64() * sound_speed_m_s;
+            let (mut far, mut at) = (0.0_f64, 0.0);
+            let mut t = 0.0;
+            while t <= self.time.horizon_s {
+                let d = (self.reference.at(t).eta_d - station.at(t)).norm();
+                if d > far {
+                    (far, at) = (d, t);
+                }
+                t += 0.5;
+            }
+            if far > max_range {
+                out.push(format!(
+                    "links.{}: the reference path reaches {far:.0} m from the station (t = {at:.1} s), \
+                     but a reception ends inside its {:.3} s slot only up to {max_range:.0} m: \
+                     receptions will overrun their slot (counted as slot_overruns); \
+                     raise propagation.design_range_m or medium.mac.guard_s",
+                    id.as_str(),
+                    slot.as_secs_f64()
+                ));
+            }
+        }
+        out
+    }
 }

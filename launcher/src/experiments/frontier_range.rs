@@ -74,7 +74,7 @@ fn check(args: &FrontierArgs) -> Result<()> {
             args.min_range
         );
     }
-    if !(args.max_range <= MAX_RANGE_M) {
+    if args.max_range.is_nan() || args.max_range > MAX_RANGE_M {
         bail!(
             "--max-range must be at most {MAX_RANGE_M} m, got {}",
             args.max_range

@@ -186,7 +186,7 @@ fn setups() -> Vec<(PathBuf, Vec<Setting>)> {
             "{ kind = \"range\", range_m = 1000.0, sound_speed_m_s = 1500.0 }",
         ] {
             out.push((
-                acoustic.clone(),
+                paper.clone(),
                 vec![set(&format!("links.{link}.propagation={prop}"))],
             ));
         }
