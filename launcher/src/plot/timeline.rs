@@ -510,3 +510,186 @@ impl TimelineFigure {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use anyhow::anyhow;
+
+    const OLD_HEADER: &str =
+        "link,id,offered_s,tx_start_s,tx_end_s,fate,cause,arrive_s,latency_s,payload_bytes,air_bits";
+    const NEW_COLUMNS: &str = ",range_m,rl_db,noise_db,sinr_db,per";
+
+    /// The rows common to every file: delivered, lost to deafness, lost on the channel,
+    /// dropped in the queue (old columns only).
+    const OLD_ROWS: [&str; 4] = [
+        "sensor,0,0.0,0.0,0.4,delivered,,1.5,1.5,133,2048",
+        "actuator,0,1.2,1.2,1.6,lost,deaf,,,253,2048",
+        "sensor,1,2.4,2.4,2.8,lost,channel,,,133,2048",
+        "sensor,2,3.6,,,dropped,overflow,,,133,2048",
+    ];
+
+    /// A run folder holding `links` as its links.csv (no scenario.toml).
+    fn run_dir(links: &str) -> Result<tempfile::TempDir> {
+        let d = tempfile::tempdir()?;
+        std::fs::write(d.path().join("links.csv"), links)?;
+        Ok(d)
+    }
+
+    fn old_csv() -> String {
+        format!("{OLD_HEADER}\n{}\n", OLD_ROWS.join("\n"))
+    }
+
+    /// The same rows with the new columns present and empty (a fixed-delay link).
+    fn empty_new_csv() -> String {
+        let rows: Vec<String> = OLD_ROWS.iter().map(|r| format!("{r},,,,,")).collect();
+        format!("{OLD_HEADER}{NEW_COLUMNS}\n{}\n", rows.join("\n"))
+    }
+
+    /// A geometry link: ranges on every transmitted row, SINRs where `sinr`, and an SNR
+    /// loss.
+    fn geometry_csv(sinr: bool) -> String {
+        let s = |v: &str| if sinr { v.to_string() } else { String::new() };
+        let rows = [
+            format!(
+                "sensor,0,0.0,0.0,0.4,delivered,,2.4,2.4,133,2048,3000,115,82,{},0",
+                s("31")
+            ),
+            "actuator,0,1.2,1.2,1.6,lost,deaf,,,253,2048,3003,115,82,,".to_string(),
+            format!(
+                "sensor,1,2.4,2.4,2.8,lost,snr,,,133,2048,3006,115,82,{},1",
+                s("4")
+            ),
+            "sensor,2,3.6,,,dropped,overflow,,,133,2048,,,,,".to_string(),
+        ];
+        format!("{OLD_HEADER}{NEW_COLUMNS}\n{}\n", rows.join("\n"))
+    }
+
+    fn figure(links: &str) -> Result<TimelineFigure> {
+        let d = run_dir(links)?;
+        TimelineFigure::of_run(d.path())?.ok_or_else(|| anyhow!("no timeline"))
+    }
+
+    /// `fig` drawn at the default width into an RGB buffer, as `render` draws a PNG.
+    fn pixels(fig: &TimelineFigure) -> Result<((u32, u32), Vec<u8>)> {
+        super::super::style::register_fonts()?;
+        let st = Style::default();
+        let size = st.size(fig.base_size());
+        let mut buf = vec![0u8; (size.0 * size.1 * 3) as usize];
+        {
+            let root = BitMapBackend::with_buffer(&mut buf, size).into_drawing_area();
+            root.fill(&WHITE)?;
+            fig.draw(&root, &st.on_bitmap(true))?;
+            root.present()?;
+        }
+        Ok((size, buf))
+    }
+
+    fn has_colour(buf: &[u8], c: RGBColor) -> bool {
+        buf.chunks_exact(3).any(|p| p == [c.0, c.1, c.2])
+    }
+
+    #[test]
+    fn parses_links_with_and_without_the_new_columns() -> Result<()> {
+        for csv in [old_csv(), empty_new_csv()] {
+            let fig = figure(&csv)?;
+            assert_eq!(fig.msgs.len(), 4);
+            assert!(fig
+                .msgs
+                .iter()
+                .all(|m| m.range.is_none() && m.sinr.is_none()));
+            assert_eq!(fig.msgs[0].arrive, Some(1.5));
+            assert_eq!(fig.msgs[1].arrive, None);
+            assert_eq!(fig.msgs[3].tx, None);
+            assert!(fig.panels().is_empty());
+            assert!(!fig.snr_in_legend());
+        }
+        let fig = figure(&geometry_csv(true))?;
+        assert_eq!(fig.msgs[0].range, Some(3000.0));
+        assert_eq!(fig.msgs[0].sinr, Some(31.0));
+        assert_eq!(fig.msgs[1].sinr, None);
+        assert_eq!(fig.msgs[3].range, None);
+        assert_eq!(fig.panels(), vec![Quantity::Range, Quantity::Sinr]);
+        assert!(fig.snr_in_legend());
+        assert_eq!(
+            figure(&geometry_csv(false))?.panels(),
+            vec![Quantity::Range]
+        );
+        Ok(())
+    }
+
+    #[test]
+    fn fixed_links_keep_the_scenario_delay_and_geometry_links_their_own() -> Result<()> {
+        // Without range_m, every bar is shifted by the scenario's delay (here none, as
+        // there is no scenario.toml), whatever arrive_s says: the old code path.
+        let fig = figure(&empty_new_csv())?;
+        for m in &fig.msgs {
+            assert_eq!(fig.delay(m), fig.prop[usize::from(!m.sensor)]);
+        }
+        assert_eq!(fig.delay(&fig.msgs[0]), 0.0);
+        // With it, a delivered message's bar ends at its arrival, a lost one is shifted
+        // by range / 1500 m/s.
+        let fig = figure(&geometry_csv(true))?;
+        assert_eq!(fig.sound, [SOUND_SPEED_M_S; 2]);
+        let m = &fig.msgs[0];
+        assert!((0.4 + fig.delay(m) - 2.4).abs() < 1e-12);
+        assert!((fig.delay(&fig.msgs[1]) - 3003.0 / 1500.0).abs() < 1e-12);
+        assert!((fig.delay(&fig.msgs[2]) - 3006.0 / 1500.0).abs() < 1e-12);
+        // The window reaches the last reception.
+        assert!(fig.window.1 >= 2.8 + 3006.0 / 1500.0);
+        Ok(())
+    }
+
+    #[test]
+    fn reads_the_sound_speed_of_the_scenario() -> Result<()> {
+        let d = run_dir(&geometry_csv(true))?;
+        let scenario = std::fs::read_to_string(
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/acoustic-range.toml"),
+        )?
+        .replace(
+            "propagation = { kind = \"geometry\" }",
+            "propagation = { kind = \"geometry\", sound_speed_m_s = 1480.0 }",
+        );
+        assert!(
+            scenario.contains("1480"),
+            "acoustic-range.toml changed its propagation"
+        );
+        std::fs::write(d.path().join("scenario.toml"), scenario)?;
+        let fig = TimelineFigure::of_run(d.path())?.ok_or_else(|| anyhow!("no timeline"))?;
+        assert_eq!(fig.sound, [1480.0; 2]);
+        assert!(fig.tdma.is_some());
+        assert!((fig.delay(&fig.msgs[1]) - 3003.0 / 1480.0).abs() < 1e-12);
+        Ok(())
+    }
+
+    #[test]
+    fn grows_only_with_range_data_and_draws() -> Result<()> {
+        let old = figure(&old_csv())?;
+        let empty = figure(&empty_new_csv())?;
+        assert_eq!(old.base_size(), (1050, LANES_HEIGHT));
+        assert_eq!(empty.base_size(), (1050, LANES_HEIGHT));
+        let (size, old_px) = pixels(&old)?;
+        let (_, empty_px) = pixels(&empty)?;
+        assert_eq!(size, (1050, 420));
+        // Empty new columns draw the very pixels of a file without them, and neither
+        // names SNR losses.
+        assert!(
+            old_px == empty_px,
+            "empty range/SINR columns changed the figure"
+        );
+        assert!(!has_colour(&old_px, PURPLE));
+        assert!(has_colour(&old_px, VERMILLION) && !has_colour(&old_px, SKY));
+
+        let range_only = figure(&geometry_csv(false))?;
+        assert_eq!(range_only.base_size(), (1050, LANES_HEIGHT + PANEL_HEIGHT));
+        let both = figure(&geometry_csv(true))?;
+        assert_eq!(both.base_size(), (1050, LANES_HEIGHT + 2 * PANEL_HEIGHT));
+        for fig in [&range_only, &both] {
+            let (_, px) = pixels(fig)?;
+            // The SNR swatch in the legend, and the links' dots below the lanes.
+            assert!(has_colour(&px, PURPLE));
+            assert!(has_colour(&px, INK) && has_colour(&px, SKY));
+        }
+        Ok(())
+    }
+}
