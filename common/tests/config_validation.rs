@@ -471,3 +471,62 @@ fn issue_17_an_onboard_estimate_that_does_not_fit_the_report_frame_is_refused() 
         "{msgs:?}"
     );
 }
+
+/// Issue 18's bad inputs: each is refused with its field named.
+#[test]
+fn the_water_and_the_station_reject_bad_values_naming_the_field() {
+    use murmur_common::config::Setting;
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/acoustic-1km.toml");
+    let with = |sets: &[&str]| -> String {
+        let settings: Vec<Setting> = sets.iter().map(|s| s.parse().unwrap()).collect();
+        match Scenario::from_file_with(&path, &settings) {
+            Ok(_) => String::new(),
+            Err(e) => e.to_string(),
+        }
+    };
+    assert_eq!(with(&[]), "", "the scenario itself is valid");
+    for (sets, field) in [
+        (
+            &["links.sensor.phy={ source_level_db = -1.0 }"][..],
+            "links.sensor.phy.source_level_db",
+        ),
+        (
+            &["links.actuator.phy={ carrier_khz = 0.5 }"][..],
+            "links.actuator.phy.carrier_khz",
+        ),
+        (
+            &["links.actuator.phy={ carrier_khz = 150.0 }"][..],
+            "links.actuator.phy.carrier_khz",
+        ),
+        (
+            &["links.sensor.phy={ carrier_khz = 10.0, bandwidth_khz = 12.0 }"][..],
+            "links.sensor.phy.bandwidth_khz",
+        ),
+        (&["water={ wind_m_s = -1.0 }"][..], "water.wind_m_s"),
+        (&["water={ shipping = 1.5 }"][..], "water.shipping"),
+        (
+            &["station={ position_m = [30.6, 0.3, 20.0] }"][..],
+            "station.position_m",
+        ),
+        (
+            &["station={ position_m = [1000.0, 0.0, 0.0], velocity_m_s = [15.0, 15.0, 0.0] }"][..],
+            "station.velocity_m_s",
+        ),
+        (
+            &["links.sensor.propagation={ kind = \"fixed\", delay_s = 0.6 }"][..],
+            "links.sensor.phy",
+        ),
+    ] {
+        let e = with(sets);
+        assert!(e.contains(field), "{sets:?}: {e}");
+    }
+    // A geometry without a station says what it needs.
+    let mut s = Scenario::from_toml_str(ACOUSTIC).unwrap();
+    s.station = None;
+    let e = s.validate().unwrap_err().to_string();
+    assert!(
+        e.contains("links.sensor.propagation") && e.contains("[station]"),
+        "{e}"
+    );
+}

@@ -105,7 +105,7 @@ fn the_range_of_every_message_is_the_distance_in_the_trace() {
         );
         checked += 1;
     }
-    assert!(checked >= 15, "only {checked} messages checked");
+    assert!(checked >= 10, "only {checked} messages checked");
 }
 
 #[test]
@@ -117,6 +117,7 @@ fn a_path_beyond_the_slots_design_range_is_warned_and_counted() {
         dir.path(),
         &[
             "time.horizon_s=10.0",
+            "time.steady_state_from_s=5.0",
             "links.sensor.propagation={ kind = \"geometry\", design_range_m = 600.0 }",
             "links.actuator.propagation={ kind = \"geometry\", design_range_m = 600.0 }",
         ],

@@ -105,7 +105,46 @@ fn the_reference_lists_known_fields_with_their_ranges_and_defaults() {
 fn setups() -> Vec<(PathBuf, Vec<Setting>)> {
     let paper = repo("scenarios/paper.toml");
     let acoustic = repo("scenarios/acoustic-1km.toml");
-    let mut out = vec![(paper.clone(), vec![]), (acoustic.clone(), vec![])];
+    // Issue 18's geometry and physical layer first: the scenarios' own phy tables (25 kHz)
+    // would put the band's probes against the carrier.
+    let mut out = vec![(paper.clone(), vec![])];
+    for link in ["sensor", "actuator"] {
+        // Issue 18's geometry and physical layer: over the acoustic scenario's preset, and
+        // in a custom link of the paper's scenario.
+        // (carrier 100 kHz and band 1 kHz, so that each one's probes stay clear of the
+        // other: the band may not exceed the carrier.)
+        let station =
+            set("station={ position_m = [1000.0, 0.0, 20.0], velocity_m_s = [0.0, 0.1, 0.0] }");
+        out.push((
+            acoustic.clone(),
+            vec![
+                station.clone(),
+                set(&format!(
+                    "links.{link}.propagation={{ kind = \"geometry\", design_range_m = 1000.0 }}"
+                )),
+                set(
+                    "links.sensor.phy={ source_level_db = 185.0, carrier_khz = 100.0, bandwidth_khz = 1.0, error = { kind = \"threshold\", sinr_db = 8.0 } }",
+                ),
+                set(
+                    "links.actuator.phy={ source_level_db = 185.0, carrier_khz = 100.0, bandwidth_khz = 1.0, error = { kind = \"threshold\", sinr_db = 8.0 } }",
+                ),
+                set("water={ wind_m_s = 5.0, shipping = 0.5, spreading_k = 1.5 }"),
+            ],
+        ));
+        out.push((
+            paper.clone(),
+            vec![
+                station.clone(),
+                set(&format!(
+                    "links.{link}.custom={{ bitrate_bps = 5000.0, min_frame_bytes = 256, \
+                     propagation = {{ kind = \"geometry\", design_range_m = 1000.0 }}, \
+                     phy = {{ source_level_db = 185.0, carrier_khz = 100.0, bandwidth_khz = 1.0, \
+                     error = {{ kind = \"threshold\", sinr_db = 8.0 }} }} }}"
+                )),
+            ],
+        ));
+    }
+    out.push((acoustic.clone(), vec![]));
     let on_paper = [
         "trigger.rule={ kind = \"time-triggered\", every = 2 }",
         "trigger.rule={ kind = \"fixed-threshold\", m = 1.0 }",
@@ -149,37 +188,6 @@ fn setups() -> Vec<(PathBuf, Vec<Setting>)> {
                 "links.{link}.custom={{ propagation = {{ kind = \"fixed\", delay_s = 0.1 }}, \
                  loss = {{ kind = \"gilbert_elliott\", p_gb = 0.1, p_bg = 0.1, loss_good = 0.0, loss_bad = 0.5 }} }}"
             ))],
-        ));
-        // Issue 18's geometry and physical layer: over the acoustic scenario's preset, and
-        // in a custom link of the paper's scenario.
-        // (carrier 100 kHz and band 1 kHz, so that each one's probes stay clear of the
-        // other: the band may not exceed the carrier.)
-        let station =
-            set("station={ position_m = [1000.0, 0.0, 20.0], velocity_m_s = [0.0, 0.1, 0.0] }");
-        out.push((
-            acoustic.clone(),
-            vec![
-                station.clone(),
-                set(&format!(
-                    "links.{link}.propagation={{ kind = \"geometry\", design_range_m = 1000.0 }}"
-                )),
-                set(&format!(
-                    "links.{link}.phy={{ source_level_db = 185.0, carrier_khz = 100.0, bandwidth_khz = 1.0, error = {{ kind = \"threshold\", sinr_db = 8.0 }} }}"
-                )),
-                set("water={ wind_m_s = 5.0, shipping = 0.5, spreading_k = 1.5 }"),
-            ],
-        ));
-        out.push((
-            paper.clone(),
-            vec![
-                station.clone(),
-                set(&format!(
-                    "links.{link}.custom={{ bitrate_bps = 5000.0, min_frame_bytes = 256, \
-                     propagation = {{ kind = \"geometry\", design_range_m = 1000.0 }}, \
-                     phy = {{ source_level_db = 185.0, carrier_khz = 100.0, bandwidth_khz = 1.0, \
-                     error = {{ kind = \"threshold\", sinr_db = 8.0 }} }} }}"
-                )),
-            ],
         ));
         for prop in [
             "{ kind = \"fixed\", delay_s = 0.667 }",
