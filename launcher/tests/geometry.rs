@@ -139,9 +139,9 @@ fn a_path_beyond_the_slots_design_range_is_warned_and_counted() {
     let o = run(
         "scenarios/acoustic-1km.toml",
         dir.path(),
-        &["time.horizon_s=10.0"],
+        &["time.horizon_s=10.0", "time.steady_state_from_s=5.0"],
     );
-    assert!(o.status.success());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(!String::from_utf8_lossy(&o.stderr).contains("slots were sized"));
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("summary.json")).unwrap())
