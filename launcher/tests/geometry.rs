@@ -134,6 +134,11 @@ fn a_path_beyond_the_slots_design_range_is_warned_and_counted() {
             .unwrap();
     let overruns = s["links"]["sensor"]["slot_overruns"].as_u64().unwrap_or(0);
     assert!(overruns > 0, "{}", s["links"]["sensor"]);
+    // A reception that outlasts its slot overlaps the receiving modem's own transmission
+    // in its next slot, which it cannot hear through: deaf.
+    let deaf = s["links"]["sensor"]["lost"]["deaf"].as_u64().unwrap_or(0)
+        + s["links"]["actuator"]["lost"]["deaf"].as_u64().unwrap_or(0);
+    assert!(deaf > 0, "{}", s["links"]);
     // The scenario as written is sized for 1 km: no warning, no overrun.
     let dir = tempfile::tempdir().unwrap();
     let o = run(

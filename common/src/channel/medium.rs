@@ -24,7 +24,10 @@
 //! messages ([`TxReport`]), and a sender decides a message's fate once it knows every
 //! transmission of the receiving modem that starts before the message's arrival (see
 //! [`AcousticLink::peer_transmissions`](super::AcousticLink::peer_transmissions)). Under
-//! TDMA no report is needed.
+//! TDMA no report is needed, except when the delay comes from the geometry
+//! ([`geometry`](super::geometry)): a vehicle farther than the slots' design range makes a
+//! reception outlast its slot, and the receiving modem may then be transmitting in its own
+//! slot, so those links decide deafness as on an ALOHA pair.
 //!
 //! ```
 //! use murmur_common::channel::TdmaSchedule;

@@ -185,7 +185,15 @@ impl Scenario {
             Medium::Aloha => link.with_deafness(),
             Medium::Tdma(tdma) => {
                 let gate = tdma.gate(id.direction(), link.reception_tail());
-                link.with_tdma(gate)
+                let link = link.with_tdma(gate);
+                // With the geometry a reception can outlast its slot (the vehicle went
+                // farther than the slot's design range) and overlap the receiver's own next
+                // transmission: decided as on an ALOHA pair, it is then lost as deaf.
+                if link.has_path() {
+                    link.with_deafness()
+                } else {
+                    link
+                }
             }
         })
     }
