@@ -155,6 +155,8 @@ pub struct PlantEndpoint {
     track: Option<Vec<TrackPoint>>,
     /// Every how many samples a track point goes to the controller's side.
     track_every: u64,
+    /// The modem's mounting offset in the body frame, m.
+    modem_offset_m: [f64; 3],
     stop: Option<PlantStop>,
 }
 
@@ -255,6 +257,7 @@ impl PlantEndpoint {
                 .is_geometry()
                 .then(Vec::new),
             track_every: (TRACK_PERIOD.as_nanos() / s.time.sample().as_nanos().max(1)).max(1),
+            modem_offset_m: s.vehicle.modem_offset_m,
             stop: None,
         })
     }
@@ -390,7 +393,7 @@ impl PlantEndpoint {
             tau_m: 0.0,
             tau_n: 0.0,
         });
-        let point = TrackPoint::of(t, &x);
+        let point = TrackPoint::of_modem(t, &x, &self.modem_offset_m);
         if let Err(e) = self.uplink.observe(point) {
             self.stop = Some(PlantStop::Diverged(format!("sensor link: {e}")));
             return;

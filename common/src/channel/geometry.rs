@@ -138,10 +138,19 @@ pub struct TrackPoint {
 impl TrackPoint {
     /// The point of state `x` at `t`: position η and the NED velocity R1(ζ) v.
     pub fn of(t: SimTime, x: &crate::state::VehicleState) -> Self {
-        let v = crate::math::r1(&x.zeta) * x.v();
+        Self::of_modem(t, x, &[0.0; 3])
+    }
+
+    /// The point of a modem mounted at `offset_m` in the body frame: position
+    /// η + R1(ζ) r and velocity R1(ζ) (v + ω × r).
+    pub fn of_modem(t: SimTime, x: &crate::state::VehicleState, offset_m: &[f64; 3]) -> Self {
+        let r1 = crate::math::r1(&x.zeta);
+        let r = Vector3::from(*offset_m);
+        let p = x.eta + r1 * r;
+        let v = r1 * (x.v() + x.omega().cross(&r));
         Self {
             t_ns: t.as_nanos(),
-            position_m: x.eta.into(),
+            position_m: p.into(),
             velocity_m_s: v.into(),
         }
     }

@@ -259,3 +259,32 @@ fn a_link_over_a_path_delivers_after_the_flight_and_its_bound_holds_on_approach(
         assert!((o.path.unwrap().range_m - (3000.0 - 2.0 * end)).abs() < 1e-6);
     }
 }
+
+#[test]
+fn a_mounted_modem_moves_as_the_finite_difference_of_its_position() {
+    // Position η + R1(ζ) r, differentiated numerically along η̇ = R1 v, ζ̇ = R2 ω.
+    use crate::state::VehicleState;
+    use nalgebra::Vector6;
+    let x = VehicleState {
+        eta: Vector3::new(10.0, -3.0, 20.0),
+        zeta: Vector3::new(0.1, -0.2, 1.3),
+        varpi: Vector6::new(1.2, 0.1, -0.05, 0.2, -0.1, 0.3),
+    };
+    let r = [0.5, -0.2, 0.3];
+    let p = TrackPoint::of_modem(SimTime::ZERO, &x, &r);
+    let h = 1e-6;
+    let moved = |s: f64| {
+        let mut y = x;
+        y.eta += crate::math::r1(&x.zeta) * x.v() * s;
+        y.zeta += crate::math::r2(&x.zeta) * x.omega() * s;
+        Vector3::from(TrackPoint::of_modem(SimTime::ZERO, &y, &r).position_m)
+    };
+    let fd = (moved(h) - moved(-h)) / (2.0 * h);
+    let v = Vector3::from(p.velocity_m_s);
+    assert!((fd - v).norm() < 1e-6, "{fd} vs {v}");
+    // At the origin the offset changes nothing.
+    assert_eq!(
+        TrackPoint::of_modem(SimTime::ZERO, &x, &[0.0; 3]),
+        TrackPoint::of(SimTime::ZERO, &x)
+    );
+}

@@ -177,7 +177,11 @@ impl Scenario {
             Some(station),
         ) = (cfg.propagation, self.station)
         {
-            let first = TrackPoint::of(SimTime::ZERO, &self.initial_state());
+            let first = TrackPoint::of_modem(
+                SimTime::ZERO,
+                &self.initial_state(),
+                &self.vehicle.modem_offset_m,
+            );
             link = link.with_path(Path::new(id.direction(), station, sound_speed_m_s, first));
         }
         Ok(match self.medium()? {

@@ -500,6 +500,13 @@ impl Scenario {
     }
 
     fn validate_initial(&self, v: &mut Validator) {
+        for (k, x) in self.vehicle.modem_offset_m.iter().enumerate() {
+            v.range(
+                &format!("vehicle.modem_offset_m[{k}]"),
+                *x,
+                &vehicle::MODEM_OFFSET_RANGE,
+            );
+        }
         let i = &self.initial;
         for (k, x) in i.eta_m.iter().enumerate() {
             v.finite(&format!("initial.eta_m[{k}]"), *x);

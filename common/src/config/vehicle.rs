@@ -24,7 +24,17 @@ pub struct VehicleConfig {
     /// plant exactly as commanded, as the paper assumes).
     #[serde(default, skip_serializing_if = "ActuatorConfig::is_off")]
     pub actuators: ActuatorConfig,
+    /// Where the acoustic modem sits on the vehicle, in the body frame from the origin of
+    /// η, m (default at the origin): the modem's position is η + R1(ζ) · offset. Used by
+    /// links whose delay comes from the geometry.
+    #[serde(default)]
+    #[schemars(extend("x-range" = MODEM_OFFSET_RANGE))]
+    pub modem_offset_m: [f64; 3],
 }
+
+/// A modem mounting offset component, m: within 10 m of the body origin (the REMUS 100 is
+/// 1.33 m long).
+pub const MODEM_OFFSET_RANGE: Range = Range::closed(-10.0, 10.0);
 
 impl VehicleConfig {
     /// The table `set` with `overrides`, ideal actuators.
@@ -33,6 +43,7 @@ impl VehicleConfig {
             set,
             overrides,
             actuators: ActuatorConfig::default(),
+            modem_offset_m: [0.0; 3],
         }
     }
 

@@ -107,7 +107,12 @@ fn setups() -> Vec<(PathBuf, Vec<Setting>)> {
     let acoustic = repo("scenarios/acoustic-1km.toml");
     // Issue 18's geometry and physical layer first: the scenarios' own phy tables (25 kHz)
     // would put the band's probes against the carrier.
-    let mut out = vec![(paper.clone(), vec![])];
+    // The first base holds the modem's mounting offset, so `--set` can index its array
+    // (absent from the file, it would have no element to set).
+    let mut out = vec![(
+        paper.clone(),
+        vec![set("vehicle.modem_offset_m=[0.5, 0.0, -0.1]")],
+    )];
     for link in ["sensor", "actuator"] {
         // Issue 18's geometry and physical layer: over the acoustic scenario's preset, and
         // in a custom link of the paper's scenario.
