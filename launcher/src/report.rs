@@ -156,6 +156,43 @@ pub fn bandwidth_table(s: &Summary) -> String {
             n(b.report.stats.lost.deaf),
         );
     }
+    let (pa, pb) = (a.report.path.as_ref(), b.report.path.as_ref());
+    if pa.or(pb).is_some_and(|p| p.sinr_db.is_some()) {
+        row(
+            &mut o,
+            "  of which to the SNR",
+            n(a.report.stats.lost.snr),
+            n(b.report.stats.lost.snr),
+        );
+    }
+    let spread =
+        |p: Option<&murmur_common::channel::PathSummary>,
+         f: fn(&murmur_common::channel::PathSummary) -> Option<murmur_common::channel::Spread>,
+         d: usize| {
+            p.and_then(f).map_or("-".into(), |s| {
+                format!("{:.d$}/{:.d$}/{:.d$}", s.min, s.mean, s.max)
+            })
+        };
+    if pa.or(pb).is_some() {
+        row(
+            &mut o,
+            "range min/mean/max [m]",
+            spread(pa, |p| p.range_m, 0),
+            spread(pb, |p| p.range_m, 0),
+        );
+    }
+    if pa.or(pb).is_some_and(|p| p.sinr_db.is_some()) {
+        row(
+            &mut o,
+            "SINR min/mean/max [dB]",
+            spread(pa, |p| p.sinr_db, 1),
+            spread(pb, |p| p.sinr_db, 1),
+        );
+    }
+    let (oa, ob) = (a.report.stats.slot_overruns, b.report.stats.slot_overruns);
+    if oa + ob > 0 {
+        row(&mut o, "TDMA slot overruns", n(oa), n(ob));
+    }
     row(
         &mut o,
         "queue-dropped (overflow/replaced)",

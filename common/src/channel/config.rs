@@ -444,7 +444,8 @@ pub(crate) fn stationary_bad(p_gb: f64, p_bg: f64) -> f64 {
     }
 }
 
-fn field(prefix: &str, name: &str) -> String {
+/// The dotted path `prefix.name` (`name` alone for an empty prefix).
+pub(super) fn field(prefix: &str, name: &str) -> String {
     if prefix.is_empty() {
         name.to_string()
     } else {
@@ -452,7 +453,14 @@ fn field(prefix: &str, name: &str) -> String {
     }
 }
 
-fn check_f64(prefix: &str, name: &str, v: f64, range: &Range) -> Result<(), ChannelError> {
+/// `v` checked against `range`, the error naming `prefix.name`: the one range check of the
+/// channel's config types.
+pub(super) fn check_f64(
+    prefix: &str,
+    name: &str,
+    v: f64,
+    range: &Range,
+) -> Result<(), ChannelError> {
     if range.contains(v) {
         Ok(())
     } else {

@@ -40,6 +40,7 @@
 //! assert_eq!(f.delay, SimTime::from_millis(1000)); // 1500 m at 1500 m/s
 //! ```
 
+use super::config::check_f64;
 use super::medium::Direction;
 use super::ChannelError;
 use crate::config::Range;
@@ -85,7 +86,7 @@ impl StationConfig {
     /// Checks the position, the velocity and the speed; `prefix` is the table's path.
     pub fn validate(&self, prefix: &str) -> Result<(), ChannelError> {
         for (i, x) in self.position_m.iter().enumerate() {
-            check(
+            check_f64(
                 prefix,
                 &format!("position_m[{i}]"),
                 *x,
@@ -93,7 +94,7 @@ impl StationConfig {
             )?;
         }
         for (i, x) in self.velocity_m_s.iter().enumerate() {
-            check(
+            check_f64(
                 prefix,
                 &format!("velocity_m_s[{i}]"),
                 *x,
@@ -109,18 +110,6 @@ impl StationConfig {
             });
         }
         Ok(())
-    }
-}
-
-fn check(prefix: &str, name: &str, v: f64, range: &Range) -> Result<(), ChannelError> {
-    if range.contains(v) {
-        Ok(())
-    } else {
-        Err(ChannelError::InvalidField {
-            field: format!("{prefix}.{name}"),
-            expected: format!("must be {}", range.phrase()),
-            got: format!("{v}"),
-        })
     }
 }
 

@@ -31,6 +31,7 @@
 //! assert!((b.snr_db - 11.2).abs() < 0.1 && b.per < 1e-3);
 //! ```
 
+use super::config::{check_f64, field};
 use super::ChannelError;
 use crate::config::Range;
 use serde::{Deserialize, Serialize};
@@ -461,26 +462,6 @@ pub fn rayleigh_gain_db(u: f64) -> f64 {
         u.clamp(MIN_DRAW, 1.0 - MIN_DRAW)
     };
     10.0 * (-(-u).ln_1p()).log10()
-}
-
-fn field(prefix: &str, name: &str) -> String {
-    if prefix.is_empty() {
-        name.to_string()
-    } else {
-        format!("{prefix}.{name}")
-    }
-}
-
-fn check_f64(prefix: &str, name: &str, v: f64, range: &Range) -> Result<(), ChannelError> {
-    if range.contains(v) {
-        Ok(())
-    } else {
-        Err(ChannelError::InvalidField {
-            field: field(prefix, name),
-            expected: format!("must be {}", range.phrase()),
-            got: format!("{v}"),
-        })
-    }
 }
 
 // Serde forms of the enums. An internally tagged unit variant would silently accept extra

@@ -237,6 +237,11 @@ pub(super) fn check_args(args: &FrontierArgs) -> Result<()> {
     if !(args.tol > 0.0 && args.tol.is_finite()) {
         bail!("--tol must be > 0 s, got {}", args.tol);
     }
+    check_min_success(args)
+}
+
+/// `--min-success` is a rate in (0, 1].
+pub(super) fn check_min_success(args: &FrontierArgs) -> Result<()> {
     if !(args.min_success > 0.0 && args.min_success <= 1.0) {
         bail!("--min-success must be in (0, 1], got {}", args.min_success);
     }

@@ -12,7 +12,7 @@
 //! ([`RANGE_EVALUATIONS_HEADER`]) every range tried.
 
 use super::csvio;
-use super::frontier::{bisect_max_delay, FrontierArgs};
+use super::frontier::{bisect_max_delay, check_min_success, FrontierArgs};
 use super::pool::run_jobs;
 use super::table::{opt, render};
 use super::{create_dir, load_scenario, progress_bar, succeeded};
@@ -83,9 +83,7 @@ fn check(args: &FrontierArgs) -> Result<()> {
     if !(args.range_tol > 0.0 && args.range_tol.is_finite()) {
         bail!("--range-tol must be > 0 m, got {}", args.range_tol);
     }
-    if !(args.min_success > 0.0 && args.min_success <= 1.0) {
-        bail!("--min-success must be in (0, 1], got {}", args.min_success);
-    }
+    check_min_success(args)?;
     if args.loss.is_some() || args.bitrate.is_some() || args.delay.is_some() {
         bail!("--over range takes its delays and losses from the physics: --loss, --bitrate and --delay do not apply");
     }
