@@ -115,7 +115,7 @@ pub use acoustic::{Downlink, LinkPayload, PacketMsg, ReportMsg, Uplink, MAX_PACK
 pub use error::{RejectCounts, RejectKind, WireError};
 pub use frame::{ActuatorFrame, LinkFrame, LinkMessage, SensorFrame};
 pub use messages::{ActuatorCommand, SensorSample};
-pub use sync::{FinishReason, SyncMsg, MAX_TX_REPORT};
+pub use sync::{FinishReason, SyncMsg, MAX_TRACK_POINTS, MAX_TX_REPORT};
 pub use telemetry::{
     ControllerTelemetry, PlantTelemetry, Telemetry, MAX_TELEMETRY_LINKS, MAX_TELEMETRY_ROWS,
 };
