@@ -1294,3 +1294,70 @@ fn telemetry_rejects_like_every_message() {
     let back = decode::<PlantTelemetry>(&encode(&nan).unwrap()).unwrap();
     assert!(back.rows[0].z.is_nan());
 }
+
+/// The hex examples of `docs/protocol.md`, by the name of their `<!-- golden: NAME -->`
+/// marker: the bytes of the fenced block after each marker.
+pub(super) fn protocol_page_vectors() -> std::collections::BTreeMap<String, Vec<u8>> {
+    let page = include_str!("../../../docs/protocol.md");
+    let mut out = std::collections::BTreeMap::new();
+    let mut rest = page;
+    while let Some(i) = rest.find("<!-- golden: ") {
+        rest = &rest[i + "<!-- golden: ".len()..];
+        let name = rest[..rest.find(" -->").unwrap()].to_string();
+        let open = rest.find("```text\n").unwrap() + "```text\n".len();
+        let close = open + rest[open..].find("```").unwrap();
+        let bytes = rest[open..close]
+            .split_whitespace()
+            .map(|h| u8::from_str_radix(h, 16).unwrap())
+            .collect();
+        assert!(out.insert(name.clone(), bytes).is_none(), "{name} twice");
+        rest = &rest[close..];
+    }
+    out
+}
+
+/// `docs/protocol.md` shows exactly the golden vectors (the page cannot drift from the
+/// code), and each decodes to its message.
+#[test]
+fn the_protocol_page_shows_the_golden_vectors() {
+    let page = protocol_page_vectors();
+    let mut sensor_frame = GOLDEN_SENSOR_FRAME_HEAD.to_vec();
+    sensor_frame.extend_from_slice(&GOLDEN_SENSOR[1..]);
+    let mut want: Vec<(&str, Vec<u8>)> = vec![
+        ("sensor-frame", sensor_frame),
+        ("actuator-frame", GOLDEN_ACTUATOR_FRAME.to_vec()),
+    ];
+    let names = [
+        "hello",
+        "grant",
+        "done",
+        "done-with-report",
+        "finish",
+        "finish-funnel-violation",
+    ];
+    let sync = golden_sync();
+    assert_eq!(sync.len(), names.len());
+    for (name, (msg, bytes)) in names.iter().zip(&sync) {
+        assert_eq!(&decode_sync(bytes).unwrap(), msg);
+        want.push((name, bytes.to_vec()));
+    }
+    for (name, bytes) in &want {
+        assert_eq!(
+            page.get(*name),
+            Some(bytes),
+            "docs/protocol.md, golden: {name}"
+        );
+    }
+    assert_eq!(
+        decode::<SensorFrame>(&page["sensor-frame"]).unwrap(),
+        golden_sensor_frame()
+    );
+    assert_eq!(
+        decode::<ActuatorFrame>(&page["actuator-frame"]).unwrap(),
+        golden_actuator_frame()
+    );
+    // Every example on the page is checked here or in tests_acoustic.
+    let mut shown: Vec<&str> = page.keys().map(String::as_str).collect();
+    shown.retain(|n| !want.iter().any(|(w, _)| w == n) && *n != "packet-frame");
+    assert!(shown.is_empty(), "unchecked examples: {shown:?}");
+}

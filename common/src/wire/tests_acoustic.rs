@@ -199,3 +199,13 @@ fn bad_packets_are_rejected_not_sent() {
         }
     }
 }
+
+/// `docs/protocol.md` shows the packet frame's golden vector.
+#[test]
+fn the_protocol_page_shows_the_packet_frame() {
+    let page = super::tests::protocol_page_vectors();
+    assert_eq!(
+        page.get("packet-frame"),
+        Some(&GOLDEN_PACKET_FRAME.to_vec())
+    );
+}
