@@ -73,6 +73,9 @@ pub fn cmd_scenario(args: &ScenarioArgs) -> Result<()> {
                     "settings": set.iter().map(|s| s.to_string()).collect::<Vec<_>>(),
                     "fields": fields,
                     "scenario": serde_json::to_value(&scenario)?,
+                    // What the nodes put in `Hello::scenario_hash` for this scenario and
+                    // these settings: FNV-1a of its canonical TOML (docs/protocol.md).
+                    "scenario_hash": murmur_common::wire::fingerprint(scenario.to_toml().as_bytes()),
                 });
                 println!("{}", serde_json::to_string_pretty(&out)?);
             } else {

@@ -118,6 +118,11 @@ fn explain_json_gives_every_field_with_its_source() {
     assert_eq!(get("controller.compensation.observer.gain")["value"], 0.7);
     assert_eq!(v["scenario"]["name"], "acoustic-1km");
     assert_eq!(v["settings"][0], "medium.mac.guard_s=0.2");
+    // The hash a node puts in its Hello for this scenario and setting.
+    let settings = ["medium.mac.guard_s=0.2".parse().unwrap()];
+    let s = murmur_common::config::Scenario::from_file_with(&p, &settings).unwrap();
+    let want = murmur_common::wire::fingerprint(s.to_toml().as_bytes());
+    assert_eq!(v["scenario_hash"].as_u64(), Some(want));
 }
 
 #[test]
