@@ -1358,6 +1358,8 @@ fn the_protocol_page_shows_the_golden_vectors() {
     );
     // Every example on the page is checked here or in tests_acoustic.
     let mut shown: Vec<&str> = page.keys().map(String::as_str).collect();
-    shown.retain(|n| !want.iter().any(|(w, _)| w == n) && *n != "packet-frame");
+    shown.retain(|n| {
+        !want.iter().any(|(w, _)| w == n) && !["packet-frame", "report-tail"].contains(n)
+    });
     assert!(shown.is_empty(), "unchecked examples: {shown:?}");
 }
