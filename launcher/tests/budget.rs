@@ -4,20 +4,10 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // tests may panic
 
+mod support;
+
 use std::path::Path;
-use std::process::{Command, Output};
-
-fn murmur(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_murmur"))
-        .args(args)
-        .env_remove("RUST_BACKTRACE")
-        .output()
-        .expect("run murmur")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
+use support::{murmur_bin as murmur, stderr};
 
 /// `(range_km, snr_db, per)` per row of `dir/budget.csv`, with the preset column checked.
 fn read_budget(dir: &Path, preset: &str) -> Vec<(f64, f64, f64)> {

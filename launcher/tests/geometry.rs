@@ -5,27 +5,19 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // tests may panic
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod support;
 
-fn repo(p: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join(p)
-}
+use std::path::Path;
+use std::process::Output;
+use support::{murmur_bin, repo, Csv};
 
-fn murmur(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_murmur"))
-        .args(args)
-        .env_remove("RUST_BACKTRACE")
-        .output()
-        .expect("run murmur")
-}
-
+/// `murmur run --in-process SCENARIO -o OUT --no-plot --no-mcap --set …`.
 fn run(scenario: &str, out: &Path, sets: &[&str]) -> Output {
     let scenario = repo(scenario);
     let mut args = vec![
         "run",
         "--in-process",
-        scenario.to_str().unwrap(),
+        &scenario,
         "-o",
         out.to_str().unwrap(),
         "--no-plot",
@@ -34,24 +26,7 @@ fn run(scenario: &str, out: &Path, sets: &[&str]) -> Output {
     for s in sets {
         args.extend(["--set", s]);
     }
-    murmur(&args)
-}
-
-/// The rows of a CSV file as (header, rows of cells).
-fn read(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
-    let mut r = csv::Reader::from_path(path).unwrap();
-    let h = r.headers().unwrap().iter().map(str::to_string).collect();
-    let rows = r
-        .records()
-        .map(|x| x.unwrap().iter().map(str::to_string).collect())
-        .collect();
-    (h, rows)
-}
-
-fn col(h: &[String], name: &str) -> usize {
-    h.iter()
-        .position(|c| c == name)
-        .unwrap_or_else(|| panic!("no column {name}"))
+    murmur_bin(&args)
 }
 
 #[test]
@@ -63,10 +38,16 @@ fn the_range_of_every_message_is_the_distance_in_the_trace() {
         &["time.horizon_s=30.0"],
     );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let (th, trace) = read(&dir.path().join("trace.csv"));
-    let (t, x, y, z) = (col(&th, "t_s"), col(&th, "x"), col(&th, "y"), col(&th, "z"));
+    let trace = Csv::read(&dir.path().join("trace.csv"));
+    let (t, x, y, z) = (
+        trace.col("t_s"),
+        trace.col("x"),
+        trace.col("y"),
+        trace.col("z"),
+    );
     let f = |r: &Vec<String>, i: usize| r[i].parse::<f64>().unwrap();
     let track: Vec<(f64, [f64; 3])> = trace
+        .rows
         .iter()
         .map(|r| (f(r, t), [f(r, x), f(r, y), f(r, z)]))
         .collect();
@@ -80,10 +61,10 @@ fn the_range_of_every_message_is_the_distance_in_the_trace() {
         [0, 1, 2].map(|i| p0[i] + w * (p1[i] - p0[i]))
     };
     let station = [3000.0, 0.0, 0.0];
-    let (lh, links) = read(&dir.path().join("links.csv"));
-    let (end, range) = (col(&lh, "tx_end_s"), col(&lh, "range_m"));
+    let links = Csv::read(&dir.path().join("links.csv"));
+    let (end, range) = (links.col("tx_end_s"), links.col("range_m"));
     let mut checked = 0;
-    for r in &links {
+    for r in &links.rows {
         if r[range].is_empty() || r[end].is_empty() {
             continue;
         }

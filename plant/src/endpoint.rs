@@ -393,13 +393,16 @@ impl PlantEndpoint {
             tau_m: 0.0,
             tau_n: 0.0,
         });
-        let point = TrackPoint::of_modem(t, &x, &self.modem_offset_m);
-        if let Err(e) = self.uplink.observe(point) {
-            self.stop = Some(PlantStop::Diverged(format!("sensor link: {e}")));
-            return;
-        }
-        if let Some(track) = &mut self.track {
-            if k.is_multiple_of(self.track_every) {
+        // The modem's track point, only where a geometry needs it: the sensor link's every
+        // sample, the controller's side one per `track_every`.
+        let to_controller = self.track.is_some() && k.is_multiple_of(self.track_every);
+        if self.uplink.has_path() || to_controller {
+            let point = TrackPoint::of_modem(t, &x, &self.modem_offset_m);
+            if let Err(e) = self.uplink.observe(point) {
+                self.stop = Some(PlantStop::Diverged(format!("sensor link: {e}")));
+                return;
+            }
+            if let (true, Some(track)) = (to_controller, &mut self.track) {
                 track.push(point);
             }
         }

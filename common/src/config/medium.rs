@@ -4,7 +4,8 @@
 use super::{FieldError, LinkId, Scenario, TrimConfig};
 use crate::channel::medium::{GUARD_RANGE, SLOT_RANGE};
 use crate::channel::{
-    AcousticLink, Direction, MacConfig, MediumConfig, Path, Propagation, TdmaSchedule, TrackPoint,
+    AcousticLink, Direction, LinkConfig, MacConfig, MediumConfig, Path, Propagation, TdmaSchedule,
+    TrackPoint,
 };
 use crate::time::SimTime;
 
@@ -83,14 +84,16 @@ impl Scenario {
         self.controller.compensation.mode == crate::controller_model::CompensationMode::Predictive
     }
 
-    /// The link of `id` alone, off any medium, seeded for this scenario.
-    fn bare_link(&self, id: LinkId) -> Result<AcousticLink, FieldError> {
+    /// The link of `id` alone, off any medium, seeded for this scenario, with its
+    /// resolved configuration.
+    fn bare_link(&self, id: LinkId) -> Result<(LinkConfig, AcousticLink), FieldError> {
         let field = format!("links.{}", id.as_str());
         let cfg = self.link(id)?;
-        AcousticLink::new(&cfg, self.link_seed(id)).map_err(|e| FieldError {
+        let link = AcousticLink::new(&cfg, self.link_seed(id)).map_err(|e| FieldError {
             field,
             message: e.to_string(),
-        })
+        })?;
+        Ok((cfg, link))
     }
 
     /// The scenario's medium with its TDMA slots, validated: a given slot must hold one
@@ -122,7 +125,7 @@ impl Scenario {
         let predictive = self.is_predictive();
         let mut slots = [SimTime::ZERO; 2];
         for (k, id) in [LinkId::Sensor, LinkId::Actuator].into_iter().enumerate() {
-            let link = self.bare_link(id)?;
+            let (_, link) = self.bare_link(id)?;
             let bytes = self.payload_bytes(id);
             let air = link.airtime(bytes);
             let tail = link.reception_tail();
@@ -168,8 +171,8 @@ impl Scenario {
     /// The channel model of link `id` on the scenario's medium (gated by its TDMA slot, or
     /// deciding deafness on an ALOHA pair), seeded for this scenario.
     pub fn link_model(&self, id: LinkId) -> Result<AcousticLink, FieldError> {
-        let mut link = self.bare_link(id)?.with_water(self.water);
-        let cfg = self.link(id)?;
+        let (cfg, link) = self.bare_link(id)?;
+        let mut link = link.with_water(self.water);
         if let (
             Propagation::Geometry {
                 sound_speed_m_s, ..
@@ -214,7 +217,7 @@ impl Scenario {
         };
         let mut out = Vec::new();
         for id in [LinkId::Sensor, LinkId::Actuator] {
-            let (Ok(cfg), Ok(link)) = (self.link(id), self.bare_link(id)) else {
+            let Ok((cfg, link)) = self.bare_link(id) else {
                 continue;
             };
             let Propagation::Geometry {

@@ -209,6 +209,20 @@ impl Scenario {
         Ok(cfg)
     }
 
+    /// Whether a run of this scenario draws anything at random from its seed: a link's
+    /// loss, jitter or physical layer (its per-packet PER draw), or the current's
+    /// Gauss–Markov variation. When none does, every seed gives the same run.
+    pub fn draws_at_random(&self) -> bool {
+        let link_draws = [LinkId::Sensor, LinkId::Actuator].iter().any(|id| {
+            self.link(*id).is_ok_and(|c| {
+                !matches!(c.loss, crate::channel::LossModel::None)
+                    || !matches!(c.jitter, crate::channel::Jitter::None)
+                    || c.phy.is_some()
+            })
+        });
+        link_draws || self.environment.current.gauss_markov.is_some()
+    }
+
     /// The distance from `station` to the vehicle's position at t = 0, m.
     pub fn station_range_at_start_m(&self, station: &crate::channel::StationConfig) -> f64 {
         (station.at(0.0) - nalgebra::Vector3::from(self.initial.eta_m)).norm()

@@ -215,7 +215,11 @@ impl Walker<'_> {
             Some(u) => u.to_string(),
             None => unit_of_name(name).to_string(),
         };
-        if let Some(variants) = tagged_variants(s) {
+        let variants = tagged_variants(s);
+        let ty_name = s.get("type").and_then(Value::as_str).unwrap_or("");
+        let object = ty_name == "object" && s.contains_key("properties");
+        if variants.is_some() || object {
+            // A table: its row, with its type's doc if the field's own says less.
             if !n.type_doc.is_empty() && n.type_doc != description {
                 description = join_text(&description, &n.type_doc);
             }
@@ -223,8 +227,10 @@ impl Walker<'_> {
                 path,
                 when,
                 table_default(required, n.nullable),
-                description,
+                std::mem::take(&mut description),
             ));
+        }
+        if let Some(variants) = variants {
             let kind_path = join(path, "kind");
             let list: Vec<String> = variants.iter().map(|(k, _)| format!("`\"{k}\"`")).collect();
             let docs: Vec<String> = variants
@@ -264,17 +270,7 @@ impl Walker<'_> {
             }
             return;
         }
-        let ty_name = s.get("type").and_then(Value::as_str).unwrap_or("");
-        if ty_name == "object" && s.contains_key("properties") {
-            if !n.type_doc.is_empty() && n.type_doc != description {
-                description = join_text(&description, &n.type_doc);
-            }
-            out.push(Field::table(
-                path,
-                when,
-                table_default(required, n.nullable),
-                description,
-            ));
+        if object {
             self.table(&Value::Object(s.clone()), path, when, out);
             return;
         }

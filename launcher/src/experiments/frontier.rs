@@ -14,12 +14,13 @@
 //! rate; `DIR/frontier_evaluations.csv` ([`EVALUATIONS_HEADER`]) every delay tried.
 
 use super::csvio;
-use super::pool::{default_jobs, parse_jobs, run_jobs};
+use super::modem::SeedRuns;
+use super::pool::{default_jobs, parse_jobs};
 use super::ranges::parse_list;
 use super::table::{opt, render};
 use super::{
-    create_dir, load_scenario, progress_bar, succeeded, Distance, LinkPoint, Transport,
-    BITRATE_DOMAIN, LOSS_DOMAIN,
+    create_dir, load_scenario, progress_bar, Distance, LinkPoint, Transport, BITRATE_DOMAIN,
+    LOSS_DOMAIN,
 };
 use anyhow::{bail, Context, Result};
 use murmur_common::channel::MAX_DELAY_S;
@@ -284,42 +285,29 @@ pub fn cmd_frontier(args: &FrontierArgs) -> Result<()> {
     create_dir(&args.out)?;
     let per_pair = max_evaluations(args.max_delay, args.tol) * u64::from(args.seeds);
     let bar = progress_bar(per_pair * pairs.len() as u64, "frontier");
-    let seeds: Vec<u32> = (0..args.seeds).collect();
     let mut rows = Vec::new();
     let mut evals = Vec::new();
     let path = args.out.join("frontier.csv");
     let epath = args.out.join("frontier_evaluations.csv");
     crate::provenance::record(&args.out, &base)?;
     for (k, (loss, bitrate)) in pairs.iter().enumerate() {
+        let tag = format!("frontier-p{k}");
+        let runs = SeedRuns {
+            seeds: args.seeds,
+            jobs: args.jobs,
+            transport: args.transport,
+            out: &args.out,
+            tag: &tag,
+        };
         let oracle = |delay: f64| -> Result<f64> {
             let point = LinkPoint {
                 distance: Distance::Delay(delay),
                 loss: *loss,
                 bitrate_bps: *bitrate,
             };
-            let mut ok = 0u32;
-            run_jobs(
-                &seeds,
-                args.jobs,
-                |i| {
-                    let seed = base.seed.wrapping_add(u64::from(*i));
-                    let s = point.scenario(&base, seed)?;
-                    let run_id = format!("frontier-{}-p{k}-s{i}", std::process::id());
-                    let run = args
-                        .transport
-                        .run(&s, &args.out.join("runs").join(&run_id), &run_id)
-                        .with_context(|| {
-                            format!("run loss {loss}, delay {delay} s, seed index {i}")
-                        })?;
-                    Ok(succeeded(&run.summary))
-                },
-                |_, success| {
-                    ok += u32::from(success);
-                    bar.inc(1);
-                    Ok(())
-                },
-            )?;
-            Ok(f64::from(ok) / f64::from(args.seeds))
+            let s = point.scenario(&base, base.seed)?;
+            runs.success_rate(&s, || bar.inc(1))
+                .with_context(|| format!("runs at loss {loss}, delay {delay} s"))
         };
         let b = bisect_max_delay(args.max_delay, args.tol, args.min_success, oracle)?;
         // Give back the estimate's unused runs, so the ETA stays honest.

@@ -13,9 +13,9 @@
 
 use super::csvio;
 use super::frontier::{bisect_max_delay, check_min_success, FrontierArgs};
-use super::pool::run_jobs;
+use super::modem::SeedRuns;
 use super::table::{opt, render};
-use super::{create_dir, load_scenario, progress_bar, succeeded};
+use super::{create_dir, load_scenario, progress_bar};
 use anyhow::{bail, Context, Result};
 use murmur_common::channel::geometry::MIN_STATION_RANGE_M;
 use murmur_common::channel::MAX_RANGE_M;
@@ -112,30 +112,19 @@ pub fn cmd_frontier_range(args: &FrontierArgs) -> Result<()> {
         .ceil()
         .max(0.0) as u64;
     let bar = progress_bar((2 + halvings) * u64::from(args.seeds), "frontier");
-    let seeds: Vec<u32> = (0..args.seeds).collect();
+    let runs = SeedRuns {
+        seeds: args.seeds,
+        jobs: args.jobs,
+        transport: args.transport,
+        out: &args.out,
+        tag: "frontier-range",
+    };
     let oracle = |x: f64| -> Result<f64> {
         let range_m = args.min_range + x;
-        let mut ok = 0u32;
-        run_jobs(
-            &seeds,
-            args.jobs,
-            |i| {
-                let mut s = at_range(&base, &direction, range_m)?;
-                s.seed = base.seed.wrapping_add(u64::from(*i));
-                let run_id = format!("frontier-{}-r{}-s{i}", std::process::id(), range_m as u64);
-                let run = args
-                    .transport
-                    .run(&s, &args.out.join("runs").join(&run_id), &run_id)
-                    .with_context(|| format!("run at range {range_m} m, seed index {i}"))?;
-                Ok(succeeded(&run.summary))
-            },
-            |_, success| {
-                ok += u32::from(success);
-                bar.inc(1);
-                Ok(())
-            },
-        )?;
-        Ok(f64::from(ok) / f64::from(args.seeds))
+        let s =
+            at_range(&base, &direction, range_m).with_context(|| format!("range {range_m} m"))?;
+        runs.success_rate(&s, || bar.inc(1))
+            .with_context(|| format!("runs at range {range_m} m"))
     };
     let b = bisect_max_delay(
         args.max_range - args.min_range,

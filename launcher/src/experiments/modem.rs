@@ -194,16 +194,11 @@ pub struct SeedRuns<'a> {
 
 impl SeedRuns<'_> {
     /// The fraction of the seeds of `s` that succeed (whole horizon, funnel held),
-    /// calling `done` after each run. When neither link draws anything at random (no
-    /// loss, no jitter) every seed gives the same run, so one run stands for all.
+    /// calling `done` after each run. When the scenario draws nothing at random
+    /// ([`Scenario::draws_at_random`]) every seed gives the same run, so one run stands for
+    /// all.
     pub fn success_rate(&self, s: &Scenario, mut done: impl FnMut()) -> Result<f64> {
-        let random = [LinkId::Sensor, LinkId::Actuator].iter().any(|id| {
-            s.link(*id).is_ok_and(|c| {
-                !matches!(c.loss, murmur_common::channel::LossModel::None)
-                    || !matches!(c.jitter, murmur_common::channel::Jitter::None)
-            })
-        });
-        let n = if random { self.seeds } else { 1 };
+        let n = if s.draws_at_random() { self.seeds } else { 1 };
         let seeds: Vec<u32> = (0..n).collect();
         let mut ok = 0u32;
         run_jobs(

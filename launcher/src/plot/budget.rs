@@ -130,22 +130,18 @@ impl BudgetFigure {
             .x_label_area_size(st.px(70.0))
             .y_label_area_size(st.px(118.0))
             .build_cartesian_2d(self.x_range(), (PER_FLOOR.log10() - 0.4)..0.4)?;
-        chart
-            .configure_mesh()
-            .x_desc("range [km]")
-            .y_desc("PER of one packet (mean SNR)")
-            .x_labels(7)
-            // One key point per decade: 13 decades, labelled every third.
-            .y_labels(14)
-            .x_label_formatter(&tick)
-            .y_label_formatter(&per_tick)
-            .label_style(st.tick_font())
-            .axis_desc_style(st.label_font())
-            .bold_line_style(GREY.mix(0.35).stroke_width(st.px(1.0)))
-            .light_line_style(TRANSPARENT)
-            .axis_style(BLACK.stroke_width(st.px(2.0)))
-            .set_all_tick_mark_size(st.px(8.0))
-            .draw()?;
+        st.grid_mesh(
+            chart
+                .configure_mesh()
+                .x_desc("range [km]")
+                .y_desc("PER of one packet (mean SNR)")
+                .x_labels(7)
+                // One key point per decade: 13 decades, labelled every third.
+                .y_labels(14)
+                .x_label_formatter(&tick)
+                .y_label_formatter(&per_tick),
+        )
+        .draw()?;
         for (n, l) in self.lines.iter().enumerate() {
             let style = st.line(CYCLE[n % CYCLE.len()]);
             let r = st.px(6.0);

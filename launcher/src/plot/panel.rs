@@ -141,21 +141,17 @@ impl Panel {
             .x_label_area_size(st.px(70.0))
             .y_label_area_size(st.px(118.0))
             .build_cartesian_2d(xr, yr)?;
-        chart
-            .configure_mesh()
-            .x_desc(self.x_desc.as_str())
-            .y_desc(self.y_desc.as_str())
-            .x_labels(7)
-            .y_labels(6)
-            .x_label_formatter(&tick)
-            .y_label_formatter(&tick)
-            .label_style(st.tick_font())
-            .axis_desc_style(st.label_font())
-            .bold_line_style(GREY.mix(0.35).stroke_width(st.px(1.0)))
-            .light_line_style(TRANSPARENT)
-            .axis_style(BLACK.stroke_width(st.px(2.0)))
-            .set_all_tick_mark_size(st.px(8.0))
-            .draw()?;
+        st.grid_mesh(
+            chart
+                .configure_mesh()
+                .x_desc(self.x_desc.as_str())
+                .y_desc(self.y_desc.as_str())
+                .x_labels(7)
+                .y_labels(6)
+                .x_label_formatter(&tick)
+                .y_label_formatter(&tick),
+        )
+        .draw()?;
         let mut labelled = false;
         for s in &self.series {
             let pts: Vec<(f64, f64)> = s

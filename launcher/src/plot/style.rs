@@ -18,7 +18,11 @@
 //! SVG files name the family `sans-serif` and leave the glyphs to the viewer.
 
 use anyhow::{anyhow, bail, Result};
+use plotters::chart::MeshStyle;
+use plotters::coord::ranged1d::Ranged;
 use plotters::element::PathElement;
+use plotters::prelude::{DrawingBackend, BLACK, TRANSPARENT};
+use plotters::style::Color;
 use plotters::style::{register_font, FontStyle, RGBColor, ShapeStyle, TextStyle};
 use std::sync::OnceLock;
 
@@ -161,6 +165,21 @@ impl Style {
     /// A secondary line (bounds, references).
     pub fn thin(&self, c: RGBColor) -> ShapeStyle {
         ShapeStyle::from(c).stroke_width(self.px(2.0))
+    }
+
+    /// The house axes of a chart with a major grid: tick and label fonts, a light grey
+    /// major grid, no minor lines, 2 px axes and 8 px tick marks. Labels, descriptions and
+    /// formatters stay the caller's.
+    pub fn grid_mesh<'m, 'a, 'b, X: Ranged, Y: Ranged, DB: DrawingBackend>(
+        &self,
+        mesh: &'m mut MeshStyle<'a, 'b, X, Y, DB>,
+    ) -> &'m mut MeshStyle<'a, 'b, X, Y, DB> {
+        mesh.label_style(self.tick_font())
+            .axis_desc_style(self.label_font())
+            .bold_line_style(GREY.mix(0.35).stroke_width(self.px(1.0)))
+            .light_line_style(TRANSPARENT)
+            .axis_style(BLACK.stroke_width(self.px(2.0)))
+            .set_all_tick_mark_size(self.px(8.0))
     }
 }
 
