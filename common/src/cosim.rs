@@ -9,8 +9,10 @@
 //!   guarantees that every sensor message arriving before `p + L_s + 1 ns` is known
 //!   ([`known_before`]), where `L_s` is the sensor link's lookahead (propagation delay plus
 //!   the airtime of the smallest frame);
-//! - the controller, having processed every sample up to `c`, guarantees the same for
-//!   actuator messages before `c + L_a + 1 ns`.
+//! - the controller, having processed every sample up to `c`, has offered every message
+//!   it offers before `c + 1 ns` to its modem; the actuator link's model (beside the
+//!   plant, which decides every message's fate) then knows every actuator message
+//!   arriving before `c + L_a + 1 ns`.
 //!
 //! The plant applies the commands of sample `t` (those arriving at or before `t`) only
 //! once the controller's bound is past `t`; the controller processes sample `t` only once
@@ -52,6 +54,38 @@ pub fn known_before(last_done: Option<SimTime>, lookahead: SimTime) -> SimTime {
         Some(t) => t
             .saturating_add(lookahead)
             .saturating_add(SimTime::from_nanos(1)),
+    }
+}
+
+/// A message a sender handed to its modem at simulated time `at`, before the medium has
+/// decided its fate: what a controller publishes on the actuator key.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Offer<T> {
+    /// When the sender offered it (a sample instant).
+    pub at: SimTime,
+    /// The sender's sequence number.
+    pub seq: u64,
+    /// The message.
+    pub msg: T,
+}
+
+impl<T> Offer<T> {
+    /// The frame of this offer on a link key, whose time is the offer's.
+    pub fn as_frame(self) -> Delivery<T> {
+        Delivery {
+            arrive: self.at,
+            seq: self.seq,
+            msg: self.msg,
+        }
+    }
+
+    /// The offer a frame on the actuator key carries (its time is the offer time).
+    pub fn from_frame(d: Delivery<T>) -> Self {
+        Self {
+            at: d.arrive,
+            seq: d.seq,
+            msg: d.msg,
+        }
     }
 }
 

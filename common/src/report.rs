@@ -68,9 +68,14 @@ pub struct SideReport {
     pub role: String,
     /// How it ended.
     pub end: SideEnd,
-    /// The channel model's report of the link this side transmits on (plant: sensor;
-    /// controller: actuator).
-    pub link: LinkReport,
+    /// The channel model's report of the sensor link (plant only; the controller holds
+    /// no channel model).
+    #[serde(default)]
+    pub link: Option<LinkReport>,
+    /// The channel model's report of the actuator link, which runs beside the plant
+    /// (plant only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub actuator_link: Option<LinkReport>,
     /// Deliveries on the other link that this side discarded as stale or superseded.
     pub stale_received: u64,
     /// Bytes this side handed to Zenoh on its link key (null in-process).

@@ -97,8 +97,14 @@ where
     /// for the next batch.
     pub fn push(&mut self, rows: &[R], log: &[Outcome]) {
         self.rows.extend_from_slice(rows);
+        self.push_links(self.link, log);
+    }
+
+    /// Holds the decided outcomes of another link this node's medium decides (the
+    /// plant's actuator link), as events of `link`.
+    pub fn push_links(&mut self, link: &'static str, log: &[Outcome]) {
         self.links
-            .extend(log.iter().map(|o| LinkEvent::from_outcome(self.link, o)));
+            .extend(log.iter().map(|o| LinkEvent::from_outcome(link, o)));
     }
 
     /// Publishes what is held, if [`BATCH_PERIOD`] has passed since the last batch and an

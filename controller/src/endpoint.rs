@@ -1,26 +1,23 @@
-//! The controller side of the co-simulation as a pure state machine (no I/O): the law,
-//! the trigger, and the actuator downlink's channel model.
+//! The controller side of the co-simulation as a pure state machine (no I/O): the law and
+//! the trigger. It holds no channel model: what it sends is offered to its modem, and the
+//! medium beside the plant ([`murmur_plant::endpoint`]) decides every message's fate, so
+//! that a controller written outside murmur needs none either.
 //!
 //! At each sample instant t = k T_s (once the plant's bound is past t, see
 //! [`murmur_common::cosim`]) it takes the newest sensor sample that has arrived, runs the
-//! law and the trigger, offers a triggered τ̌ to the actuator link and advances that link
-//! to t. Before the first sample arrives (a delayed sensor link) it has nothing to act
-//! on and sends nothing.
+//! law and the trigger, and offers a triggered τ̌ at t. Before the first sample arrives (a
+//! delayed sensor link) it has nothing to act on and sends nothing.
 
 use crate::networked::{PredictiveSetupError, PredictiveSide};
 use crate::{ControlError, EventTriggeredController};
-use murmur_common::channel::{
-    AcousticLink, ChannelError, LinkReport, Outcome, TrackPoint, TxReport,
-};
-use murmur_common::config::{LinkId, Scenario};
-use murmur_common::cosim::{route_outcomes, Delivery, Inbox};
+use murmur_common::config::Scenario;
+use murmur_common::cosim::{Delivery, Inbox, Offer};
 use murmur_common::report::{SideEnd, SideReport};
 use murmur_common::state::{Actuation, VehicleState};
 use murmur_common::time::SimTime;
 use murmur_common::trace::ControllerRow;
 use murmur_common::trace::RunStatus;
 use murmur_common::wire::{ActuatorCommand, Downlink, PacketMsg, Uplink};
-use std::collections::BTreeMap;
 
 /// Why the controller endpoint could not be built.
 #[derive(Debug, thiserror::Error)]
@@ -31,9 +28,6 @@ pub enum EndpointError {
     /// The law could not be built.
     #[error(transparent)]
     Control(#[from] ControlError),
-    /// The channel model could not be built.
-    #[error("actuator link: {0}")]
-    Channel(#[from] ChannelError),
     /// The predictor could not be built.
     #[error(transparent)]
     Predictive(#[from] PredictiveSetupError),
@@ -54,13 +48,14 @@ pub enum ControllerStop {
 /// What one call to [`ControllerEndpoint::advance`] achieved.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ControllerProgress {
-    /// Every actuator message the controller can still send arrives at or after this.
-    pub actuator_known_before: SimTime,
+    /// Every message the controller can still offer is offered at or after this: the next
+    /// sample instant it has not processed ([`SimTime::MAX`] once it has stopped).
+    pub offers_before: SimTime,
     /// True once the controller has stopped.
     pub finished: bool,
 }
 
-/// The controller side: law, trigger, actuator link.
+/// The controller side: law and trigger.
 #[derive(Debug)]
 pub struct ControllerEndpoint {
     ctl: EventTriggeredController,
@@ -70,8 +65,6 @@ pub struct ControllerEndpoint {
     misfits: u64,
     sample: SimTime,
     samples: u64,
-    downlink: AcousticLink,
-    payload_bytes: usize,
     next: u64,
     inbox: Inbox<VehicleState>,
     latest: Option<VehicleState>,
@@ -79,14 +72,8 @@ pub struct ControllerEndpoint {
     rows: Vec<ControllerRow>,
     /// Rows handed out by [`Self::take_rows`] so far.
     rows_taken: u64,
-    /// Commands offered to the link whose fate is not yet decided, by sequence number
-    /// (to publish on delivery).
-    pending: BTreeMap<u64, Downlink>,
     /// Commands offered so far (the next sequence number).
     offered: u64,
-    /// The decided outcomes of the downlink not yet taken ([`Self::take_link_log`]), in
-    /// decision order.
-    link_log: Vec<Outcome>,
     stop: Option<ControllerStop>,
 }
 
@@ -98,57 +85,20 @@ impl ControllerEndpoint {
             true => Some(Box::new(PredictiveSide::new(s)?)),
             false => None,
         };
-        let downlink = s
-            .link_model(LinkId::Actuator)
-            .map_err(|e| EndpointError::Scenario(e.to_string()))?;
         Ok(Self {
             ctl,
             predictive,
             misfits: 0,
             sample: s.time.sample(),
             samples: s.time.samples(),
-            downlink,
-            payload_bytes: s.payload_bytes(LinkId::Actuator),
             next: 0,
             inbox: Inbox::default(),
             latest: None,
             rows: Vec::new(),
             rows_taken: 0,
-            pending: BTreeMap::new(),
             offered: 0,
-            link_log: Vec::new(),
             stop: None,
         })
-    }
-
-    /// On an ALOHA pair: the vehicle modem's transmissions, for the deafness of actuator
-    /// messages (see [`AcousticLink::peer_transmissions`]). Call before
-    /// [`advance`](Self::advance).
-    pub fn peer_tx(&mut self, report: &TxReport) {
-        self.downlink.peer_transmissions(report);
-    }
-
-    /// The vehicle modem's track from the plant's side
-    /// ([`take_track`](murmur_plant::endpoint::PlantEndpoint::take_track)), for an actuator
-    /// link whose delay comes from the geometry. Only the channel model sees it, never the
-    /// law. Call before [`advance`](Self::advance). A point the geometry cannot take (out
-    /// of order, too fast for the lookahead) stops the controller.
-    pub fn vehicle_track(&mut self, points: &[TrackPoint]) {
-        for p in points {
-            if let Err(e) = self.downlink.observe(*p) {
-                self.stop
-                    .get_or_insert(ControllerStop::Failed(format!("actuator link: {e}")));
-                return;
-            }
-        }
-    }
-
-    /// On an ALOHA pair: the controller modem's transmissions for the plant's side, every
-    /// one that starts before the next sample (empty off an ALOHA pair). Call after
-    /// [`advance`](Self::advance).
-    pub fn tx_report(&mut self) -> TxReport {
-        let until = self.t(self.next);
-        self.downlink.tx_report(until)
     }
 
     /// A sensor sample or report the sensor link delivered (in any order). One of the
@@ -174,17 +124,13 @@ impl ControllerEndpoint {
     }
 
     /// Process every sample before `sensor_known_before` (every sensor message arriving
-    /// before it has been delivered), pushing the commands the actuator link delivers
-    /// into `out`.
+    /// before it has been delivered), pushing the messages it offers to its modem into
+    /// `out`.
     pub fn advance(
         &mut self,
         sensor_known_before: SimTime,
-        out: &mut Vec<Delivery<Downlink>>,
+        out: &mut Vec<Offer<Downlink>>,
     ) -> ControllerProgress {
-        // Deliveries decided since the last call (on an ALOHA pair, by the peer's report).
-        if let Some(k) = self.next.checked_sub(1) {
-            self.take_outcomes(self.t(k), out);
-        }
         while self.stop.is_none() {
             if self.next == self.samples {
                 self.stop = Some(ControllerStop::Horizon);
@@ -201,19 +147,16 @@ impl ControllerEndpoint {
 
     fn progress(&self) -> ControllerProgress {
         let finished = self.stop.is_some();
-        let actuator_known_before = if finished {
-            SimTime::MAX
-        } else {
-            let last = self.next.checked_sub(1).map(|k| self.t(k));
-            self.downlink.known_before(last)
-        };
         ControllerProgress {
-            actuator_known_before,
+            offers_before: match finished {
+                true => SimTime::MAX,
+                false => self.t(self.next),
+            },
             finished,
         }
     }
 
-    fn sample_at(&mut self, t: SimTime, out: &mut Vec<Delivery<Downlink>>) {
+    fn sample_at(&mut self, t: SimTime, out: &mut Vec<Offer<Downlink>>) {
         if self.predictive.is_some() {
             self.predictive_sample(t, out);
             return;
@@ -246,11 +189,11 @@ impl ControllerEndpoint {
                         let seq = self.offered;
                         self.offered += 1;
                         let cmd = ActuatorCommand::new(seq, t, &Actuation::from_vector(&tau));
-                        self.pending.insert(seq, Downlink::Command(cmd));
-                        if let Err(e) = self.downlink.offer(t, seq, self.payload_bytes) {
-                            self.stop = Some(ControllerStop::Failed(format!("actuator link: {e}")));
-                            return;
-                        }
+                        out.push(Offer {
+                            at: t,
+                            seq,
+                            msg: Downlink::Command(cmd),
+                        });
                     }
                 }
                 Err(e) => {
@@ -259,13 +202,12 @@ impl ControllerEndpoint {
                 }
             }
         }
-        self.take_outcomes(t, out);
         self.rows.push(row);
         self.next += 1;
     }
 
     /// One sample with the predictive side (module docs).
-    fn predictive_sample(&mut self, t: SimTime, out: &mut Vec<Delivery<Downlink>>) {
+    fn predictive_sample(&mut self, t: SimTime, out: &mut Vec<Offer<Downlink>>) {
         let Some(p) = self.predictive.as_mut() else {
             return;
         };
@@ -281,32 +223,19 @@ impl ControllerEndpoint {
             row.event = 1;
             let seq = packet.seq;
             self.offered = self.offered.max(seq + 1);
-            self.pending
-                .insert(seq, Downlink::Packet(PacketMsg::from_packet(&packet)));
-            if let Err(e) = self.downlink.offer(t, seq, self.payload_bytes) {
-                self.stop = Some(ControllerStop::Failed(format!("actuator link: {e}")));
-                return;
-            }
+            out.push(Offer {
+                at: t,
+                seq,
+                msg: Downlink::Packet(PacketMsg::from_packet(&packet)),
+            });
         }
-        self.take_outcomes(t, out);
         self.rows.push(row);
         self.next += 1;
     }
 
-    /// Hands out the downlink's outcomes decided by `t`: logs each, and pushes the
-    /// deliveries into `out`.
-    fn take_outcomes(&mut self, t: SimTime, out: &mut Vec<Delivery<Downlink>>) {
-        route_outcomes(
-            self.downlink.advance(t),
-            &mut self.pending,
-            &mut self.link_log,
-            out,
-        );
-    }
-
     /// The plant stopped early after `plant_samples` samples: process the samples it
     /// simulated (every sensor message they can use has been delivered), then stop.
-    pub fn finish_after_plant(&mut self, plant_samples: u64, out: &mut Vec<Delivery<Downlink>>) {
+    pub fn finish_after_plant(&mut self, plant_samples: u64, out: &mut Vec<Offer<Downlink>>) {
         while self.stop.is_none() && self.next < plant_samples.min(self.samples) {
             let t = self.t(self.next);
             self.sample_at(t, out);
@@ -344,43 +273,6 @@ impl ControllerEndpoint {
         out.append(&mut self.rows);
     }
 
-    /// Moves the decided outcomes of the actuator link into `out`, in decision order.
-    pub fn take_link_log(&mut self, out: &mut Vec<Outcome>) {
-        out.append(&mut self.link_log);
-    }
-
-    /// The smallest sequence number offered to the actuator link and not decided yet;
-    /// every outcome still to come has a sequence number at least this (or, with `None`,
-    /// larger than any decided so far).
-    pub fn undecided_floor(&self) -> Option<u64> {
-        self.pending.keys().next().copied()
-    }
-
-    /// Close the actuator link at the end of the run and report it.
-    pub fn link_report(&mut self, duration: SimTime) -> LinkReport {
-        self.close_link(duration, &mut Vec::new());
-        self.downlink.report(duration)
-    }
-
-    /// Close the link at `duration` (once; later calls do nothing): every message still
-    /// queued becomes unsent, and the deliveries decided only now (on an ALOHA pair, those
-    /// that waited for the peer's last transmissions; they arrive after the end) are
-    /// pushed into `out`, so that a node can still publish them.
-    pub fn close_link(&mut self, duration: SimTime, out: &mut Vec<Delivery<Downlink>>) {
-        let Ok(rest) = self.downlink.finish(duration) else {
-            return;
-        };
-        route_outcomes(rest, &mut self.pending, &mut self.link_log, out);
-        self.pending.clear();
-    }
-
-    /// The decided outcomes of the actuator link not yet taken by
-    /// [`take_link_log`](Self::take_link_log), in decision order (all of them, complete
-    /// after [`link_report`](Self::link_report), if nothing takes them).
-    pub fn link_log(&self) -> &[Outcome] {
-        &self.link_log
-    }
-
     /// How the controller ended, as a report entry.
     pub fn side_end(&self) -> SideEnd {
         // Where a stop happened: the sample whose law or link failed (its row is not
@@ -401,14 +293,19 @@ impl ControllerEndpoint {
         end.at(self.simulated())
     }
 
-    /// The controller's end-of-run report. Closes the actuator link at the end of the
-    /// processed span. `zenoh_bytes` is what the node published on the actuator key.
-    pub fn report(&mut self, zenoh_bytes: Option<u64>) -> SideReport {
-        let span = self.simulated();
+    /// Messages offered to the modem so far.
+    pub fn offered(&self) -> u64 {
+        self.offered
+    }
+
+    /// The controller's end-of-run report. `zenoh_bytes` is what the node published on the
+    /// actuator key (every message it offered).
+    pub fn report(&self, zenoh_bytes: Option<u64>) -> SideReport {
         SideReport {
             role: "controller".into(),
             end: self.side_end(),
-            link: self.link_report(span),
+            link: None,
+            actuator_link: None,
             stale_received: self.stale_samples(),
             zenoh_bytes,
             rejects: Default::default(),

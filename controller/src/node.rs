@@ -3,17 +3,17 @@
 //! [`ControllerDriver`] is the controller's logic in the shared node loop
 //! ([`murmur_common::net::event_loop`]): after the handshake it calls `advance(0)` and
 //! sends the first `Done`; then, for each `Grant`, it waits for the sensor frames the
-//! grant announces,
-//! delivers them to [`ControllerEndpoint`], advances it to the granted bound, publishes
-//! the actuator frames the downlink delivered and answers with a `Done` (or a `Finish`
-//! when its law failed), exactly as `murmur_launcher::inprocess::run` drives the same
-//! endpoint (see [the protocol](murmur_common::wire#lockstep-protocol)). Outputs:
-//! `controller.csv`, `controller.links.csv` and `controller.json` in the output folder,
-//! always, also when the run is cut short or interrupted.
+//! grant announces, delivers them to [`ControllerEndpoint`], advances it to the granted
+//! bound, publishes a frame for every message it offered to its modem and answers with a
+//! `Done` (or a `Finish` when its law failed), exactly as
+//! `murmur_launcher::inprocess::run` drives the same endpoint (see
+//! [the protocol](murmur_common::wire#lockstep-protocol)). It holds no channel model:
+//! the plant's side decides what its messages become. Outputs: `controller.csv` and
+//! `controller.json` in the output folder, always, also when the run is cut short or
+//! interrupted.
 
 use crate::endpoint::{ControllerEndpoint, ControllerStop, EndpointError};
-use murmur_common::channel::Outcome;
-use murmur_common::cosim::Delivery;
+use murmur_common::cosim::{Delivery, Offer};
 use murmur_common::keys::Role;
 use murmur_common::net::{self, End, Event, Linger, NetError, Node, NodeArgs, NodeFiles, Step};
 use murmur_common::report::SideReport;
@@ -34,9 +34,10 @@ pub const LINGER: Duration = Duration::from_secs(2);
 #[command(
     name = "murmur-controller",
     version,
-    about = "The murmur controller node: the adaptive event-triggered law and the actuator \
-             downlink's channel model, in lockstep with murmur-plant over Zenoh",
-    after_help = "Writes controller.csv, controller.links.csv and controller.json into --out. Exit code 0 when \
+    about = "The murmur controller node: the adaptive event-triggered law, in lockstep \
+             with murmur-plant over Zenoh (the plant's side decides what the link does \
+             with each command)",
+    after_help = "Writes controller.csv and controller.json into --out. Exit code 0 when \
                   the run reached its end (also after a funnel violation or a \
                   divergence), 2 when the plant was lost or timed out, 130 / 143 / 129 \
                   after SIGINT / SIGTERM / SIGHUP or the death of --watch-parent (partial \
@@ -76,7 +77,7 @@ pub fn run(args: &ControllerArgs) -> Result<Exit, NodeError> {
         path: out.display().to_string(),
         source,
     })?;
-    let files = net::NodeFiles::create(&out, "controller", "actuator")?;
+    let files = net::NodeFiles::create(&out, "controller", &[])?;
     let mut driver = ControllerDriver::new(
         ControllerEndpoint::new(&loaded.scenario)?,
         &loaded.scenario,
@@ -105,6 +106,8 @@ enum Order {
 #[derive(Debug)]
 pub struct ControllerDriver {
     ctl: ControllerEndpoint,
+    /// The offers of a round, and their frames.
+    offers: Vec<Offer<Downlink>>,
     out: Vec<Delivery<Downlink>>,
     sample_ns: u64,
     /// How long to wait for the plant to leave after the last message.
@@ -116,11 +119,10 @@ pub struct ControllerDriver {
     /// `--telemetry`: publish the rows and link events for a live view.
     pub telemetry_on: bool,
     telemetry: Option<TelemetryPublisher<ControllerRow>>,
-    /// `controller.csv` and `controller.links.csv`, written as the run goes.
+    /// `controller.csv`, written as the run goes.
     files: NodeFiles<ControllerRow>,
-    /// Rows and outcomes taken from the endpoint this round (reused).
+    /// Rows taken from the endpoint this round (reused).
     rows: Vec<ControllerRow>,
-    log: Vec<Outcome>,
 }
 
 impl ControllerDriver {
@@ -134,6 +136,7 @@ impl ControllerDriver {
     ) -> Self {
         Self {
             ctl,
+            offers: Vec::new(),
             out: Vec::new(),
             sample_ns: s.time.sample().as_nanos(),
             linger: LINGER.min(peer_timeout),
@@ -143,7 +146,6 @@ impl ControllerDriver {
             telemetry: None,
             files,
             rows: Vec::new(),
-            log: Vec::new(),
         }
     }
 
@@ -151,30 +153,34 @@ impl ControllerDriver {
         SimTime::from_nanos(k.saturating_mul(self.sample_ns))
     }
 
-    /// Takes the rows and link outcomes the endpoint has recorded, writes them and hands
-    /// them to the telemetry.
+    /// Takes the rows the endpoint has recorded, writes them and hands them to the
+    /// telemetry.
     fn stream(&mut self) {
         self.rows.clear();
-        self.log.clear();
         self.ctl.take_rows(&mut self.rows);
-        self.ctl.take_link_log(&mut self.log);
-        self.files
-            .write(&self.rows, &self.log, self.ctl.undecided_floor());
+        self.files.write(&self.rows, &[]);
         if let Some(t) = &mut self.telemetry {
-            t.push(&self.rows, &self.log);
+            t.push(&self.rows, &[]);
         }
     }
 
+    /// The round's offers as the frames to publish.
+    fn frames(&mut self) {
+        self.out
+            .extend(self.offers.drain(..).map(|o| o.as_frame()));
+    }
+
     fn done(&mut self, until: SimTime, node: &Node<Downlink, Uplink>) -> SyncMsg {
+        self.frames();
         SyncMsg::Done {
             until_ns: until.as_nanos(),
             // The frames still in `out` go out with this message.
             actuator_published: node.published() + self.out.len() as u64,
-            tx: self.ctl.tx_report(),
         }
     }
 
-    fn finish(&self, reason: FinishReason, node: &Node<Downlink, Uplink>) -> SyncMsg {
+    fn finish(&mut self, reason: FinishReason, node: &Node<Downlink, Uplink>) -> SyncMsg {
+        self.frames();
         SyncMsg::Finish {
             at_ns: self.t(self.ctl.rows_recorded()).as_nanos(),
             reason,
@@ -201,14 +207,14 @@ impl ControllerDriver {
         match order {
             Order::Grant(bound) => {
                 self.last = Some(bound);
-                let cp = self.ctl.advance(bound, &mut self.out);
+                let cp = self.ctl.advance(bound, &mut self.offers);
                 if let Some(ControllerStop::Failed(why)) = self.ctl.stop() {
                     tracing::warn!(reason = %why, "the control law failed");
                     let finish = self.finish(FinishReason::Diverged, node);
                     node.publish_and_sync(&mut self.out, &finish)?;
                     return Ok(self.end(Exit::Complete));
                 }
-                let done = self.done(cp.actuator_known_before, node);
+                let done = self.done(cp.offers_before, node);
                 node.publish_and_sync(&mut self.out, &done)?;
                 if bound == SimTime::MAX {
                     // The plant reached the horizon; advance(MAX) finished this side.
@@ -217,10 +223,10 @@ impl ControllerDriver {
                 Ok(Step::Round)
             }
             Order::Finish { rows, reason } => {
-                self.ctl.finish_after_plant(rows, &mut self.out);
-                // The plant has stopped: what the downlink still delivers goes nowhere.
-                self.out.clear();
-                node.send_sync(&self.finish(reason, node))?;
+                self.ctl.finish_after_plant(rows, &mut self.offers);
+                // The plant has stopped, but its actuator link logs what was offered.
+                let finish = self.finish(reason, node);
+                node.publish_and_sync(&mut self.out, &finish)?;
                 Ok(self.end(match reason {
                     FinishReason::FunnelViolation
                     | FinishReason::Diverged
@@ -242,8 +248,8 @@ impl net::Driver for ControllerDriver {
 
     fn start(&mut self, node: &mut Node<Downlink, Uplink>) -> Result<Step, NetError> {
         self.telemetry = TelemetryPublisher::open(self.telemetry_on, node)?;
-        let cp = self.ctl.advance(SimTime::ZERO, &mut self.out);
-        let done = self.done(cp.actuator_known_before, node);
+        let cp = self.ctl.advance(SimTime::ZERO, &mut self.offers);
+        let done = self.done(cp.offers_before, node);
         node.publish_and_sync(&mut self.out, &done)?;
         Ok(Step::Round)
     }
@@ -259,13 +265,8 @@ impl net::Driver for ControllerDriver {
             Event::Sync(SyncMsg::Grant {
                 until_ns,
                 sensor_published,
-                tx,
-                track,
                 ..
             }) => {
-                // Transmission reports and tracks are idempotent: apply even a repeated one.
-                self.ctl.peer_tx(&tx);
-                self.ctl.vehicle_track(&track);
                 let bound = SimTime::from_nanos(until_ns);
                 if self.last.is_some_and(|l| bound <= l) || self.order.is_some() {
                     tracing::warn!(until_ns, "ignoring a stale or repeated Grant");
@@ -298,12 +299,10 @@ impl net::Driver for ControllerDriver {
     }
 
     fn end_of_run(&mut self, node: &mut Node<Downlink, Uplink>) -> Result<(), NetError> {
-        // Deliveries decided only when the link closes (they arrive after the end) still
-        // cross Zenoh, so that a tap on the link keys counts every delivered message.
-        let span = self.ctl.simulated();
-        self.ctl.close_link(span, &mut self.out);
         self.stream();
         self.files.flush();
+        // Offers not yet published (the run ended by an interrupt or a lost peer).
+        self.frames();
         let published = node.publish(&mut self.out);
         if let Some(t) = &mut self.telemetry {
             t.finish();

@@ -12,6 +12,7 @@
 use crate::output::OutputError;
 use murmur_common::config::Scenario;
 use murmur_common::funnel::Side;
+use murmur_common::channel::LinkReport;
 use murmur_common::report::SideReport;
 use murmur_common::time::SimTime;
 use murmur_common::trace::{
@@ -112,12 +113,17 @@ pub fn finish_summary(
         stop.t_s = t;
     }
     let samples = samples.max(1) as f64;
-    let link = |sender: &SideReport, receiver: &SideReport, label: String| LinkSummary {
-        channel: label,
-        percent_of_time_triggered: 100.0 * sender.link.stats.sent as f64 / samples,
-        report: sender.link.clone(),
-        zenoh_bytes: sender.zenoh_bytes,
-        stale_discarded: receiver.stale_received,
+    // Both links' models run beside the plant; the bytes are what the sender handed to
+    // Zenoh on its link key.
+    let link = |report: &Option<LinkReport>, sender: &SideReport, receiver: &SideReport, label: String| {
+        let report = report.clone().unwrap_or_default();
+        LinkSummary {
+            channel: label,
+            percent_of_time_triggered: 100.0 * report.stats.sent as f64 / samples,
+            report,
+            zenoh_bytes: sender.zenoh_bytes,
+            stale_discarded: receiver.stale_received,
+        }
     };
     let medium = match s.medium() {
         Ok(murmur_common::config::Medium::Independent) => "independent".to_string(),
@@ -131,8 +137,8 @@ pub fn finish_summary(
     };
     summary.links = Some(LinksSummary {
         medium,
-        sensor: link(plant, controller, s.links.sensor.label()),
-        actuator: link(controller, plant, s.links.actuator.label()),
+        sensor: link(&plant.link, plant, controller, s.links.sensor.label()),
+        actuator: link(&plant.actuator_link, controller, plant, s.links.actuator.label()),
     });
     summary.actuators = plant.actuators.clone();
     summary.compensation = controller.compensation.clone();

@@ -21,7 +21,6 @@ use crate::floor::{self, Echo, FloorPlan};
 use crate::network::{self, Binaries, NetOptions};
 use crate::{inprocess, output};
 use anyhow::{bail, Context, Result};
-use murmur_common::channel::TxReport;
 use murmur_common::config::{LinksConfig, Scenario, Setting};
 use murmur_common::wire::{self, SensorFrame, SyncMsg};
 use std::fmt::Write as _;
@@ -202,7 +201,6 @@ pub fn floor_plan(s: &Scenario, exe: PathBuf, echo: Echo) -> Result<FloorPlan> {
     let done = SyncMsg::Done {
         until_ns: s.time.horizon().as_nanos(),
         actuator_published: s.time.samples(),
-        tx: TxReport::default(),
     };
     Ok(FloorPlan {
         rounds: s.time.samples(),

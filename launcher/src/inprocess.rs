@@ -11,6 +11,8 @@ use crate::output::{Finished, FolderWriter, OutputError, StreamOptions};
 use crate::stream::{merge_link_files, remove_if_exists, LinkFile};
 use murmur_common::channel::Outcome;
 use murmur_common::config::Scenario;
+use murmur_common::cosim::Offer;
+use murmur_common::wire::Downlink;
 use murmur_common::net::Interrupt;
 use murmur_common::time::SimTime;
 use murmur_common::trace::{merge_link_events, LinkEvent, RunStatus, TraceRow};
@@ -149,7 +151,7 @@ impl Streams {
             self.joined.push(row);
         }
         plant.take_link_log(&mut self.sensor_log);
-        ctl.take_link_log(&mut self.actuator_log);
+        plant.take_actuator_log(&mut self.actuator_log);
         on_round(RoundOut {
             first,
             rows: &self.joined,
@@ -159,8 +161,11 @@ impl Streams {
         let mut released = Vec::new();
         self.sensor
             .push(&mut self.sensor_log, plant.undecided_floor(), &mut released)?;
-        self.actuator
-            .push(&mut self.actuator_log, ctl.undecided_floor(), &mut released)?;
+        self.actuator.push(
+            &mut self.actuator_log,
+            plant.actuator_undecided_floor(),
+            &mut released,
+        )?;
         folder.links(released);
         Ok(())
     }
@@ -174,13 +179,11 @@ fn drive<E>(
     mut on_round: impl FnMut(&mut PlantEndpoint, &mut ControllerEndpoint) -> Result<(), E>,
 ) -> Result<Option<Interrupt>, E> {
     let mut sensor_out = Vec::new();
-    let mut actuator_out = Vec::new();
-    // The same exchange as the nodes' lockstep: the controller's Done (bound and, on an
-    // ALOHA pair, its transmissions) then the plant's Grant, and so on.
-    let mut actuator_bound = ctl
-        .advance(SimTime::ZERO, &mut actuator_out)
-        .actuator_known_before;
-    let mut ctl_tx = ctl.tx_report();
+    let mut offers = Vec::new();
+    // The same exchange as the nodes' lockstep: the controller's Done (its bound, with the
+    // messages it offered) then the plant's Grant, and so on.
+    let cp = ctl.advance(SimTime::ZERO, &mut offers);
+    hand_over(plant, &mut offers, cp.offers_before);
     loop {
         // One relaxed-cost check per round: an uninterrupted run is unchanged.
         if let Some(i) = crate::signals::interrupted() {
@@ -188,32 +191,40 @@ fn drive<E>(
             ctl.abort(&i.to_string());
             return Ok(Some(i));
         }
-        plant.peer_tx(&ctl_tx);
-        let pp = plant.advance(actuator_bound, &mut sensor_out);
+        let pp = plant.advance(&mut sensor_out);
         for d in sensor_out.drain(..) {
             ctl.deliver(d);
         }
         if pp.finished && plant.stop() != Some(&PlantStop::Horizon) {
-            ctl.finish_after_plant(plant.rows_recorded(), &mut actuator_out);
+            ctl.finish_after_plant(plant.rows_recorded(), &mut offers);
+            hand_over(plant, &mut offers, ctl.simulated());
             return Ok(None);
         }
-        ctl.peer_tx(&plant.tx_report());
-        ctl.vehicle_track(&plant.take_track());
-        let cp = ctl.advance(pp.sensor_known_before, &mut actuator_out);
-        ctl_tx = ctl.tx_report();
-        for d in actuator_out.drain(..) {
-            plant.deliver(d);
-        }
+        let cp = ctl.advance(pp.sensor_known_before, &mut offers);
         if let Some(ControllerStop::Failed(_)) = ctl.stop() {
+            hand_over(plant, &mut offers, ctl.simulated());
             plant.abort("the controller failed");
             return Ok(None);
         }
-        actuator_bound = cp.actuator_known_before;
+        hand_over(plant, &mut offers, cp.offers_before);
         on_round(plant, ctl)?;
         if pp.finished && cp.finished {
             return Ok(None);
         }
     }
+}
+
+/// The controller's offers and its bound, handed to the plant's side (where the medium
+/// decides their fates), as its `Done` and actuator frames do over Zenoh.
+fn hand_over(plant: &mut PlantEndpoint, offers: &mut Vec<Offer<Downlink>>, bound: SimTime) {
+    for o in offers.drain(..) {
+        // murmur's own controller offers in order, at sample instants, with growing
+        // sequence numbers: the checks are for controllers written elsewhere.
+        if let Err(e) = plant.offer(o) {
+            plant.abort(&format!("the controller broke the protocol: {e}"));
+        }
+    }
+    plant.controller_done(bound);
 }
 
 /// Build the run from both endpoints (which hold every row: nothing took any).
@@ -228,7 +239,7 @@ pub fn finish(scenario: &Scenario, plant: &mut PlantEndpoint, ctl: &mut Controll
     let mut run = crate::assemble::assemble(scenario, plant.rows(), ctl.rows(), &p, &c);
     run.links = merge_link_events(
         &events("sensor", plant.link_log()),
-        &events("actuator", ctl.link_log()),
+        &events("actuator", plant.actuator_log()),
     );
     run
 }

@@ -430,15 +430,15 @@ fn read_csv<T: DeserializeOwned>(path: &Path) -> Result<Vec<T>> {
         .collect()
 }
 
-/// Read `plant.csv`, `plant.links.csv`, `plant.json`, `controller.csv`,
-/// `controller.links.csv` and `controller.json` from `dir` and assemble them into the run's
+/// Read `plant.csv`, `plant.links.csv`, `plant.actuator.links.csv`, `plant.json`,
+/// `controller.csv` and `controller.json` from `dir` and assemble them into the run's
 /// trace, link log and summary.
 pub fn collect(s: &Scenario, dir: &Path) -> Result<Collected> {
     let plant_rows: Vec<PlantRow> = read_csv(&dir.join("plant.csv"))?;
     let ctl_rows: Vec<ControllerRow> = read_csv(&dir.join("controller.csv"))?;
     let (plant, controller) = read_reports(s, dir)?;
     let sensor_events: Vec<LinkEvent> = read_csv(&dir.join("plant.links.csv"))?;
-    let actuator_events: Vec<LinkEvent> = read_csv(&dir.join("controller.links.csv"))?;
+    let actuator_events: Vec<LinkEvent> = read_csv(&dir.join("plant.actuator.links.csv"))?;
     let mut run = assemble(s, &plant_rows, &ctl_rows, &plant, &controller);
     run.links = merge_link_events(&sensor_events, &actuator_events);
     Ok(Collected {
@@ -476,7 +476,7 @@ pub fn collect_to_folder(
     let links_csv = dir.join("links.csv");
     crate::stream::merge_link_files(
         &dir.join("plant.links.csv"),
-        &dir.join("controller.links.csv"),
+        &dir.join("plant.actuator.links.csv"),
         &links_csv,
     )?;
     let trigger = controller.trigger.clone().unwrap_or_default();
@@ -554,9 +554,9 @@ pub fn collect_to_folder(
 pub const NODE_OUTPUTS: [&str; 6] = [
     "plant.csv",
     "plant.links.csv",
+    "plant.actuator.links.csv",
     "plant.json",
     "controller.csv",
-    "controller.links.csv",
     "controller.json",
 ];
 

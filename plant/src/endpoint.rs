@@ -1,5 +1,8 @@
 //! The plant side of the co-simulation as a pure state machine (no I/O): it owns the
-//! simulation clock, the vehicle, and the sensor uplink's channel model.
+//! simulation clock, the vehicle, and the water between the modems: the channel models
+//! of both links. The controller only offers messages to its modem
+//! ([`offer`](PlantEndpoint::offer)); their fates are decided here, in the one place every
+//! link message passes through.
 //!
 //! Per sample k at t = k T_s, in two phases (see [`murmur_common::cosim`]):
 //! - **A** (needs nothing): measure x(t), check the funnel on the true error s(t), record
@@ -16,6 +19,12 @@
 //! and the propeller (counted per axis, with the peak τ achieved), and it flies in the
 //! `[environment]` current; with neither it is exactly the paper's plant.
 //!
+//! The actuator link's model is stepped sample by sample over the instants the
+//! controller has processed ([`controller_done`](PlantEndpoint::controller_done)), in
+//! the same calls as if it ran beside the controller: offer, then advance to t. With a
+//! geometric actuator link it is stepped only over samples the plant has measured (the
+//! flight needs the vehicle's track at the transmission's start).
+//!
 //! The in-process runner and the Zenoh node drive the same struct, so the two give the
 //! same trace.
 
@@ -28,10 +37,10 @@ use crate::trim::Autopilot;
 use crate::vehicle::VehicleSim;
 use crate::{Dynamics, PlantError};
 use murmur_common::channel::{
-    AcousticLink, ChannelError, LinkReport, Outcome, TrackPoint, TxReport,
+    AcousticLink, ChannelError, Outcome, TrackPoint,
 };
 use murmur_common::config::{Encoding, LinkId, OnboardEstimator, Scenario};
-use murmur_common::cosim::{known_before, route_outcomes, Delivery, Inbox};
+use murmur_common::cosim::{known_before, route_outcomes, Delivery, Inbox, Offer};
 use murmur_common::environment::CurrentConfig;
 use murmur_common::funnel::{Funnel, Side};
 use murmur_common::packet::SensorReport;
@@ -56,6 +65,48 @@ pub enum EndpointError {
     /// The channel model could not be built or driven.
     #[error("sensor link: {0}")]
     Channel(#[from] ChannelError),
+}
+
+/// An offer the controller made that the protocol does not allow. The plant stops with
+/// it (see [`PlantEndpoint::offer`]).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum OfferError {
+    /// Offered before the bound the controller had already announced.
+    #[error(
+        "an actuator message offered at t = {at_ns} ns, before the controller's announced \
+         bound of {bound_ns} ns (Done.until_ns): offers must come in time order"
+    )]
+    BeforeBound {
+        /// The offer time, ns.
+        at_ns: u64,
+        /// The bound, ns.
+        bound_ns: u64,
+    },
+    /// Not at a sample instant, or beyond the horizon.
+    #[error(
+        "an actuator message offered at t = {at_ns} ns, which is not a sample instant \
+         k * {sample_ns} ns with k < {samples} (the frame time must be the sample it was \
+         computed at)"
+    )]
+    NotASample {
+        /// The offer time, ns.
+        at_ns: u64,
+        /// The sample period, ns.
+        sample_ns: u64,
+        /// Samples in the horizon.
+        samples: u64,
+    },
+    /// A sequence number that does not grow.
+    #[error(
+        "an actuator message with seq {seq} after seq {last}: sequence numbers must \
+         strictly increase"
+    )]
+    Sequence {
+        /// The offending sequence number.
+        seq: u64,
+        /// The previous one.
+        last: u64,
+    },
 }
 
 /// How the plant side stopped.
@@ -104,15 +155,38 @@ struct ActuatorStats {
     peak: [f64; 3],
 }
 
-/// How often the vehicle's track goes to the actuator link's model on the controller's
-/// side: a point every 0.2 s of simulation (or every sample, if samples are longer).
-/// Grants then stay far below the Zenoh low-latency transport's 48 KB batch (a point is
-/// about 56 bytes; a 2.5 s round carries 13 of them), and the model extrapolates the
+/// How often the vehicle's track goes to the actuator link's model: a point every 0.2 s
+/// of simulation (or every sample, if samples are longer). The model extrapolates the
 /// vehicle over at most 0.2 s more: `a s² / 2` grows from 3 cm to 4 cm on the helix of
-/// `acoustic-1km` (`a` = 0.048 m/s², `s` ≤ 1.3 s), 27 µs of delay.
+/// `acoustic-1km` (`a` = 0.048 m/s², `s` ≤ 1.3 s), 27 µs of delay. (The period dates from
+/// when that model ran in the controller's process and the track crossed Zenoh.)
 pub const TRACK_PERIOD: SimTime = SimTime::from_millis(200);
 
-/// The plant side: vehicle, clock, sensor link.
+/// The actuator link as the medium beside the plant runs it: the controller's offers,
+/// stepped over the samples the controller has processed.
+#[derive(Debug)]
+struct ActuatorLink {
+    link: AcousticLink,
+    payload_bytes: usize,
+    /// Offers received and not yet handed to the link, in offer order.
+    offers: std::collections::VecDeque<Offer<Downlink>>,
+    /// Offered messages whose fate is not yet decided, by sequence number.
+    pending: BTreeMap<u64, Downlink>,
+    /// The decided outcomes not yet taken, in decision order.
+    log: Vec<Outcome>,
+    /// The controller's bound: every offer still to come is at or after it.
+    bound: SimTime,
+    /// The last sequence number received.
+    last_seq: Option<u64>,
+    /// The next controller sample the link has not been stepped over.
+    next: u64,
+    /// Track points for the link's path, not yet observed.
+    track: Vec<TrackPoint>,
+    /// Every how many samples a track point goes to the link.
+    track_every: u64,
+}
+
+/// The plant side: vehicle, clock, both links.
 #[derive(Debug)]
 pub struct PlantEndpoint {
     sim: VehicleSim,
@@ -149,12 +223,8 @@ pub struct PlantEndpoint {
     rows: Vec<PlantRow>,
     /// Rows handed out by [`Self::take_rows`] so far.
     rows_taken: u64,
-    /// The vehicle modem's track points not yet handed to the controller's side
-    /// ([`Self::take_track`]); `None` unless the actuator link's delay comes from the
-    /// geometry.
-    track: Option<Vec<TrackPoint>>,
-    /// Every how many samples a track point goes to the controller's side.
-    track_every: u64,
+    /// The actuator link.
+    down: ActuatorLink,
     /// The modem's mounting offset in the body frame, m.
     modem_offset_m: [f64; 3],
     stop: Option<PlantStop>,
@@ -250,44 +320,132 @@ impl PlantEndpoint {
             actuator_stats: ActuatorStats::default(),
             rows: Vec::new(),
             rows_taken: 0,
-            track: s
-                .link(LinkId::Actuator)
-                .map_err(|e| EndpointError::Scenario(e.to_string()))?
-                .propagation
-                .is_geometry()
-                .then(Vec::new),
-            track_every: (TRACK_PERIOD.as_nanos() / s.time.sample().as_nanos().max(1)).max(1),
+            down: ActuatorLink {
+                link: s
+                    .link_model(LinkId::Actuator)
+                    .map_err(|e| EndpointError::Scenario(format!("actuator link: {e}")))?,
+                payload_bytes: s.payload_bytes(LinkId::Actuator),
+                offers: Default::default(),
+                pending: BTreeMap::new(),
+                log: Vec::new(),
+                bound: SimTime::ZERO,
+                last_seq: None,
+                next: 0,
+                track: Vec::new(),
+                track_every: (TRACK_PERIOD.as_nanos() / s.time.sample().as_nanos().max(1))
+                    .max(1),
+            },
             modem_offset_m: s.vehicle.modem_offset_m,
             stop: None,
         })
     }
 
-    /// The vehicle modem's track since the last call, for the actuator link's channel
-    /// model on the controller's side (empty unless that link's delay comes from the
-    /// geometry). Simulation machinery: the control law never sees it. Call after
-    /// [`advance`](Self::advance).
-    pub fn take_track(&mut self) -> Vec<TrackPoint> {
-        self.track.as_mut().map(std::mem::take).unwrap_or_default()
+    /// A message the controller offered to its modem (a frame on the actuator key; in
+    /// any order relative to [`controller_done`](Self::controller_done), but in offer
+    /// order among themselves). Offers must be at sample instants within the horizon, at
+    /// or after the controller's last announced bound, with growing sequence numbers;
+    /// otherwise the error says which rule was broken, and the plant should stop.
+    pub fn offer(&mut self, o: Offer<Downlink>) -> Result<(), OfferError> {
+        let (at_ns, sample_ns) = (o.at.as_nanos(), self.sample.as_nanos());
+        if o.at < self.down.bound {
+            return Err(OfferError::BeforeBound {
+                at_ns,
+                bound_ns: self.down.bound.as_nanos(),
+            });
+        }
+        if !at_ns.is_multiple_of(sample_ns.max(1)) || at_ns / sample_ns.max(1) >= self.samples {
+            return Err(OfferError::NotASample {
+                at_ns,
+                sample_ns,
+                samples: self.samples,
+            });
+        }
+        if let Some(last) = self.down.last_seq.filter(|l| o.seq <= *l) {
+            return Err(OfferError::Sequence { seq: o.seq, last });
+        }
+        self.down.last_seq = Some(o.seq);
+        self.down.offers.push_back(o);
+        Ok(())
     }
 
-    /// On an ALOHA pair: the controller modem's transmissions, for the deafness of sensor
-    /// messages (see [`AcousticLink::peer_transmissions`]). Call before
-    /// [`advance`](Self::advance).
-    pub fn peer_tx(&mut self, report: &TxReport) {
-        self.uplink.peer_transmissions(report);
+    /// The controller has offered every message it offers before `bound` (its `Done`):
+    /// the actuator link can be stepped over the samples before it. A smaller bound than
+    /// one announced before changes nothing.
+    pub fn controller_done(&mut self, bound: SimTime) {
+        self.down.bound = self.down.bound.max(bound);
     }
 
-    /// On an ALOHA pair: the vehicle modem's transmissions for the controller's side,
-    /// every one that starts before the next sample (empty off an ALOHA pair). Call after
-    /// [`advance`](Self::advance).
-    pub fn tx_report(&mut self) -> TxReport {
-        let until = self.t(self.next_a);
-        self.uplink.tx_report(until)
+    /// Steps the actuator link over the controller's samples before its bound (and, with
+    /// a geometric link, that the plant has measured), as the link would be stepped
+    /// beside the controller: the outcomes decided since the last step, then per sample
+    /// its offers and an advance to t; then each modem learns the other's transmissions
+    /// (on an ALOHA pair), and the delivered commands reach the vehicle's inbox.
+    fn step_downlink(&mut self, exchange: bool) {
+        let measured = match self.down.link.has_path() {
+            true => self.next_a,
+            false => self.samples,
+        };
+        let sample_ns = self.sample.as_nanos().max(1);
+        let before = self.down.bound.as_nanos().div_ceil(sample_ns);
+        let until = before.min(self.samples).min(measured);
+        let mut delivered = Vec::new();
+        if let Some(k) = self.down.next.checked_sub(1) {
+            self.down_outcomes(self.t(k), &mut delivered);
+        }
+        while self.down.next < until {
+            let t = self.t(self.down.next);
+            while let Some(o) = self.down.offers.pop_front() {
+                if o.at != t {
+                    self.down.offers.push_front(o);
+                    break;
+                }
+                let seq = o.seq;
+                self.down.pending.insert(seq, o.msg);
+                if let Err(e) = self.down.link.offer(t, seq, self.down.payload_bytes) {
+                    self.stop
+                        .get_or_insert(PlantStop::Diverged(format!("actuator link: {e}")));
+                    return;
+                }
+            }
+            self.down_outcomes(t, &mut delivered);
+            self.down.next += 1;
+        }
+        if exchange {
+            let report = self.down.link.tx_report(self.t(self.down.next));
+            self.uplink.peer_transmissions(&report);
+        }
+        for d in delivered {
+            self.deliver(d);
+        }
     }
 
-    /// A command or packet the actuator link delivered (in any order; duplicates are
-    /// harmless). One of the wrong kind for the scenario's mode is counted and dropped.
-    pub fn deliver(&mut self, d: Delivery<Downlink>) {
+    /// The actuator link's outcomes decided by `t`, logged, with the deliveries in `out`.
+    fn down_outcomes(&mut self, t: SimTime, out: &mut Vec<Delivery<Downlink>>) {
+        route_outcomes(
+            self.down.link.advance(t),
+            &mut self.down.pending,
+            &mut self.down.log,
+            out,
+        );
+    }
+
+    /// After a round of the plant: the actuator link learns the vehicle modem's
+    /// transmissions (on an ALOHA pair) and its track.
+    fn feed_downlink(&mut self) {
+        let report = self.uplink.tx_report(self.t(self.next_a));
+        self.down.link.peer_transmissions(&report);
+        for p in std::mem::take(&mut self.down.track) {
+            if let Err(e) = self.down.link.observe(p) {
+                self.stop
+                    .get_or_insert(PlantStop::Diverged(format!("actuator link: {e}")));
+                return;
+            }
+        }
+    }
+
+    /// A command or packet the actuator link delivered. One of the wrong kind for the
+    /// scenario's mode is counted and dropped.
+    fn deliver(&mut self, d: Delivery<Downlink>) {
         match (&mut self.commands, d.msg) {
             (Commands::Newest(inbox), Downlink::Command(c)) => inbox.push(Delivery {
                 arrive: d.arrive,
@@ -303,14 +461,21 @@ impl PlantEndpoint {
         SimTime::from_nanos(k * self.sample.as_nanos())
     }
 
-    /// Advance as far as `actuator_known_before` allows (every command arriving before it
-    /// has been [`deliver`](Self::deliver)ed), pushing the sensor messages the uplink
-    /// delivers into `out`.
-    pub fn advance(
-        &mut self,
-        actuator_known_before: SimTime,
-        out: &mut Vec<Delivery<Uplink>>,
-    ) -> PlantProgress {
+    /// Steps the actuator link over what the controller has offered
+    /// ([`offer`](Self::offer), [`controller_done`](Self::controller_done)), then advances
+    /// as far as the commands known allow (phase B of a sample needs every command
+    /// arriving at or before it), pushing the sensor messages the uplink delivers into
+    /// `out`.
+    pub fn advance(&mut self, out: &mut Vec<Delivery<Uplink>>) -> PlantProgress {
+        self.advance_to(SimTime::MAX, out)
+    }
+
+    /// [`advance`](Self::advance), applying no command of a sample at or after `limit`
+    /// (phase B waits; phase A of the next sample may run): for pacing the plant sample by
+    /// sample. The result is the same however an advance is split.
+    pub fn advance_to(&mut self, limit: SimTime, out: &mut Vec<Delivery<Uplink>>) -> PlantProgress {
+        self.step_downlink(true);
+        let actuator_known_before = self.actuator_known_before().min(limit);
         // Deliveries decided since the last call (on an ALOHA pair, by the peer's report).
         if let Some(k) = self.next_a.checked_sub(1) {
             self.take_outcomes(self.t(k), out);
@@ -330,7 +495,22 @@ impl PlantEndpoint {
                 self.phase_a(k, self.t(k), out);
             }
         }
+        // The actuator link learns this round's transmissions and track, unless the plant
+        // stopped before the horizon (the controller then only finishes its samples).
+        if matches!(self.stop, None | Some(PlantStop::Horizon)) {
+            self.feed_downlink();
+        }
         self.progress()
+    }
+
+    /// Every actuator message still to be delivered arrives at or after this: the
+    /// actuator link's bound after the controller's last stepped sample.
+    pub fn actuator_known_before(&self) -> SimTime {
+        let last = self.down.next.checked_sub(1).map(|k| self.t(k));
+        match self.down.next >= self.samples {
+            true => SimTime::MAX,
+            false => self.down.link.known_before(last),
+        }
     }
 
     fn progress(&self) -> PlantProgress {
@@ -340,11 +520,11 @@ impl PlantEndpoint {
         } else {
             let last = self.next_a.checked_sub(1).map(|k| self.t(k));
             let bound = self.uplink.known_before(last);
-            match self.track {
+            match self.down.link.has_path() {
                 // The actuator link's model needs the track up to every sample the
                 // controller processes: no sensor lookahead is granted.
-                Some(_) => bound.min(known_before(last, SimTime::ZERO)),
-                None => bound,
+                true => bound.min(known_before(last, SimTime::ZERO)),
+                false => bound,
             }
         };
         PlantProgress {
@@ -394,16 +574,16 @@ impl PlantEndpoint {
             tau_n: 0.0,
         });
         // The modem's track point, only where a geometry needs it: the sensor link's every
-        // sample, the controller's side one per `track_every`.
-        let to_controller = self.track.is_some() && k.is_multiple_of(self.track_every);
-        if self.uplink.has_path() || to_controller {
+        // sample, the actuator link's one per `track_every`.
+        let to_downlink = self.down.link.has_path() && k.is_multiple_of(self.down.track_every);
+        if self.uplink.has_path() || to_downlink {
             let point = TrackPoint::of_modem(t, &x, &self.modem_offset_m);
             if let Err(e) = self.uplink.observe(point) {
                 self.stop = Some(PlantStop::Diverged(format!("sensor link: {e}")));
                 return;
             }
-            if let (true, Some(track)) = (to_controller, &mut self.track) {
-                track.push(point);
+            if to_downlink {
+                self.down.track.push(point);
             }
         }
         // Sensor sequence numbers are sample indices.
@@ -542,6 +722,11 @@ impl PlantEndpoint {
         out.append(&mut self.link_log);
     }
 
+    /// Moves the decided outcomes of the actuator link into `out`, in decision order.
+    pub fn take_actuator_log(&mut self, out: &mut Vec<Outcome>) {
+        out.append(&mut self.down.log);
+    }
+
     /// The smallest sequence number offered to the sensor link and not decided yet; every
     /// outcome still to come has a sequence number at least this (or, with `None`, larger
     /// than any decided so far).
@@ -549,30 +734,57 @@ impl PlantEndpoint {
         self.pending.keys().next().copied()
     }
 
-    /// Close the sensor link at the end of the run and report it. `duration` is the
-    /// simulated time covered.
-    pub fn link_report(&mut self, duration: SimTime) -> LinkReport {
-        self.close_link(duration, &mut Vec::new());
-        self.uplink.report(duration)
+    /// [`undecided_floor`](Self::undecided_floor) of the actuator link, counting the
+    /// offers not yet handed to it.
+    pub fn actuator_undecided_floor(&self) -> Option<u64> {
+        let queued = self.down.offers.front().map(|o| o.seq);
+        match (self.down.pending.keys().next().copied(), queued) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            (a, b) => a.or(b),
+        }
     }
 
-    /// Close the link at `duration` (once; later calls do nothing): every message still
-    /// queued becomes unsent, and the deliveries decided only now (on an ALOHA pair, those
-    /// that waited for the peer's last transmissions; they arrive after the end) are
-    /// pushed into `out`, so that a node can still publish them.
-    pub fn close_link(&mut self, duration: SimTime, out: &mut Vec<Delivery<Uplink>>) {
-        let Ok(rest) = self.uplink.finish(duration) else {
-            return;
-        };
-        route_outcomes(rest, &mut self.pending, &mut self.link_log, out);
-        self.pending.clear();
+    /// The simulated time the actuator link covers: the controller's samples it was
+    /// stepped over.
+    pub fn controller_span(&self) -> SimTime {
+        self.t(self.down.next)
+    }
+
+    /// Close both links at the end of the run. The sensor link closes at `duration` (the
+    /// simulated time covered); the actuator link is first stepped over the controller's
+    /// last offers and closes at the end of the controller's samples. Once; later calls do
+    /// nothing. Every message still queued becomes unsent, and the sensor deliveries
+    /// decided only now (on an ALOHA pair, those that waited for the peer's last
+    /// transmissions; they arrive after the end) are pushed into `out`, so that a node can
+    /// still publish them.
+    pub fn close_links(&mut self, duration: SimTime, out: &mut Vec<Delivery<Uplink>>) {
+        if let Ok(rest) = self.uplink.finish(duration) {
+            route_outcomes(rest, &mut self.pending, &mut self.link_log, out);
+            self.pending.clear();
+        }
+        self.step_downlink(false);
+        let span = self.controller_span();
+        if let Ok(rest) = self.down.link.finish(span) {
+            // Deliveries after the end of the run go nowhere.
+            route_outcomes(rest, &mut self.down.pending, &mut self.down.log, &mut Vec::new());
+            self.down.pending.clear();
+            // Offers the link was never stepped over (beyond the measured track) stay in
+            // the queue; they were offered, but the run ended before they were sent.
+            self.down.offers.clear();
+        }
     }
 
     /// The decided outcomes of the sensor link not yet taken by
     /// [`take_link_log`](Self::take_link_log), in decision order (all of them, complete
-    /// after [`link_report`](Self::link_report), if nothing takes them).
+    /// after [`report`](Self::report), if nothing takes them).
     pub fn link_log(&self) -> &[Outcome] {
         &self.link_log
+    }
+
+    /// The decided outcomes of the actuator link not yet taken, as
+    /// [`link_log`](Self::link_log).
+    pub fn actuator_log(&self) -> &[Outcome] {
+        &self.down.log
     }
 
     /// How the plant ended, as a report entry (`None` stop: cut short).
@@ -609,14 +821,16 @@ impl PlantEndpoint {
         end.at(self.simulated())
     }
 
-    /// The plant's end-of-run report. Closes the sensor link at the end of the simulated
-    /// span. `zenoh_bytes` is what the node published on the sensor key, if networked.
+    /// The plant's end-of-run report, with both links' ([`close_links`](Self::close_links)
+    /// first). `zenoh_bytes` is what the node published on the sensor key, if networked.
     pub fn report(&mut self, zenoh_bytes: Option<u64>) -> SideReport {
         let span = self.simulated();
+        self.close_links(span, &mut Vec::new());
         SideReport {
             role: "plant".into(),
             end: self.side_end(),
-            link: self.link_report(span),
+            link: Some(self.uplink.report(span)),
+            actuator_link: Some(self.down.link.report(self.controller_span())),
             stale_received: self.stale_commands(),
             zenoh_bytes,
             rejects: Default::default(),

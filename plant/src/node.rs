@@ -2,18 +2,20 @@
 //!
 //! [`PlantDriver`] is the plant's logic in the shared node loop
 //! ([`murmur_common::net::event_loop`]): it waits for the controller's `Done` and the
-//! actuator frames it announces, delivers them to [`PlantEndpoint`], advances it to the
-//! announced bound, publishes the sensor frames the uplink delivered and answers with a
-//! `Grant` (or a `Finish` when the plant stopped before the horizon), exactly as
-//! `murmur_launcher::inprocess::run` drives the same endpoint (see
-//! [the protocol](murmur_common::wire#lockstep-protocol)). With `--realtime` it paces
-//! each sample against the wall clock. Outputs: `plant.csv`, `plant.links.csv` and
-//! `plant.json` in the output folder, always, also when the run is cut short or
-//! interrupted.
+//! actuator frames it announces (what the controller offered to its modem), hands them to
+//! [`PlantEndpoint`] (whose actuator link decides their fates), advances it, publishes
+//! the sensor frames the uplink delivered and answers with a `Grant` (or a `Finish` when
+//! the plant stopped before the horizon), exactly as `murmur_launcher::inprocess::run`
+//! drives the same endpoint (see [the protocol](murmur_common::wire#lockstep-protocol)).
+//! After its last message it waits for the controller's, with the frames it announces,
+//! so that the actuator link's log is complete. With `--realtime` it paces each sample
+//! against the wall clock. Outputs: `plant.csv`, `plant.links.csv` (the sensor link),
+//! `plant.actuator.links.csv` (the actuator link) and `plant.json` in the output folder,
+//! always, also when the run is cut short or interrupted.
 
 use crate::endpoint::{EndpointError, PlantEndpoint, PlantStop};
 use murmur_common::channel::Outcome;
-use murmur_common::cosim::Delivery;
+use murmur_common::cosim::{Delivery, Offer};
 use murmur_common::keys::Role;
 use murmur_common::net::{self, End, Event, Linger, NetError, Node, NodeArgs, NodeFiles, Step};
 use murmur_common::report::SideReport;
@@ -31,9 +33,10 @@ pub use murmur_common::net::Exit;
 #[command(
     name = "murmur-plant",
     version,
-    about = "The murmur plant node: the REMUS 100 AUV dynamics and the sensor uplink's \
-             channel model, in lockstep with murmur-controller over Zenoh",
-    after_help = "Writes plant.csv, plant.links.csv and plant.json into --out. Exit code 0 when the run \
+    about = "The murmur plant node: the REMUS 100 AUV dynamics and the water between the \
+             modems (both links' channel models), in lockstep with a controller over Zenoh",
+    after_help = "Writes plant.csv, plant.links.csv, plant.actuator.links.csv and plant.json into \
+                  --out. Exit code 0 when the run \
                   reached its end (also after a funnel violation or a divergence), 2 when \
                   the controller was lost or timed out, 130 / 143 / 129 after SIGINT / \
                   SIGTERM / SIGHUP or the death of --watch-parent (partial outputs, status \
@@ -89,7 +92,7 @@ pub fn run(args: &PlantArgs) -> Result<Exit, NodeError> {
         path: out.display().to_string(),
         source,
     })?;
-    let files = net::NodeFiles::create(&out, "plant", "sensor")?;
+    let files = net::NodeFiles::create(&out, "plant", PLANT_LINK_FILES)?;
     let mut driver = PlantDriver::new(
         PlantEndpoint::new(&loaded.scenario)?,
         &loaded.scenario,
@@ -98,6 +101,24 @@ pub fn run(args: &PlantArgs) -> Result<Exit, NodeError> {
     );
     driver.telemetry_on = args.node.telemetry;
     Ok(net::run(&args.node, loaded.hash, &out, driver)?)
+}
+
+/// The plant's link files: the sensor link's events in `plant.links.csv`, the actuator
+/// link's (decided beside the plant) in `plant.actuator.links.csv`.
+pub const PLANT_LINK_FILES: &[(&str, &str)] = &[
+    ("sensor", "plant.links.csv"),
+    ("actuator", "plant.actuator.links.csv"),
+];
+
+/// What the plant still waits for from the controller once it has sent its own last
+/// message.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Closing {
+    /// Still running.
+    No,
+    /// The plant's last message is out; waiting for the controller's last `Done` or
+    /// `Finish` and the frames it announces.
+    Waiting,
 }
 
 /// Wall-clock pacing of phase A.
@@ -128,6 +149,10 @@ pub struct PlantDriver {
     last: Option<SimTime>,
     /// A `Done` bound and the actuator frames it announces, not yet acted on.
     done: Option<(SimTime, u64)>,
+    /// The controller's `Finish` (its end time, reason, frames announced), not yet acted
+    /// on.
+    finish: Option<(SimTime, FinishReason, u64)>,
+    closing: Closing,
     /// The bound being paced towards, sample by sample.
     pacing: Option<SimTime>,
     /// `--telemetry`: publish the rows and link events for a live view.
@@ -138,6 +163,7 @@ pub struct PlantDriver {
     /// Rows and outcomes taken from the endpoint this round (reused).
     rows: Vec<PlantRow>,
     log: Vec<Outcome>,
+    actuator_log: Vec<Outcome>,
 }
 
 impl PlantDriver {
@@ -158,12 +184,15 @@ impl PlantDriver {
             pace: None,
             last: None,
             done: None,
+            finish: None,
+            closing: Closing::No,
             pacing: None,
             telemetry_on: false,
             telemetry: None,
             files,
             rows: Vec::new(),
             log: Vec::new(),
+            actuator_log: Vec::new(),
         }
     }
 
@@ -182,11 +211,46 @@ impl PlantDriver {
             self.plant.take_rows(&mut self.rows);
         }
         self.plant.take_link_log(&mut self.log);
-        self.files
-            .write(&self.rows, &self.log, self.plant.undecided_floor());
+        self.actuator_log.clear();
+        self.plant.take_actuator_log(&mut self.actuator_log);
+        self.files.write(
+            &self.rows,
+            &[
+                (&self.log, self.plant.undecided_floor()),
+                (&self.actuator_log, self.plant.actuator_undecided_floor()),
+            ],
+        );
         if let Some(t) = &mut self.telemetry {
             t.push(&self.rows, &self.log);
+            t.push_links("actuator", &self.actuator_log);
         }
+    }
+
+    /// Hands an actuator frame (an offer) to the endpoint; an offer the protocol does not
+    /// allow stops the run with an error naming the rule.
+    fn offer(&mut self, f: Delivery<Downlink>) -> Result<(), NetError> {
+        self.plant
+            .offer(Offer::from_frame(f))
+            .map_err(|e| NetError::Protocol(format!("the controller broke the protocol: {e}")))
+    }
+
+    /// Acts on the controller's `Finish` once every frame it announces has arrived: the
+    /// actuator link is stepped over the controller's last samples, and the plant ends.
+    fn try_finish(&mut self, node: &mut Node<Uplink, Downlink>) -> Option<Step> {
+        let (at, reason, published) = self.finish?;
+        if node.received() < published {
+            return None;
+        }
+        self.finish = None;
+        self.plant.controller_done(at);
+        let exit = match self.closing {
+            Closing::Waiting => Exit::Complete,
+            Closing::No => self.controller_stopped(reason),
+        };
+        Some(Step::End(End {
+            exit,
+            linger: Linger::No,
+        }))
     }
 
     /// What the plant does when the controller sends `Finish` mid-run.
@@ -219,6 +283,14 @@ impl PlantDriver {
         }
         self.done = None;
         self.last = Some(bound);
+        self.plant.controller_done(bound);
+        if self.closing == Closing::Waiting {
+            // The controller's answer to the last Grant: its last offers are in.
+            return Ok(Step::End(End {
+                exit: Exit::Complete,
+                linger: Linger::No,
+            }));
+        }
         if self.pace.is_some() {
             self.pacing = Some(bound);
             return self.paced(node);
@@ -243,7 +315,7 @@ impl PlantDriver {
             if due > Instant::now() {
                 return Ok(Step::WakeAt(due));
             }
-            self.plant.advance(bound.min(self.t(k)), &mut self.out);
+            self.plant.advance_to(self.t(k), &mut self.out);
             node.publish(&mut self.out)?;
             if self.plant.rows_recorded() == k {
                 break;
@@ -259,7 +331,8 @@ impl PlantDriver {
         bound: SimTime,
         node: &mut Node<Uplink, Downlink>,
     ) -> Result<Step, NetError> {
-        let pp = self.plant.advance(bound, &mut self.out);
+        let _ = bound;
+        let pp = self.plant.advance(&mut self.out);
         // The frames still in `out` go out with the round's sync message.
         let n = node.published() + self.out.len() as u64;
         if pp.finished {
@@ -268,8 +341,6 @@ impl PlantDriver {
                     plant_ns: self.plant.simulated().as_nanos(),
                     until_ns: SimTime::MAX.as_nanos(),
                     sensor_published: n,
-                    tx: self.plant.tx_report(),
-                    track: self.plant.take_track(),
                 },
                 Some(stop) => SyncMsg::Finish {
                     at_ns: self.t(self.plant.rows_recorded()).as_nanos(),
@@ -282,17 +353,14 @@ impl PlantDriver {
                 },
             };
             node.publish_and_sync(&mut self.out, &msg)?;
-            return Ok(Step::End(End {
-                exit: Exit::Complete,
-                linger: Linger::ForAnswer,
-            }));
+            // The controller's answer brings its last offers, for the actuator link's log.
+            self.closing = Closing::Waiting;
+            return Ok(Step::Round);
         }
         let grant = SyncMsg::Grant {
             plant_ns: self.plant.simulated().as_nanos(),
             until_ns: pp.sensor_known_before.as_nanos(),
             sensor_published: n,
-            tx: self.plant.tx_report(),
-            track: self.plant.take_track(),
         };
         node.publish_and_sync(&mut self.out, &grant)?;
         Ok(Step::Round)
@@ -320,33 +388,35 @@ impl net::Driver for PlantDriver {
     ) -> Result<Step, NetError> {
         match event {
             Event::PeerUp => {}
-            Event::Frame(f) => self.plant.deliver(f),
+            Event::Frame(f) => self.offer(f)?,
             Event::Sync(SyncMsg::Done {
                 until_ns,
                 actuator_published,
-                tx,
             }) => {
-                // Transmission reports are idempotent: apply even a repeated one.
-                self.plant.peer_tx(&tx);
                 let bound = SimTime::from_nanos(until_ns);
-                if self.last.is_some_and(|l| bound <= l) || self.done.is_some() {
+                // After the plant's last Grant, the controller's answer may repeat its
+                // bound (u64::MAX): it is the answer waited for all the same.
+                let stale = self.last.is_some_and(|l| bound <= l) && self.closing == Closing::No;
+                if stale || self.done.is_some() {
                     tracing::warn!(until_ns, "ignoring a stale or repeated Done");
                 } else {
                     self.done = Some((bound, actuator_published));
                 }
             }
             Event::Sync(SyncMsg::Finish {
-                reason, published, ..
+                at_ns,
+                reason,
+                published,
             }) => {
-                tracing::info!(%reason, published, "the controller finished");
-                return Ok(Step::End(End {
-                    exit: self.controller_stopped(reason),
-                    linger: Linger::No,
-                }));
+                tracing::info!(%reason, at_ns, published, "the controller finished");
+                self.finish = Some((SimTime::from_nanos(at_ns), reason, published));
             }
             Event::Sync(other) => {
                 tracing::warn!(msg = ?other, "ignoring an unexpected sync message");
             }
+        }
+        if let Some(step) = self.try_finish(node) {
+            return Ok(step);
         }
         self.try_round(node)
     }
@@ -367,7 +437,7 @@ impl net::Driver for PlantDriver {
         // Deliveries decided only when the link closes (they arrive after the end) still
         // cross Zenoh, so that a tap on the link keys counts every delivered message.
         let span = self.plant.simulated();
-        self.plant.close_link(span, &mut self.out);
+        self.plant.close_links(span, &mut self.out);
         self.stream(true);
         self.files.flush();
         let published = node.publish(&mut self.out);

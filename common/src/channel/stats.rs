@@ -345,7 +345,7 @@ pub struct LatencySummary {
 }
 
 /// A link's summary for a run: the [`LinkStats`] counts (flattened) plus rates.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct LinkReport {
     /// The counts.
     #[serde(flatten)]

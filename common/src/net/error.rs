@@ -83,6 +83,9 @@ pub enum NetError {
         #[source]
         source: serde_json::Error,
     },
+    /// The peer sent something the protocol does not allow (the message says which rule).
+    #[error("{0}")]
+    Protocol(String),
     /// The two nodes loaded different scenarios.
     #[error(
         "scenario mismatch: this {role}'s effective scenario has hash {ours:#018x}, the \

@@ -52,23 +52,27 @@ pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), NetError> 
     write_atomic(path, &bytes)
 }
 
-/// A node's rows and link events, written to `ROLE.csv` and `ROLE.links.csv` as the run
-/// goes (buffered), through `ROLE.csv.tmp` and `ROLE.links.csv.tmp` renamed at
-/// [`commit`](Self::commit): a reader sees no file or the whole one, and the node's memory
-/// does not grow with the horizon.
+/// A node's rows and link events, written to `ROLE.csv` and one CSV per link as the run
+/// goes (buffered), through `.tmp` files renamed at [`commit`](Self::commit): a reader
+/// sees no file or the whole one, and the node's memory does not grow with the horizon.
 ///
-/// The link events are written in sequence-number order (a [`LinkReorder`] holds those
-/// decided before an earlier message), so that the launcher merges the two nodes' files
+/// Each link's events are written in sequence-number order (a [`LinkReorder`] holds
+/// those decided before an earlier message), so that the launcher merges the link files
 /// without sorting. A write error is kept and returned by [`commit`](Self::commit) (the
 /// node loop's per-round hook is the only caller of the writes).
 pub struct NodeFiles<R> {
     rows: CsvTmp,
-    links: CsvTmp,
-    link: &'static str,
-    reorder: LinkReorder,
+    links: Vec<LinkCsv>,
     error: Option<NetError>,
     flushed: bool,
     _rows: std::marker::PhantomData<fn(R)>,
+}
+
+/// One link's events file.
+struct LinkCsv {
+    csv: CsvTmp,
+    link: &'static str,
+    reorder: LinkReorder,
 }
 
 struct CsvTmp {
@@ -110,30 +114,44 @@ impl<R> std::fmt::Debug for NodeFiles<R> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("NodeFiles")
             .field("rows", &self.rows.path)
-            .field("links", &self.links.path)
-            .field("held", &self.reorder.len())
+            .field(
+                "links",
+                &self.links.iter().map(|l| &l.csv.path).collect::<Vec<_>>(),
+            )
             .finish_non_exhaustive()
     }
 }
 
 impl<R: Serialize> NodeFiles<R> {
-    /// Starts `dir/ROLE.csv` and `dir/ROLE.links.csv` for a node whose outgoing link is
-    /// `link` (`sensor` or `actuator`).
-    pub fn create(dir: &Path, role: &str, link: &'static str) -> Result<Self, NetError> {
+    /// Starts `dir/ROLE.csv` and, per `(link, file name)` of `links`, `dir/FILE` for that
+    /// link's events (`sensor` or `actuator`).
+    pub fn create(
+        dir: &Path,
+        role: &str,
+        links: &[(&'static str, &str)],
+    ) -> Result<Self, NetError> {
         Ok(Self {
             rows: CsvTmp::create(dir.join(format!("{role}.csv")))?,
-            links: CsvTmp::create(dir.join(format!("{role}.links.csv")))?,
-            link,
-            reorder: LinkReorder::default(),
+            links: links
+                .iter()
+                .map(|(link, file)| {
+                    Ok(LinkCsv {
+                        csv: CsvTmp::create(dir.join(file))?,
+                        link,
+                        reorder: LinkReorder::default(),
+                    })
+                })
+                .collect::<Result<_, NetError>>()?,
             error: None,
             flushed: false,
             _rows: std::marker::PhantomData,
         })
     }
 
-    /// Writes `rows` (the next ones, final) and the link's decided `outcomes`, up to the
-    /// link's smallest undecided sequence number `floor` (`None`: nothing is undecided).
-    pub fn write(&mut self, rows: &[R], outcomes: &[Outcome], floor: Option<u64>) {
+    /// Writes `rows` (the next ones, final) and, per link in the order of
+    /// [`create`](Self::create), its decided outcomes up to the link's smallest undecided
+    /// sequence number (`None`: nothing is undecided).
+    pub fn write(&mut self, rows: &[R], links: &[(&[Outcome], Option<u64>)]) {
         if self.error.is_some() {
             return;
         }
@@ -144,31 +162,39 @@ impl<R: Serialize> NodeFiles<R> {
                 return;
             }
         }
-        for o in outcomes {
-            self.reorder.push(LinkEvent::from_outcome(self.link, o));
-        }
-        let (links, error) = (&mut self.links, &mut self.error);
-        self.reorder.release(floor, |e| {
-            if error.is_none() {
-                if let Err(err) = links.write(&e) {
-                    *error = Some(err);
-                }
+        for (l, (outcomes, floor)) in self.links.iter_mut().zip(links) {
+            for o in outcomes.iter() {
+                l.reorder.push(LinkEvent::from_outcome(l.link, o));
             }
-        });
+            let (csv, error) = (&mut l.csv, &mut self.error);
+            l.reorder.release(*floor, |e| {
+                if error.is_none() {
+                    if let Err(err) = csv.write(&e) {
+                        *error = Some(err);
+                    }
+                }
+            });
+        }
     }
 
-    /// Writes what is held (call once the link is closed) and flushes both files.
+    /// Writes what is held (call once the links are closed) and flushes every file.
     pub fn flush(&mut self) {
-        self.write(&[], &[], None);
+        let none: Vec<(&[Outcome], Option<u64>)> = vec![(&[], None); self.links.len()];
+        self.write(&[], &none);
         if self.error.is_none() {
-            if let Err(e) = self.rows.flush().and_then(|()| self.links.flush()) {
+            let flushed = self
+                .links
+                .iter_mut()
+                .try_for_each(|l| l.csv.flush())
+                .and_then(|()| self.rows.flush());
+            if let Err(e) = flushed {
                 self.error = Some(e);
             }
         }
         self.flushed = true;
     }
 
-    /// Renames both files into place, or returns the first write error. Call after
+    /// Renames every file into place, or returns the first write error. Call after
     /// [`flush`](Self::flush).
     pub fn commit(&self) -> Result<(), NetError> {
         if let Some(e) = &self.error {
@@ -184,7 +210,7 @@ impl<R: Serialize> NodeFiles<R> {
             });
         }
         self.rows.commit()?;
-        self.links.commit()
+        self.links.iter().try_for_each(|l| l.csv.commit())
     }
 }
 

@@ -328,7 +328,7 @@ impl LinkPayload for Downlink {
             Downlink::Command(msg) => ActuatorCommand::encode_frame(&carrying(d, *msg), buf),
             Downlink::Packet(msg) => super::encode_into(
                 &LinkFrame {
-                    t_arrive_ns: d.arrive.as_nanos(),
+                    t_ns: d.arrive.as_nanos(),
                     msg: msg.clone(),
                 },
                 buf,
@@ -341,7 +341,7 @@ impl LinkPayload for Downlink {
         }
         let f: LinkFrame<PacketMsg> = super::decode(bytes)?;
         Ok(Delivery {
-            arrive: SimTime::from_nanos(f.t_arrive_ns),
+            arrive: SimTime::from_nanos(f.t_ns),
             seq: f.msg.seq,
             msg: Downlink::Packet(f.msg),
         })

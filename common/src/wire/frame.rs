@@ -33,39 +33,41 @@ impl LinkMessage for ActuatorCommand {
     }
 }
 
-/// One message that the sender's channel model delivered, with the simulated time at
-/// which it reaches the receiver's modem. A node publishes exactly one frame per
-/// delivery (a lost message is never published), on
-/// [`Keys::sensor`](crate::keys::Keys::sensor) or
-/// [`Keys::actuator`](crate::keys::Keys::actuator).
+/// One message on a link key with its simulated time: on
+/// [`Keys::sensor`](crate::keys::Keys::sensor) a sample (or report) the medium delivered
+/// to the controller's modem, at its arrival (a lost message is never published); on
+/// [`Keys::actuator`](crate::keys::Keys::actuator) a command (or packet) the controller
+/// offered to its modem, at its offer time (every one is published; the medium beside
+/// the plant decides its fate).
 ///
-/// Bytes: `[WIRE_VERSION][t_arrive_ns: u64 LE][the message's postcard bytes]`, fixed
+/// Bytes: `[WIRE_VERSION][t_ns: u64 LE][the message's postcard bytes]`, fixed
 /// size [`LinkFrame::ENCODED_LEN`] (121 for a sensor frame, 49 for an actuator frame).
 /// The frame is simulation machinery around the modelled payload: the channel model
 /// still charges `M::ENCODED_LEN` bytes for the message itself.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct LinkFrame<M> {
-    /// Simulated arrival time at the receiver, ns (fixed width).
+    /// Simulated time, ns (fixed width): the arrival at the controller's modem on the
+    /// sensor key, the offer to the controller's modem on the actuator key.
     #[serde(with = "postcard::fixint::le")]
-    pub t_arrive_ns: u64,
-    /// The delivered message.
+    pub t_ns: u64,
+    /// The message.
     pub msg: M,
 }
 
 /// A delivered sensor sample, plant → controller.
 pub type SensorFrame = LinkFrame<SensorSample>;
-/// A delivered actuator command, controller → plant.
+/// An offered actuator command, controller → plant.
 pub type ActuatorFrame = LinkFrame<ActuatorCommand>;
 
 impl<M: LinkMessage> LinkFrame<M> {
     /// Bytes on the wire, version byte included: the message's size plus 8 for
-    /// `t_arrive_ns` (121 for [`SensorFrame`], 49 for [`ActuatorFrame`]).
+    /// `t_ns` (121 for [`SensorFrame`], 49 for [`ActuatorFrame`]).
     pub const ENCODED_LEN: usize = M::ENCODED_LEN + 8;
 
     /// The frame of a delivery (its sequence number is the message's own).
     pub fn from_delivery(d: &Delivery<M>) -> Self {
         Self {
-            t_arrive_ns: d.arrive.as_nanos(),
+            t_ns: d.arrive.as_nanos(),
             msg: d.msg,
         }
     }
@@ -73,7 +75,7 @@ impl<M: LinkMessage> LinkFrame<M> {
     /// The delivery this frame carries, sequence number taken from the message.
     pub fn into_delivery(self) -> Delivery<M> {
         Delivery {
-            arrive: SimTime::from_nanos(self.t_arrive_ns),
+            arrive: SimTime::from_nanos(self.t_ns),
             seq: self.msg.seq(),
             msg: self.msg,
         }

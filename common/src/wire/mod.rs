@@ -11,17 +11,20 @@
 //! | message | key | bytes |
 //! | --- | --- | --- |
 //! | [`SensorFrame`] (a delivered [`SensorSample`]) | `link/sensor` | [`SensorFrame::ENCODED_LEN`] = 121, always |
-//! | [`ActuatorFrame`] (a delivered [`ActuatorCommand`]) | `link/actuator` | [`ActuatorFrame::ENCODED_LEN`] = 49, always |
+//! | [`ActuatorFrame`] (an offered [`ActuatorCommand`]) | `link/actuator` | [`ActuatorFrame::ENCODED_LEN`] = 49, always |
 //! | a delivered [`ReportMsg`] (`controller.compensation.kind = "predictor"`) | `link/sensor` | [`ReportMsg::FRAME_LEN`] = 237, always |
-//! | a delivered [`PacketMsg`] of H commands (predictor) | `link/actuator` | [`PacketMsg::frame_len`]`(H)` = 42 + 24 H (H < 128) |
-//! | [`SyncMsg`] | `sync/to_*`, or the Zenoh attachment of a link frame (below) | 6 or more (postcard varints; a transmission report on an ALOHA pair adds its intervals; never link traffic) |
+//! | an offered [`PacketMsg`] of H commands (predictor) | `link/actuator` | [`PacketMsg::frame_len`]`(H)` = 42 + 24 H (H < 128) |
+//! | [`SyncMsg`] | `sync/to_*`, or the Zenoh attachment of a link frame (below) | 3 to 34 (postcard varints; never link traffic) |
 //! | [`PlantTelemetry`], [`ControllerTelemetry`] | `telemetry/*` | any (batches of trace rows and link events, only with `--telemetry`; never link traffic) |
 //!
-//! A link key carries only what the sender's channel model delivered, one
-//! [`LinkFrame`] per delivery: the simulated arrival time `t_arrive_ns` (fixed-width
-//! u64) followed by the message. The modelled payload, what the channel model charges
-//! for, is the message alone: [`SensorSample::ENCODED_LEN`] = 113 and
-//! [`ActuatorCommand::ENCODED_LEN`] = 41 bytes.
+//! Both links' channel models run beside the plant (the medium: the one place every link
+//! message passes through, where its fate is decided), so the two link keys carry
+//! different moments of a message, one [`LinkFrame`] each: `link/sensor` what the
+//! controller's modem received (a frame per delivery, with its simulated arrival time),
+//! `link/actuator` what the controller's modem transmits (a frame per message offered,
+//! with its offer time). The time `t_ns` is a fixed-width u64 followed by the message.
+//! The modelled payload, what the channel model charges for, is the message alone:
+//! [`SensorSample::ENCODED_LEN`] = 113 and [`ActuatorCommand::ENCODED_LEN`] = 41 bytes.
 //!
 //! The link messages use fixed-width little-endian integers, so their size does not
 //! change as sequence numbers grow; floats are IEEE-754 little-endian in postcard anyway.
@@ -56,22 +59,25 @@
 //!    plant's `Hello` arrives; the plant answers every `Hello`. Both check the role and
 //!    `scenario_hash` (a mismatch is a setup error naming both hashes).
 //! 2. The controller calls `advance(0)` (which processes nothing) and sends
-//!    `Done { until_ns: actuator_known_before, actuator_published: m }`.
-//! 3. The plant waits for a `Done` and for `m` actuator frames in total, delivers them,
-//!    calls `advance(until_ns)`, publishes the sensor frames the uplink delivered, then
-//!    sends `Grant { until_ns: sensor_known_before, sensor_published: n }`
+//!    `Done { until_ns: 0, actuator_published: 0 }`.
+//! 3. The plant waits for a `Done` and for `m` actuator frames in total, offers them to
+//!    the actuator link's model (`offer`, `controller_done(until_ns)`), calls `advance`
+//!    (which steps that model over the controller's samples before `until_ns`, then the
+//!    vehicle as far as the commands known allow), publishes the sensor frames the uplink
+//!    delivered, then sends `Grant { until_ns: sensor_known_before, sensor_published: n }`
 //!    (`until_ns = u64::MAX` when it reached the horizon), or, when it stopped before the
-//!    horizon (funnel violation, divergence),
-//!    `Finish { at_ns, reason, published: n }`.
+//!    horizon (funnel violation, divergence), `Finish { at_ns, reason, published: n }`.
 //! 4. The controller waits for the `Grant` and `n` sensor frames in total, delivers them,
-//!    calls `advance(until_ns)`, publishes the actuator frames the downlink delivered and
-//!    sends `Done`. If its law failed it sends `Finish { reason: Diverged }` instead, and
-//!    the plant aborts. After a plant `Finish` it waits for the `n` frames, calls
-//!    `finish_after_plant(rows)` and answers with its own `Finish`.
+//!    calls `advance(until_ns)`, publishes a frame for every message it offered and sends
+//!    `Done { until_ns: its next unprocessed sample }`. If its law failed it sends
+//!    `Finish { reason: Diverged }` instead. After a plant `Finish` it waits for the `n`
+//!    frames, calls `finish_after_plant(rows)`, publishes what it offered and answers with
+//!    its own `Finish`.
 //! 5. The run ends when the controller has answered `Grant { until_ns: u64::MAX }` (its
 //!    `advance(u64::MAX)` always finishes it) or either side sent `Finish`. The plant
-//!    leaves once it has the controller's last message; the controller leaves once the
-//!    plant's liveliness token is gone (or after a short grace period).
+//!    waits for the controller's last message and the frames it announces (the actuator
+//!    link's log needs every offer), then leaves; the controller leaves once the plant's
+//!    liveliness token is gone (or after a short grace period).
 //!
 //! Each bound grows strictly from one message to the next until it reaches `u64::MAX`,
 //! so a node ignores a stale or repeated `Grant`/`Done`. With zero link delays each round
@@ -90,7 +96,7 @@
 //! frame, as if it had come on the sync key. On an ideal link the plant publishes a frame
 //! every sample, so a round costs one Zenoh message each way, what a bare ping-pong costs.
 //! The frame's payload is unchanged: a tap on the link keys still sees exactly the
-//! delivered frames and their bytes (the attachment is simulation machinery and is not
+//! link frames and their bytes (the attachment is simulation machinery and is not
 //! counted as link traffic). Bounds only grow, so a sync message that comes on the sync
 //! key may overtake one riding on an earlier frame: the later one announces that frame
 //! too, and the earlier one, once it arrives, is stale and changes nothing.
@@ -115,7 +121,7 @@ pub use acoustic::{Downlink, LinkPayload, PacketMsg, ReportMsg, Uplink, MAX_PACK
 pub use error::{RejectCounts, RejectKind, WireError};
 pub use frame::{ActuatorFrame, LinkFrame, LinkMessage, SensorFrame};
 pub use messages::{ActuatorCommand, SensorSample};
-pub use sync::{FinishReason, SyncMsg, MAX_TRACK_POINTS, MAX_TX_REPORT};
+pub use sync::{FinishReason, SyncMsg};
 pub use telemetry::{
     ControllerTelemetry, PlantTelemetry, Telemetry, MAX_TELEMETRY_LINKS, MAX_TELEMETRY_ROWS,
 };
@@ -134,8 +140,12 @@ use serde::Serialize;
 /// sync messages, so the version tells it). 5: [`ReportMsg`] carries the vehicle's onboard
 /// force estimate and the command it plays without a packet (`force_estimate`,
 /// `default_command`, 72 bytes; 237-byte report frames). 6: `Grant.track`, the vehicle
-/// modem's track for an actuator link whose delay comes from the geometry.
-pub const WIRE_VERSION: u8 = 6;
+/// modem's track for an actuator link whose delay comes from the geometry. 7: both
+/// links' channel models run beside the plant: the controller publishes every message it
+/// offers, at its offer time (`link/actuator` frames carry the offer time, not an
+/// arrival); `Grant.tx`, `Grant.track` and `Done.tx` are gone, and `Done.until_ns` bounds
+/// the offers still to come.
+pub const WIRE_VERSION: u8 = 7;
 
 mod sealed {
     /// Only the messages of this module go on the wire.

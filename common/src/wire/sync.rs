@@ -2,7 +2,6 @@
 //! [the protocol](super#lockstep-protocol).
 
 use super::{sealed, WireError, WireMessage};
-use crate::channel::{TrackPoint, TxReport};
 use crate::keys::Role;
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -42,29 +41,21 @@ pub enum SyncMsg {
         /// waits until it has received that many: Zenoh does not order the sensor key
         /// against the sync key.
         sensor_published: u64,
-        /// On an ALOHA pair, the vehicle modem's transmissions since the last report (for
-        /// deafness of actuator messages); empty otherwise.
-        tx: TxReport,
-        /// When the actuator link's delay comes from the geometry, the vehicle modem's
-        /// track since the last grant (one point per sample), for that link's channel
-        /// model; empty otherwise. Never seen by the control law.
-        track: Vec<TrackPoint>,
     },
     /// Controller → plant: the controller has processed every sample before the last
     /// grant's `until_ns` (or, first, nothing at all).
     Done {
-        /// Strict bound, the controller endpoint's `actuator_known_before`: every
-        /// actuator command still to be delivered arrives at or after `until_ns`, so the
-        /// plant may apply the commands of every sample at a time `< until_ns` once it
-        /// holds `actuator_published` frames, ns. `u64::MAX` once the controller has
-        /// processed the whole horizon.
+        /// Strict bound on what the controller may still offer: every actuator frame it
+        /// publishes from now on has a time (its offer time, a sample instant) at or
+        /// after `until_ns`, ns. The Rust controller sends the time of its next
+        /// unprocessed sample; `u64::MAX` once it has processed the whole horizon. The
+        /// plant steps the actuator link's model over the samples before it, once it holds
+        /// `actuator_published` frames.
         until_ns: u64,
         /// How many actuator frames the controller has published on the actuator key so
-        /// far, in total. The plant waits until it has received that many.
+        /// far, in total (every message it offered to its modem). The plant waits until it
+        /// has received that many.
         actuator_published: u64,
-        /// On an ALOHA pair, the controller modem's transmissions since the last report
-        /// (for deafness of sensor messages); empty otherwise.
-        tx: TxReport,
     },
     /// Either direction: the sender's side of the run is over; it publishes nothing more.
     /// The plant sends it when it stopped before the horizon (funnel violation,
@@ -121,58 +112,14 @@ impl fmt::Display for FinishReason {
     }
 }
 
-/// The most transmission intervals one [`TxReport`] in a sync message may carry.
-pub const MAX_TX_REPORT: usize = 100_000;
-/// The most track points one `Grant` may carry: 700 points of about 56 bytes stay below
-/// the 48 KB batch of Zenoh's low-latency transport, which does not fragment (a larger
-/// message closes the session). The plant sends a point per 0.2 s, so this covers a round
-/// of 140 s, twice the flight time over the largest accepted range.
-pub const MAX_TRACK_POINTS: usize = 700;
-
 impl sealed::Sealed for SyncMsg {}
 
 impl WireMessage for SyncMsg {
     const NAME: &'static str = "SyncMsg";
 
-    /// A transmission report holds at most [`MAX_TX_REPORT`] intervals, each with
-    /// start ≤ end; a track at most [`MAX_TRACK_POINTS`] finite points. Ordering rules (monotone bounds, roles) are the protocol's to enforce.
+    /// No checks: every field is an integer or an enum, and the ordering rules
+    /// (monotone bounds, roles) are the protocol's to enforce.
     fn check(&self) -> Result<(), WireError> {
-        if let SyncMsg::Grant { track, .. } = self {
-            if track.len() > MAX_TRACK_POINTS {
-                return Err(WireError::Invalid {
-                    message: Self::NAME,
-                    reason: "a track with more than MAX_TRACK_POINTS points",
-                });
-            }
-            let finite = |p: &TrackPoint| {
-                p.position_m
-                    .iter()
-                    .chain(&p.velocity_m_s)
-                    .all(|x| x.is_finite())
-            };
-            if !track.iter().all(finite) {
-                return Err(WireError::Invalid {
-                    message: Self::NAME,
-                    reason: "a track point that is not finite",
-                });
-            }
-        }
-        let tx = match self {
-            SyncMsg::Grant { tx, .. } | SyncMsg::Done { tx, .. } => tx,
-            _ => return Ok(()),
-        };
-        if tx.intervals.len() > MAX_TX_REPORT {
-            return Err(WireError::Invalid {
-                message: Self::NAME,
-                reason: "a transmission report with more than MAX_TX_REPORT intervals",
-            });
-        }
-        if tx.intervals.iter().any(|[s, e]| s > e) {
-            return Err(WireError::Invalid {
-                message: Self::NAME,
-                reason: "a transmission interval that ends before it starts",
-            });
-        }
         Ok(())
     }
 }

@@ -133,7 +133,7 @@ fn golden_bytes_sync() {
 
 fn golden_sensor_frame() -> SensorFrame {
     LinkFrame {
-        t_arrive_ns: 1_300_000_000,
+        t_ns: 1_300_000_000,
         msg: golden_sensor(),
     }
 }
@@ -142,12 +142,12 @@ fn golden_sensor_frame() -> SensorFrame {
 #[rustfmt::skip]
 const GOLDEN_SENSOR_FRAME_HEAD: [u8; 9] = [
     0x06, // WIRE_VERSION
-    0x00, 0x6d, 0x7c, 0x4d, 0x00, 0x00, 0x00, 0x00, // t_arrive_ns = 1_300_000_000, u64 LE
+    0x00, 0x6d, 0x7c, 0x4d, 0x00, 0x00, 0x00, 0x00, // t_ns = 1_300_000_000, u64 LE
 ];
 
 fn golden_actuator_frame() -> ActuatorFrame {
     LinkFrame {
-        t_arrive_ns: 5_667_000_001,
+        t_ns: 5_667_000_001,
         msg: golden_actuator(),
     }
 }
@@ -155,7 +155,7 @@ fn golden_actuator_frame() -> ActuatorFrame {
 #[rustfmt::skip]
 const GOLDEN_ACTUATOR_FRAME: [u8; 49] = [
     0x06, // WIRE_VERSION
-    0xc1, 0x8e, 0xc7, 0x51, 0x01, 0x00, 0x00, 0x00, // t_arrive_ns = 5_667_000_001, u64 LE
+    0xc1, 0x8e, 0xc7, 0x51, 0x01, 0x00, 0x00, 0x00, // t_ns = 5_667_000_001, u64 LE
     0x07, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // seq = 7, u64 LE
     0x40, 0x4b, 0x4c, 0x00, 0x00, 0x00, 0x00, 0x00, // t_sent_ns = 5_000_000, u64 LE
     0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x24, 0x40, // tau[0] = 10.0 N
@@ -191,7 +191,7 @@ fn frames_sizes_and_deliveries() {
     assert_eq!(encoded_len(&golden_sensor_frame()).unwrap(), 121);
     assert_eq!(encoded_len(&golden_actuator_frame()).unwrap(), 49);
     let mut f = golden_actuator_frame();
-    f.t_arrive_ns = u64::MAX;
+    f.t_ns = u64::MAX;
     f.msg.seq = u64::MAX;
     assert_eq!(encoded_len(&f).unwrap(), ActuatorFrame::ENCODED_LEN);
     // Delivery round trip: the sequence number is the message's.
@@ -669,12 +669,12 @@ proptest! {
 
     #[test]
     fn frame_round_trips(s in arb_sensor(), c in arb_actuator(), a in any::<u64>(), b in any::<u64>()) {
-        let fs = LinkFrame { t_arrive_ns: a, msg: s };
+        let fs = LinkFrame { t_ns: a, msg: s };
         let bytes = encode(&fs).unwrap();
         prop_assert_eq!(bytes.len(), SensorFrame::ENCODED_LEN);
         prop_assert_eq!(decode_sensor_frame(&bytes).unwrap(), fs);
         check_truncations::<SensorFrame>(&bytes)?;
-        let fa = LinkFrame { t_arrive_ns: b, msg: c };
+        let fa = LinkFrame { t_ns: b, msg: c };
         let bytes = encode(&fa).unwrap();
         prop_assert_eq!(bytes.len(), ActuatorFrame::ENCODED_LEN);
         prop_assert_eq!(decode_actuator_frame(&bytes).unwrap(), fa);
