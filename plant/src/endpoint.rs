@@ -96,6 +96,17 @@ pub enum OfferError {
         /// Samples in the horizon.
         samples: u64,
     },
+    /// The frame's time is not the sample the message says it was sent at.
+    #[error(
+        "an actuator frame at t = {at_ns} ns carrying a message sent at {sent_ns} ns \
+         (t_sent_ns): the frame time must be the message's send time"
+    )]
+    TimeMismatch {
+        /// The frame time, ns.
+        at_ns: u64,
+        /// The message's `t_sent_ns`.
+        sent_ns: u64,
+    },
     /// A sequence number that does not grow.
     #[error(
         "an actuator message with seq {seq} after seq {last}: sequence numbers must \
@@ -359,6 +370,13 @@ impl PlantEndpoint {
                 sample_ns,
                 samples: self.samples,
             });
+        }
+        let sent_ns = match &o.msg {
+            Downlink::Command(c) => c.t_sent_ns,
+            Downlink::Packet(p) => p.t_sent_ns,
+        };
+        if sent_ns != at_ns {
+            return Err(OfferError::TimeMismatch { at_ns, sent_ns });
         }
         if let Some(last) = self.down.last_seq.filter(|l| o.seq <= *l) {
             return Err(OfferError::Sequence { seq: o.seq, last });

@@ -32,7 +32,9 @@ import enum
 import math
 import struct
 from dataclasses import dataclass
-from typing import Generic, Iterable, Sequence, TypeVar, Union
+from typing import Generic, Iterable, Sequence, Tuple, TypeVar, Union, cast
+
+Tuple3 = Tuple[float, float, float]
 
 __all__ = [
     "WIRE_VERSION",
@@ -368,7 +370,8 @@ class Packet:
             raise ValueError(
                 f"packet times must be finite and >= 0 s, got {t_first_s}, {spacing_s}"
             )
-        return cls(tuple(tuple(t) for t in taus), first, spacing, seq)  # type: ignore[arg-type]
+        triples = tuple(cast(Tuple3, _floats("a packet's tau", t, 3)) for t in taus)
+        return cls(triples, first, spacing, seq)
 
     @property
     def t_first(self) -> float:

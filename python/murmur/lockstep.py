@@ -31,7 +31,7 @@ import heapq
 import sys
 import traceback
 from dataclasses import dataclass, field
-from typing import Callable, Generic, Protocol, TypeVar
+from typing import Callable, Generic, TypeVar, Union
 
 from .codec import (
     U64_MAX,
@@ -114,15 +114,11 @@ class Diverged(Exception):
     law fails (``Finish(Diverged)``, exit code 0)."""
 
 
-class InstantFn(Protocol):
-    """What the core calls at each processed instant: ``(k, t_ns, fresh)`` -> the message to
-    offer at t_k (``seq`` and ``t_sent_ns`` filled in) or ``None``. ``fresh`` is the sensor
-    message chosen at t_k, ``None`` if nothing new arrived. It raises :class:`Diverged`,
-    :class:`WireError` (a message that cannot be encoded) or any exception to stop the run."""
-
-    def __call__(
-        self, k: int, t_ns: int, fresh: Sample | Report | None
-    ) -> Command | Packet | None: ...
+#: What the core calls at each processed instant: ``(k, t_ns, fresh)`` -> the message to
+#: offer at t_k (``seq`` and ``t_sent_ns`` filled in) or ``None``. ``fresh`` is the sensor
+#: message chosen at t_k, ``None`` if nothing new arrived. It raises :class:`Diverged`,
+#: :class:`WireError` (a message that cannot be encoded) or any exception to stop the run.
+InstantFn = Callable[[int, int, Union[Sample, Report, None]], Union[Command, Packet, None]]
 
 
 @dataclass

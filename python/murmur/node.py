@@ -140,10 +140,10 @@ class SetupError(Exception):
 def interrupt_of(raw: SignalRaw | ParentGoneRaw) -> Interrupted:
     if isinstance(raw, ParentGoneRaw):
         return Interrupted(f"the parent process (pid {raw.pid}) is gone", 129)
-    names = {
-        signal.SIGINT: "interrupted (SIGINT)",
-        signal.SIGTERM: "terminated (SIGTERM)",
-        signal.SIGHUP: "hung up (SIGHUP)",
+    names: dict[int, str] = {
+        int(signal.SIGINT): "interrupted (SIGINT)",
+        int(signal.SIGTERM): "terminated (SIGTERM)",
+        int(signal.SIGHUP): "hung up (SIGHUP)",
     }
     return Interrupted(names.get(raw.signum, f"signal {raw.signum}"), 128 + raw.signum)
 

@@ -156,13 +156,19 @@ def parse_args(argv: Sequence[str] | None = None, prog: str | None = None) -> ar
 
 
 def _pid_alive(pid: int) -> bool:
+    """Whether ``pid`` runs (a zombie, dead but not reaped, counts as gone)."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
     except PermissionError:
+        pass
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            state = f.read().rsplit(")", 1)[1].split()[0]
+        return state not in ("Z", "X")
+    except (OSError, IndexError):
         return True
-    return True
 
 
 def _watch_parent(pid: int, inbox: "queue.SimpleQueue[Raw]", node_ref: list[Any]) -> None:
@@ -289,10 +295,15 @@ def run_node(controller: Controller, a: argparse.Namespace) -> int:
     if outcome.error is not None:
         print(f"Error: {outcome.error}", file=sys.stderr, flush=True)
     elif code == 2:
-        _stderr(f"run incomplete: {outcome.detail}")
+        _stderr(f"run incomplete: {_why(outcome.detail)}")
     elif outcome.status == "interrupted" and code != 0:
-        _stderr(f"{outcome.detail}: stopped at the current sample, partial outputs written")
+        _stderr(f"{_why(outcome.detail)}: stopped at the current sample, partial outputs written")
     return code
+
+
+def _why(detail: str | None) -> str:
+    text = detail or "stopped"
+    return text[len("controller: "):] if text.startswith("controller: ") else text
 
 
 def run(

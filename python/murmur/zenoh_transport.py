@@ -9,7 +9,7 @@ from __future__ import annotations
 import json
 import queue
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 from .node import AliveRaw, LinkRaw, Raw, SyncRaw
 
@@ -104,7 +104,7 @@ class ZenohTransport:
         self._zenoh = zenoh
         k = keys(a.run_id)
         self.keys = k
-        self.session = zenoh.open(zenoh_config(a))
+        self.session: Any = cast(Any, zenoh.open(zenoh_config(a)))
         try:
             block = zenoh.CongestionControl.BLOCK
             self.link_pub = self.session.declare_publisher(

@@ -52,11 +52,13 @@ GOLDEN_REPORT = Report(
     default_command=(2.0, 0.25, -0.5),
 )
 
-#: The page's examples of link frames: name -> (t_ns, message).
-FRAMES: dict[str, tuple[int, Sample | Command | Packet]] = {
-    "sensor-frame": (1_300_000_000, GOLDEN_SAMPLE),
-    "actuator-frame": (5_667_000_001, GOLDEN_COMMAND),
-    "packet-frame": (1_899_248_640, GOLDEN_PACKET),
+#: The page's examples of link frames: name -> (t_ns in version 6, t_ns in version 7,
+#: message). Version 6 showed an actuator frame's simulated arrival; version 7 its offer
+#: time, which is its message's t_sent_ns.
+FRAMES: dict[str, tuple[int, int, Sample | Command | Packet]] = {
+    "sensor-frame": (1_300_000_000, 1_300_000_000, GOLDEN_SAMPLE),
+    "actuator-frame": (5_667_000_001, 5_000_000, GOLDEN_COMMAND),
+    "packet-frame": (1_899_248_640, 1_200_000_000, GOLDEN_PACKET),
 }
 
 #: The page's sync examples that exist in version 7, with the bytes their version-6
@@ -82,6 +84,9 @@ def as_sdk(page_bytes: bytes) -> bytes:
 class GoldenVectors(unittest.TestCase):
     """docs/protocol.md's ``<!-- golden: NAME -->`` blocks, whatever version it states."""
 
+    version: int
+    page: dict[str, bytes]
+
     @classmethod
     def setUpClass(cls) -> None:
         text = page_text()
@@ -103,7 +108,8 @@ class GoldenVectors(unittest.TestCase):
             self.assertFalse(V6_ONLY & set(self.page), "v6-only examples on a v7 page")
 
     def test_link_frames(self) -> None:
-        for name, (t_ns, msg) in FRAMES.items():
+        for name, (t6, t7, msg) in FRAMES.items():
+            t_ns = t7 if self.version >= 7 else t6
             with self.subTest(name=name):
                 want = as_sdk(self.page[name])
                 self.assertEqual(codec.encode_frame(t_ns, msg), want)
@@ -138,7 +144,9 @@ class GoldenVectors(unittest.TestCase):
         """Layouts read from the page's bytes by hand, not through the codec."""
         b = self.page["actuator-frame"]
         t, seq, sent = struct.unpack_from("<QQQ", b, 1)
-        self.assertEqual((t, seq, sent), (5_667_000_001, 7, 5_000_000))
+        self.assertEqual((seq, sent), (7, 5_000_000))
+        if self.version >= 7:
+            self.assertEqual(t, sent, "an actuator frame's time is its offer time")
         self.assertEqual(struct.unpack_from("<3d", b, 25), (10.0, -1.25, 0.5))
         b = self.page["sensor-frame"]
         self.assertEqual(len(b), codec.SENSOR_FRAME_LEN)
@@ -164,7 +172,8 @@ class RoundTrips(unittest.TestCase):
             s = Sample(u, rng.randrange(2**64), *(self.rng_floats(rng, n) for n in (3, 3, 6)))  # type: ignore[arg-type]
             self.assertEqual(codec.decode_sample(codec.encode_sample(s)), s)
             self.assertEqual(codec.decode_sensor_frame(codec.encode_frame(u, s)), Frame(u, s))
-            c = Command(*self.rng_floats(rng, 3), seq=u, t_sent_ns=rng.randrange(2**64))
+            x, m, n = self.rng_floats(rng, 3)
+            c = Command(x, m, n, seq=u, t_sent_ns=rng.randrange(2**64))
             self.assertEqual(codec.decode_command(codec.encode_command(c)), c)
             fb = codec.encode_frame(u, c)
             self.assertEqual(len(fb), codec.ACTUATOR_FRAME_LEN)

@@ -469,7 +469,7 @@ class CoreDirect(unittest.TestCase):
             seen.append((k, None if fresh is None else fresh.seq))
             return None
 
-        core = ControllerCore(T_S, 4, instant)
+        core = ControllerCore(T_S, 4, instant, warn=lambda s: None)
         self.assertEqual(core.start().sync, Done(0, 0))
         # The Grant announces two frames that have not come yet.
         self.assertFalse(core.sync(Grant(0, 2 * T_S, 2)))
@@ -488,7 +488,7 @@ class CoreDirect(unittest.TestCase):
         self.assertEqual(len(seen), 4)
 
     def test_grant_past_the_horizon_but_not_max(self) -> None:
-        core = ControllerCore(T_S, 3, lambda k, t, f: None)
+        core = ControllerCore(T_S, 3, lambda k, t, f: None, warn=lambda s: None)
         core.start()
         acts = core.sync(Grant(0, 100 * T_S, 0))
         self.assertEqual(acts.sync, Done(U64_MAX, 0))

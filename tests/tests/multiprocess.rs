@@ -137,7 +137,7 @@ loss = { kind = "bernoulli", p = 0.3 }"#,
 /// gives it.
 fn garbage() -> Vec<(Vec<u8>, RejectKind)> {
     let frame = LinkFrame {
-        t_arrive_ns: 1_000_000,
+        t_ns: 1_000_000,
         msg: ActuatorCommand {
             seq: 3,
             t_sent_ns: 5_000_000,

@@ -37,7 +37,7 @@ fn attacker(port: u16, credentials: Option<(&str, &str)>) -> zenoh::Session {
 /// any the controller will use, arriving `ahead_ns` after `t_ns`, full thrust.
 fn injected(t_ns: u64, ahead_ns: u64) -> Vec<u8> {
     wire::encode(&LinkFrame {
-        t_arrive_ns: t_ns + ahead_ns,
+        t_ns: t_ns + ahead_ns,
         msg: ActuatorCommand {
             seq: 1_000_000,
             t_sent_ns: t_ns,

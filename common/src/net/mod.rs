@@ -125,8 +125,6 @@ mod tests {
                     plant_ns: 0,
                     until_ns: 9,
                     sensor_published: 1,
-                    tx: Default::default(),
-                    track: Vec::new(),
                 };
                 n.node().publish_and_sync(&mut out, &grant).unwrap();
                 assert!(out.is_empty());
@@ -139,7 +137,6 @@ mod tests {
                     Event::Sync(SyncMsg::Done {
                         until_ns: 7,
                         actuator_published: 0,
-                        tx: Default::default(),
                     })
                 );
                 assert!(
@@ -211,7 +208,6 @@ mod tests {
             n.send_sync(&SyncMsg::Done {
                 until_ns: 7,
                 actuator_published: 0,
-                tx: Default::default(),
             })
             .unwrap();
             // Give the plant time to read the Done before this node leaves.

@@ -14,7 +14,7 @@
 //! | [`ActuatorFrame`] (an offered [`ActuatorCommand`]) | `link/actuator` | [`ActuatorFrame::ENCODED_LEN`] = 49, always |
 //! | a delivered [`ReportMsg`] (`controller.compensation.kind = "predictor"`) | `link/sensor` | [`ReportMsg::FRAME_LEN`] = 237, always |
 //! | an offered [`PacketMsg`] of H commands (predictor) | `link/actuator` | [`PacketMsg::frame_len`]`(H)` = 42 + 24 H (H < 128) |
-//! | [`SyncMsg`] | `sync/to_*`, or the Zenoh attachment of a link frame (below) | 3 to 34 (postcard varints; never link traffic) |
+//! | [`SyncMsg`] | `sync/to_*`, or the Zenoh attachment of a link frame (below) | 4 to 32 (postcard varints; never link traffic) |
 //! | [`PlantTelemetry`], [`ControllerTelemetry`] | `telemetry/*` | any (batches of trace rows and link events, only with `--telemetry`; never link traffic) |
 //!
 //! Both links' channel models run beside the plant (the medium: the one place every link

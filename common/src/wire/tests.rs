@@ -1,7 +1,6 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use super::*;
-use crate::channel::TxReport;
 use crate::keys::Role;
 use crate::state::{Actuation, VehicleState};
 use crate::time::SimTime;
@@ -31,7 +30,7 @@ fn golden_sensor() -> SensorSample {
 
 #[rustfmt::skip]
 const GOLDEN_SENSOR: [u8; 113] = [
-    0x06, // WIRE_VERSION
+    0x07, // WIRE_VERSION
     0x2a, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // seq = 42, u64 LE
     0xd2, 0x02, 0x96, 0x49, 0x00, 0x00, 0x00, 0x00, // t_sample_ns = 1_234_567_890, u64 LE
     0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xf0, 0x3f, // eta[0] = 1.0, f64 LE
@@ -58,7 +57,7 @@ fn golden_actuator() -> ActuatorCommand {
 
 #[rustfmt::skip]
 const GOLDEN_ACTUATOR: [u8; 41] = [
-    0x06, // WIRE_VERSION
+    0x07, // WIRE_VERSION
     0x07, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // seq = 7, u64 LE
     0x40, 0x4b, 0x4c, 0x00, 0x00, 0x00, 0x00, 0x00, // t_sent_ns = 5_000_000, u64 LE
     0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x24, 0x40, // tau[0] = 10.0 N
@@ -73,33 +72,23 @@ fn golden_sync() -> Vec<(SyncMsg, &'static [u8])> {
     vec![
         (
             SyncMsg::Hello { role: Role::Controller, scenario_hash: 0x0123_4567_89ab_cdef },
-            &[0x06, 0x00, 0x01, 0xef, 0x9b, 0xaf, 0xcd, 0xf8, 0xac, 0xd1, 0x91, 0x01],
+            &[0x07, 0x00, 0x01, 0xef, 0x9b, 0xaf, 0xcd, 0xf8, 0xac, 0xd1, 0x91, 0x01],
         ),
         (
-            SyncMsg::Grant { plant_ns: 5_000_000, until_ns: 30_000_000, sensor_published: 2, tx: TxReport::default(), track: Vec::new() },
-            // ..., tx: empty interval list (0x00), until_ns 0 (0x00), track: no points (0x00)
-            &[0x06, 0x01, 0xc0, 0x96, 0xb1, 0x02, 0x80, 0x87, 0xa7, 0x0e, 0x02, 0x00, 0x00, 0x00],
+            SyncMsg::Grant { plant_ns: 5_000_000, until_ns: 30_000_000, sensor_published: 2 },
+            &[0x07, 0x01, 0xc0, 0x96, 0xb1, 0x02, 0x80, 0x87, 0xa7, 0x0e, 0x02],
         ),
         (
-            SyncMsg::Done { until_ns: 50_000_000, actuator_published: 1, tx: TxReport::default() },
-            &[0x06, 0x02, 0x80, 0xe1, 0xeb, 0x17, 0x01, 0x00, 0x00],
-        ),
-        (
-            SyncMsg::Done {
-                until_ns: 5,
-                actuator_published: 1,
-                tx: TxReport { intervals: vec![[1, 3], [300, 301]], until_ns: 5 },
-            },
-            // tx: 2 intervals [1, 3] and [300 (0xac 0x02), 301 (0xad 0x02)], until_ns 5
-            &[0x06, 0x02, 0x05, 0x01, 0x02, 0x01, 0x03, 0xac, 0x02, 0xad, 0x02, 0x05],
+            SyncMsg::Done { until_ns: 50_000_000, actuator_published: 1 },
+            &[0x07, 0x02, 0x80, 0xe1, 0xeb, 0x17, 0x01],
         ),
         (
             SyncMsg::Finish { at_ns: 60_000_000_000, reason: FinishReason::EndOfRun, published: 12_000 },
-            &[0x06, 0x03, 0x80, 0xb0, 0x9d, 0xc2, 0xdf, 0x01, 0x00, 0xe0, 0x5d],
+            &[0x07, 0x03, 0x80, 0xb0, 0x9d, 0xc2, 0xdf, 0x01, 0x00, 0xe0, 0x5d],
         ),
         (
             SyncMsg::Finish { at_ns: 0, reason: FinishReason::FunnelViolation, published: 0 },
-            &[0x06, 0x03, 0x00, 0x05, 0x00],
+            &[0x07, 0x03, 0x00, 0x05, 0x00],
         ),
     ]
 }
@@ -107,7 +96,7 @@ fn golden_sync() -> Vec<(SyncMsg, &'static [u8])> {
 #[test]
 fn golden_bytes_sensor() {
     assert_eq!(
-        WIRE_VERSION, 6,
+        WIRE_VERSION, 7,
         "bumped the version? regenerate every golden vector"
     );
     assert_eq!(encode(&golden_sensor()).unwrap(), GOLDEN_SENSOR);
@@ -141,21 +130,21 @@ fn golden_sensor_frame() -> SensorFrame {
 /// The sensor frame's header; the rest is [`GOLDEN_SENSOR`] without its version byte.
 #[rustfmt::skip]
 const GOLDEN_SENSOR_FRAME_HEAD: [u8; 9] = [
-    0x06, // WIRE_VERSION
+    0x07, // WIRE_VERSION
     0x00, 0x6d, 0x7c, 0x4d, 0x00, 0x00, 0x00, 0x00, // t_ns = 1_300_000_000, u64 LE
 ];
 
 fn golden_actuator_frame() -> ActuatorFrame {
     LinkFrame {
-        t_ns: 5_667_000_001,
+        t_ns: 5_000_000,
         msg: golden_actuator(),
     }
 }
 
 #[rustfmt::skip]
 const GOLDEN_ACTUATOR_FRAME: [u8; 49] = [
-    0x06, // WIRE_VERSION
-    0xc1, 0x8e, 0xc7, 0x51, 0x01, 0x00, 0x00, 0x00, // t_ns = 5_667_000_001, u64 LE
+    0x07, // WIRE_VERSION
+    0x40, 0x4b, 0x4c, 0x00, 0x00, 0x00, 0x00, 0x00, // t_ns = 5_000_000 (offered), u64 LE
     0x07, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // seq = 7, u64 LE
     0x40, 0x4b, 0x4c, 0x00, 0x00, 0x00, 0x00, 0x00, // t_sent_ns = 5_000_000, u64 LE
     0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x24, 0x40, // tau[0] = 10.0 N
@@ -315,17 +304,14 @@ fn sizes() {
     let small = SyncMsg::Done {
         until_ns: 0,
         actuator_published: 0,
-        tx: TxReport::default(),
     };
     let big = SyncMsg::Grant {
         plant_ns: u64::MAX,
         until_ns: u64::MAX,
         sensor_published: u64::MAX,
-        tx: TxReport::default(),
-        track: Vec::new(),
     };
-    assert_eq!(encoded_len(&small).unwrap(), 6);
-    assert_eq!(encoded_len(&big).unwrap(), 35);
+    assert_eq!(encoded_len(&small).unwrap(), 4);
+    assert_eq!(encoded_len(&big).unwrap(), 32);
     for (msg, bytes) in golden_sync() {
         assert_eq!(encoded_len(&msg).unwrap(), bytes.len());
     }
@@ -581,15 +567,12 @@ fn arb_sync() -> impl Strategy<Value = SyncMsg> {
                     plant_ns,
                     until_ns,
                     sensor_published,
-                    tx: TxReport::default(),
-                    track: Vec::new(),
                 }
             }
         ),
         (any::<u64>(), any::<u64>()).prop_map(|(until_ns, actuator_published)| SyncMsg::Done {
             until_ns,
             actuator_published,
-            tx: TxReport::default(),
         }),
         (any::<u64>(), reason, any::<u64>()).prop_map(|(at_ns, reason, published)| {
             SyncMsg::Finish {
@@ -816,8 +799,6 @@ mod lockstep {
                     plant_ns: self.t,
                     until_ns: self.next_sample + self.p.min_sensor_delay,
                     sensor_published: self.published,
-                    tx: TxReport::default(),
-                    track: Vec::new(),
                 }
             };
             net.to_controller.push_back(encode(&msg).unwrap());
@@ -940,7 +921,6 @@ mod lockstep {
             let done = SyncMsg::Done {
                 until_ns: until + self.p.compute + self.p.min_actuator_delay,
                 actuator_published: self.published,
-                tx: TxReport::default(),
             };
             net.to_plant.push_back(encode(&done).unwrap());
         }
@@ -1089,34 +1069,17 @@ proptest! {
 }
 
 #[test]
-fn sync_tx_reports_are_checked() {
-    let bad = SyncMsg::Done {
+fn sync_messages_reject_trailing_and_truncated_bytes() {
+    let bytes = encode(&SyncMsg::Done {
         until_ns: 5,
         actuator_published: 0,
-        tx: TxReport {
-            intervals: vec![[4, 3]],
-            until_ns: 5,
-        },
-    };
-    let e = encode(&bad).unwrap_err();
-    assert_eq!(e.kind(), RejectKind::Invalid, "{e}");
-    // The same bytes from a peer that skipped the check are rejected on decode.
-    let mut bytes = encode(&SyncMsg::Done {
-        until_ns: 5,
-        actuator_published: 0,
-        tx: TxReport {
-            intervals: vec![[3, 4]],
-            until_ns: 5,
-        },
     })
     .unwrap();
-    // [.., 0x01 (one interval), 0x03, 0x04, 0x05] -> swap start and end.
-    let n = bytes.len();
-    bytes.swap(n - 3, n - 2);
-    assert_eq!(decode_sync(&bytes).unwrap_err().kind(), RejectKind::Invalid);
-    // A length prefix claiming far more intervals than the bytes hold is truncated, not
-    // an allocation.
-    let huge = [WIRE_VERSION, 0x02, 0x05, 0x00, 0xff, 0xff, 0xff, 0xff, 0x0f];
+    let mut long = bytes.clone();
+    long.push(0x00);
+    assert_eq!(decode_sync(&long).unwrap_err().kind(), RejectKind::Trailing);
+    // A varint that never ends is truncated, not a hang or a panic.
+    let huge = [WIRE_VERSION, 0x02, 0xff, 0xff, 0xff, 0xff, 0xff];
     assert!(decode_sync(&huge).is_err());
 }
 
@@ -1180,7 +1143,7 @@ fn golden_plant_telemetry() -> PlantTelemetry {
 
 #[rustfmt::skip]
 const GOLDEN_CONTROLLER_TELEMETRY: &[u8] = &[
-    0x06, // WIRE_VERSION
+    0x07, // WIRE_VERSION
     0x02, // first_row = 2 (varint)
     0x01, // rows: 1 (varint length)
     0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xe0, 0x3f, // t_s = 0.5, f64 LE
@@ -1214,7 +1177,7 @@ const GOLDEN_CONTROLLER_TELEMETRY: &[u8] = &[
 
 #[rustfmt::skip]
 const GOLDEN_PLANT_TELEMETRY: &[u8] = &[
-    0x06, // WIRE_VERSION
+    0x07, // WIRE_VERSION
     0xac, 0x02, // first_row = 300 (varint)
     0x01, // rows: 1
     0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xe0, 0x3f, // t_s = 0.5
@@ -1331,7 +1294,6 @@ fn the_protocol_page_shows_the_golden_vectors() {
         "hello",
         "grant",
         "done",
-        "done-with-report",
         "finish",
         "finish-funnel-violation",
     ];

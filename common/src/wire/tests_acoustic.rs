@@ -58,8 +58,8 @@ fn golden_packet() -> PacketMsg {
 
 #[rustfmt::skip]
 const GOLDEN_PACKET_FRAME: [u8; 90] = [
-    0x06, // WIRE_VERSION
-    0x00, 0x3c, 0x34, 0x71, 0x00, 0x00, 0x00, 0x00, // t_ns = 1_899_248_640
+    0x07, // WIRE_VERSION
+    0x00, 0x8c, 0x86, 0x47, 0x00, 0x00, 0x00, 0x00, // t_ns = 1_200_000_000 (offered)
     0x03, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // seq = 3
     0x00, 0x8c, 0x86, 0x47, 0x00, 0x00, 0x00, 0x00, // t_sent_ns = 1_200_000_000
     0x00, 0x0a, 0xe6, 0x87, 0x00, 0x00, 0x00, 0x00, // t_first_ns = 2_280_000_000
@@ -73,7 +73,7 @@ const GOLDEN_PACKET_FRAME: [u8; 90] = [
     0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xd0, 0xbf, // taus[1][2] = -0.25
 ];
 
-const PACKET_ARRIVE_NS: u64 = 0x0000_0000_7134_3c00;
+const PACKET_FRAME_NS: u64 = 1_200_000_000;
 
 fn encode_payload<P: LinkPayload>(d: &Delivery<P>) -> Vec<u8> {
     let mut buf = Vec::new();
@@ -115,7 +115,7 @@ fn a_report_frame_is_the_sample_frame_plus_its_tail() {
 #[test]
 fn a_packet_frame_has_golden_bytes_and_never_the_command_length() {
     let d = Delivery {
-        arrive: SimTime::from_nanos(PACKET_ARRIVE_NS),
+        arrive: SimTime::from_nanos(PACKET_FRAME_NS),
         seq: 3,
         msg: Downlink::Packet(golden_packet()),
     };
