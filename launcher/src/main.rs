@@ -85,6 +85,15 @@ enum Command {
         /// into OUT/secure/ (see docs/secure/README.md). Results are unchanged.
         #[arg(long, conflicts_with = "in_process")]
         secure: bool,
+        /// Run your own controller instead of murmur-controller: the command line CMD (a
+        /// program and its arguments, run by `sh -c 'exec CMD "$@"'`) gets the node
+        /// arguments murmur-controller would get appended (-c SCENARIO -e ENDPOINT
+        /// --no-multicast-scouting --run-id ID --out DIR …; see docs/protocol.md) and
+        /// MURMUR_SCENARIO_HASH in its environment, e.g. --controller 'python3
+        /// my_controller.py'. Its messages cross the same channel model and are counted
+        /// like murmur's own.
+        #[arg(long, value_name = "CMD", conflicts_with = "in_process")]
+        controller: Option<String>,
     },
     /// Time the paper scenario, bench-1km, pair-1km and bench-pair-1km, in-process and as two processes over
     /// Zenoh, and check that both give the same trace (use a release build).
@@ -296,8 +305,12 @@ fn run() -> Result<()> {
             no_mcap,
             trace_every,
             secure,
+            controller,
         } => {
             positive("--realtime", realtime)?;
+            if controller.as_deref().is_some_and(|c| c.trim().is_empty()) {
+                bail!("--controller: the command is empty (give the command that starts your controller, e.g. 'python3 my_controller.py')");
+            }
             positive("--peer-timeout", peer_timeout)?;
             positive("--timeout", timeout)?;
             if in_process && realtime.is_some() && live.is_none() {
@@ -351,6 +364,7 @@ fn run() -> Result<()> {
                 o.timeout = timeout.map(Duration::from_secs_f64);
                 o.progress = true;
                 o.stream = Some(options);
+                o.controller_cmd = controller;
                 if secure && live.is_some() {
                     bail!(
                         "--live cannot be combined with --secure for a two-process run yet: the \

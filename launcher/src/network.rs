@@ -156,6 +156,10 @@ pub struct NetOptions {
     /// ([`collect_to_folder`]); `None`: assemble the run in memory ([`collect`]) for the
     /// caller to write.
     pub stream: Option<crate::output::StreamOptions>,
+    /// An outside controller: this command line (run by `sh -c 'exec CMD "$@"'`, with the
+    /// node arguments appended, and `MURMUR_SCENARIO_HASH` in its environment) instead of
+    /// murmur-controller (`murmur run --controller CMD`).
+    pub controller_cmd: Option<String>,
 }
 
 /// One telemetry batch from a node, decoded.
@@ -231,6 +235,7 @@ impl NetOptions {
             plant_zenoh_config: None,
             controller_zenoh_config: None,
             stream: None,
+            controller_cmd: None,
         }
     }
 }
@@ -465,8 +470,12 @@ pub fn collect_to_folder(
         .filter(|f| !dir.join(f).is_file())
         .collect();
     if !missing.is_empty() {
+        let hint = match missing.iter().any(|f| f.starts_with("controller.")) {
+            true => "; a controller of your own must write controller.csv and controller.json into its --out (the Python SDK does, see python/README.md)",
+            false => "",
+        };
         bail!(
-            "{} has no {} (the node outputs: {})",
+            "{} has no {} (the node outputs: {}){hint}",
             dir.display(),
             missing.join(", "),
             NODE_OUTPUTS.join(", ")
@@ -673,7 +682,7 @@ fn node_args(
     a
 }
 
-fn spawn(role: Role, args: &[String], out: &Path, o: &NetOptions) -> Result<Node> {
+fn spawn(role: Role, args: &[String], out: &Path, o: &NetOptions, hash: u64) -> Result<Node> {
     let exe = o.binaries.of(role);
     let log_path = out.join(format!("{role}.log"));
     let log =
@@ -681,15 +690,29 @@ fn spawn(role: Role, args: &[String], out: &Path, o: &NetOptions) -> Result<Node
     let log2 = log
         .try_clone()
         .with_context(|| format!("duplicating {}", log_path.display()))?;
-    let mut cmd = Command::new(exe);
+    let mut cmd = match (role, &o.controller_cmd) {
+        (Role::Controller, Some(user)) => {
+            // `sh -c 'exec CMD "$@"' murmur-controller ARGS…`: the user's command line as
+            // a shell would read it, with the node arguments after it; `exec` makes it the
+            // process the launcher signals and waits for.
+            let mut c = Command::new("sh");
+            c.arg("-c")
+                .arg(format!("exec {user} \"$@\""))
+                .arg("murmur-controller")
+                .env("MURMUR_SCENARIO_HASH", hash.to_string());
+            c
+        }
+        _ => Command::new(exe),
+    };
     cmd.args(args).stdin(Stdio::null()).stdout(log).stderr(log2);
     // Its own process group: a terminal's Ctrl-C reaches only the launcher, which
     // forwards it once.
     #[cfg(unix)]
     std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
-    let child = cmd
-        .spawn()
-        .with_context(|| format!("starting {}", exe.display()))?;
+    let child = cmd.spawn().with_context(|| match (role, &o.controller_cmd) {
+        (Role::Controller, Some(user)) => format!("starting the controller command {user:?}"),
+        _ => format!("starting {}", exe.display()),
+    })?;
     crate::signals::register_child(child.id());
     Ok(Node {
         role,
@@ -716,6 +739,7 @@ pub fn log_tail(out: &Path, role: Role, n: usize) -> String {
 /// fails is reported in the returned [`NetRun`].
 pub fn run(s: &Scenario, out: &Path, o: &NetOptions) -> Result<NetRun> {
     let (scenario_path, scenario) = write_scenario(out, s)?;
+    let hash = murmur_common::wire::fingerprint(scenario.to_toml().as_bytes());
     for f in NODE_OUTPUTS {
         let p = out.join(f);
         if p.exists() {
@@ -742,7 +766,7 @@ pub fn run(s: &Scenario, out: &Path, o: &NetOptions) -> Result<NetRun> {
     let spawn_role = |role| {
         let args = node_args(role, &scenario_path, port, &run_id, out, o);
         tracing::debug!(%role, ?args, "spawning");
-        spawn(role, &args, out, o)
+        spawn(role, &args, out, o, hash)
     };
     // The plant first: it listens, the controller connects.
     let plant_node = spawn_role(Role::Plant)?;

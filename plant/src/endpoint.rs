@@ -96,6 +96,18 @@ pub enum OfferError {
         /// Samples in the horizon.
         samples: u64,
     },
+    /// Offered at or after the plant's last granted bound: the controller acted on a sample
+    /// it was not allowed to process yet.
+    #[error(
+        "an actuator message offered at t = {at_ns} ns, at or after the plant's last \
+         Grant.until_ns = {granted_ns} ns: a controller may only act on samples before it"
+    )]
+    BeyondGrant {
+        /// The offer time, ns.
+        at_ns: u64,
+        /// The bound granted, ns.
+        granted_ns: u64,
+    },
     /// The frame's time is not the sample the message says it was sent at.
     #[error(
         "an actuator frame at t = {at_ns} ns carrying a message sent at {sent_ns} ns \
@@ -362,6 +374,13 @@ impl PlantEndpoint {
             return Err(OfferError::BeforeBound {
                 at_ns,
                 bound_ns: self.down.bound.as_nanos(),
+            });
+        }
+        let granted = self.progress().sensor_known_before;
+        if o.at >= granted {
+            return Err(OfferError::BeyondGrant {
+                at_ns,
+                granted_ns: granted.as_nanos(),
             });
         }
         if !at_ns.is_multiple_of(sample_ns.max(1)) || at_ns / sample_ns.max(1) >= self.samples {

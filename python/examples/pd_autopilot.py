@@ -71,6 +71,9 @@ class Gains:
     #: over (it has no roll control; z_g W alone rights it).
     turn_budget: float = 4.0
     rate_max: float = 4.0  # rad/s
+    #: With `[vehicle.actuators]` on, the least speed asked for (fin authority grows with
+    #: u^2 and is zero at rest), m/s.
+    min_speed: float = 1.0
 
 
 def wrap(a: float) -> float:
@@ -164,6 +167,9 @@ class PdLaw:
         # first (a large error in heading or pitch would carry it off the reference).
         align = max(0.0, math.cos(wrap(psi_d - psi))) * max(0.0, math.cos(theta_d - theta))
         speed *= align**8
+        if self.limits.on:
+            # Real fins need flow: keep moving, or the vehicle can never turn.
+            speed = max(speed, g.min_speed)
         # Euler-angle rates wanted, then the body rates that give them at this roll.
         turn_max = min(g.rate_max, g.turn_budget / max(abs(u), 0.5))
         psi_rate = max(-turn_max, min(turn_max, g.k_psi * wrap(psi_d - psi) + turn))

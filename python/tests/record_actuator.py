@@ -1,9 +1,11 @@
 """A tap that records what a controller publishes on the actuator link.
 
-Usage: python3 record_actuator.py ENDPOINT RUN_ID OUT_FILE DONE_FILE
+Usage: python3 record_actuator.py [--listen] ENDPOINT RUN_ID OUT_FILE DONE_FILE
 
 Subscribes to ``murmur/<RUN_ID>/link/actuator`` through ENDPOINT (a Zenoh peer that
-listens, e.g. the plant's ``tcp/127.0.0.1:PORT``), prints "ready" once subscribed, and,
+listens, e.g. the plant's ``tcp/127.0.0.1:PORT``; with ``--listen``, it listens on ENDPOINT
+itself, for a controller given ``-e ENDPOINT`` too: then it hears the controller from its
+first frame on, whatever Zenoh's routing does), prints "ready" once subscribed, and,
 after DONE_FILE appears and one quiet second, writes OUT_FILE: one line per frame,
 ``t_ns hex`` (the frame's time and the message bytes after its 9-byte header, i.e.
 ``[version][message]`` without the 8 time bytes), sorted by t_ns then seq, and prints the
@@ -24,13 +26,21 @@ import zenoh
 
 
 def main() -> None:
-    if len(sys.argv) != 5:
+    args = sys.argv[1:]
+    listen = bool(args) and args[0] == "--listen"
+    if listen:
+        args = args[1:]
+    if len(args) != 4:
         sys.exit(__doc__)
-    endpoint, run_id, out_file, done_file = sys.argv[1:5]
+    endpoint, run_id, out_file, done_file = args
     conf = zenoh.Config()
     conf.insert_json5("mode", '"peer"')
-    conf.insert_json5("connect/endpoints", json.dumps([endpoint]))
-    conf.insert_json5("listen/endpoints", "[]")
+    if listen:
+        conf.insert_json5("connect/endpoints", "[]")
+        conf.insert_json5("listen/endpoints", json.dumps([endpoint]))
+    else:
+        conf.insert_json5("connect/endpoints", json.dumps([endpoint]))
+        conf.insert_json5("listen/endpoints", "[]")
     conf.insert_json5("scouting/multicast/enabled", "false")
     # The Rust nodes' transport: a session without these does not connect to theirs.
     conf.insert_json5("transport/unicast/lowlatency", "true")

@@ -203,13 +203,14 @@ class RoundTrips(unittest.TestCase):
             rb = codec.encode_frame(u, r)
             self.assertEqual(len(rb), codec.REPORT_FRAME_LEN)
             self.assertEqual(codec.decode_uplink_frame(rb), Frame(u, r))
-            for m in (
+            syncs: list[codec.SyncMsg] = [
                 Hello(rng.choice(list(Role)), u),
                 Grant(u, rng.randrange(2**64), rng.randrange(2**64)),
                 Done(u, rng.randrange(2**64)),
                 Finish(u, rng.choice(list(FinishReason)), rng.randrange(2**64)),
-            ):
-                self.assertEqual(codec.decode_sync(codec.encode_sync(m)), m)
+            ]
+            for sm in syncs:
+                self.assertEqual(codec.decode_sync(codec.encode_sync(sm)), sm)
 
     def test_negative_zero_and_extreme_floats_keep_their_bits(self) -> None:
         c = Command(-0.0, 5e-324, -1.7976931348623157e308)

@@ -230,21 +230,22 @@ class AgainstTheRustPlant(unittest.TestCase):
             stdout=subprocess.DEVNULL, stderr=log,
         )
         rec, done = out / "actuator.txt", out / "done"
+        tap_port = free_port()
         tap = subprocess.Popen(
-            [sys.executable, str(TESTS / "record_actuator.py"), f"tcp/127.0.0.1:{port}", run_id, str(rec), str(done)],
+            [sys.executable, str(TESTS / "record_actuator.py"), "--listen",
+             f"tcp/127.0.0.1:{tap_port}", run_id, str(rec), str(done)],
             stdout=subprocess.PIPE, text=True, env=env(),
         )
         try:
             assert tap.stdout is not None
             self.assertEqual(tap.stdout.readline().strip(), "ready")
-            time.sleep(1.5)  # the tap's subscriber known to the plant's session
             e = env()
             e.update(extra_env or {})
-            # The controller listens too, so that the tap reaches it directly (as in
-            # tests/tests/pair.rs).
+            # The controller connects to the tap too: it hears every frame, from the
+            # first, over a direct link.
             ctl = subprocess.run(
                 [*controller, *node_args(scenario, port, run_id, out, 20),
-                 "-l", f"tcp/127.0.0.1:{free_port()}"],
+                 "-e", f"tcp/127.0.0.1:{tap_port}"],
                 env=e, capture_output=True, text=True, timeout=600,
             )
             self.assertEqual(ctl.returncode, 0, ctl.stderr)
@@ -263,16 +264,32 @@ class AgainstTheRustPlant(unittest.TestCase):
     def test_replaying_the_rust_controller_gives_the_same_run(self) -> None:
         self.replay(SCENARIOS / "paper.toml", 6.0, 3.0, min_frames=100)
 
+    def test_replaying_over_delayed_lossy_links_gives_the_same_run(self) -> None:
+        """Delays (several samples per round), jitter (reordered samples, stale ones),
+        losses on both links (gaps, offers the plant drops)."""
+        self.replay(SCENARIOS / "paper.toml", 6.0, 3.0, min_frames=50, extra_toml=(
+            "[links.sensor.custom]\n"
+            "propagation = { kind = \"fixed\", delay_s = 0.01 }\n"
+            "jitter = { kind = \"uniform\", max_s = 0.012 }\n"
+            "loss = { kind = \"bernoulli\", p = 0.1 }\n"
+            "[links.actuator.custom]\n"
+            "propagation = { kind = \"fixed\", delay_s = 0.005 }\n"
+            "loss = { kind = \"bernoulli\", p = 0.05 }\n"
+        ))
+
     def test_replaying_the_rust_predictor_gives_the_same_run(self) -> None:
         """Reports in, packets out (``controller.compensation.kind = "predictor"``)."""
         self.replay(SCENARIOS / "acoustic-1km.toml", 20.0, 10.0, min_frames=3)
 
-    def replay(self, source: Path, horizon_s: float, steady_s: float, min_frames: int) -> None:
+    def replay(self, source: Path, horizon_s: float, steady_s: float, min_frames: int,
+               extra_toml: str = "") -> None:
         bins = rust_bin_dir()
         if bins is None:
             self.skipTest("no murmur-plant / murmur-controller of this wire version built")
         base = Path(tempfile.mkdtemp(prefix="murmur-sdk-replay-"))
         scenario = short_scenario(source, base / "short.toml", horizon_s, steady_s)
+        if extra_toml:
+            scenario.write_text(scenario.read_text() + "\n" + extra_toml)
         rust = self.run_pair(bins, scenario, base / "rust", [str(bins / "murmur-controller")])
         self.assertGreaterEqual(len(rust), min_frames)
         py = self.run_pair(

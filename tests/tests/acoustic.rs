@@ -103,15 +103,15 @@ fn the_predictor_holds_as_two_processes_equal_to_one() {
     }
     drop(sub);
     session.close().wait().unwrap();
-    let delivered = |link: &str| want.summary["links"][link]["delivered"].as_u64().unwrap();
+    let count = |link: &str, what: &str| want.summary["links"][link][what].as_u64().unwrap();
     assert!(
         other.is_empty(),
         "frames of another kind or size: {other:?}"
     );
     assert_eq!(
         (reports, packets),
-        (delivered("sensor"), delivered("actuator")),
-        "a tap on link/** sees one 237-byte report frame and one 498-byte packet frame per delivery"
+        (count("sensor", "delivered"), count("actuator", "offered")),
+        "a tap on link/** sees one 237-byte report frame per delivery and one 498-byte packet frame per packet offered"
     );
     let got = assemble_node_outputs(&s, &out);
     assert_same_run("two processes, predictor on a 1 km pair", &got, &want);

@@ -70,7 +70,9 @@ fn python_zenoh() -> bool {
 
 /// Runs `mac`'s pair scenario as two processes with a tap on `link/**`; asserts that the
 /// run equals the in-process one (trace, links.csv, summary) and that the tap counted
-/// exactly the delivered messages. Returns the summary and the tap's counts.
+/// exactly the link frames: the sensor messages the medium delivered to the controller's
+/// modem, and every actuator message the controller offered to its own (the medium, beside
+/// the plant, decides their fates). Returns the summary and the tap's counts.
 fn two_processes_equal_one(mac: &str, tap: Tap) -> (serde_json::Value, usize, usize) {
     let tmp = TempDir::new(&format!("pair-{mac}"));
     let s = pair_scenario(mac);
@@ -147,7 +149,7 @@ fn two_processes_equal_one(mac: &str, tap: Tap) -> (serde_json::Value, usize, us
 
     // What the tap saw, against what the summary says was delivered.
     let want_sensor = count(&want.summary, &["links", "sensor", "delivered"]) as usize;
-    let want_actuator = count(&want.summary, &["links", "actuator", "delivered"]) as usize;
+    let want_actuator = count(&want.summary, &["links", "actuator", "offered"]) as usize;
     let (sensor, actuator) = if let Some((session, sub)) = rust_tap {
         let (mut sensor, mut actuator) = (0usize, 0usize);
         let deadline = Instant::now() + Duration::from_secs(10);
@@ -186,7 +188,7 @@ fn two_processes_equal_one(mac: &str, tap: Tap) -> (serde_json::Value, usize, us
     assert_eq!(
         (sensor, actuator),
         (want_sensor, want_actuator),
-        "frames seen by a tap on link/** against summary.json's delivered counts"
+        "frames seen by a tap on link/** against summary.json's sensor delivered and actuator offered counts"
     );
     (want.summary, sensor, actuator)
 }
