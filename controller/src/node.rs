@@ -166,8 +166,7 @@ impl ControllerDriver {
 
     /// The round's offers as the frames to publish.
     fn frames(&mut self) {
-        self.out
-            .extend(self.offers.drain(..).map(|o| o.as_frame()));
+        self.out.extend(self.offers.drain(..).map(|o| o.as_frame()));
     }
 
     fn done(&mut self, until: SimTime, node: &Node<Downlink, Uplink>) -> SyncMsg {

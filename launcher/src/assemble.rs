@@ -10,9 +10,9 @@
 //! either.
 
 use crate::output::OutputError;
+use murmur_common::channel::LinkReport;
 use murmur_common::config::Scenario;
 use murmur_common::funnel::Side;
-use murmur_common::channel::LinkReport;
 use murmur_common::report::SideReport;
 use murmur_common::time::SimTime;
 use murmur_common::trace::{
@@ -115,16 +115,17 @@ pub fn finish_summary(
     let samples = samples.max(1) as f64;
     // Both links' models run beside the plant; the bytes are what the sender handed to
     // Zenoh on its link key.
-    let link = |report: &Option<LinkReport>, sender: &SideReport, receiver: &SideReport, label: String| {
-        let report = report.clone().unwrap_or_default();
-        LinkSummary {
-            channel: label,
-            percent_of_time_triggered: 100.0 * report.stats.sent as f64 / samples,
-            report,
-            zenoh_bytes: sender.zenoh_bytes,
-            stale_discarded: receiver.stale_received,
-        }
-    };
+    let link =
+        |report: &Option<LinkReport>, sender: &SideReport, receiver: &SideReport, label: String| {
+            let report = report.clone().unwrap_or_default();
+            LinkSummary {
+                channel: label,
+                percent_of_time_triggered: 100.0 * report.stats.sent as f64 / samples,
+                report,
+                zenoh_bytes: sender.zenoh_bytes,
+                stale_discarded: receiver.stale_received,
+            }
+        };
     let medium = match s.medium() {
         Ok(murmur_common::config::Medium::Independent) => "independent".to_string(),
         Ok(murmur_common::config::Medium::Aloha) => "half-duplex-pair/aloha".to_string(),
@@ -138,7 +139,12 @@ pub fn finish_summary(
     summary.links = Some(LinksSummary {
         medium,
         sensor: link(&plant.link, plant, controller, s.links.sensor.label()),
-        actuator: link(&plant.actuator_link, controller, plant, s.links.actuator.label()),
+        actuator: link(
+            &plant.actuator_link,
+            controller,
+            plant,
+            s.links.actuator.label(),
+        ),
     });
     summary.actuators = plant.actuators.clone();
     summary.compensation = controller.compensation.clone();

@@ -440,7 +440,13 @@ fn read_csv<T: DeserializeOwned>(path: &Path) -> Result<Vec<T>> {
 /// trace, link log and summary.
 pub fn collect(s: &Scenario, dir: &Path) -> Result<Collected> {
     let plant_rows: Vec<PlantRow> = read_csv(&dir.join("plant.csv"))?;
-    let ctl_rows: Vec<ControllerRow> = read_csv(&dir.join("controller.csv"))?;
+    let ctl_rows: Vec<ControllerRow> = match dir.join("controller.csv").is_file() {
+        true => read_csv(&dir.join("controller.csv"))?,
+        false => plant_rows
+            .iter()
+            .map(|p| no_controller_row(p.t_s))
+            .collect(),
+    };
     let (plant, controller) = read_reports(s, dir)?;
     let sensor_events: Vec<LinkEvent> = read_csv(&dir.join("plant.links.csv"))?;
     let actuator_events: Vec<LinkEvent> = read_csv(&dir.join("plant.actuator.links.csv"))?;
@@ -467,18 +473,22 @@ pub fn collect_to_folder(
 ) -> Result<Collected> {
     let missing: Vec<&str> = NODE_OUTPUTS
         .into_iter()
-        .filter(|f| !dir.join(f).is_file())
+        .filter(|f| f.starts_with("plant.") && !dir.join(f).is_file())
         .collect();
     if !missing.is_empty() {
-        let hint = match missing.iter().any(|f| f.starts_with("controller.")) {
-            true => "; a controller of your own must write controller.csv and controller.json into its --out (the Python SDK does, see python/README.md)",
-            false => "",
-        };
         bail!(
-            "{} has no {} (the node outputs: {}){hint}",
+            "{} has no {} (the plant's outputs: {})",
             dir.display(),
             missing.join(", "),
-            NODE_OUTPUTS.join(", ")
+            NODE_OUTPUTS[..4].join(", ")
+        );
+    }
+    let ctl_csv = dir.join("controller.csv").is_file();
+    if !ctl_csv {
+        tracing::warn!(
+            dir = %dir.display(),
+            "no controller.csv: the trace's controller columns are zeros (a controller of \
+             your own should write it, as the Python SDK does: python/README.md)"
         );
     }
     let (plant, controller) = read_reports(s, dir)?;
@@ -498,7 +508,11 @@ pub fn collect_to_folder(
             f,
         )))
     };
-    let (mut pr, mut cr) = (open("plant.csv")?, open("controller.csv")?);
+    let mut pr = open("plant.csv")?;
+    let mut cr = match ctl_csv {
+        true => Some(open("controller.csv")?),
+        false => None,
+    };
     // The recording gets the link events in log-time order among the rows, as
     // `record::write_mcap` writes a run held in memory.
     let mut lr = if options.mcap {
@@ -508,13 +522,19 @@ pub fn collect_to_folder(
     };
     let mut links = lr.as_mut().map(|r| r.deserialize::<LinkEvent>().peekable());
     let sample_ns = s.time.sample().as_nanos();
-    let rows = pr
-        .deserialize::<PlantRow>()
-        .zip(cr.deserialize::<ControllerRow>());
-    for (k, (p, c)) in rows.enumerate() {
+    let mut ctl_rows = cr.as_mut().map(|r| r.deserialize::<ControllerRow>());
+    for (k, p) in pr.deserialize::<PlantRow>().enumerate() {
         let p = p.with_context(|| format!("{}: row {}", dir.join("plant.csv").display(), k + 1))?;
-        let c =
-            c.with_context(|| format!("{}: row {}", dir.join("controller.csv").display(), k + 1))?;
+        let c = match ctl_rows.as_mut() {
+            None => no_controller_row(p.t_s),
+            Some(rows) => match rows.next() {
+                // The controller recorded fewer samples than the plant: the join ends.
+                None => break,
+                Some(c) => c.with_context(|| {
+                    format!("{}: row {}", dir.join("controller.csv").display(), k + 1)
+                })?,
+            },
+        };
         folder.row(&TraceRow::join(&p, &c))?;
         if let Some(it) = links.as_mut() {
             let ns = k as u64 * sample_ns;
@@ -574,10 +594,40 @@ fn offer_ns(t_s: f64) -> u64 {
     murmur_common::time::SimTime::from_secs_f64(t_s.max(0.0)).map_or(0, |t| t.as_nanos())
 }
 
-/// `plant.json` and `controller.json` of `dir`, checked against the scenario `s`.
+/// The controller's half of a sample whose controller wrote no `controller.csv`: zeros,
+/// no event.
+fn no_controller_row(t_s: f64) -> ControllerRow {
+    ControllerRow {
+        t_s,
+        ..ControllerRow::default()
+    }
+}
+
+/// `plant.json` and `controller.json` of `dir`, checked against the scenario `s`. A
+/// controller that wrote no `controller.json` (one of your own that stopped without its
+/// outputs) makes the run `incomplete`, saying so.
 fn read_reports(s: &Scenario, dir: &Path) -> Result<(SideReport, SideReport)> {
     let plant: SideReport = read_json(&dir.join("plant.json"))?;
-    let controller: SideReport = read_json(&dir.join("controller.json"))?;
+    let path = dir.join("controller.json");
+    let controller: SideReport = match path.is_file() {
+        true => read_json(&path)?,
+        false => SideReport {
+            role: "controller".into(),
+            end: murmur_common::report::SideEnd::stopped(
+                murmur_common::trace::RunStatus::Incomplete,
+                "controller: it wrote no controller.json (it stopped without its outputs)",
+            ),
+            link: None,
+            actuator_link: None,
+            stale_received: 0,
+            zenoh_bytes: None,
+            rejects: Default::default(),
+            trigger: None,
+            scenario_hash: None,
+            actuators: None,
+            compensation: None,
+        },
+    };
     let want = murmur_common::wire::fingerprint(s.to_toml().as_bytes());
     for (file, r) in [("plant.json", &plant), ("controller.json", &controller)] {
         if let Some(got) = r.scenario_hash {
@@ -709,10 +759,12 @@ fn spawn(role: Role, args: &[String], out: &Path, o: &NetOptions, hash: u64) -> 
     // forwards it once.
     #[cfg(unix)]
     std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
-    let child = cmd.spawn().with_context(|| match (role, &o.controller_cmd) {
-        (Role::Controller, Some(user)) => format!("starting the controller command {user:?}"),
-        _ => format!("starting {}", exe.display()),
-    })?;
+    let child = cmd
+        .spawn()
+        .with_context(|| match (role, &o.controller_cmd) {
+            (Role::Controller, Some(user)) => format!("starting the controller command {user:?}"),
+            _ => format!("starting {}", exe.display()),
+        })?;
     crate::signals::register_child(child.id());
     Ok(Node {
         role,

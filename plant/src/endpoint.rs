@@ -36,9 +36,7 @@ use crate::sensor::SensorGate;
 use crate::trim::Autopilot;
 use crate::vehicle::VehicleSim;
 use crate::{Dynamics, PlantError};
-use murmur_common::channel::{
-    AcousticLink, ChannelError, Outcome, TrackPoint,
-};
+use murmur_common::channel::{AcousticLink, ChannelError, Outcome, TrackPoint};
 use murmur_common::config::{Encoding, LinkId, OnboardEstimator, Scenario};
 use murmur_common::cosim::{known_before, route_outcomes, Delivery, Inbox, Offer};
 use murmur_common::environment::CurrentConfig;
@@ -355,8 +353,7 @@ impl PlantEndpoint {
                 last_seq: None,
                 next: 0,
                 track: Vec::new(),
-                track_every: (TRACK_PERIOD.as_nanos() / s.time.sample().as_nanos().max(1))
-                    .max(1),
+                track_every: (TRACK_PERIOD.as_nanos() / s.time.sample().as_nanos().max(1)).max(1),
             },
             modem_offset_m: s.vehicle.modem_offset_m,
             stop: None,
@@ -803,7 +800,12 @@ impl PlantEndpoint {
         let span = self.controller_span();
         if let Ok(rest) = self.down.link.finish(span) {
             // Deliveries after the end of the run go nowhere.
-            route_outcomes(rest, &mut self.down.pending, &mut self.down.log, &mut Vec::new());
+            route_outcomes(
+                rest,
+                &mut self.down.pending,
+                &mut self.down.log,
+                &mut Vec::new(),
+            );
             self.down.pending.clear();
             // Offers the link was never stepped over (beyond the measured track) stay in
             // the queue; they were offered, but the run ended before they were sent.

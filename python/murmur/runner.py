@@ -46,7 +46,7 @@ from .scenario import ScenarioError, load_scenario
 __all__ = ["DEFAULT_PEER_TIMEOUT_S", "parse_args", "run", "run_node"]
 
 #: ``--peer-timeout`` without the flag, s.
-DEFAULT_PEER_TIMEOUT_S = 10.0
+DEFAULT_PEER_TIMEOUT_S = 5.0
 #: How often the ``--watch-parent`` process is checked, s.
 PARENT_POLL_S = 0.2
 

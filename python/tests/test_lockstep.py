@@ -7,12 +7,11 @@ import queue
 import random
 import signal
 import unittest
-from pathlib import Path
 from typing import Any
 
 import murmur
 from murmur import codec
-from murmur.codec import U64_MAX, Command, Done, Finish, FinishReason, Grant, Packet, Report, Sample
+from murmur.codec import U64_MAX, Command, Done, Finish, FinishReason, Grant, Packet, Report
 from murmur.controller import Harness
 from murmur.lockstep import ControllerCore, Inbox
 from murmur.node import AliveRaw, ControllerNode, LinkRaw, Outcome, SignalRaw, SyncRaw
