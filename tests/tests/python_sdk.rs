@@ -12,6 +12,8 @@
 //!
 //! Each test skips, saying why, where `python3` with `eclipse-zenoh` is not available.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // tests may panic
+
 use murmur_common::keys::Role;
 use murmur_tests::*;
 use std::fs;
@@ -345,7 +347,7 @@ fn a_controller_that_sends_a_nan_command_leaves_a_marked_run() {
     if !python_zenoh() {
         return;
     }
-    let (_, log, summary) = misbehave("nan", Duration::from_secs(60));
+    let (_, _, summary) = misbehave("nan", Duration::from_secs(60));
     let s = summary.expect("a summary");
     assert_ne!(
         s["status"], "complete",
