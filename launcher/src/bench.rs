@@ -129,6 +129,9 @@ pub struct BenchOptions {
     pub floor_exe: Option<PathBuf>,
     /// Where the floor's pong side answers.
     pub floor_echo: Echo,
+    /// A controller of your own (`murmur run --controller CMD`), timed as two processes
+    /// in the same run, interleaved with murmur-controller's two-process runs.
+    pub controller: Option<String>,
 }
 
 /// Wall times of repeated runs.
@@ -175,6 +178,8 @@ pub struct CaseResult {
     pub identical_traces: usize,
     /// The Zenoh floor's timings (ideal-link cases), interleaved with the two-process runs.
     pub floor: Option<Floor>,
+    /// `--controller CMD`'s two-process timings, interleaved with the others.
+    pub outside: Option<Timing>,
 }
 
 /// The Zenoh floor of a case.
@@ -280,6 +285,7 @@ pub fn run(o: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<CaseR
         let mut two_process = Timing::default();
         let mut identical_traces = 0;
         let d = dir.join("two-process");
+        let mut outside = o.controller.as_ref().map(|_| Timing::default());
         let mut floor = match (&o.floor_exe, c.ideal_links) {
             (Some(exe), true) => Some(Floor {
                 plan: floor_plan(&s, exe.clone(), o.floor_echo)?,
@@ -328,6 +334,30 @@ pub fn run(o: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<CaseR
                 net.wall.as_secs_f64(),
                 if same { "identical" } else { "DIFFERS" }
             ));
+            if let (Some(t), Some(cmd)) = (&mut outside, &o.controller) {
+                let mut no = NetOptions::new(o.binaries.clone());
+                no.controller_cmd = Some(cmd.clone());
+                let d = dir.join("controller-cmd");
+                let net = network::run(&s, &d, &no)
+                    .with_context(|| format!("{}: two-process run with --controller", c.name))?;
+                let problems = net.problems();
+                if !problems.is_empty() || net.collected.is_err() {
+                    bail!(
+                        "{}: the run with --controller {cmd:?} failed: {}; logs in {}",
+                        c.name,
+                        problems.join("; "),
+                        d.display()
+                    );
+                }
+                t.runs.push(net.wall);
+                progress(&format!(
+                    "{} controller-cmd {}/{}: {:.3} s",
+                    c.name,
+                    k + 1,
+                    o.runs,
+                    net.wall.as_secs_f64()
+                ));
+            }
         }
         results.push(CaseResult {
             case: c,
@@ -336,6 +366,7 @@ pub fn run(o: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<CaseR
             two_process,
             identical_traces,
             floor,
+            outside,
         });
     }
     Ok(results)
@@ -404,6 +435,9 @@ pub fn table(results: &[CaseResult], runs: usize) -> String {
         if let Some(f) = &r.floor {
             rows.push(("zenoh-floor", &f.timing, None));
         }
+        if let Some(t) = &r.outside {
+            rows.push(("controller-cmd", t, None));
+        }
         for (mode, t, target) in rows {
             let med = t.median_s();
             let (target, met) = match target {
@@ -450,6 +484,14 @@ pub fn table(results: &[CaseResult], runs: usize) -> String {
                 }
             );
         }
+        if let Some(t) = &r.outside {
+            let _ = writeln!(
+                o,
+                "{}: --controller two-process median / murmur-controller's = {:.2}",
+                r.case.name,
+                t.median_s() / r.two_process.median_s()
+            );
+        }
         let n = r.two_process.runs.len();
         let _ = writeln!(
             o,
@@ -479,6 +521,7 @@ mod tests {
             two_process: timing(0.5),
             identical_traces: 3,
             floor: None,
+            outside: None,
         }
     }
 

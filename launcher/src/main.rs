@@ -126,6 +126,11 @@ enum Command {
         /// Do not measure the Zenoh floor.
         #[arg(long)]
         no_floor: bool,
+        /// Also time this controller of your own (as `murmur run --controller CMD`) as two
+        /// processes on every case, interleaved with murmur-controller's runs, and print
+        /// its median over murmur-controller's.
+        #[arg(long, value_name = "CMD")]
+        controller: Option<String>,
     },
     /// One end of `murmur bench`'s Zenoh ping-pong (internal).
     #[command(hide = true)]
@@ -391,6 +396,7 @@ fn run() -> Result<()> {
             set,
             floor_echo,
             no_floor,
+            controller,
         } => {
             if cfg!(debug_assertions) {
                 eprintln!(
@@ -411,6 +417,7 @@ fn run() -> Result<()> {
                     Some(std::env::current_exe().context("finding the murmur executable")?)
                 },
                 floor_echo,
+                controller,
             };
             let results = bench::run(&o, |line| eprintln!("{line}"))?;
             print!("{}", bench::table(&results, runs));

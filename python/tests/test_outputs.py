@@ -181,7 +181,7 @@ class CommandLine(unittest.TestCase):
         self.assertEqual((a.run_id, a.out, a.peer_timeout, a.watch_parent), ("r-1_x", "/tmp/o", 10.0, 42))
         self.assertEqual(a.scenario_hash, 16)
         d = parse_args(["-c", "s.toml"])
-        self.assertEqual((d.peer_timeout, d.run_id, d.scenario_hash), (10.0, "default", 0))
+        self.assertEqual((d.peer_timeout, d.run_id, d.scenario_hash), (5.0, "default", 0))
 
     def test_the_hash_from_the_environment(self) -> None:
         old = os.environ.get("MURMUR_SCENARIO_HASH")
