@@ -1,6 +1,7 @@
 """A third-party tap: the Python Zenoh client counts the frames on murmur/<id>/link/**.
 
-Usage: python3 tap.py ENDPOINT RUN_ID DONE_FILE
+Usage: python3 tap.py ENDPOINT RUN_ID DONE_FILE [LISTEN] (connects to ENDPOINT; with LISTEN
+it also listens there, for a node that connects to it too)
 Prints "ready" once subscribed, then, after DONE_FILE appears and one quiet second,
 a JSON object {"sensor": n, "actuator": m, "other": k}.
 """
@@ -15,10 +16,14 @@ import zenoh
 
 def main() -> None:
     endpoint, run_id, done_file = sys.argv[1:4]
+    listen = sys.argv[4:5]
     conf = zenoh.Config()
     conf.insert_json5("mode", '"peer"')
     conf.insert_json5("connect/endpoints", json.dumps([endpoint]))
-    conf.insert_json5("listen/endpoints", "[]")
+    conf.insert_json5("listen/endpoints", json.dumps(listen))
+    # The nodes' transport settings: a session without them does not connect to theirs.
+    conf.insert_json5("transport/unicast/lowlatency", "true")
+    conf.insert_json5("transport/unicast/qos/enabled", "false")
     conf.insert_json5("scouting/multicast/enabled", "false")
     counts = {"sensor": 0, "actuator": 0, "other": 0}
     last = [time.monotonic()]

@@ -444,6 +444,25 @@ pub fn zenoh_config(connect: &[String]) -> zenoh::Config {
     must(zenoh::Config::from_json5(&text), "zenoh test config")
 }
 
+/// The Zenoh configuration of a tap that connects to `connect` (the plant) and listens on
+/// `listen` (the controller is given it with `-e` too, so that the tap hears the
+/// controller's frames from its first on, not only once gossip has connected the two),
+/// with the nodes' transport settings.
+pub fn zenoh_tap_config(connect: &[String], listen: &[String]) -> zenoh::Config {
+    let c = serde_json::to_string(connect).unwrap_or_else(|_| "[]".into());
+    let l = serde_json::to_string(listen).unwrap_or_else(|_| "[]".into());
+    let text = format!(
+        r#"{{
+  mode: "peer",
+  connect: {{ endpoints: {c}, retry: {{ period_init_ms: 50, period_max_ms: 200, period_increase_factor: 2 }} }},
+  listen: {{ endpoints: {l} }},
+  scouting: {{ multicast: {{ enabled: false }} }},
+  transport: {{ unicast: {{ lowlatency: true, qos: {{ enabled: false }} }} }}
+}}"#
+    );
+    must(zenoh::Config::from_json5(&text), "zenoh tap config")
+}
+
 /// Read `dir/<role>.json` as JSON.
 pub fn read_side_json(dir: &Path, role: Role) -> serde_json::Value {
     let p = dir.join(format!("{role}.json"));

@@ -62,21 +62,28 @@ fn the_predictor_holds_as_two_processes_equal_to_one() {
         out: out.clone(),
         extra: vec![],
     };
-    let ctl_port = free_port();
+    // The tap listens, and the controller connects to it as well as to the plant.
+    let tap_port = free_port();
     let ctl = NodeArgs {
-        listen: vec![endpoint(ctl_port)],
-        connect: vec![endpoint(plant_port)],
+        listen: vec![],
+        connect: vec![endpoint(plant_port), endpoint(tap_port)],
         ..plant.clone()
     };
     let mut p = plant.spawn(Role::Plant);
     // A plain Zenoh session of this test taps the link keys: it sees raw frames, decoded by
     // nothing of murmur's.
     let keys = Keys::new(id.as_str()).unwrap();
-    let session = zenoh::open(zenoh_config(&[endpoint(plant_port)]))
-        .wait()
-        .expect("open the tap session");
+    let session = zenoh::open(zenoh_tap_config(
+        &[endpoint(plant_port)],
+        &[endpoint(tap_port)],
+    ))
+    .wait()
+    .expect("open the tap session");
     let sub = session
         .declare_subscriber(keys.links())
+        // Room for every frame of the run: the test reads them after the run, and
+        // a full default channel (256) would hold the tap's receiving back.
+        .with(zenoh::handlers::FifoChannel::new(1 << 20))
         .wait()
         .expect("subscribe to link/**");
     std::thread::sleep(Duration::from_millis(1500));

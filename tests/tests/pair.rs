@@ -91,10 +91,12 @@ fn two_processes_equal_one(mac: &str, tap: Tap) -> (serde_json::Value, usize, us
         out: out.clone(),
         extra: vec![],
     };
-    // The controller listens too, so that the tap reaches it directly.
+    // The tap listens and the controller connects to it as well as to the plant, so that
+    // the tap hears the controller's offers from the first one on.
+    let tap_port = ctl_port;
     let ctl = NodeArgs {
-        listen: vec![endpoint(ctl_port)],
-        connect: vec![endpoint(plant_port)],
+        listen: vec![],
+        connect: vec![endpoint(plant_port), endpoint(tap_port)],
         ..plant.clone()
     };
     let mut p = plant.spawn(Role::Plant);
@@ -105,11 +107,17 @@ fn two_processes_equal_one(mac: &str, tap: Tap) -> (serde_json::Value, usize, us
     let mut python_tap = None;
     match tap {
         Tap::Rust => {
-            let session = zenoh::open(zenoh_config(&[endpoint(plant_port)]))
-                .wait()
-                .expect("open the tap session");
+            let session = zenoh::open(zenoh_tap_config(
+                &[endpoint(plant_port)],
+                &[endpoint(tap_port)],
+            ))
+            .wait()
+            .expect("open the tap session");
             let sub = session
                 .declare_subscriber(keys.links())
+                // Room for every frame of the run: the test reads them after the run, and
+                // a full default channel (256) would hold the tap's receiving back.
+                .with(zenoh::handlers::FifoChannel::new(1 << 20))
                 .wait()
                 .expect("subscribe to link/**");
             rust_tap = Some((session, sub));
@@ -122,6 +130,7 @@ fn two_processes_equal_one(mac: &str, tap: Tap) -> (serde_json::Value, usize, us
                     endpoint(plant_port),
                     id.clone(),
                     done_file.display().to_string(),
+                    endpoint(tap_port),
                 ])
                 .stdout(Stdio::piped())
                 .stderr(Stdio::inherit())
