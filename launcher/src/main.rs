@@ -240,10 +240,31 @@ fn positive(name: &str, x: Option<f64>) -> Result<()> {
     }
 }
 
+/// `murmur report DIR | head`: when the reader of stdout goes away, stop as a shell tool
+/// does (status 141, 128 + SIGPIPE) instead of panicking with a backtrace. Printing to
+/// stdout is the last thing every command does after its files are written, so nothing
+/// is lost. Any other panic keeps the default report.
+fn quiet_on_a_closed_stdout() {
+    let default = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let msg = info
+            .payload()
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| info.payload().downcast_ref::<&str>().copied())
+            .unwrap_or("");
+        if msg.starts_with("failed printing to stdout") && msg.contains("Broken pipe") {
+            std::process::exit(141);
+        }
+        default(info);
+    }));
+}
+
 /// Print an error with its chain of causes (without a backtrace, whatever
 /// `RUST_BACKTRACE` says) and exit with status 1, or 128 + the signal's number when a
 /// signal interrupted the command (its partial outputs are written).
 fn main() -> ExitCode {
+    quiet_on_a_closed_stdout();
     let result = run();
     if let Some(i) = signals::interrupted() {
         if let Err(e) = &result {

@@ -136,3 +136,40 @@ fn reference_prints_the_committed_file() {
         "docs/scenario-reference.md is out of date: run\n  murmur scenario reference > docs/scenario-reference.md"
     );
 }
+
+/// `murmur … | head -c 16`: a reader that goes away stops murmur as a shell tool stops
+/// (status 141, 128 + SIGPIPE), with no panic. Two references (58 KB each) are more than
+/// the 64 KB pipe holds, so the second one writes into the closed pipe.
+#[test]
+fn a_closed_stdout_stops_quietly() {
+    use std::io::Read;
+    let exe = env!("CARGO_BIN_EXE_murmur");
+    let mut child = std::process::Command::new("sh")
+        .arg("-c")
+        .arg(format!(
+            "'{exe}' scenario reference && '{exe}' scenario reference"
+        ))
+        .env_remove("RUST_BACKTRACE")
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut first = [0u8; 16];
+    child
+        .stdout
+        .as_mut()
+        .unwrap()
+        .read_exact(&mut first)
+        .unwrap();
+    drop(child.stdout.take());
+    let mut err = String::new();
+    child
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut err)
+        .unwrap();
+    let st = child.wait().unwrap();
+    assert_eq!(st.code(), Some(141), "{st}: {err}");
+    assert!(!err.contains("panicked"), "{err}");
+}
