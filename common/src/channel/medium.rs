@@ -19,10 +19,11 @@
 //!     [`AcousticLink`](super::AcousticLink)); deafness losses happen and are counted.
 //!
 //! The links keep their own modem settings (preset or custom). Deafness needs the
-//! receiver's transmissions, which only the receiver's side knows: on an ALOHA pair each
-//! side reports its own transmissions to the other through the co-simulation's clock
-//! messages ([`TxReport`]), and a sender decides a message's fate once it knows every
-//! transmission of the receiving modem that starts before the message's arrival (see
+//! receiving modem's transmissions, which the other link's model knows: on an ALOHA pair
+//! each link reports its modem's transmissions to the other ([`TxReport`]; both models run
+//! beside the plant, which hands the reports over every round), and a link decides a
+//! message's fate once it knows every transmission of the receiving modem that starts
+//! before the message's arrival (see
 //! [`AcousticLink::peer_transmissions`](super::AcousticLink::peer_transmissions)). Under
 //! TDMA no report is needed, except when the delay comes from the geometry
 //! ([`geometry`](super::geometry)): a vehicle farther than the slots' design range makes a

@@ -29,6 +29,7 @@ pub mod medium;
 pub mod phy;
 mod presets;
 mod stats;
+pub mod water;
 
 #[cfg(test)]
 mod tests;
@@ -38,6 +39,8 @@ mod tests_geometry;
 mod tests_medium;
 #[cfg(test)]
 mod tests_phy;
+#[cfg(test)]
+mod tests_water;
 
 pub use config::{
     Jitter, LinkConfig, LossModel, ModemPower, Propagation, QueuePolicy, DEFAULT_SOUND_SPEED_M_S,
