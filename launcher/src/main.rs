@@ -135,11 +135,13 @@ enum Command {
     /// One end of `murmur bench`'s Zenoh ping-pong (internal).
     #[command(hide = true)]
     ZenohFloor(murmur_launcher::floor::FloorArgs),
-    /// Assemble the outputs of murmur-plant and murmur-controller started by hand into
-    /// the run's folder, as `murmur run` does: DIR must hold plant.csv, plant.json,
-    /// controller.csv and controller.json (give both nodes `--out DIR`, or copy them
-    /// there from two hosts). Writes DIR/trace.csv, summary.json, scenario.toml and the
-    /// figures, and prints the tables.
+    /// Assemble the outputs of murmur-plant and a controller started by hand into the
+    /// run's folder, as `murmur run` does: DIR must hold plant.csv, plant.links.csv,
+    /// plant.actuator.links.csv and plant.json, and should hold controller.csv and
+    /// controller.json (give both nodes `--out DIR`, or copy them there from two hosts;
+    /// without the controller's files the run is marked incomplete). Writes
+    /// DIR/trace.csv, links.csv, summary.json, scenario.toml and the figures, and prints
+    /// the tables.
     Collect {
         /// The folder holding both nodes' outputs.
         dir: PathBuf,
