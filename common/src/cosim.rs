@@ -155,10 +155,79 @@ impl<T> Inbox<T> {
     }
 }
 
-/// Hands out a link's decided `outcomes` (in decision order): each is logged, its message
-/// leaves `pending`, and a delivered one is pushed into `out` with its arrival time. The one
-/// routing step of both endpoints, for outcomes decided while running and at the link's close.
-pub fn route_outcomes<M>(
+/// One link's channel model with the messages offered to it and its decided outcomes:
+/// what the side that runs a link holds (both links run beside the plant). Each decided
+/// outcome is logged, its message leaves `pending`, and a delivered one is handed out with
+/// its arrival time.
+#[derive(Debug)]
+pub struct LinkEnd<M> {
+    /// The channel model (geometry, deafness reports and bounds are asked of it directly).
+    pub link: crate::channel::AcousticLink,
+    payload_bytes: usize,
+    /// Offered messages whose fate is not yet decided, by sequence number.
+    pending: BTreeMap<u64, M>,
+    /// Decided outcomes not yet taken, in decision order.
+    log: Vec<crate::channel::Outcome>,
+}
+
+impl<M> LinkEnd<M> {
+    /// `link`, charging `payload_bytes` for every message offered.
+    pub fn new(link: crate::channel::AcousticLink, payload_bytes: usize) -> Self {
+        Self {
+            link,
+            payload_bytes,
+            pending: BTreeMap::new(),
+            log: Vec::new(),
+        }
+    }
+
+    /// Offers `msg`, sequence number `seq`, to the link at `t`.
+    pub fn offer(
+        &mut self,
+        t: SimTime,
+        seq: u64,
+        msg: M,
+    ) -> Result<(), crate::channel::ChannelError> {
+        self.pending.insert(seq, msg);
+        self.link.offer(t, seq, self.payload_bytes)
+    }
+
+    /// Advances the link to `t`; the deliveries decided by then go into `out`.
+    pub fn advance(&mut self, t: SimTime, out: &mut Vec<Delivery<M>>) {
+        let outcomes = self.link.advance(t);
+        route(outcomes, &mut self.pending, &mut self.log, out);
+    }
+
+    /// Closes the link at `duration` (once; later calls do nothing): every message still
+    /// queued becomes unsent, and the deliveries decided only now go into `out`.
+    pub fn finish(&mut self, duration: SimTime, out: &mut Vec<Delivery<M>>) {
+        if let Ok(rest) = self.link.finish(duration) {
+            route(rest, &mut self.pending, &mut self.log, out);
+            self.pending.clear();
+        }
+    }
+
+    /// The smallest sequence number offered and not decided yet; every outcome still to
+    /// come has a sequence number at least this (or, with `None`, larger than any decided
+    /// so far, among the messages offered so far).
+    pub fn undecided_floor(&self) -> Option<u64> {
+        self.pending.keys().next().copied()
+    }
+
+    /// Moves the decided outcomes into `out`, in decision order.
+    pub fn take_log(&mut self, out: &mut Vec<crate::channel::Outcome>) {
+        out.append(&mut self.log);
+    }
+
+    /// The decided outcomes not yet taken, in decision order.
+    pub fn log(&self) -> &[crate::channel::Outcome] {
+        &self.log
+    }
+}
+
+/// Logs each of `outcomes`, takes its message out of `pending`, and pushes a delivered
+/// one into `out` with its arrival time.
+fn route<M>(
     outcomes: impl IntoIterator<Item = crate::channel::Outcome>,
     pending: &mut BTreeMap<u64, M>,
     log: &mut Vec<crate::channel::Outcome>,

@@ -36,9 +36,9 @@ use crate::sensor::SensorGate;
 use crate::trim::Autopilot;
 use crate::vehicle::VehicleSim;
 use crate::{Dynamics, PlantError};
-use murmur_common::channel::{AcousticLink, ChannelError, Outcome, TrackPoint};
+use murmur_common::channel::{ChannelError, Outcome, TrackPoint};
 use murmur_common::config::{Encoding, LinkId, OnboardEstimator, Scenario};
-use murmur_common::cosim::{known_before, route_outcomes, Delivery, Inbox, Offer};
+use murmur_common::cosim::{known_before, Delivery, Inbox, LinkEnd, Offer};
 use murmur_common::environment::CurrentConfig;
 use murmur_common::funnel::{Funnel, Side};
 use murmur_common::packet::SensorReport;
@@ -49,7 +49,6 @@ use murmur_common::time::SimTime;
 use murmur_common::trace::PlantRow;
 use murmur_common::trace::RunStatus;
 use murmur_common::wire::{Downlink, ReportMsg, SensorSample, Uplink};
-use std::collections::BTreeMap;
 
 /// Why the plant endpoint could not be built.
 #[derive(Debug, thiserror::Error)]
@@ -187,14 +186,9 @@ pub const TRACK_PERIOD: SimTime = SimTime::from_millis(200);
 /// stepped over the samples the controller has processed.
 #[derive(Debug)]
 struct ActuatorLink {
-    link: AcousticLink,
-    payload_bytes: usize,
+    end: LinkEnd<Downlink>,
     /// Offers received and not yet handed to the link, in offer order.
     offers: std::collections::VecDeque<Offer<Downlink>>,
-    /// Offered messages whose fate is not yet decided, by sequence number.
-    pending: BTreeMap<u64, Downlink>,
-    /// The decided outcomes not yet taken, in decision order.
-    log: Vec<Outcome>,
     /// The controller's bound: every offer still to come is at or after it.
     bound: SimTime,
     /// The last sequence number received.
@@ -215,16 +209,11 @@ pub struct PlantEndpoint {
     reference: Reference,
     sample: SimTime,
     samples: u64,
-    uplink: AcousticLink,
+    /// The sensor link.
+    uplink: LinkEnd<Uplink>,
     /// Which samples are offered to the uplink.
     gate: SensorGate,
     encoding: Encoding,
-    payload_bytes: usize,
-    /// Offered sensor messages whose fate is not yet decided, by sequence number.
-    pending: BTreeMap<u64, Uplink>,
-    /// The decided outcomes of the uplink not yet taken ([`Self::take_link_log`]), in
-    /// decision order.
-    link_log: Vec<Outcome>,
     /// Next sample index for phase A.
     next_a: u64,
     /// Next sample index for phase B (`next_b < next_a` means B of `next_b` is pending).
@@ -324,12 +313,9 @@ impl PlantEndpoint {
             reference: s.reference.clone(),
             sample: s.time.sample(),
             samples: s.time.samples(),
-            uplink,
+            uplink: LinkEnd::new(uplink, s.payload_bytes(LinkId::Sensor)),
             gate: SensorGate::new(&s.sensor.trigger, s.tdma().map(|t| t.cycle())),
             encoding: s.sensor.encoding,
-            payload_bytes: s.payload_bytes(LinkId::Sensor),
-            pending: BTreeMap::new(),
-            link_log: Vec::new(),
             next_a: 0,
             next_b: 0,
             commands,
@@ -342,13 +328,12 @@ impl PlantEndpoint {
             rows: Vec::new(),
             rows_taken: 0,
             down: ActuatorLink {
-                link: s
-                    .link_model(LinkId::Actuator)
-                    .map_err(|e| EndpointError::Scenario(format!("actuator link: {e}")))?,
-                payload_bytes: s.payload_bytes(LinkId::Actuator),
+                end: LinkEnd::new(
+                    s.link_model(LinkId::Actuator)
+                        .map_err(|e| EndpointError::Scenario(format!("actuator link: {e}")))?,
+                    s.payload_bytes(LinkId::Actuator),
+                ),
                 offers: Default::default(),
-                pending: BTreeMap::new(),
-                log: Vec::new(),
                 bound: SimTime::ZERO,
                 last_seq: None,
                 next: 0,
@@ -387,10 +372,7 @@ impl PlantEndpoint {
                 samples: self.samples,
             });
         }
-        let sent_ns = match &o.msg {
-            Downlink::Command(c) => c.t_sent_ns,
-            Downlink::Packet(p) => p.t_sent_ns,
-        };
+        let sent_ns = o.msg.t_sent_ns();
         if sent_ns != at_ns {
             return Err(OfferError::TimeMismatch { at_ns, sent_ns });
         }
@@ -415,7 +397,7 @@ impl PlantEndpoint {
     /// its offers and an advance to t; then each modem learns the other's transmissions
     /// (on an ALOHA pair), and the delivered commands reach the vehicle's inbox.
     fn step_downlink(&mut self, exchange: bool) {
-        let measured = match self.down.link.has_path() {
+        let measured = match self.down.end.link.has_path() {
             true => self.next_a,
             false => self.samples,
         };
@@ -424,52 +406,39 @@ impl PlantEndpoint {
         let until = before.min(self.samples).min(measured);
         let mut delivered = Vec::new();
         if let Some(k) = self.down.next.checked_sub(1) {
-            self.down_outcomes(self.t(k), &mut delivered);
+            self.down.end.advance(self.t(k), &mut delivered);
         }
         while self.down.next < until {
             let t = self.t(self.down.next);
-            while let Some(o) = self.down.offers.pop_front() {
-                if o.at != t {
-                    self.down.offers.push_front(o);
+            while self.down.offers.front().is_some_and(|o| o.at == t) {
+                let Some(o) = self.down.offers.pop_front() else {
                     break;
-                }
-                let seq = o.seq;
-                self.down.pending.insert(seq, o.msg);
-                if let Err(e) = self.down.link.offer(t, seq, self.down.payload_bytes) {
+                };
+                if let Err(e) = self.down.end.offer(t, o.seq, o.msg) {
                     self.stop
                         .get_or_insert(PlantStop::Diverged(format!("actuator link: {e}")));
                     return;
                 }
             }
-            self.down_outcomes(t, &mut delivered);
+            self.down.end.advance(t, &mut delivered);
             self.down.next += 1;
         }
         if exchange {
-            let report = self.down.link.tx_report(self.t(self.down.next));
-            self.uplink.peer_transmissions(&report);
+            let report = self.down.end.link.tx_report(self.t(self.down.next));
+            self.uplink.link.peer_transmissions(&report);
         }
         for d in delivered {
             self.deliver(d);
         }
     }
 
-    /// The actuator link's outcomes decided by `t`, logged, with the deliveries in `out`.
-    fn down_outcomes(&mut self, t: SimTime, out: &mut Vec<Delivery<Downlink>>) {
-        route_outcomes(
-            self.down.link.advance(t),
-            &mut self.down.pending,
-            &mut self.down.log,
-            out,
-        );
-    }
-
     /// After a round of the plant: the actuator link learns the vehicle modem's
     /// transmissions (on an ALOHA pair) and its track.
     fn feed_downlink(&mut self) {
-        let report = self.uplink.tx_report(self.t(self.next_a));
-        self.down.link.peer_transmissions(&report);
+        let report = self.uplink.link.tx_report(self.t(self.next_a));
+        self.down.end.link.peer_transmissions(&report);
         for p in std::mem::take(&mut self.down.track) {
-            if let Err(e) = self.down.link.observe(p) {
+            if let Err(e) = self.down.end.link.observe(p) {
                 self.stop
                     .get_or_insert(PlantStop::Diverged(format!("actuator link: {e}")));
                 return;
@@ -512,7 +481,7 @@ impl PlantEndpoint {
         let actuator_known_before = self.actuator_known_before().min(limit);
         // Deliveries decided since the last call (on an ALOHA pair, by the peer's report).
         if let Some(k) = self.next_a.checked_sub(1) {
-            self.take_outcomes(self.t(k), out);
+            self.uplink.advance(self.t(k), out);
         }
         while self.stop.is_none() {
             if self.next_b < self.next_a {
@@ -543,7 +512,7 @@ impl PlantEndpoint {
         let last = self.down.next.checked_sub(1).map(|k| self.t(k));
         match self.down.next >= self.samples {
             true => SimTime::MAX,
-            false => self.down.link.known_before(last),
+            false => self.down.end.link.known_before(last),
         }
     }
 
@@ -553,8 +522,8 @@ impl PlantEndpoint {
             SimTime::MAX
         } else {
             let last = self.next_a.checked_sub(1).map(|k| self.t(k));
-            let bound = self.uplink.known_before(last);
-            match self.down.link.has_path() {
+            let bound = self.uplink.link.known_before(last);
+            match self.down.end.link.has_path() {
                 // The actuator link's model needs the track up to every sample the
                 // controller processes: no sensor lookahead is granted.
                 true => bound.min(known_before(last, SimTime::ZERO)),
@@ -609,10 +578,10 @@ impl PlantEndpoint {
         });
         // The modem's track point, only where a geometry needs it: the sensor link's every
         // sample, the actuator link's one per `track_every`.
-        let to_downlink = self.down.link.has_path() && k.is_multiple_of(self.down.track_every);
-        if self.uplink.has_path() || to_downlink {
+        let to_downlink = self.down.end.link.has_path() && k.is_multiple_of(self.down.track_every);
+        if self.uplink.link.has_path() || to_downlink {
             let point = TrackPoint::of_modem(t, &x, &self.modem_offset_m);
-            if let Err(e) = self.uplink.observe(point) {
+            if let Err(e) = self.uplink.link.observe(point) {
                 self.stop = Some(PlantStop::Diverged(format!("sensor link: {e}")));
                 return;
             }
@@ -643,25 +612,13 @@ impl PlantEndpoint {
                     }))
                 }
             };
-            self.pending.insert(k, msg);
-            if let Err(e) = self.uplink.offer(t, k, self.payload_bytes) {
+            if let Err(e) = self.uplink.offer(t, k, msg) {
                 self.stop = Some(PlantStop::Diverged(format!("sensor link: {e}")));
                 return;
             }
         }
-        self.take_outcomes(t, out);
+        self.uplink.advance(t, out);
         self.next_a = k + 1;
-    }
-
-    /// Hands out the uplink's outcomes decided by `t`: logs each, and pushes the
-    /// deliveries into `out`.
-    fn take_outcomes(&mut self, t: SimTime, out: &mut Vec<Delivery<Uplink>>) {
-        route_outcomes(
-            self.uplink.advance(t),
-            &mut self.pending,
-            &mut self.link_log,
-            out,
-        );
     }
 
     fn phase_b(&mut self, k: u64, t: SimTime) {
@@ -753,26 +710,26 @@ impl PlantEndpoint {
 
     /// Moves the decided outcomes of the sensor link into `out`, in decision order.
     pub fn take_link_log(&mut self, out: &mut Vec<Outcome>) {
-        out.append(&mut self.link_log);
+        self.uplink.take_log(out);
     }
 
     /// Moves the decided outcomes of the actuator link into `out`, in decision order.
     pub fn take_actuator_log(&mut self, out: &mut Vec<Outcome>) {
-        out.append(&mut self.down.log);
+        self.down.end.take_log(out);
     }
 
     /// The smallest sequence number offered to the sensor link and not decided yet; every
     /// outcome still to come has a sequence number at least this (or, with `None`, larger
     /// than any decided so far).
     pub fn undecided_floor(&self) -> Option<u64> {
-        self.pending.keys().next().copied()
+        self.uplink.undecided_floor()
     }
 
     /// [`undecided_floor`](Self::undecided_floor) of the actuator link, counting the
     /// offers not yet handed to it.
     pub fn actuator_undecided_floor(&self) -> Option<u64> {
         let queued = self.down.offers.front().map(|o| o.seq);
-        match (self.down.pending.keys().next().copied(), queued) {
+        match (self.down.end.undecided_floor(), queued) {
             (Some(a), Some(b)) => Some(a.min(b)),
             (a, b) => a.or(b),
         }
@@ -792,38 +749,26 @@ impl PlantEndpoint {
     /// transmissions; they arrive after the end) are pushed into `out`, so that a node can
     /// still publish them.
     pub fn close_links(&mut self, duration: SimTime, out: &mut Vec<Delivery<Uplink>>) {
-        if let Ok(rest) = self.uplink.finish(duration) {
-            route_outcomes(rest, &mut self.pending, &mut self.link_log, out);
-            self.pending.clear();
-        }
+        self.uplink.finish(duration, out);
         self.step_downlink(false);
         let span = self.controller_span();
-        if let Ok(rest) = self.down.link.finish(span) {
-            // Deliveries after the end of the run go nowhere.
-            route_outcomes(
-                rest,
-                &mut self.down.pending,
-                &mut self.down.log,
-                &mut Vec::new(),
-            );
-            self.down.pending.clear();
-            // Offers the link was never stepped over (beyond the measured track) stay in
-            // the queue; they were offered, but the run ended before they were sent.
-            self.down.offers.clear();
-        }
+        // Deliveries after the end of the run go nowhere.
+        self.down.end.finish(span, &mut Vec::new());
+        // Offers the link was never stepped over were made, but the run ended first.
+        self.down.offers.clear();
     }
 
     /// The decided outcomes of the sensor link not yet taken by
     /// [`take_link_log`](Self::take_link_log), in decision order (all of them, complete
     /// after [`report`](Self::report), if nothing takes them).
     pub fn link_log(&self) -> &[Outcome] {
-        &self.link_log
+        self.uplink.log()
     }
 
     /// The decided outcomes of the actuator link not yet taken, as
     /// [`link_log`](Self::link_log).
     pub fn actuator_log(&self) -> &[Outcome] {
-        &self.down.log
+        self.down.end.log()
     }
 
     /// How the plant ended, as a report entry (`None` stop: cut short).
@@ -868,8 +813,8 @@ impl PlantEndpoint {
         SideReport {
             role: "plant".into(),
             end: self.side_end(),
-            link: Some(self.uplink.report(span)),
-            actuator_link: Some(self.down.link.report(self.controller_span())),
+            link: Some(self.uplink.link.report(span)),
+            actuator_link: Some(self.down.end.link.report(self.controller_span())),
             stale_received: self.stale_commands(),
             zenoh_bytes,
             rejects: Default::default(),

@@ -110,17 +110,6 @@ pub const PLANT_LINK_FILES: &[(&str, &str)] = &[
     ("actuator", "plant.actuator.links.csv"),
 ];
 
-/// What the plant still waits for from the controller once it has sent its own last
-/// message.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Closing {
-    /// Still running.
-    No,
-    /// The plant's last message is out; waiting for the controller's last `Done` or
-    /// `Finish` and the frames it announces.
-    Waiting,
-}
-
 /// Wall-clock pacing of phase A.
 #[derive(Debug, Clone, Copy)]
 struct Pace {
@@ -152,9 +141,11 @@ pub struct PlantDriver {
     /// The controller's `Finish` (its end time, reason, frames announced), not yet acted
     /// on.
     finish: Option<(SimTime, FinishReason, u64)>,
-    closing: Closing,
-    /// The bound being paced towards, sample by sample.
-    pacing: Option<SimTime>,
+    /// The plant's last message is out: it waits for the controller's last `Done` or
+    /// `Finish` and the frames it announces.
+    closing: bool,
+    /// A round is being paced, sample by sample.
+    pacing: bool,
     /// `--telemetry`: publish the rows and link events for a live view.
     pub telemetry_on: bool,
     telemetry: Option<TelemetryPublisher<PlantRow>>,
@@ -185,8 +176,8 @@ impl PlantDriver {
             last: None,
             done: None,
             finish: None,
-            closing: Closing::No,
-            pacing: None,
+            closing: false,
+            pacing: false,
             telemetry_on: false,
             telemetry: None,
             files,
@@ -244,8 +235,8 @@ impl PlantDriver {
         self.finish = None;
         self.plant.controller_done(at);
         let exit = match self.closing {
-            Closing::Waiting => Exit::Complete,
-            Closing::No => self.controller_stopped(reason),
+            true => Exit::Complete,
+            false => self.controller_stopped(reason),
         };
         Some(Step::End(End {
             exit,
@@ -284,7 +275,7 @@ impl PlantDriver {
         self.done = None;
         self.last = Some(bound);
         self.plant.controller_done(bound);
-        if self.closing == Closing::Waiting {
+        if self.closing {
             // The controller's answer to the last Grant: its last offers are in.
             return Ok(Step::End(End {
                 exit: Exit::Complete,
@@ -292,23 +283,23 @@ impl PlantDriver {
             }));
         }
         if self.pace.is_some() {
-            self.pacing = Some(bound);
+            self.pacing = true;
             return self.paced(node);
         }
-        self.finish_round(bound, node)
+        self.finish_round(node)
     }
 
-    /// `PlantEndpoint::advance(bound)` one sample at a time, each once its wall time
-    /// has come (phase A of sample k runs in its own call; the endpoint gives the same
-    /// result however its advance is split): asks the loop to wake it when the next
-    /// sample is due.
+    /// `PlantEndpoint::advance` one sample at a time, each once its wall time has come
+    /// (phase A of sample k runs in its own call; the endpoint gives the same result
+    /// however its advance is split), until the commands known hold it back: asks the loop
+    /// to wake it when the next sample is due.
     fn paced(&mut self, node: &mut Node<Uplink, Downlink>) -> Result<Step, NetError> {
-        let (Some(pace), Some(bound)) = (self.pace, self.pacing) else {
+        let (Some(pace), true) = (self.pace, self.pacing) else {
             return Ok(Step::Wait);
         };
         while self.plant.stop().is_none() {
             let k = self.plant.rows_recorded();
-            if k >= self.samples || (k > 0 && bound <= self.t(k - 1)) {
+            if k >= self.samples {
                 break;
             }
             let due = pace.due(self.t(k));
@@ -321,17 +312,13 @@ impl PlantDriver {
                 break;
             }
         }
-        self.pacing = None;
-        self.finish_round(bound, node)
+        self.pacing = false;
+        self.finish_round(node)
     }
 
-    /// Advances to `bound`, publishes, and answers with a `Grant` (or the last message).
-    fn finish_round(
-        &mut self,
-        bound: SimTime,
-        node: &mut Node<Uplink, Downlink>,
-    ) -> Result<Step, NetError> {
-        let _ = bound;
+    /// Advances as far as the commands known allow, publishes, and answers with a
+    /// `Grant` (or the last message).
+    fn finish_round(&mut self, node: &mut Node<Uplink, Downlink>) -> Result<Step, NetError> {
         let pp = self.plant.advance(&mut self.out);
         // The frames still in `out` go out with the round's sync message.
         let n = node.published() + self.out.len() as u64;
@@ -354,7 +341,7 @@ impl PlantDriver {
             };
             node.publish_and_sync(&mut self.out, &msg)?;
             // The controller's answer brings its last offers, for the actuator link's log.
-            self.closing = Closing::Waiting;
+            self.closing = true;
             return Ok(Step::Round);
         }
         let grant = SyncMsg::Grant {
@@ -396,7 +383,7 @@ impl net::Driver for PlantDriver {
                 let bound = SimTime::from_nanos(until_ns);
                 // After the plant's last Grant, the controller's answer may repeat its
                 // bound (u64::MAX): it is the answer waited for all the same.
-                let stale = self.last.is_some_and(|l| bound <= l) && self.closing == Closing::No;
+                let stale = self.last.is_some_and(|l| bound <= l) && !self.closing;
                 if stale || self.done.is_some() {
                     tracing::warn!(until_ns, "ignoring a stale or repeated Done");
                 } else {

@@ -32,7 +32,7 @@ import enum
 import math
 import struct
 from dataclasses import dataclass
-from typing import Generic, Iterable, Sequence, Tuple, TypeVar, Union, cast
+from typing import Callable, Generic, Iterable, Sequence, Tuple, TypeVar, Union, cast
 
 Tuple3 = Tuple[float, float, float]
 
@@ -723,68 +723,83 @@ def _versioned() -> bytearray:
     return bytearray([WIRE_VERSION])
 
 
-def encode_sample(s: Sample) -> bytes:
-    """``[version][SensorSample]``, 113 bytes."""
-    _check_sample(s, "SensorSample")
+@dataclass(frozen=True)
+class _Kind(Generic[M]):
+    """One link message type: its names (alone and in a frame) and its codec pieces."""
+
+    name: str
+    frame: str
+    check: Callable[[M, str], None]
+    put: Callable[[bytearray, M], None]
+    get: Callable[["_Reader"], M]
+
+
+_SAMPLE: _Kind[Sample] = _Kind("SensorSample", "SensorFrame", _check_sample, _put_sample, _get_sample)
+_REPORT: _Kind[Report] = _Kind("ReportMsg", "ReportFrame", _check_report, _put_report, _get_report)
+_COMMAND: _Kind[Command] = _Kind(
+    "ActuatorCommand", "ActuatorFrame", _check_command, _put_command, _get_command
+)
+_PACKET: _Kind[Packet] = _Kind("PacketMsg", "PacketFrame", _check_packet, _put_packet, _get_packet)
+
+
+def _encode(kind: _Kind[M], v: M) -> bytes:
+    kind.check(v, kind.name)
     out = _versioned()
-    _put_sample(out, s)
+    kind.put(out, v)
     return bytes(out)
 
 
-def decode_sample(data: bytes) -> Sample:
-    r = _open(data, "SensorSample")
-    s = _get_sample(r)
+def _decode(kind: _Kind[M], data: bytes) -> M:
+    r = _open(data, kind.name)
+    v = kind.get(r)
     r.end()
-    _check_sample(s, "SensorSample")
-    return s
+    kind.check(v, kind.name)
+    return v
+
+
+def _decode_frame(kind: _Kind[M], data: bytes) -> Frame[M]:
+    r = _open(data, kind.frame)
+    t = r.u64()
+    v = kind.get(r)
+    r.end()
+    kind.check(v, kind.frame)
+    return Frame(t, v)
+
+
+def encode_sample(s: Sample) -> bytes:
+    """``[version][SensorSample]``, 113 bytes."""
+    return _encode(_SAMPLE, s)
+
+
+def decode_sample(data: bytes) -> Sample:
+    return _decode(_SAMPLE, data)
 
 
 def encode_report(rep: Report) -> bytes:
     """``[version][ReportMsg]``, 229 bytes."""
-    _check_report(rep, "ReportMsg")
-    out = _versioned()
-    _put_report(out, rep)
-    return bytes(out)
+    return _encode(_REPORT, rep)
 
 
 def decode_report(data: bytes) -> Report:
-    r = _open(data, "ReportMsg")
-    rep = _get_report(r)
-    r.end()
-    _check_report(rep, "ReportMsg")
-    return rep
+    return _decode(_REPORT, data)
 
 
 def encode_command(c: Command) -> bytes:
     """``[version][ActuatorCommand]``, 41 bytes (``seq``/``t_sent_ns`` ``None``: 0)."""
-    _check_command(c, "ActuatorCommand")
-    out = _versioned()
-    _put_command(out, c)
-    return bytes(out)
+    return _encode(_COMMAND, c)
 
 
 def decode_command(data: bytes) -> Command:
-    r = _open(data, "ActuatorCommand")
-    c = _get_command(r)
-    r.end()
-    _check_command(c, "ActuatorCommand")
-    return c
+    return _decode(_COMMAND, data)
 
 
 def encode_packet(p: Packet) -> bytes:
     """``[version][PacketMsg]``, 34 + 24 H bytes (H < 128)."""
-    _check_packet(p, "PacketMsg")
-    out = _versioned()
-    _put_packet(out, p)
-    return bytes(out)
+    return _encode(_PACKET, p)
 
 
 def decode_packet(data: bytes) -> Packet:
-    r = _open(data, "PacketMsg")
-    p = _get_packet(r)
-    r.end()
-    _check_packet(p, "PacketMsg")
-    return p
+    return _decode(_PACKET, data)
 
 
 def packet_frame_len(h: int) -> int:
@@ -792,54 +807,34 @@ def packet_frame_len(h: int) -> int:
     return 1 + 8 + 32 + len(_varint(h)) + 24 * h
 
 
-def encode_frame(t_ns: int, msg: Sample | Report | Command | Packet) -> bytes:
-    """The link frame ``[version][t_ns u64 LE][message]`` of ``msg``."""
+def _frame_of(kind: _Kind[M], t_ns: int, msg: M) -> bytes:
+    _check_int(kind.frame, "t_ns", t_ns)
+    kind.check(msg, kind.frame)
     out = _versioned()
-    if isinstance(msg, Sample):
-        name = "SensorFrame"
-        _check_int(name, "t_ns", t_ns)
-        _check_sample(msg, name)
-        out += _U64.pack(t_ns)
-        _put_sample(out, msg)
-    elif isinstance(msg, Report):
-        name = "ReportFrame"
-        _check_int(name, "t_ns", t_ns)
-        _check_report(msg, name)
-        out += _U64.pack(t_ns)
-        _put_report(out, msg)
-    elif isinstance(msg, Command):
-        name = "ActuatorFrame"
-        _check_int(name, "t_ns", t_ns)
-        _check_command(msg, name)
-        out += _U64.pack(t_ns)
-        _put_command(out, msg)
-    elif isinstance(msg, Packet):
-        name = "PacketFrame"
-        _check_int(name, "t_ns", t_ns)
-        _check_packet(msg, name)
-        out += _U64.pack(t_ns)
-        _put_packet(out, msg)
-    else:
-        raise TypeError(f"not a murmur link message: {msg!r}")
+    out += _U64.pack(t_ns)
+    kind.put(out, msg)
     return bytes(out)
 
 
+def encode_frame(t_ns: int, msg: Sample | Report | Command | Packet) -> bytes:
+    """The link frame ``[version][t_ns u64 LE][message]`` of ``msg``."""
+    if isinstance(msg, Sample):
+        return _frame_of(_SAMPLE, t_ns, msg)
+    if isinstance(msg, Report):
+        return _frame_of(_REPORT, t_ns, msg)
+    if isinstance(msg, Command):
+        return _frame_of(_COMMAND, t_ns, msg)
+    if isinstance(msg, Packet):
+        return _frame_of(_PACKET, t_ns, msg)
+    raise TypeError(f"not a murmur link message: {msg!r}")
+
+
 def decode_sensor_frame(data: bytes) -> Frame[Sample]:
-    r = _open(data, "SensorFrame")
-    t = r.u64()
-    s = _get_sample(r)
-    r.end()
-    _check_sample(s, "SensorFrame")
-    return Frame(t, s)
+    return _decode_frame(_SAMPLE, data)
 
 
 def decode_report_frame(data: bytes) -> Frame[Report]:
-    r = _open(data, "ReportFrame")
-    t = r.u64()
-    rep = _get_report(r)
-    r.end()
-    _check_report(rep, "ReportFrame")
-    return Frame(t, rep)
+    return _decode_frame(_REPORT, data)
 
 
 def decode_uplink_frame(data: bytes) -> Frame[Sample] | Frame[Report]:
@@ -851,21 +846,11 @@ def decode_uplink_frame(data: bytes) -> Frame[Sample] | Frame[Report]:
 
 
 def decode_actuator_frame(data: bytes) -> Frame[Command]:
-    r = _open(data, "ActuatorFrame")
-    t = r.u64()
-    c = _get_command(r)
-    r.end()
-    _check_command(c, "ActuatorFrame")
-    return Frame(t, c)
+    return _decode_frame(_COMMAND, data)
 
 
 def decode_packet_frame(data: bytes) -> Frame[Packet]:
-    r = _open(data, "PacketFrame")
-    t = r.u64()
-    p = _get_packet(r)
-    r.end()
-    _check_packet(p, "PacketFrame")
-    return Frame(t, p)
+    return _decode_frame(_PACKET, data)
 
 
 def decode_downlink_frame(data: bytes) -> Frame[Command] | Frame[Packet]:

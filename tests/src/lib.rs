@@ -444,6 +444,17 @@ pub fn zenoh_config(connect: &[String]) -> zenoh::Config {
     must(zenoh::Config::from_json5(&text), "zenoh test config")
 }
 
+/// Whether `python3 -c "import zenoh"` works here (the Python Zenoh client, a third
+/// party; `.ci/run` installs it). A test that needs it says so when it skips.
+pub fn python_zenoh() -> bool {
+    std::process::Command::new("python3")
+        .args(["-c", "import zenoh"])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success())
+}
+
 /// The Zenoh configuration of a tap that connects to `connect` (the plant) and listens on
 /// `listen` (the controller is given it with `-e` too, so that the tap hears the
 /// controller's frames from its first on, not only once gossip has connected the two),

@@ -58,16 +58,6 @@ enum Tap {
     Python,
 }
 
-/// Whether `python3 -c "import zenoh"` works here.
-fn python_zenoh() -> bool {
-    Command::new("python3")
-        .args(["-c", "import zenoh"])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .status()
-        .is_ok_and(|s| s.success())
-}
-
 /// Runs `mac`'s pair scenario as two processes with a tap on `link/**`; asserts that the
 /// run equals the in-process one (trace, links.csv, summary) and that the tap counted
 /// exactly the link frames: the sensor messages the medium delivered to the controller's

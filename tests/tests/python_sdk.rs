@@ -24,14 +24,9 @@ use std::time::{Duration, Instant};
 
 const RUN_TIMEOUT: Duration = Duration::from_secs(300);
 
-/// Whether `python3 -c "import zenoh"` works here; says so when it does not.
-fn python_zenoh() -> bool {
-    let ok = Command::new("python3")
-        .args(["-c", "import zenoh"])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .status()
-        .is_ok_and(|s| s.success());
+/// [`python_zenoh`]; says so when it is not there.
+fn have_python_zenoh() -> bool {
+    let ok = python_zenoh();
     if !ok {
         eprintln!("skipping: python3 with eclipse-zenoh is not available (.ci/run installs it)");
     }
@@ -68,6 +63,25 @@ fn murmur_run(
     );
     fs::write(log, &text).unwrap();
     (out.status, text)
+}
+
+/// The arguments of `murmur run SCENARIO --controller 'python3 SCRIPT' --out OUT`, then
+/// `extra`.
+fn with_controller(scenario: &Path, script: &str, out: &Path, extra: &[&str]) -> Vec<String> {
+    let mut a = vec![
+        scenario.display().to_string(),
+        "--controller".into(),
+        format!("python3 {}", python_dir().join(script).display()),
+        "--out".into(),
+        out.display().to_string(),
+    ];
+    a.extend(extra.iter().map(|x| x.to_string()));
+    a
+}
+
+/// The paper scenario.
+fn paper() -> PathBuf {
+    workspace_root().join("scenarios/paper.toml")
 }
 
 /// Runs `scenario` as two processes started by hand (murmur's Rust controller) with the
@@ -127,7 +141,7 @@ fn record_rust_controller(scenario: &Path, tmp: &TempDir) -> PathBuf {
 /// The recorded Rust run, replayed by a Python controller through `murmur run
 /// --controller`, against the in-process Rust run: trace.csv and links.csv byte for byte.
 fn replay_equals_the_rust_run(name: &str) {
-    if !python_zenoh() {
+    if !have_python_zenoh() {
         return;
     }
     let tmp = TempDir::new(&format!("sdk-replay-{name}"));
@@ -159,17 +173,13 @@ fn replay_equals_the_rust_run(name: &str) {
         "{name}: the recorder against summary.json's offered"
     );
     let got = tmp.sub("python");
-    let replay = python_dir().join("examples/replay.py");
     let (st, log) = murmur_run(
-        &[
-            scenario.display().to_string(),
-            "--controller".into(),
-            format!("python3 {}", replay.display()),
-            "--out".into(),
-            got.display().to_string(),
-            "--no-plot".into(),
-            "--no-mcap".into(),
-        ],
+        &with_controller(
+            &scenario,
+            "examples/replay.py",
+            &got,
+            &["--no-plot", "--no-mcap"],
+        ),
         &[
             ("MURMUR_REPLAY", &recording),
             ("MURMUR_REPLAY_TRACE", &want.join("trace.csv")),
@@ -210,25 +220,18 @@ fn a_python_replay_of_the_rust_predictor_gives_the_same_bytes_over_the_acoustic_
 
 #[test]
 fn the_pd_example_runs_end_to_end_and_writes_the_whole_folder() {
-    if !python_zenoh() {
+    if !have_python_zenoh() {
         return;
     }
     let tmp = TempDir::new("sdk-pd");
     let out = tmp.sub("run");
-    let pd = python_dir().join("examples/pd_autopilot.py");
     let (st, log) = murmur_run(
-        &[
-            workspace_root()
-                .join("scenarios/paper.toml")
-                .display()
-                .to_string(),
-            "--set".into(),
-            "time.horizon_s=20".into(),
-            "--controller".into(),
-            format!("python3 {}", pd.display()),
-            "--out".into(),
-            out.display().to_string(),
-        ],
+        &with_controller(
+            &paper(),
+            "examples/pd_autopilot.py",
+            &out,
+            &["--set", "time.horizon_s=20"],
+        ),
         &[],
         &tmp.path().join("pd.log"),
     );
@@ -286,26 +289,22 @@ fn misbehave(
 ) -> (std::process::ExitStatus, String, Option<serde_json::Value>) {
     let tmp = TempDir::new(&format!("sdk-bad-{mode}"));
     let out = tmp.sub("run");
-    let script = python_dir().join("tests/misbehave.py");
     let start = Instant::now();
     let (st, log) = murmur_run(
-        &[
-            workspace_root()
-                .join("scenarios/paper.toml")
-                .display()
-                .to_string(),
-            "--set".into(),
-            "time.horizon_s=4".into(),
-            "--set".into(),
-            "time.steady_state_from_s=1".into(),
-            "--peer-timeout".into(),
-            "2".into(),
-            "--no-plot".into(),
-            "--controller".into(),
-            format!("python3 {} {mode}", script.display()),
-            "--out".into(),
-            out.display().to_string(),
-        ],
+        &with_controller(
+            &paper(),
+            &format!("tests/misbehave.py {mode}"),
+            &out,
+            &[
+                "--set",
+                "time.horizon_s=4",
+                "--set",
+                "time.steady_state_from_s=1",
+                "--peer-timeout",
+                "2",
+                "--no-plot",
+            ],
+        ),
         &[],
         &tmp.path().join("bad.log"),
     );
@@ -332,7 +331,7 @@ fn misbehave(
 
 #[test]
 fn a_controller_that_sends_garbage_is_counted_and_the_run_goes_on() {
-    if !python_zenoh() {
+    if !have_python_zenoh() {
         return;
     }
     let (st, log, summary) = misbehave("garbage", Duration::from_secs(60));
@@ -344,7 +343,7 @@ fn a_controller_that_sends_garbage_is_counted_and_the_run_goes_on() {
 
 #[test]
 fn a_controller_that_sends_a_nan_command_leaves_a_marked_run() {
-    if !python_zenoh() {
+    if !have_python_zenoh() {
         return;
     }
     let (_, _, summary) = misbehave("nan", Duration::from_secs(60));
@@ -357,7 +356,7 @@ fn a_controller_that_sends_a_nan_command_leaves_a_marked_run() {
 
 #[test]
 fn a_controller_that_never_answers_is_given_up_after_the_peer_timeout() {
-    if !python_zenoh() {
+    if !have_python_zenoh() {
         return;
     }
     let (st, log, summary) = misbehave("silent", Duration::from_secs(60));
@@ -373,7 +372,7 @@ fn a_controller_that_never_answers_is_given_up_after_the_peer_timeout() {
 
 #[test]
 fn a_controller_that_answers_twice_is_ignored_the_second_time() {
-    if !python_zenoh() {
+    if !have_python_zenoh() {
         return;
     }
     let (st, log, summary) = misbehave("twice", Duration::from_secs(60));
@@ -383,7 +382,7 @@ fn a_controller_that_answers_twice_is_ignored_the_second_time() {
 
 #[test]
 fn a_controller_that_exits_mid_run_leaves_a_partial_marked_run() {
-    if !python_zenoh() {
+    if !have_python_zenoh() {
         return;
     }
     let (st, log, summary) = misbehave("exit", Duration::from_secs(60));

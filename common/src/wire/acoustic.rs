@@ -316,6 +316,16 @@ impl LinkPayload for Uplink {
     }
 }
 
+impl Downlink {
+    /// The sample at which the controller sent it, ns (its frame's offer time).
+    pub fn t_sent_ns(&self) -> u64 {
+        match self {
+            Downlink::Command(c) => c.t_sent_ns,
+            Downlink::Packet(p) => p.t_sent_ns,
+        }
+    }
+}
+
 impl LinkPayload for Downlink {
     fn seq(&self) -> u64 {
         match self {
