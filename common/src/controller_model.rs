@@ -184,6 +184,105 @@ pub struct CompensationConfig {
     /// playback agrees).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub default_thrust_n: Option<f64>,
+    /// The vehicle's plan tracker (absent: off): every packet carries what it was planned
+    /// on, and the vehicle adds a local feedback that holds it on the trajectory the
+    /// controller predicted ([`TrackingConfig`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tracking: Option<TrackingConfig>,
+}
+
+/// `[controller.compensation.tracking]`: the vehicle's plan tracker
+/// (`murmur_plant::tracking` has the equations). Each packet carries its
+/// [`PlanAnchor`](crate::packet::PlanAnchor) (the report its prediction started from and
+/// θ̂ then, 38 modelled bytes); the vehicle rebuilds the controller's predicted trajectory
+/// x̂(t) with the nominal model of `[controller.model]` from that report and the commands it
+/// played, and applies τ = τ_packet + K (x̂ − x) on the actuated axes, limited to
+/// `max_correction`. It runs on the vehicle at every sample and uses only its own measured
+/// state, the reports it sent, the packets it received and the nominal model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct TrackingConfig {
+    /// Surge gains [k_x (N/m) on the along-body position error, k_u (N s/m) on the surge
+    /// speed error].
+    #[serde(default = "default_surge_gains")]
+    #[schemars(extend("x-range" = Range::NON_NEGATIVE))]
+    #[schemars(extend("x-unit" = "N/m, N s/m"))]
+    pub surge: [f64; 2],
+    /// Pitch gains [k_z (N m/m) on the body-z position error, k_θ (N m/rad) on pitch,
+    /// k_q (N m s/rad) on the pitch rate].
+    #[serde(default = "default_pitch_gains")]
+    #[schemars(extend("x-range" = Range::NON_NEGATIVE))]
+    #[schemars(extend("x-unit" = "N m/m, N m/rad, N m s/rad"))]
+    pub pitch: [f64; 3],
+    /// Yaw gains [k_y (N m/m) on the body-y position error, k_ψ (N m/rad) on heading,
+    /// k_r (N m s/rad) on the yaw rate].
+    #[serde(default = "default_yaw_gains")]
+    #[schemars(extend("x-range" = Range::NON_NEGATIVE))]
+    #[schemars(extend("x-unit" = "N m/m, N m/rad, N m s/rad"))]
+    pub yaw: [f64; 3],
+    /// T_i, s: each axis adds the integral of its proportional correction over T_i, kept
+    /// across packets (0: none).
+    #[serde(default = "default_integral_time")]
+    #[schemars(extend("x-range" = Range::NON_NEGATIVE))]
+    #[schemars(extend("x-unit" = "s"))]
+    pub integral_time_s: f64,
+    /// The largest correction [τX (N), τM (N m), τN (N m)] the tracker adds.
+    #[serde(default = "default_max_correction")]
+    #[schemars(extend("x-range" = Range::NON_NEGATIVE))]
+    #[schemars(extend("x-unit" = "N, N m, N m"))]
+    pub max_correction: [f64; 3],
+}
+
+fn default_surge_gains() -> [f64; 2] {
+    [2.0, 20.0]
+}
+fn default_pitch_gains() -> [f64; 3] {
+    [2.0, 15.0, 15.0]
+}
+fn default_yaw_gains() -> [f64; 3] {
+    [2.0, 15.0, 15.0]
+}
+fn default_integral_time() -> f64 {
+    2.0
+}
+fn default_max_correction() -> [f64; 3] {
+    [2.0, 5.0, 5.0]
+}
+
+impl Default for TrackingConfig {
+    fn default() -> Self {
+        Self {
+            surge: default_surge_gains(),
+            pitch: default_pitch_gains(),
+            yaw: default_yaw_gains(),
+            integral_time_s: default_integral_time(),
+            max_correction: default_max_correction(),
+        }
+    }
+}
+
+impl TrackingConfig {
+    /// Every problem, naming its field.
+    pub fn validate(&self) -> Vec<FieldError> {
+        let groups: [(&str, &[f64]); 4] = [
+            ("surge", &self.surge),
+            ("pitch", &self.pitch),
+            ("yaw", &self.yaw),
+            ("max_correction", &self.max_correction),
+        ];
+        let mut errs: Vec<FieldError> = groups
+            .into_iter()
+            .flat_map(|(name, values)| {
+                values.iter().enumerate().filter_map(move |(k, v)| {
+                    let field = format!("controller.compensation.tracking.{name}[{k}]");
+                    Range::NON_NEGATIVE.check(&field, *v).err()
+                })
+            })
+            .collect();
+        let field = "controller.compensation.tracking.integral_time_s";
+        errs.extend(Range::NON_NEGATIVE.check(field, self.integral_time_s).err());
+        errs
+    }
 }
 
 fn default_commands() -> usize {
@@ -207,6 +306,7 @@ impl Default for CompensationConfig {
             clip_to_authority: true,
             observer: ObserverConfig::default(),
             default_thrust_n: None,
+            tracking: None,
         }
     }
 }
@@ -381,6 +481,9 @@ impl CompensationConfig {
         }
         for (k, s) in o.bounds.iter().enumerate() {
             check(&format!("observer.bounds[{k}]"), *s, &Range::POSITIVE);
+        }
+        if let Some(t) = &self.tracking {
+            errs.extend(t.validate());
         }
         let ratio = self.spacing_s / sample_s;
         if self.spacing_s != 0.0

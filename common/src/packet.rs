@@ -22,6 +22,30 @@
 use crate::state::{Actuation, VehicleState};
 use crate::time::SimTime;
 
+/// What a packet's commands were planned on, for the vehicle's plan tracker
+/// (`[controller.compensation.tracking]`, `murmur_plant::tracking`): the report the
+/// controller's prediction started from and its estimate θ̂ = (v̂_c, d̂) then. With these
+/// and the commands it played since that report, the vehicle rebuilds the trajectory the
+/// controller predicted and planned the commands on.
+///
+/// Modelled bytes ([`PlanAnchor::BYTES`]): the report's sequence number modulo 2¹⁶ (2 B;
+/// reports 5.5 min apart cannot be confused) and v̂_c, d̂ as 9 × f32, 38 B in all; flagged
+/// in the header's flags byte.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlanAnchor {
+    /// The sequence number (sample index) of the report the prediction started from.
+    pub report_seq: u64,
+    /// v̂_c, the current the prediction assumed, NED, m/s.
+    pub current_ned: [f64; 3],
+    /// d̂, the body force [X, Y, Z, K, M, N] the prediction assumed, N and N m.
+    pub force: [f64; 6],
+}
+
+impl PlanAnchor {
+    /// Modelled bytes of an anchor: 2 + 9 × 4.
+    pub const BYTES: usize = 2 + 9 * 4;
+}
+
 /// H timed commands, uniformly spaced.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CommandPacket {
@@ -35,6 +59,8 @@ pub struct CommandPacket {
     pub spacing: SimTime,
     /// τ_j, j = 0..H−1.
     pub taus: Vec<Actuation>,
+    /// What the commands were planned on (`None` without the vehicle's plan tracker).
+    pub anchor: Option<PlanAnchor>,
 }
 
 impl CommandPacket {
@@ -53,9 +79,9 @@ impl CommandPacket {
         self.taus.is_empty()
     }
 
-    /// The modelled payload, 25 + 12 H bytes.
+    /// The modelled payload, 25 + 12 H bytes, and [`PlanAnchor::BYTES`] with an anchor.
     pub fn payload_bytes(&self) -> usize {
-        Self::bytes_for(self.len())
+        Self::bytes_for(self.len()) + self.anchor.map_or(0, |_| PlanAnchor::BYTES)
     }
 
     /// 25 + 12 H bytes.
@@ -95,6 +121,50 @@ impl CommandPacket {
     }
 }
 
+/// What the vehicle's plan tracker added to the packets' commands between two reports
+/// (`[controller.compensation.tracking]`), so that the controller's residual observer
+/// predicts the vehicle with the commands it really applied: the mean correction
+/// [τX, τM, τN] over each of [`Corrections::WINDOWS`] equal windows of the samples since
+/// the report `since` (the last window may be shorter).
+///
+/// Modelled bytes ([`Corrections::BYTES`]): `since` modulo 2¹⁶ (2 B) and 8 × 3 means as
+/// i16 scaled to `max_correction` (48 B); the values carried are the quantised ones
+/// ([`Corrections::quantise`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Corrections {
+    /// The sequence number of the vehicle's previous report.
+    pub since: u64,
+    /// The mean correction per window, oldest first.
+    pub means: [[f64; 3]; Corrections::WINDOWS],
+}
+
+impl Corrections {
+    /// Windows per report.
+    pub const WINDOWS: usize = 8;
+    /// Modelled bytes: 2 + 8 × 3 × 2.
+    pub const BYTES: usize = 2 + Self::WINDOWS * 3 * 2;
+
+    /// Samples per window for `n` samples between the reports: ⌈n / 8⌉ (at least 1).
+    pub fn window(n: usize) -> usize {
+        n.div_ceil(Self::WINDOWS).max(1)
+    }
+
+    /// The correction over sample `k` of the `n` samples between the reports.
+    pub fn at(&self, k: usize, n: usize) -> [f64; 3] {
+        self.means[(k / Self::window(n)).min(Self::WINDOWS - 1)]
+    }
+
+    /// `value` as an i16 scaled to ±`max` carries it: round(value / max · 32767) · max /
+    /// 32767, clamped to ±max (0 for max = 0).
+    pub fn quantise(value: f64, max: f64) -> f64 {
+        if !(max > 0.0 && value.is_finite()) {
+            return 0.0;
+        }
+        let q = (value / max * 32767.0).round().clamp(-32767.0, 32767.0);
+        q * max / 32767.0
+    }
+}
+
 /// A sensor sample with what the vehicle has applied (module docs).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SensorReport {
@@ -118,6 +188,8 @@ pub struct SensorReport {
     /// The command [τX, τM, τN] the vehicle plays when no packet plays: its trim command
     /// after `[initial.trim]`, else the scenario's default command.
     pub default_command: [f64; 3],
+    /// What the plan tracker added since the previous report (`None` without one).
+    pub corrections: Option<Corrections>,
 }
 
 impl SensorReport {
@@ -157,6 +229,7 @@ mod tests {
                     ..Actuation::default()
                 })
                 .collect(),
+            anchor: None,
         }
     }
 
@@ -203,6 +276,7 @@ mod tests {
             newest_received: Some(7),
             force_estimate: [0.0; 6],
             default_command: [0.0; 3],
+            corrections: None,
             positions: [0.0; 3],
         };
         assert!(r.received(7) && r.received(6) && !r.received(5) && r.received(4));

@@ -530,3 +530,37 @@ fn the_water_and_the_station_reject_bad_values_naming_the_field() {
         "{e}"
     );
 }
+
+#[test]
+fn issue_17_the_plan_tracker_names_its_fields_and_its_frame() {
+    assert_acoustic_rejects(
+        "[controller.compensation.tracking]\nyaw = [2.0, -15.0, 15.0]\n",
+        "controller.compensation.tracking.yaw[1]",
+    );
+    assert_acoustic_rejects(
+        "[controller.compensation.tracking]\nintegral_time_s = -1.0\n",
+        "controller.compensation.tracking.integral_time_s",
+    );
+    // The anchor and the corrections are charged: 38 bytes per packet, 50 per report.
+    use murmur_common::config::LinkId;
+    let plain = Scenario::from_toml_str(ACOUSTIC).unwrap();
+    let tracked =
+        Scenario::from_toml_str(&format!("{ACOUSTIC}\n[controller.compensation.tracking]\n"))
+            .unwrap();
+    assert_eq!(
+        tracked.payload_bytes(LinkId::Actuator),
+        plain.payload_bytes(LinkId::Actuator) + 38
+    );
+    assert_eq!(
+        tracked.payload_bytes(LinkId::Sensor),
+        plain.payload_bytes(LinkId::Sensor) + 50
+    );
+    // The paper's loop has no packets to anchor.
+    let paper = format!("{PAPER}\n[controller.compensation.tracking]\n");
+    let msgs = rejected_field(&paper);
+    assert!(
+        msgs.iter()
+            .any(|m| m.contains("controller.compensation.tracking")),
+        "{msgs:?}"
+    );
+}

@@ -381,6 +381,7 @@ fn run(a: &Args) -> Result<Outcome, String> {
         clip_to_authority: true,
         observer,
         default_thrust_n: None,
+        tracking: None,
     };
     if let Some(e) = compensation.validate(ts.as_secs_f64()).first() {
         return Err(e.to_string());
@@ -430,6 +431,7 @@ fn run(a: &Args) -> Result<Outcome, String> {
             positions: [0.0; 3],
             force_estimate: [0.0; 6],
             default_command: default.as_vector().into(),
+            corrections: None,
         };
         ctl.on_sensor(rep).map_err(|e| format!("observer: {e}"))?;
         if let Some(p) = ctl
@@ -482,6 +484,7 @@ fn run(a: &Args) -> Result<Outcome, String> {
                 positions: [p.delta_s_rad, p.delta_r_rad, p.n_rad_s],
                 force_estimate: [0.0; 6],
                 default_command: default.as_vector().into(),
+                corrections: None,
             };
             report_seq += 1;
             if rng.random::<f64>() >= a.loss {
@@ -542,6 +545,7 @@ fn run(a: &Args) -> Result<Outcome, String> {
                         t_first: t,
                         spacing: ts,
                         taus: vec![off_tau],
+                        anchor: None,
                     }
                 }),
             };

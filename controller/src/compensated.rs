@@ -39,7 +39,7 @@ use crate::law::ControlLaw;
 use crate::memo::StepKey;
 use crate::ppc::{PacketPlanner, Plan, PlanError};
 use crate::predictor::{Disturbance, ObserverReport, PredictError, PredictedState, Predictor};
-use murmur_common::packet::{CommandPacket, SensorReport};
+use murmur_common::packet::{CommandPacket, PlanAnchor, SensorReport};
 use murmur_common::state::Actuation;
 use murmur_common::time::SimTime;
 use murmur_plant::actuators::ActuatorState;
@@ -80,6 +80,8 @@ pub struct PredictiveController {
     trail: Arc<Trail>,
     skips: u64,
     replays: u64,
+    /// Send each packet's [`PlanAnchor`] (the vehicle tracks the predicted trajectory).
+    anchors: bool,
 }
 
 /// What the law of the last packet planned went through, so that the next packet, when it
@@ -169,7 +171,16 @@ impl PredictiveController {
             trail: Arc::default(),
             skips: 0,
             replays: 0,
+            anchors: false,
         }
+    }
+
+    /// With (`true`) or without each packet's [`PlanAnchor`]: the report its prediction
+    /// started from and θ̂ then, for the vehicle's plan tracker
+    /// (`[controller.compensation.tracking]`, `murmur_plant::tracking`).
+    pub fn with_plan_anchors(mut self, on: bool) -> Self {
+        self.anchors = on;
+        self
     }
 
     /// Packets are planned every `period` (the TDMA cycle), so a packet's first command is
@@ -283,9 +294,27 @@ impl PredictiveController {
             self.predictor.guess_current(&report.state);
         }
         if let Some(prev) = previous {
-            let taus = self.mirror(prev.t_sample, report.t_sample);
-            let from = state_of(&prev);
-            self.last_observer = Some(self.predictor.observe(&from, &taus, &report.state)?);
+            let mut taus = self.mirror(prev.t_sample, report.t_sample);
+            // With the vehicle's plan tracker the vehicle applied the packets' commands
+            // plus its corrections: the observer predicts with those. A report lost in
+            // between leaves a stretch whose corrections are unknown: no update then.
+            let known = match (&report.corrections, self.anchors) {
+                (Some(c), _) if c.since == prev.seq => {
+                    let n = taus.len();
+                    for (k, tau) in taus.iter_mut().enumerate() {
+                        let [x, m, nn] = c.at(k, n);
+                        tau.tau_x_n += x;
+                        tau.tau_m_nm += m;
+                        tau.tau_n_nm += nn;
+                    }
+                    true
+                }
+                (_, tracked) => !tracked,
+            };
+            if known {
+                let from = state_of(&prev);
+                self.last_observer = Some(self.predictor.observe(&from, &taus, &report.state)?);
+            }
         }
         // θ̂'s force on the components the predictor takes from outside
         // ([`Predictor::with_external_force_axes`], `[sensor.estimator]`): the vehicle's d̂,
@@ -424,6 +453,14 @@ impl PredictiveController {
             t_first: s.t,
             spacing: self.planner.spacing(),
             taus: plan.taus,
+            anchor: self.anchors.then(|| {
+                let d = self.predictor.estimate();
+                PlanAnchor {
+                    report_seq: last.seq,
+                    current_ned: d.current_ned.into(),
+                    force: d.force.into(),
+                }
+            }),
         };
         self.next_seq += 1;
         self.sent.push((packet.clone(), PacketFate::Unknown));
@@ -771,6 +808,7 @@ mod tests {
                         positions: [q.delta_s_rad, q.delta_r_rad, q.n_rad_s],
                         force_estimate: [0.0; 6],
                         default_command: [0.0; 3],
+                        corrections: None,
                     },
                 ));
             }

@@ -111,7 +111,8 @@ impl PredictiveSide {
             // Packets are planned once per actuator slot, one cycle apart.
             pc: PredictiveController::new(law, predictor, planner, tdma.cycle(), default)
                 .with_replan_period(Some(tdma.cycle()))
-                .with_command_grid((comp.command_grid == CommandGrid::Mission).then_some(spacing)),
+                .with_command_grid((comp.command_grid == CommandGrid::Mission).then_some(spacing))
+                .with_plan_anchors(comp.tracking.is_some()),
             trigger: Trigger::new(&s.trigger, s.controller.kappa_1, s.controller.kappa_2),
             tdma,
             arrival_offset: s.packet_arrival(SimTime::ZERO),

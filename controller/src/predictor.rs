@@ -4,7 +4,7 @@
 //!
 //! murmur-controller depends on murmur-plant's pure library for this: the model is the
 //! plant's [`Dynamics`] built from the controller's own parameters (`[controller.model]`),
-//! integrated by the plant's [`rk4_step`] with its [`ActuatorModel`] and
+//! integrated by the plant's [`ModelStep`] (RK4) with its [`ActuatorModel`] and
 //! [`VehicleField`] (no node, channel or endpoint code). The control law itself still
 //! uses M alone (Assumption 1); only the predictor uses the model.
 //!
@@ -80,10 +80,9 @@ use murmur_common::params::VehicleParams;
 use murmur_common::state::{Actuation, VehicleState};
 use murmur_common::time::SimTime;
 use murmur_plant::actuators::{ActuatorModel, ActuatorOutput, ActuatorState};
-use murmur_plant::current::relative_velocity;
 use murmur_plant::dynamics::VectorField;
-use murmur_plant::vehicle::VehicleField;
-use murmur_plant::{rk4_step, rk4_steps, steps_per_sample, Dynamics, PlantError};
+use murmur_plant::vehicle::{ModelStep, VehicleField};
+use murmur_plant::{steps_per_sample, Dynamics, PlantError};
 use nalgebra::{DMatrix, DVector, Vector3, Vector6};
 
 /// Why a prediction failed.
@@ -281,18 +280,17 @@ impl Predictor {
                 out,
             ));
         }
-        let (nu_r, _) = relative_velocity(&s.x, &d.current_ned);
-        let out = self
-            .actuators
-            .command(tau, nu_r[0], &s.positions, self.sample.as_secs_f64());
-        let field = VehicleField {
+        let sample_s = self.sample.as_secs_f64();
+        let model = ModelStep {
             dynamics: &self.dynamics,
             actuators: &self.actuators,
-            positions: out.state,
-            current_ned: d.current_ned,
-            extra_force: d.force,
+            sample_s,
+            rk4: match self.coarse {
+                true => (sample_s, 1),
+                false => (self.step.as_secs_f64(), self.steps_per_sample),
+            },
         };
-        let x = self.integrate(&field, &s.x);
+        let (x, out) = model.sample(&s.x, &s.positions, tau, &d.current_ned, &d.force);
         if !x.is_finite() {
             return Err(PredictError::NonFinite { t });
         }
@@ -307,13 +305,6 @@ impl Predictor {
             },
             out,
         ))
-    }
-
-    fn integrate<F: VectorField>(&self, field: &F, x: &VehicleState) -> VehicleState {
-        if self.coarse {
-            return rk4_step(field, x, &Actuation::default(), self.sample.as_secs_f64());
-        }
-        rk4_steps(field, x, self.step.as_secs_f64(), self.steps_per_sample)
     }
 
     /// This predictor integrating one RK4 step per sample (for the observer's Jacobian

@@ -33,6 +33,7 @@ use crate::current::CurrentModel;
 use crate::onboard::ForceObserver;
 use crate::playback::Playback;
 use crate::sensor::SensorGate;
+use crate::tracking::Tracker;
 use crate::trim::Autopilot;
 use crate::vehicle::VehicleSim;
 use crate::{Dynamics, PlantError};
@@ -221,6 +222,8 @@ pub struct PlantEndpoint {
     commands: Commands,
     /// The onboard force observer (`[sensor.estimator] kind = "force"`).
     estimator: Option<ForceObserver>,
+    /// The plan tracker (`[controller.compensation.tracking]`).
+    tracker: Option<Tracker>,
     /// Deliveries of the wrong kind for the mode, dropped.
     misfits: u64,
     tau: Actuation,
@@ -302,6 +305,25 @@ impl PlantEndpoint {
             }
             None => (s.default_command(), 0),
         };
+        let tracker = match (&s.controller.compensation.tracking, s.is_predictive()) {
+            (Some(gains), true) => {
+                // The vehicle's software knows the nominal model only: [controller.model].
+                let model = &s.controller.model;
+                let nominal = model
+                    .params(&s.vehicle)
+                    .map_err(|e| EndpointError::Scenario(e.to_string()))?;
+                let act = ActuatorModel::new(model.actuators(&s.vehicle.actuators))
+                    .map_err(|e| EndpointError::Scenario(e.to_string()))?;
+                Some(Tracker::new(
+                    &nominal,
+                    act,
+                    s.time.sample(),
+                    s.time.plant_step(),
+                    gains.clone(),
+                )?)
+            }
+            _ => None,
+        };
         let commands = if s.is_predictive() {
             Commands::Playback(Box::new(Playback::new(default_command)))
         } else {
@@ -320,6 +342,7 @@ impl PlantEndpoint {
             next_b: 0,
             commands,
             estimator,
+            tracker,
             misfits: 0,
             tau: Actuation::default(),
             default_command,
@@ -596,6 +619,9 @@ impl PlantEndpoint {
                 Commands::Newest(_) => Uplink::Sample(sample),
                 Commands::Playback(pb) => {
                     let p = self.sim.positions();
+                    let positions = [p.delta_s_rad, p.delta_r_rad, p.n_rad_s];
+                    let corrections = (self.tracker.as_mut())
+                        .and_then(|tr| tr.on_report(k, t, &sample.state(), positions));
                     Uplink::Report(ReportMsg::from_report(&SensorReport {
                         seq: k,
                         t_sample: t,
@@ -603,12 +629,13 @@ impl PlantEndpoint {
                         applied_packet: pb.playing(),
                         received_mask: pb.received_mask(),
                         newest_received: pb.newest_received(),
-                        positions: [p.delta_s_rad, p.delta_r_rad, p.n_rad_s],
+                        positions,
                         force_estimate: self
                             .estimator
                             .as_ref()
                             .map_or([0.0; 6], |o| (*o.estimate()).into()),
                         default_command: self.default_command.as_vector().into(),
+                        corrections,
                     }))
                 }
             };
@@ -628,7 +655,22 @@ impl PlantEndpoint {
                     self.tau = tau;
                 }
             }
-            Commands::Playback(pb) => self.tau = pb.at(t).tau,
+            Commands::Playback(pb) => {
+                let applied = pb.at(t);
+                self.tau = match &mut self.tracker {
+                    Some(tr) => {
+                        let x = self.sim.state();
+                        match tr.command(t, x, &applied.tau, applied.packet, pb.playing_anchor()) {
+                            Ok(tau) => tau,
+                            Err(e) => {
+                                self.stop = Some(PlantStop::Diverged(e.to_string()));
+                                return;
+                            }
+                        }
+                    }
+                    None => applied.tau,
+                };
+            }
         }
         if let Some(row) = self.rows.last_mut() {
             row.tau_x = self.tau.tau_x_n;

@@ -50,6 +50,7 @@ pub mod node;
 pub mod onboard;
 pub mod playback;
 pub mod sensor;
+pub mod tracking;
 pub mod trim;
 pub mod vehicle;
 

@@ -27,7 +27,7 @@
 //! let tau = |x| Actuation { tau_x_n: x, ..Actuation::default() };
 //! let mut pb = Playback::new(tau(2.33));
 //! // Sent at 1.2 s, arrives at 2.2763 s, first of 19 commands due at 2.28 s, every 0.32 s.
-//! let packet = CommandPacket { seq: 0, t_sent: ms(1200), t_first: ms(2280), spacing: ms(320), taus: (0..19).map(|j| tau(j as f64)).collect() };
+//! let packet = CommandPacket { seq: 0, t_sent: ms(1200), t_first: ms(2280), spacing: ms(320), taus: (0..19).map(|j| tau(j as f64)).collect(), anchor: None };
 //! pb.deliver(SimTime::from_nanos(2_276_266_667), packet);
 //! assert_eq!(pb.at(ms(2275)).tau, tau(2.33)); // the default until the first command is due
 //! assert_eq!(pb.at(ms(2280)).command, Some(0));
@@ -202,6 +202,11 @@ impl Playback {
         self.playing.as_ref().map(|p| p.seq)
     }
 
+    /// The anchor of the packet playing at the last [`Playback::at`], if it has one.
+    pub fn playing_anchor(&self) -> Option<&murmur_common::packet::PlanAnchor> {
+        self.playing.as_ref().and_then(|p| p.anchor.as_ref())
+    }
+
     /// The counts so far.
     pub fn stats(&self) -> &PlaybackStats {
         &self.stats
@@ -229,6 +234,7 @@ mod tests {
                     ..Actuation::default()
                 })
                 .collect(),
+            anchor: None,
         }
     }
 

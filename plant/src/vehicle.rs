@@ -14,11 +14,11 @@
 //! With ideal actuators and still water the sample is exactly
 //! [`PlantSim::advance_to`] with the commanded τ: the paper run is unchanged bit for bit.
 
-use crate::actuators::{ActuatorModel, ActuatorState, Saturation};
+use crate::actuators::{ActuatorModel, ActuatorOutput, ActuatorState, Saturation};
 use crate::current::{relative_velocity, CurrentModel, RelativeFrame};
 use crate::dynamics::{Dynamics, StateDerivative, VectorField};
 use crate::error::PlantError;
-use crate::integrator::PlantSim;
+use crate::integrator::{rk4_steps, PlantSim};
 use murmur_common::state::{Actuation, VehicleState};
 use murmur_common::time::SimTime;
 use nalgebra::{Vector3, Vector6};
@@ -64,6 +64,50 @@ impl VectorField for VehicleField<'_> {
         let frame = RelativeFrame::new(x, &self.current_ned);
         let tau6 = self.actuators.force(&self.positions, frame.nu_r[0]) + self.extra_force;
         frame.derivative(self.dynamics, x, &tau6)
+    }
+}
+
+/// What a model of the vehicle adds to its [`Dynamics`] to be stepped one sample at a time
+/// as the plant steps: the controller's predictor (`murmur_controller::predictor`) and the
+/// vehicle's plan tracker ([`crate::tracking`]) share this step, so both give the same bits
+/// for the same inputs.
+#[derive(Debug, Clone, Copy)]
+pub struct ModelStep<'a> {
+    /// The model's hydrodynamics.
+    pub dynamics: &'a Dynamics,
+    /// The model's actuators.
+    pub actuators: &'a ActuatorModel,
+    /// T_s, s.
+    pub sample_s: f64,
+    /// The RK4 step, s, and how many of them make a sample.
+    pub rk4: (f64, u64),
+}
+
+impl ModelStep<'_> {
+    /// One sample from `x` with the actuators at `positions`: τ allocated and limited at
+    /// the model's u_r (relative to `current_ned`), held, and the sample integrated with the
+    /// current and the extra force `force` [X, Y, Z, K, M, N] held over it.
+    pub fn sample(
+        &self,
+        x: &VehicleState,
+        positions: &ActuatorState,
+        tau: &Actuation,
+        current_ned: &Vector3<f64>,
+        force: &Vector6<f64>,
+    ) -> (VehicleState, ActuatorOutput) {
+        let (nu_r, _) = relative_velocity(x, current_ned);
+        let out = self
+            .actuators
+            .command(tau, nu_r[0], positions, self.sample_s);
+        let field = VehicleField {
+            dynamics: self.dynamics,
+            actuators: self.actuators,
+            positions: out.state,
+            current_ned: *current_ned,
+            extra_force: *force,
+        };
+        let (h, n) = self.rk4;
+        (rk4_steps(&field, x, h, n), out)
     }
 }
 

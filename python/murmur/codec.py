@@ -1,4 +1,4 @@
-"""The murmur wire format (``WIRE_VERSION`` 7), byte for byte as ``common/src/wire/``.
+"""The murmur wire format (``WIRE_VERSION`` 8), byte for byte as ``common/src/wire/``.
 
 Every encoded message is ``[WIRE_VERSION][postcard bytes of the message]``. postcard
 writes unsigned integers as LEB128 varints (7 bits a byte, low group first), f64 as 8
@@ -12,9 +12,9 @@ The messages a controller reads and writes:
 message                 key                 bytes
 ======================  ==================  =============================================
 ``Frame[Sample]``       ``link/sensor``     121 (version, t_ns u64 LE, the sample)
-``Frame[Report]``       ``link/sensor``     237 (predictor regime)
+``Frame[Report]``       ``link/sensor``     437 (predictor regime)
 ``Frame[Command]``      ``link/actuator``   49
-``Frame[Packet]``       ``link/actuator``   42 + 24 H (H < 128 commands)
+``Frame[Packet]``       ``link/actuator``   43 + 24 H (H < 128 commands), + 80 anchored
 ``Hello`` ... ``Finish``  ``sync/to_*``     varints (or the attachment of a link frame)
 ======================  ==================  =============================================
 
@@ -49,6 +49,8 @@ __all__ = [
     "Report",
     "Command",
     "Packet",
+    "Anchor",
+    "CORRECTION_WINDOWS",
     "Frame",
     "Role",
     "FinishReason",
@@ -84,7 +86,7 @@ __all__ = [
 ]
 
 #: The wire-format version, the first byte of every encoded message.
-WIRE_VERSION: int = 7
+WIRE_VERSION: int = 8
 
 #: ``u64::MAX``: "never" for a bound, "none" in a report's sequence fields.
 U64_MAX: int = (1 << 64) - 1
@@ -95,7 +97,9 @@ MAX_PACKET_COMMANDS: int = 4096
 #: Bytes of a sensor frame: version 1 + arrival 8 + seq 8 + t 8 + 12 f64.
 SENSOR_FRAME_LEN: int = 1 + 8 + 8 + 8 + 12 * 8
 #: Bytes of a report frame (predictor regime).
-REPORT_FRAME_LEN: int = 1 + 8 + 112 + 8 + 8 + 4 + 24 + 48 + 24
+REPORT_FRAME_LEN: int = 1 + 8 + 112 + 8 + 8 + 4 + 24 + 48 + 24 + 8 + 192
+#: Windows of the plan tracker's corrections in a report.
+CORRECTION_WINDOWS: int = 8
 #: Bytes of an actuator (command) frame.
 ACTUATOR_FRAME_LEN: int = 1 + 8 + 8 + 8 + 3 * 8
 
@@ -255,7 +259,9 @@ class Report:
     bit i of ``received_mask`` is set if packet (newest - i) has been received.
     ``positions`` = [delta_s rad, delta_r rad, n rad/s]; ``force_estimate`` the onboard
     estimate [X, Y, Z, K, M, N] (zeros without one); ``default_command`` the command
-    [tau_x, tau_m, tau_n] the vehicle plays when no packet plays.
+    [tau_x, tau_m, tau_n] the vehicle plays when no packet plays; ``corrections`` the plan
+    tracker's mean correction [tau_x, tau_m, tau_n] over each of 8 windows since report
+    ``corrections_since`` (``None`` and zeros without the tracker).
     """
 
     sample: Sample
@@ -265,8 +271,17 @@ class Report:
     positions: tuple[float, float, float]
     force_estimate: tuple[float, float, float, float, float, float]
     default_command: tuple[float, float, float]
+    corrections_since: int | None = None
+    corrections: tuple[tuple[float, float, float], ...] = ((0.0, 0.0, 0.0),) * 8
 
     def __post_init__(self) -> None:
+        if len(self.corrections) != CORRECTION_WINDOWS:
+            raise ValueError(
+                f"corrections must have {CORRECTION_WINDOWS} windows, got {len(self.corrections)}"
+            )
+        object.__setattr__(
+            self, "corrections", tuple(_floats("corrections", c, 3) for c in self.corrections)
+        )
         object.__setattr__(self, "positions", _floats("positions", self.positions, 3))
         object.__setattr__(
             self, "force_estimate", _floats("force_estimate", self.force_estimate, 6)
@@ -335,6 +350,21 @@ class Command:
 
 
 @dataclass(frozen=True)
+class Anchor:
+    """What a packet's commands were planned on, for the vehicle's plan tracker (Rust
+    ``AnchorMsg``): the report the prediction started from and the estimate then, the
+    current ``current_ned`` (m/s) and the body force ``force`` [X, Y, Z, K, M, N]."""
+
+    report_seq: int
+    current_ned: tuple[float, float, float]
+    force: tuple[float, float, float, float, float, float]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "current_ned", _floats("current_ned", self.current_ned, 3))
+        object.__setattr__(self, "force", _floats("force", self.force, 6))
+
+
+@dataclass(frozen=True)
 class Packet:
     """A command packet, controller -> vehicle, in the predictor regime (Rust
     ``PacketMsg``): H commands ``taus`` (each [tau_x, tau_m, tau_n]) spaced ``spacing_ns``
@@ -349,6 +379,7 @@ class Packet:
     spacing_ns: int
     seq: int | None = None
     t_sent_ns: int | None = None
+    anchor: Anchor | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(
@@ -520,6 +551,9 @@ class _Reader:
         v: int = _U32.unpack(self.take(4))[0]
         return v
 
+    def u8(self) -> int:
+        return self.take(1)[0]
+
     def f64(self) -> float:
         v: float = _F64.unpack(self.take(8))[0]
         return v
@@ -594,9 +628,13 @@ def _check_report(r: Report, name: str) -> None:
         if v is not None:
             _check_int(name, label, v, U64_MAX - 1)
     _check_int(name, "received_mask", r.received_mask, _U32_MAX)
+    if r.corrections_since is not None:
+        _check_int(name, "corrections_since", r.corrections_since, U64_MAX - 1)
     for group in ("positions", "force_estimate", "default_command"):
         if not all(math.isfinite(v) for v in getattr(r, group)):
             raise WireError.non_finite(name, group)
+    if not all(math.isfinite(v) for c in r.corrections for v in c):
+        raise WireError.non_finite(name, "corrections")
 
 
 def _check_command(c: Command, name: str) -> None:
@@ -618,6 +656,10 @@ def _check_packet(p: Packet, name: str) -> None:
         raise WireError.invalid(name, "the command spacing must be > 0")
     if not all(math.isfinite(v) for t in p.taus for v in t):
         raise WireError.non_finite(name, "taus")
+    if p.anchor is not None:
+        _check_int(name, "anchor.report_seq", p.anchor.report_seq)
+        if not all(math.isfinite(v) for v in (*p.anchor.current_ned, *p.anchor.force)):
+            raise WireError.non_finite(name, "anchor")
 
 
 def check(msg: Sample | Report | Command | Packet) -> None:
@@ -659,6 +701,8 @@ def _put_report(out: bytearray, rep: Report) -> None:
     out += _U64.pack(U64_MAX if rep.newest_received is None else rep.newest_received)
     out += _U32.pack(rep.received_mask)
     out += struct.pack("<12d", *rep.positions, *rep.force_estimate, *rep.default_command)
+    out += _U64.pack(U64_MAX if rep.corrections_since is None else rep.corrections_since)
+    out += struct.pack("<24d", *(v for c in rep.corrections for v in c))
 
 
 def _get_report(r: _Reader) -> Report:
@@ -667,6 +711,8 @@ def _get_report(r: _Reader) -> Report:
     newest = r.u64()
     mask = r.u32()
     v = r.f64s(12)
+    since = r.u64()
+    c = r.f64s(24)
     return Report(
         s,
         None if applied == U64_MAX else applied,
@@ -675,6 +721,8 @@ def _get_report(r: _Reader) -> Report:
         v[0:3],  # type: ignore[arg-type]
         v[3:9],  # type: ignore[arg-type]
         v[9:12],  # type: ignore[arg-type]
+        None if since == U64_MAX else since,
+        tuple(c[3 * i : 3 * i + 3] for i in range(CORRECTION_WINDOWS)),  # type: ignore[arg-type]
     )
 
 
@@ -699,6 +747,12 @@ def _put_packet(out: bytearray, p: Packet) -> None:
     out += _varint(len(p.taus))
     for t in p.taus:
         out += struct.pack("<3d", *t)
+    if p.anchor is None:
+        out.append(0)
+    else:
+        out.append(1)
+        out += _U64.pack(p.anchor.report_seq)
+        out += struct.pack("<9d", *p.anchor.current_ned, *p.anchor.force)
 
 
 def _get_packet(r: _Reader) -> Packet:
@@ -711,7 +765,15 @@ def _get_packet(r: _Reader) -> Packet:
         # postcard would read the items one by one and run out of bytes.
         raise WireError.truncated(r.name)
     taus = tuple(r.f64s(3) for _ in range(n))
-    return Packet(taus, t_first, spacing, seq, t_sent)  # type: ignore[arg-type]
+    tag = r.u8()
+    anchor = None
+    if tag == 1:
+        report_seq = r.u64()
+        v = r.f64s(9)
+        anchor = Anchor(report_seq, v[0:3], v[3:9])  # type: ignore[arg-type]
+    elif tag != 0:
+        raise WireError.malformed(r.name, f"an option tag must be 0 or 1, got {tag}")
+    return Packet(taus, t_first, spacing, seq, t_sent, anchor)  # type: ignore[arg-type]
 
 
 # ---------------------------------------------------------------------------------------
@@ -803,8 +865,8 @@ def decode_packet(data: bytes) -> Packet:
 
 
 def packet_frame_len(h: int) -> int:
-    """Bytes of a packet frame of ``h`` commands."""
-    return 1 + 8 + 32 + len(_varint(h)) + 24 * h
+    """Bytes of a packet frame of ``h`` commands without an anchor (an anchor adds 80)."""
+    return 1 + 8 + 32 + len(_varint(h)) + 24 * h + 1
 
 
 def _frame_of(kind: _Kind[M], t_ns: int, msg: M) -> bytes:

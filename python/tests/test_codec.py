@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import random
+import dataclasses
 import struct
 import unittest
 
@@ -50,7 +51,10 @@ GOLDEN_REPORT = Report(
     positions=(0.25, -0.5, 2.0),
     force_estimate=(0.0, 0.0, -7.0, 0.0, 0.5, -0.25),
     default_command=(2.0, 0.25, -0.5),
+    corrections_since=41,
+    corrections=((0.5, -0.25, 2.0),) + ((0.0, 0.0, 0.0),) * 6 + ((-1.0, 0.0, 0.125),),
 )
+GOLDEN_ANCHOR = codec.Anchor(240, (0.25, -0.125, 0.0), (0.0, 0.0, -7.0, 0.0, 0.5, -0.25))
 
 #: The page's examples of link frames: name -> (t_ns in version 6, t_ns in version 7,
 #: message). Version 6 showed an actuator frame's simulated arrival; version 7 its offer
@@ -96,11 +100,12 @@ class GoldenVectors(unittest.TestCase):
     def test_the_page_states_a_version_this_sdk_can_check(self) -> None:
         self.assertIn(self.version, (6, WIRE_VERSION), "a new wire version: update the SDK")
         for name in self.page:
-            self.assertEqual(self.page[name][0] if name != "report-tail" else self.version,
+            tails = ("report-tail", "packet-anchor")
+            self.assertEqual(self.page[name][0] if name not in tails else self.version,
                              self.version, f"{name} starts with another version byte")
 
     def test_every_example_on_the_page_is_checked(self) -> None:
-        known = set(FRAMES) | set(SYNC) | V6_ONLY | {"report-tail"}
+        known = set(FRAMES) | set(SYNC) | V6_ONLY | {"report-tail", "packet-anchor"}
         self.assertEqual(set(self.page) - known, set(), "new examples on the page")
         for name in set(FRAMES) | set(SYNC) | {"report-tail"}:
             self.assertIn(name, self.page)
@@ -119,6 +124,16 @@ class GoldenVectors(unittest.TestCase):
                     else codec.decode_downlink_frame(want)
                 )
                 self.assertEqual(decoded, Frame(t_ns, msg))
+
+    def test_an_anchored_packet_frame_adds_the_anchor_after_its_tag(self) -> None:
+        plain = as_sdk(self.page["packet-frame"])
+        want = plain[:-1] + b"\x01" + self.page["packet-anchor"]
+        msg = dataclasses.replace(GOLDEN_PACKET, anchor=GOLDEN_ANCHOR)
+        self.assertEqual(codec.encode_frame(1_200_000_000, msg), want)
+        self.assertEqual(codec.decode_downlink_frame(want), Frame(1_200_000_000, msg))
+        with self.assertRaises(WireError) as e:
+            codec.decode_downlink_frame(plain[:-1] + b"\x02")
+        self.assertEqual(e.exception.kind, "malformed")
 
     def test_report_frame_is_the_sensor_frame_plus_the_tail(self) -> None:
         want = as_sdk(self.page["sensor-frame"]) + self.page["report-tail"]
@@ -219,8 +234,8 @@ class RoundTrips(unittest.TestCase):
         self.assertEqual(back.tau, c.tau)
 
     def test_varint_sizes(self) -> None:
-        self.assertEqual(codec.packet_frame_len(127), 42 + 24 * 127)
-        self.assertEqual(codec.packet_frame_len(128), 43 + 24 * 128)
+        self.assertEqual(codec.packet_frame_len(127), 43 + 24 * 127)
+        self.assertEqual(codec.packet_frame_len(128), 44 + 24 * 128)
         self.assertEqual(len(codec.encode_sync(Done(U64_MAX, U64_MAX))), 2 + 10 + 10)
 
     def test_fingerprint_is_fnv1a_64(self) -> None:
@@ -259,7 +274,7 @@ class Rejections(unittest.TestCase):
             e = self.assert_reject("empty", fn, b"", name)
             self.assertEqual(str(e), f"empty {name}: no version byte")
         good = codec.encode_frame(5, GOLDEN_SAMPLE)
-        for v in (0, 1, 6, 8, 255):
+        for v in (0, 1, 6, 7, 255):
             e = self.assert_reject("version", codec.decode_uplink_frame, bytes([v]) + good[1:])
             self.assertEqual(str(e), f"SensorFrame has wire version {v}, expected {WIRE_VERSION}")
         e = self.assert_reject("version", codec.decode_sync, b"\x06\x02\x00\x00\x00\x00")
@@ -351,7 +366,7 @@ class Rejections(unittest.TestCase):
         struct.pack_into("<Q", b, 33, 0)  # spacing 0
         e = self.assert_reject("invalid", codec.decode_packet_frame, bytes(b), "PacketFrame")
         self.assertEqual(str(e), "invalid PacketFrame: the command spacing must be > 0")
-        empty = good[:41] + b"\x00"
+        empty = good[:41] + b"\x00\x00"
         e = self.assert_reject("invalid", codec.decode_packet_frame, empty)
         self.assertIn("[1, 4096]", str(e))
         # A length that claims more commands than there are bytes.

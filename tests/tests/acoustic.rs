@@ -223,3 +223,58 @@ fn issue_17_the_onboard_options_run_as_two_processes_equal_to_one() {
         "links.csv of two processes equals the in-process one"
     );
 }
+
+/// Issue 17's plan tracker (packets carry their anchor, the vehicle corrects toward the
+/// controller's prediction and reports its corrections) keeps the co-simulation exact: on
+/// the mismatched plant in a current, two processes give the in-process run byte for byte.
+#[test]
+fn issue_17_the_plan_tracker_runs_as_two_processes_equal_to_one() {
+    let tmp = TempDir::new("acoustic-tracker");
+    let base = must(
+        Scenario::from_file(workspace_root().join("scenarios/acoustic-1km-mismatch.toml")),
+        "scenarios/acoustic-1km-mismatch.toml",
+    );
+    let settings: Vec<Setting> = [
+        "time.horizon_s=9.0",
+        "time.steady_state_from_s=4.0",
+        "controller.compensation.commands=16",
+        "controller.compensation.tracking={}",
+    ]
+    .iter()
+    .map(|s| s.parse().unwrap())
+    .collect();
+    let s = must(base.with_settings(&settings), "the plan tracker");
+    let want = in_process_files(&s, &tmp.sub("in-process"));
+    let comp = &want.summary["compensation"];
+    assert!(comp["packets_sent"].as_u64().unwrap() >= 1, "{comp}");
+    let trace = String::from_utf8(want.trace.clone()).unwrap();
+    assert!(trace.lines().count() > 1000, "the run flew");
+    let plant_port = free_port();
+    let out = tmp.sub("net");
+    let plant = NodeArgs {
+        config: write_scenario(tmp.path(), "tracker.toml", &s),
+        listen: vec![endpoint(plant_port)],
+        connect: vec![],
+        run_id: run_id("tracker"),
+        out: out.clone(),
+        extra: vec![],
+    };
+    let ctl = NodeArgs {
+        listen: vec![endpoint(free_port())],
+        connect: vec![endpoint(plant_port)],
+        ..plant.clone()
+    };
+    let mut p = plant.spawn(Role::Plant);
+    let mut c = ctl.spawn(Role::Controller);
+    for n in [&mut p, &mut c] {
+        let st = n.wait(RUN_TIMEOUT);
+        assert!(st.success(), "a node failed ({st}):\n{}", n.log_tail(30));
+    }
+    let got = assemble_node_outputs(&s, &out);
+    assert_same_run("two processes, plan tracker", &got, &want);
+    assert_eq!(
+        fs::read(out.join("links.csv")).unwrap(),
+        fs::read(tmp.sub("in-process").join("links.csv")).unwrap(),
+        "links.csv of two processes equals the in-process one"
+    );
+}

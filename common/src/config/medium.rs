@@ -70,10 +70,21 @@ impl Scenario {
                         .trim
                         .as_ref()
                         .map_or(0, |_| TrimConfig::REPORT_BYTES)
+                    + self
+                        .controller
+                        .compensation
+                        .tracking
+                        .as_ref()
+                        .map_or(0, |_| crate::packet::Corrections::BYTES)
             }
             LinkId::Sensor => self.sensor.payload_bytes(),
             LinkId::Actuator if predictive => {
-                crate::packet::CommandPacket::bytes_for(self.controller.compensation.commands)
+                let comp = &self.controller.compensation;
+                crate::packet::CommandPacket::bytes_for(comp.commands)
+                    + comp
+                        .tracking
+                        .as_ref()
+                        .map_or(0, |_| crate::packet::PlanAnchor::BYTES)
             }
             LinkId::Actuator => crate::wire::ActuatorCommand::ENCODED_LEN,
         }

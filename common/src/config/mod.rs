@@ -367,6 +367,12 @@ impl Scenario {
             );
         }
         if !self.is_predictive() {
+            if comp.tracking.is_some() {
+                v.err(
+                    "controller.compensation.tracking",
+                    "the vehicle tracks the trajectory its packets were planned on: it needs kind = \"predictor\"",
+                );
+            }
             return;
         }
         if links_ok && !tdma {
@@ -383,12 +389,20 @@ impl Scenario {
         }
         if let Ok(cfg) = self.link(LinkId::Actuator) {
             if let Some(max) = cfg.max_payload_bytes {
-                let h = crate::packet::CommandPacket::max_commands(max);
+                let anchor = comp
+                    .tracking
+                    .as_ref()
+                    .map_or(0, |_| crate::packet::PlanAnchor::BYTES);
+                let h = crate::packet::CommandPacket::max_commands(max.saturating_sub(anchor));
                 if comp.commands > h {
+                    let what = match anchor {
+                        0 => String::new(),
+                        a => format!(" and the tracker's {a}-byte anchor"),
+                    };
                     v.err(
                         "controller.compensation.commands",
                         format!(
-                            "must be in [1, {h}]: one packet of 25 + 12 H bytes must fit the actuator modem's {max}-byte payload, got {}",
+                            "must be in [1, {h}]: one packet of 25 + 12 H bytes{what} must fit the actuator modem's {max}-byte payload, got {}",
                             comp.commands
                         ),
                     );

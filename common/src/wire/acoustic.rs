@@ -5,8 +5,9 @@
 //! The paper's messages keep their bytes: an [`Uplink::Sample`] frame is exactly a
 //! [`SensorFrame`](super::SensorFrame) (121 bytes) and a [`Downlink::Command`] frame an
 //! [`ActuatorFrame`](super::ActuatorFrame) (49 bytes). A frame's **length** names its kind:
-//! a report frame is [`ReportMsg::FRAME_LEN`] = 237 bytes, and a packet frame is
-//! 1 + 8 + 32 + 1 + 24 H ≥ 66 bytes (a 2-byte count from 128 commands on), never 49
+//! a report frame is [`ReportMsg::FRAME_LEN`] = 437 bytes, and a packet frame is
+//! 1 + 8 + 32 + 1 + 24 H + 1 ≥ 67 bytes (a 2-byte count from 128 commands on, 80 more
+//! with an anchor), never 49
 //! (golden-bytes tests pin all four).
 //!
 //! As for the paper's messages, the Zenoh frame carries f64 values; what the channel model
@@ -16,7 +17,7 @@
 use super::frame::LinkFrame;
 use super::{sealed, ActuatorCommand, SensorSample, WireError, WireMessage};
 use crate::cosim::Delivery;
-use crate::packet::{CommandPacket, SensorReport};
+use crate::packet::{CommandPacket, Corrections, PlanAnchor, SensorReport};
 use crate::state::Actuation;
 use crate::time::SimTime;
 use serde::{Deserialize, Serialize};
@@ -48,12 +49,17 @@ pub struct ReportMsg {
     pub force_estimate: [f64; 6],
     /// The command [τX, τM, τN] the vehicle plays when no packet plays.
     pub default_command: [f64; 3],
+    /// The report the plan tracker's corrections run from (`u64::MAX`: no corrections).
+    #[serde(with = "postcard::fixint::le")]
+    pub corrections_since: u64,
+    /// The plan tracker's mean correction [τX, τM, τN] per window since then (0 without).
+    pub corrections: [[f64; 3]; Corrections::WINDOWS],
 }
 
 impl ReportMsg {
     /// Bytes of a report frame on the wire: version 1 + arrival 8 + sample 112 + 8 + 8 + 4
-    /// + 24 + 48 + 24 = 237.
-    pub const FRAME_LEN: usize = 1 + 8 + 112 + 8 + 8 + 4 + 24 + 48 + 24;
+    /// + 24 + 48 + 24 + corrections 8 + 192 = 437.
+    pub const FRAME_LEN: usize = 1 + 8 + 112 + 8 + 8 + 4 + 24 + 48 + 24 + 8 + 192;
 
     /// The wire form of `r`.
     pub fn from_report(r: &SensorReport) -> Self {
@@ -65,6 +71,10 @@ impl ReportMsg {
             positions: r.positions,
             force_estimate: r.force_estimate,
             default_command: r.default_command,
+            corrections_since: r.corrections.map_or(NO_SEQ, |c| c.since),
+            corrections: r
+                .corrections
+                .map_or([[0.0; 3]; Corrections::WINDOWS], |c| c.means),
         }
     }
 
@@ -81,6 +91,10 @@ impl ReportMsg {
             positions: self.positions,
             force_estimate: self.force_estimate,
             default_command: self.default_command,
+            corrections: opt(self.corrections_since).map(|since| Corrections {
+                since,
+                means: self.corrections,
+            }),
         }
     }
 }
@@ -93,10 +107,11 @@ impl WireMessage for ReportMsg {
     /// Every float finite.
     fn check(&self) -> Result<(), WireError> {
         self.sample.check().map_err(|e| rename(e, Self::NAME))?;
-        let groups: [(&'static str, &[f64]); 3] = [
+        let groups: [(&'static str, &[f64]); 4] = [
             ("positions", &self.positions),
             ("force_estimate", &self.force_estimate),
             ("default_command", &self.default_command),
+            ("corrections", self.corrections.as_flattened()),
         ];
         match groups
             .into_iter()
@@ -128,13 +143,50 @@ pub struct PacketMsg {
     pub spacing_ns: u64,
     /// The commands [τX, τM, τN], 1 to [`MAX_PACKET_COMMANDS`].
     pub taus: Vec<[f64; 3]>,
+    /// What the commands were planned on, for the vehicle's plan tracker (`None` without).
+    pub anchor: Option<AnchorMsg>,
+}
+
+/// [`PlanAnchor`] on the wire: the report's sequence number and θ̂ = (v̂_c, d̂).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct AnchorMsg {
+    /// The report the prediction started from.
+    #[serde(with = "postcard::fixint::le")]
+    pub report_seq: u64,
+    /// v̂_c, NED, m/s.
+    pub current_ned: [f64; 3],
+    /// d̂ [X, Y, Z, K, M, N], N and N m.
+    pub force: [f64; 6],
+}
+
+impl AnchorMsg {
+    /// Bytes on the wire after the option tag: 8 + 9 × 8.
+    pub const ENCODED_LEN: usize = 8 + 72;
+
+    fn from_anchor(a: &PlanAnchor) -> Self {
+        Self {
+            report_seq: a.report_seq,
+            current_ned: a.current_ned,
+            force: a.force,
+        }
+    }
+
+    fn anchor(&self) -> PlanAnchor {
+        PlanAnchor {
+            report_seq: self.report_seq,
+            current_ned: self.current_ned,
+            force: self.force,
+        }
+    }
 }
 
 impl PacketMsg {
-    /// Bytes of a packet frame of `h` commands: 1 + 8 + 4 × 8 + a 1–2 byte length + 24 h.
+    /// Bytes of a packet frame of `h` commands without an anchor: 1 + 8 + 4 × 8 + a 1–2
+    /// byte length + 24 h + the anchor's option tag 1 (an anchor adds
+    /// [`AnchorMsg::ENCODED_LEN`]).
     pub fn frame_len(h: usize) -> usize {
         let varint = if h < 128 { 1 } else { 2 };
-        1 + 8 + 32 + varint + 24 * h
+        1 + 8 + 32 + varint + 24 * h + 1
     }
 
     /// The wire form of `p`.
@@ -149,6 +201,7 @@ impl PacketMsg {
                 .iter()
                 .map(|u| [u.tau_x_n, u.tau_m_nm, u.tau_n_nm])
                 .collect(),
+            anchor: p.anchor.as_ref().map(AnchorMsg::from_anchor),
         }
     }
 
@@ -168,6 +221,7 @@ impl PacketMsg {
                     tau_n_nm: t[2],
                 })
                 .collect(),
+            anchor: self.anchor.as_ref().map(AnchorMsg::anchor),
         }
     }
 }
@@ -191,11 +245,21 @@ impl WireMessage for PacketMsg {
                 reason: "the command spacing must be > 0",
             });
         }
-        match self.taus.iter().flatten().all(|v| v.is_finite()) {
+        if !self.taus.iter().flatten().all(|v| v.is_finite()) {
+            return Err(WireError::NonFinite {
+                message: Self::NAME,
+                field: "taus",
+            });
+        }
+        match self
+            .anchor
+            .iter()
+            .all(|a| a.current_ned.iter().chain(&a.force).all(|v| v.is_finite()))
+        {
             true => Ok(()),
             false => Err(WireError::NonFinite {
                 message: Self::NAME,
-                field: "taus",
+                field: "anchor",
             }),
         }
     }
@@ -247,6 +311,9 @@ impl<M: super::LinkMessage> LinkPayload for M {
 }
 
 /// What the sensor link carries: the paper's sample, or a predictor's report.
+// A report (with the tracker's corrections, 428 bytes) is four times a sample; they travel
+// one per TDMA cycle, so boxing would cost an allocation each and save nothing.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Uplink {
     /// `kind = "none"`.

@@ -12,8 +12,8 @@
 //! | --- | --- | --- |
 //! | [`SensorFrame`] (a delivered [`SensorSample`]) | `link/sensor` | [`SensorFrame::ENCODED_LEN`] = 121, always |
 //! | [`ActuatorFrame`] (an offered [`ActuatorCommand`]) | `link/actuator` | [`ActuatorFrame::ENCODED_LEN`] = 49, always |
-//! | a delivered [`ReportMsg`] (`controller.compensation.kind = "predictor"`) | `link/sensor` | [`ReportMsg::FRAME_LEN`] = 237, always |
-//! | an offered [`PacketMsg`] of H commands (predictor) | `link/actuator` | [`PacketMsg::frame_len`]`(H)` = 42 + 24 H (H < 128) |
+//! | a delivered [`ReportMsg`] (`controller.compensation.kind = "predictor"`) | `link/sensor` | [`ReportMsg::FRAME_LEN`] = 437, always |
+//! | an offered [`PacketMsg`] of H commands (predictor) | `link/actuator` | [`PacketMsg::frame_len`]`(H)` = 43 + 24 H (H < 128), + 80 with an anchor |
 //! | [`SyncMsg`] | `sync/to_*`, or the Zenoh attachment of a link frame (below) | 4 to 32 (postcard varints; never link traffic) |
 //! | [`PlantTelemetry`], [`ControllerTelemetry`] | `telemetry/*` | any (batches of trace rows and link events, only with `--telemetry`; never link traffic) |
 //!
@@ -117,7 +117,9 @@ mod tests;
 #[cfg(test)]
 mod tests_acoustic;
 
-pub use acoustic::{Downlink, LinkPayload, PacketMsg, ReportMsg, Uplink, MAX_PACKET_COMMANDS};
+pub use acoustic::{
+    AnchorMsg, Downlink, LinkPayload, PacketMsg, ReportMsg, Uplink, MAX_PACKET_COMMANDS,
+};
 pub use error::{RejectCounts, RejectKind, WireError};
 pub use frame::{ActuatorFrame, LinkFrame, LinkMessage, SensorFrame};
 pub use messages::{ActuatorCommand, SensorSample};
@@ -144,8 +146,10 @@ use serde::Serialize;
 /// links' channel models run beside the plant: the controller publishes every message it
 /// offers, at its offer time (`link/actuator` frames carry the offer time, not an
 /// arrival); `Grant.tx`, `Grant.track` and `Done.tx` are gone, and `Done.until_ns` bounds
-/// the offers still to come.
-pub const WIRE_VERSION: u8 = 7;
+/// the offers still to come. 8: the vehicle's plan tracker: a [`PacketMsg`] may carry
+/// an [`AnchorMsg`] (an option, 1 byte without), and every [`ReportMsg`] the tracker's
+/// corrections (`corrections_since`, `corrections`, 200 bytes; 437-byte report frames).
+pub const WIRE_VERSION: u8 = 8;
 
 mod sealed {
     /// Only the messages of this module go on the wire.

@@ -30,7 +30,7 @@ fn golden_sensor() -> SensorSample {
 
 #[rustfmt::skip]
 const GOLDEN_SENSOR: [u8; 113] = [
-    0x07, // WIRE_VERSION
+    0x08, // WIRE_VERSION
     0x2a, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // seq = 42, u64 LE
     0xd2, 0x02, 0x96, 0x49, 0x00, 0x00, 0x00, 0x00, // t_sample_ns = 1_234_567_890, u64 LE
     0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xf0, 0x3f, // eta[0] = 1.0, f64 LE
@@ -57,7 +57,7 @@ fn golden_actuator() -> ActuatorCommand {
 
 #[rustfmt::skip]
 const GOLDEN_ACTUATOR: [u8; 41] = [
-    0x07, // WIRE_VERSION
+    0x08, // WIRE_VERSION
     0x07, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // seq = 7, u64 LE
     0x40, 0x4b, 0x4c, 0x00, 0x00, 0x00, 0x00, 0x00, // t_sent_ns = 5_000_000, u64 LE
     0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x24, 0x40, // tau[0] = 10.0 N
@@ -72,23 +72,23 @@ fn golden_sync() -> Vec<(SyncMsg, &'static [u8])> {
     vec![
         (
             SyncMsg::Hello { role: Role::Controller, scenario_hash: 0x0123_4567_89ab_cdef },
-            &[0x07, 0x00, 0x01, 0xef, 0x9b, 0xaf, 0xcd, 0xf8, 0xac, 0xd1, 0x91, 0x01],
+            &[0x08, 0x00, 0x01, 0xef, 0x9b, 0xaf, 0xcd, 0xf8, 0xac, 0xd1, 0x91, 0x01],
         ),
         (
             SyncMsg::Grant { plant_ns: 5_000_000, until_ns: 30_000_000, sensor_published: 2 },
-            &[0x07, 0x01, 0xc0, 0x96, 0xb1, 0x02, 0x80, 0x87, 0xa7, 0x0e, 0x02],
+            &[0x08, 0x01, 0xc0, 0x96, 0xb1, 0x02, 0x80, 0x87, 0xa7, 0x0e, 0x02],
         ),
         (
             SyncMsg::Done { until_ns: 50_000_000, actuator_published: 1 },
-            &[0x07, 0x02, 0x80, 0xe1, 0xeb, 0x17, 0x01],
+            &[0x08, 0x02, 0x80, 0xe1, 0xeb, 0x17, 0x01],
         ),
         (
             SyncMsg::Finish { at_ns: 60_000_000_000, reason: FinishReason::EndOfRun, published: 12_000 },
-            &[0x07, 0x03, 0x80, 0xb0, 0x9d, 0xc2, 0xdf, 0x01, 0x00, 0xe0, 0x5d],
+            &[0x08, 0x03, 0x80, 0xb0, 0x9d, 0xc2, 0xdf, 0x01, 0x00, 0xe0, 0x5d],
         ),
         (
             SyncMsg::Finish { at_ns: 0, reason: FinishReason::FunnelViolation, published: 0 },
-            &[0x07, 0x03, 0x00, 0x05, 0x00],
+            &[0x08, 0x03, 0x00, 0x05, 0x00],
         ),
     ]
 }
@@ -96,7 +96,7 @@ fn golden_sync() -> Vec<(SyncMsg, &'static [u8])> {
 #[test]
 fn golden_bytes_sensor() {
     assert_eq!(
-        WIRE_VERSION, 7,
+        WIRE_VERSION, 8,
         "bumped the version? regenerate every golden vector"
     );
     assert_eq!(encode(&golden_sensor()).unwrap(), GOLDEN_SENSOR);
@@ -130,7 +130,7 @@ fn golden_sensor_frame() -> SensorFrame {
 /// The sensor frame's header; the rest is [`GOLDEN_SENSOR`] without its version byte.
 #[rustfmt::skip]
 const GOLDEN_SENSOR_FRAME_HEAD: [u8; 9] = [
-    0x07, // WIRE_VERSION
+    0x08, // WIRE_VERSION
     0x00, 0x6d, 0x7c, 0x4d, 0x00, 0x00, 0x00, 0x00, // t_ns = 1_300_000_000, u64 LE
 ];
 
@@ -143,7 +143,7 @@ fn golden_actuator_frame() -> ActuatorFrame {
 
 #[rustfmt::skip]
 const GOLDEN_ACTUATOR_FRAME: [u8; 49] = [
-    0x07, // WIRE_VERSION
+    0x08, // WIRE_VERSION
     0x40, 0x4b, 0x4c, 0x00, 0x00, 0x00, 0x00, 0x00, // t_ns = 5_000_000 (offered), u64 LE
     0x07, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // seq = 7, u64 LE
     0x40, 0x4b, 0x4c, 0x00, 0x00, 0x00, 0x00, 0x00, // t_sent_ns = 5_000_000, u64 LE
@@ -1143,7 +1143,7 @@ fn golden_plant_telemetry() -> PlantTelemetry {
 
 #[rustfmt::skip]
 const GOLDEN_CONTROLLER_TELEMETRY: &[u8] = &[
-    0x07, // WIRE_VERSION
+    0x08, // WIRE_VERSION
     0x02, // first_row = 2 (varint)
     0x01, // rows: 1 (varint length)
     0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xe0, 0x3f, // t_s = 0.5, f64 LE
@@ -1177,7 +1177,7 @@ const GOLDEN_CONTROLLER_TELEMETRY: &[u8] = &[
 
 #[rustfmt::skip]
 const GOLDEN_PLANT_TELEMETRY: &[u8] = &[
-    0x07, // WIRE_VERSION
+    0x08, // WIRE_VERSION
     0xac, 0x02, // first_row = 300 (varint)
     0x01, // rows: 1
     0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xe0, 0x3f, // t_s = 0.5
@@ -1321,7 +1321,8 @@ fn the_protocol_page_shows_the_golden_vectors() {
     // Every example on the page is checked here or in tests_acoustic.
     let mut shown: Vec<&str> = page.keys().map(String::as_str).collect();
     shown.retain(|n| {
-        !want.iter().any(|(w, _)| w == n) && !["packet-frame", "report-tail"].contains(n)
+        !want.iter().any(|(w, _)| w == n)
+            && !["packet-frame", "packet-anchor", "report-tail"].contains(n)
     });
     assert!(shown.is_empty(), "unchecked examples: {shown:?}");
 }

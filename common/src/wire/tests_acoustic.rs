@@ -23,12 +23,23 @@ fn golden_report() -> ReportMsg {
         positions: [0.25, -0.5, 2.0],
         force_estimate: [0.0, 0.0, -7.0, 0.0, 0.5, -0.25],
         default_command: [2.0, 0.25, -0.5],
+        corrections_since: 41,
+        corrections: [
+            [0.5, -0.25, 2.0],
+            [0.0; 3],
+            [0.0; 3],
+            [0.0; 3],
+            [0.0; 3],
+            [0.0; 3],
+            [0.0; 3],
+            [-1.0, 0.0, 0.125],
+        ],
     }
 }
 
 /// After the 121 bytes of the sample's frame (version, arrival, sample).
 #[rustfmt::skip]
-const GOLDEN_REPORT_TAIL: [u8; 116] = [
+const GOLDEN_REPORT_TAIL: [u8; 316] = [
     0x05, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // applied_packet = 5, u64 LE
     0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff, // newest_received = none (u64::MAX)
     0x0b, 0x00, 0x00, 0x00,                         // received_mask = 0b1011, u32 LE
@@ -44,6 +55,31 @@ const GOLDEN_REPORT_TAIL: [u8; 116] = [
     0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x40, // default_command[0] = 2.0 N
     0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xd0, 0x3f, // default_command[1] = 0.25 N m
     0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xe0, 0xbf, // default_command[2] = -0.5 N m
+    0x29, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // corrections_since = 41, u64 LE
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xe0, 0x3f, // corrections[0][0] = 0.5
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xd0, 0xbf, // corrections[0][1] = -0.25
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x40, // corrections[0][2] = 2.0
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // corrections[1][0] = 0.0
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // corrections[1][1] = 0.0
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // corrections[1][2] = 0.0
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // corrections[2][0] = 0.0
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // corrections[2][1] = 0.0
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // corrections[2][2] = 0.0
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // corrections[3][0] = 0.0
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // corrections[3][1] = 0.0
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // corrections[3][2] = 0.0
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // corrections[4][0] = 0.0
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // corrections[4][1] = 0.0
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // corrections[4][2] = 0.0
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // corrections[5][0] = 0.0
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // corrections[5][1] = 0.0
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // corrections[5][2] = 0.0
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // corrections[6][0] = 0.0
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // corrections[6][1] = 0.0
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // corrections[6][2] = 0.0
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xf0, 0xbf, // corrections[7][0] = -1.0
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // corrections[7][1] = 0.0
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xc0, 0x3f, // corrections[7][2] = 0.125
 ];
 
 fn golden_packet() -> PacketMsg {
@@ -53,12 +89,39 @@ fn golden_packet() -> PacketMsg {
         t_first_ns: 2_280_000_000,
         spacing_ns: 320_000_000,
         taus: vec![[2.0, -1.0, 0.5], [1.5, 0.0, -0.25]],
+        anchor: None,
     }
 }
 
+fn golden_anchored_packet() -> PacketMsg {
+    PacketMsg {
+        anchor: Some(AnchorMsg {
+            report_seq: 240,
+            current_ned: [0.25, -0.125, 0.0],
+            force: [0.0, 0.0, -7.0, 0.0, 0.5, -0.25],
+        }),
+        ..golden_packet()
+    }
+}
+
+/// What an anchor adds after the option tag 0x01.
 #[rustfmt::skip]
-const GOLDEN_PACKET_FRAME: [u8; 90] = [
-    0x07, // WIRE_VERSION
+const GOLDEN_ANCHOR: [u8; 80] = [
+    0xf0, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // report_seq = 240, u64 LE
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xd0, 0x3f, // current_ned[0] = 0.25 m/s
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xc0, 0xbf, // current_ned[1] = -0.125 m/s
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // current_ned[2] = 0.0 m/s
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // force[0] = 0.0 N
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // force[1] = 0.0 N
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x1c, 0xc0, // force[2] = -7.0 N
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // force[3] = 0.0 N m
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xe0, 0x3f, // force[4] = 0.5 N m
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xd0, 0xbf, // force[5] = -0.25 N m
+];
+
+#[rustfmt::skip]
+const GOLDEN_PACKET_FRAME: [u8; 91] = [
+    0x08, // WIRE_VERSION
     0x00, 0x8c, 0x86, 0x47, 0x00, 0x00, 0x00, 0x00, // t_ns = 1_200_000_000 (offered)
     0x03, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // seq = 3
     0x00, 0x8c, 0x86, 0x47, 0x00, 0x00, 0x00, 0x00, // t_sent_ns = 1_200_000_000
@@ -71,6 +134,7 @@ const GOLDEN_PACKET_FRAME: [u8; 90] = [
     0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xf8, 0x3f, // taus[1][0] = 1.5
     0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // taus[1][1] = 0.0
     0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xd0, 0xbf, // taus[1][2] = -0.25
+    0x00,                                           // no anchor (option tag)
 ];
 
 const PACKET_FRAME_NS: u64 = 1_200_000_000;
@@ -109,6 +173,7 @@ fn a_report_frame_is_the_sample_frame_plus_its_tail() {
     let r = golden_report().report();
     assert_eq!(r.applied_packet, Some(5));
     assert_eq!(r.newest_received, None);
+    assert_eq!(r.corrections.map(|c| c.since), Some(41));
     assert_eq!(ReportMsg::from_report(&r), golden_report());
 }
 
@@ -140,6 +205,51 @@ fn a_packet_frame_has_golden_bytes_and_never_the_command_length() {
     let cb = encode_payload(&cmd);
     assert_eq!(cb.len(), ActuatorFrame::ENCODED_LEN);
     assert_eq!(Downlink::decode_frame(&cb).unwrap(), cmd);
+}
+
+#[test]
+fn an_anchored_packet_frame_adds_its_anchor_after_the_tag() {
+    let d = Delivery {
+        arrive: SimTime::from_nanos(PACKET_FRAME_NS),
+        seq: 3,
+        msg: Downlink::Packet(golden_anchored_packet()),
+    };
+    let bytes = encode_payload(&d);
+    let plain = GOLDEN_PACKET_FRAME.len();
+    assert_eq!(
+        bytes.len(),
+        PacketMsg::frame_len(2) + AnchorMsg::ENCODED_LEN
+    );
+    assert_eq!(&bytes[..plain - 1], &GOLDEN_PACKET_FRAME[..plain - 1]);
+    assert_eq!(bytes[plain - 1], 0x01, "the option tag");
+    assert_eq!(&bytes[plain..], &GOLDEN_ANCHOR[..]);
+    assert_eq!(Downlink::decode_frame(&bytes).unwrap(), d);
+    let p = golden_anchored_packet().packet();
+    assert_eq!(p.anchor.map(|a| a.report_seq), Some(240));
+    assert_eq!(PacketMsg::from_packet(&p), golden_anchored_packet());
+    // A non-finite anchor is refused, naming it.
+    let mut nan = golden_anchored_packet();
+    if let Some(a) = &mut nan.anchor {
+        a.force[4] = f64::INFINITY;
+    }
+    let mut buf = Vec::new();
+    let err = Downlink::encode_frame(
+        &Delivery {
+            msg: Downlink::Packet(nan),
+            ..d
+        },
+        &mut buf,
+    );
+    assert!(
+        matches!(
+            err,
+            Err(WireError::NonFinite {
+                field: "anchor",
+                ..
+            })
+        ),
+        "{err:?}"
+    );
 }
 
 #[test]
@@ -208,4 +318,5 @@ fn the_protocol_page_shows_the_packet_frame() {
         page.get("packet-frame"),
         Some(&GOLDEN_PACKET_FRAME.to_vec())
     );
+    assert_eq!(page.get("packet-anchor"), Some(&GOLDEN_ANCHOR.to_vec()));
 }
