@@ -173,6 +173,8 @@ fn setups() -> Vec<(PathBuf, Vec<Setting>)> {
         "initial.trim={ duration_s = 20.0, speed_gains = [20.0, 2.0], depth_gains = [0.2, 0.01], \
          pitch_gains = [6.0, 8.0, 1.5], heading_gains = [3.0, 15.0, 0.3] }",
         "sensor.estimator={ kind = \"force\" }",
+        "controller.compensation.tracking={ surge = [2.0, 20.0], pitch = [2.0, 15.0, 15.0], \
+         yaw = [2.0, 15.0, 15.0], integral_time_s = 2.0, max_correction = [2.0, 5.0, 5.0] }",
     ] {
         out.push((acoustic.clone(), vec![set(s)]));
     }
