@@ -43,6 +43,7 @@ use murmur_common::cosim::{known_before, Delivery, Inbox, LinkEnd, Offer};
 use murmur_common::environment::CurrentConfig;
 use murmur_common::funnel::{Funnel, Side};
 use murmur_common::packet::SensorReport;
+use murmur_common::params::VehicleParams;
 use murmur_common::reference::Reference;
 use murmur_common::report::{ActuatorSummary, FunnelExit, SideEnd, SideReport};
 use murmur_common::state::Actuation;
@@ -279,13 +280,7 @@ impl PlantEndpoint {
                 time_constant_s,
                 axes,
             } => {
-                // The vehicle's software knows the nominal model only: [controller.model].
-                let model = &s.controller.model;
-                let nominal = model
-                    .params(&s.vehicle)
-                    .map_err(|e| EndpointError::Scenario(e.to_string()))?;
-                let act = ActuatorModel::new(model.actuators(&s.vehicle.actuators))
-                    .map_err(|e| EndpointError::Scenario(e.to_string()))?;
+                let (nominal, act) = nominal_model(s)?;
                 Some(ForceObserver::new(
                     &nominal,
                     act,
@@ -307,13 +302,7 @@ impl PlantEndpoint {
         };
         let tracker = match (&s.controller.compensation.tracking, s.is_predictive()) {
             (Some(gains), true) => {
-                // The vehicle's software knows the nominal model only: [controller.model].
-                let model = &s.controller.model;
-                let nominal = model
-                    .params(&s.vehicle)
-                    .map_err(|e| EndpointError::Scenario(e.to_string()))?;
-                let act = ActuatorModel::new(model.actuators(&s.vehicle.actuators))
-                    .map_err(|e| EndpointError::Scenario(e.to_string()))?;
+                let (nominal, act) = nominal_model(s)?;
                 Some(Tracker::new(
                     &nominal,
                     act,
@@ -902,6 +891,18 @@ impl PlantEndpoint {
     pub fn simulated(&self) -> SimTime {
         self.t(self.next_b)
     }
+}
+
+/// The vehicle's software knows the nominal model only: the parameters and actuators of
+/// `[controller.model]` (its onboard observer and its plan tracker use them).
+fn nominal_model(s: &Scenario) -> Result<(VehicleParams, ActuatorModel), EndpointError> {
+    let model = &s.controller.model;
+    let nominal = model
+        .params(&s.vehicle)
+        .map_err(|e| EndpointError::Scenario(e.to_string()))?;
+    let act = ActuatorModel::new(model.actuators(&s.vehicle.actuators))
+        .map_err(|e| EndpointError::Scenario(e.to_string()))?;
+    Ok((nominal, act))
 }
 
 /// The trim phase (`crate::trim`): `ap` flies `sim` for its samples from t = 0, the onboard

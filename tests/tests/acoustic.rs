@@ -162,45 +162,37 @@ fn issue_21_a_diverged_run_did_not_hold_the_funnel_and_says_where_it_stopped() {
     );
 }
 
-/// Issue 17's onboard options (the force observer in the vehicle, its estimate in every
-/// report, a trim phase before t = 0 whose command the vehicle plays and reports) keep the
-/// co-simulation exact: on the mismatched plant in a current, two processes give the
-/// in-process run byte for byte.
-#[test]
-fn issue_17_the_onboard_options_run_as_two_processes_equal_to_one() {
-    let tmp = TempDir::new("acoustic-onboard");
+/// The mismatched plant in a current for 9 s with `extra` settings (`name` labels the run),
+/// in process and as two processes: `check` looks at the in-process run, then the two must
+/// be equal byte for byte (outputs and `links.csv`).
+fn mismatch_case_as_two_processes_equals_one(
+    name: &str,
+    extra: &[&str],
+    check: impl Fn(&Scenario, &RunFiles),
+) {
+    let tmp = TempDir::new(&format!("acoustic-{name}"));
     let base = must(
         Scenario::from_file(workspace_root().join("scenarios/acoustic-1km-mismatch.toml")),
         "scenarios/acoustic-1km-mismatch.toml",
     );
-    let settings: Vec<Setting> = [
-        "time.horizon_s=9.0",
-        "time.steady_state_from_s=4.0",
-        "sensor.estimator={ kind = \"force\" }",
-        "initial.trim={ duration_s = 5.0 }",
-    ]
-    .iter()
-    .map(|s| s.parse().unwrap())
-    .collect();
-    let s = must(base.with_settings(&settings), "the onboard options");
+    let settings: Vec<Setting> = ["time.horizon_s=9.0", "time.steady_state_from_s=4.0"]
+        .iter()
+        .chain(extra)
+        .map(|s| s.parse().unwrap())
+        .collect();
+    let s = must(base.with_settings(&settings), name);
     let want = in_process_files(&s, &tmp.sub("in-process"));
     let comp = &want.summary["compensation"];
     assert!(comp["packets_sent"].as_u64().unwrap() >= 1, "{comp}");
-    // The trim moved the vehicle off [initial]: its first row is not the configured start.
-    let trace = String::from_utf8(want.trace.clone()).unwrap();
-    let first = trace.lines().nth(1).unwrap().to_string();
-    assert!(
-        first.starts_with("0.0,") && !first.starts_with("0.0,30.6,0.3,20.2,"),
-        "{first}"
-    );
+    check(&s, &want);
 
     let plant_port = free_port();
     let out = tmp.sub("net");
     let plant = NodeArgs {
-        config: write_scenario(tmp.path(), "onboard.toml", &s),
+        config: write_scenario(tmp.path(), &format!("{name}.toml"), &s),
         listen: vec![endpoint(plant_port)],
         connect: vec![],
-        run_id: run_id("onboard"),
+        run_id: run_id(name),
         out: out.clone(),
         extra: vec![],
     };
@@ -216,7 +208,7 @@ fn issue_17_the_onboard_options_run_as_two_processes_equal_to_one() {
         assert!(st.success(), "a node failed ({st}):\n{}", n.log_tail(30));
     }
     let got = assemble_node_outputs(&s, &out);
-    assert_same_run("two processes, onboard estimate and trim", &got, &want);
+    assert_same_run(&format!("two processes, {name}"), &got, &want);
     assert_eq!(
         fs::read(out.join("links.csv")).unwrap(),
         fs::read(tmp.sub("in-process").join("links.csv")).unwrap(),
@@ -224,57 +216,45 @@ fn issue_17_the_onboard_options_run_as_two_processes_equal_to_one() {
     );
 }
 
+/// Issue 17's onboard options (the force observer in the vehicle, its estimate in every
+/// report, a trim phase before t = 0 whose command the vehicle plays and reports) keep the
+/// co-simulation exact: on the mismatched plant in a current, two processes give the
+/// in-process run byte for byte.
+#[test]
+fn issue_17_the_onboard_options_run_as_two_processes_equal_to_one() {
+    let onboard = [
+        "sensor.estimator={ kind = \"force\" }",
+        "initial.trim={ duration_s = 5.0 }",
+    ];
+    mismatch_case_as_two_processes_equals_one("onboard", &onboard, |_, want| {
+        // The trim moved the vehicle off [initial]: its first row is not the configured start.
+        let trace = String::from_utf8(want.trace.clone()).unwrap();
+        let first = trace.lines().nth(1).unwrap().to_string();
+        assert!(
+            first.starts_with("0.0,") && !first.starts_with("0.0,30.6,0.3,20.2,"),
+            "{first}"
+        );
+    });
+}
+
 /// Issue 17's plan tracker (packets carry their anchor, the vehicle corrects toward the
 /// controller's prediction and reports its corrections) keeps the co-simulation exact: on
 /// the mismatched plant in a current, two processes give the in-process run byte for byte.
 #[test]
 fn issue_17_the_plan_tracker_runs_as_two_processes_equal_to_one() {
-    let tmp = TempDir::new("acoustic-tracker");
-    let base = must(
-        Scenario::from_file(workspace_root().join("scenarios/acoustic-1km-mismatch.toml")),
-        "scenarios/acoustic-1km-mismatch.toml",
-    );
-    let settings: Vec<Setting> = [
-        "time.horizon_s=9.0",
-        "time.steady_state_from_s=4.0",
+    let tracker = [
         "controller.compensation.commands=16",
         "controller.compensation.tracking={}",
-    ]
-    .iter()
-    .map(|s| s.parse().unwrap())
-    .collect();
-    let s = must(base.with_settings(&settings), "the plan tracker");
-    let want = in_process_files(&s, &tmp.sub("in-process"));
-    let comp = &want.summary["compensation"];
-    assert!(comp["packets_sent"].as_u64().unwrap() >= 1, "{comp}");
-    let trace = String::from_utf8(want.trace.clone()).unwrap();
-    assert!(trace.lines().count() > 1000, "the run flew");
-    let plant_port = free_port();
-    let out = tmp.sub("net");
-    let plant = NodeArgs {
-        config: write_scenario(tmp.path(), "tracker.toml", &s),
-        listen: vec![endpoint(plant_port)],
-        connect: vec![],
-        run_id: run_id("tracker"),
-        out: out.clone(),
-        extra: vec![],
-    };
-    let ctl = NodeArgs {
-        listen: vec![endpoint(free_port())],
-        connect: vec![endpoint(plant_port)],
-        ..plant.clone()
-    };
-    let mut p = plant.spawn(Role::Plant);
-    let mut c = ctl.spawn(Role::Controller);
-    for n in [&mut p, &mut c] {
-        let st = n.wait(RUN_TIMEOUT);
-        assert!(st.success(), "a node failed ({st}):\n{}", n.log_tail(30));
-    }
-    let got = assemble_node_outputs(&s, &out);
-    assert_same_run("two processes, plan tracker", &got, &want);
-    assert_eq!(
-        fs::read(out.join("links.csv")).unwrap(),
-        fs::read(tmp.sub("in-process").join("links.csv")).unwrap(),
-        "links.csv of two processes equals the in-process one"
-    );
+    ];
+    mismatch_case_as_two_processes_equals_one("tracker", &tracker, |s, want| {
+        // The tracker acted: without it the same packets' vehicle flies otherwise.
+        let mut plain = s.clone();
+        plain.controller.compensation.tracking = None;
+        let tmp = TempDir::new("acoustic-untracked");
+        let without = in_process_files(&plain, &tmp.sub("run"));
+        assert_ne!(
+            without.trace, want.trace,
+            "the tracker changed what the vehicle applied"
+        );
+    });
 }
