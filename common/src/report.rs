@@ -115,6 +115,24 @@ pub struct ActuatorSummary {
     /// Playback buffer: packets that arrived.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub packets_arrived: Option<u64>,
+    /// The vehicle's plan tracker (`[controller.compensation.tracking]`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tracking: Option<TrackingSummary>,
+}
+
+/// `summary.json` `actuators.tracking`: what the vehicle's plan tracker did.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrackingSummary {
+    /// Samples with a reference to track.
+    pub samples_tracked: u64,
+    /// Packets whose reference was rebuilt from their anchor.
+    pub anchored_packets: u64,
+    /// Packets played without a reference (no anchor, or its report no longer kept).
+    pub unanchored_packets: u64,
+    /// Mean |correction| over the samples tracked, [τX N, τM N m, τN N m].
+    pub mean_abs_correction: [f64; 3],
+    /// The fraction of the samples tracked on which the correction reached its limit.
+    pub limited_fraction: [f64; 3],
 }
 
 /// `summary.json` `compensation`: what the predictive controller did.

@@ -45,7 +45,7 @@ use murmur_common::funnel::{Funnel, Side};
 use murmur_common::packet::SensorReport;
 use murmur_common::params::VehicleParams;
 use murmur_common::reference::Reference;
-use murmur_common::report::{ActuatorSummary, FunnelExit, SideEnd, SideReport};
+use murmur_common::report::{ActuatorSummary, FunnelExit, SideEnd, SideReport, TrackingSummary};
 use murmur_common::state::Actuation;
 use murmur_common::time::SimTime;
 use murmur_common::trace::PlantRow;
@@ -874,6 +874,17 @@ impl PlantEndpoint {
             late_commands: pb.map(|p| p.late_commands),
             samples_beyond_sequence: pb.map(|p| p.samples_beyond_sequence),
             packets_arrived: pb.map(|p| p.packets_arrived),
+            tracking: self.tracker.as_ref().map(|tr| {
+                let t = tr.stats();
+                let n = t.samples_tracked.max(1) as f64;
+                TrackingSummary {
+                    samples_tracked: t.samples_tracked,
+                    anchored_packets: t.anchored_packets,
+                    unanchored_packets: t.unanchored_packets,
+                    mean_abs_correction: t.correction_sum.map(|c| c / n),
+                    limited_fraction: t.correction_limited.map(|c| c as f64 / n),
+                }
+            }),
         })
     }
 

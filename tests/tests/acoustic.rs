@@ -256,5 +256,13 @@ fn issue_17_the_plan_tracker_runs_as_two_processes_equal_to_one() {
             without.trace, want.trace,
             "the tracker changed what the vehicle applied"
         );
+        // summary.json says what it did: every packet anchored, corrections on every axis.
+        let t = &want.summary["actuators"]["tracking"];
+        assert!(t["anchored_packets"].as_u64().unwrap() >= 1, "{t}");
+        assert_eq!(t["unanchored_packets"].as_u64(), Some(0), "{t}");
+        assert!(t["samples_tracked"].as_u64().unwrap() > 500, "{t}");
+        let mean = t["mean_abs_correction"].as_array().unwrap();
+        assert!(mean.iter().all(|m| m.as_f64().unwrap() > 0.0), "{t}");
+        assert!(without.summary["actuators"].get("tracking").is_none());
     });
 }
