@@ -28,6 +28,7 @@ mod loss;
 pub mod medium;
 pub mod phy;
 mod presets;
+pub mod schedule;
 mod stats;
 pub mod water;
 
