@@ -154,6 +154,18 @@ impl Corrections {
         self.means[(k / Self::window(n)).min(Self::WINDOWS - 1)]
     }
 
+    /// Add the correction of each sample to `taus`, the commands of the samples between
+    /// the two reports.
+    pub fn add_to(&self, taus: &mut [Actuation]) {
+        let n = taus.len();
+        for (k, tau) in taus.iter_mut().enumerate() {
+            let [x, m, nn] = self.at(k, n);
+            tau.tau_x_n += x;
+            tau.tau_m_nm += m;
+            tau.tau_n_nm += nn;
+        }
+    }
+
     /// `value` as an i16 scaled to ±`max` carries it: round(value / max · 32767) · max /
     /// 32767, clamped to ±max (0 for max = 0).
     pub fn quantise(value: f64, max: f64) -> f64 {

@@ -298,18 +298,13 @@ impl PredictiveController {
             // With the vehicle's plan tracker the vehicle applied the packets' commands
             // plus its corrections: the observer predicts with those. A report lost in
             // between leaves a stretch whose corrections are unknown: no update then.
-            let known = match (&report.corrections, self.anchors) {
-                (Some(c), _) if c.since == prev.seq => {
-                    let n = taus.len();
-                    for (k, tau) in taus.iter_mut().enumerate() {
-                        let [x, m, nn] = c.at(k, n);
-                        tau.tau_x_n += x;
-                        tau.tau_m_nm += m;
-                        tau.tau_n_nm += nn;
-                    }
+            let known = match &report.corrections {
+                Some(c) if c.since == prev.seq => {
+                    c.add_to(&mut taus);
                     true
                 }
-                (_, tracked) => !tracked,
+                // Without a tracker the vehicle applied the commands as they are.
+                _ => !self.anchors,
             };
             if known {
                 let from = state_of(&prev);
@@ -672,12 +667,7 @@ fn state_of(r: &SensorReport) -> PredictedState {
     PredictedState {
         t: r.t_sample,
         x: r.state,
-        positions: ActuatorState {
-            delta_s_rad: r.positions[0],
-            delta_r_rad: r.positions[1],
-            n_rad_s: r.positions[2],
-            ..ActuatorState::default()
-        },
+        positions: ActuatorState::from_reported(r.positions),
     }
 }
 
@@ -805,7 +795,7 @@ mod tests {
                         applied_packet: pb.playing(),
                         received_mask: pb.received_mask(),
                         newest_received: pb.newest_received(),
-                        positions: [q.delta_s_rad, q.delta_r_rad, q.n_rad_s],
+                        positions: q.reported(),
                         force_estimate: [0.0; 6],
                         default_command: [0.0; 3],
                         corrections: None,

@@ -52,6 +52,23 @@ pub struct ActuatorState {
     pub delta_r_rad: f64,
 }
 
+impl ActuatorState {
+    /// The positions a sensor report carries: [δs rad, δr rad, n rad/s].
+    pub fn reported(&self) -> [f64; 3] {
+        [self.delta_s_rad, self.delta_r_rad, self.n_rad_s]
+    }
+
+    /// The positions a model starts from with a report's [δs, δr, n] (the other fields 0).
+    pub fn from_reported(p: [f64; 3]) -> Self {
+        Self {
+            delta_s_rad: p[0],
+            delta_r_rad: p[1],
+            n_rad_s: p[2],
+            ..Self::default()
+        }
+    }
+}
+
 /// Which axes of [τX, τM, τN] could not be met in a sample.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Saturation {

@@ -607,8 +607,7 @@ impl PlantEndpoint {
             let msg = match &self.commands {
                 Commands::Newest(_) => Uplink::Sample(sample),
                 Commands::Playback(pb) => {
-                    let p = self.sim.positions();
-                    let positions = [p.delta_s_rad, p.delta_r_rad, p.n_rad_s];
+                    let positions = self.sim.positions().reported();
                     let corrections = (self.tracker.as_mut())
                         .and_then(|tr| tr.on_report(k, t, &sample.state(), positions));
                     Uplink::Report(ReportMsg::from_report(&SensorReport {

@@ -64,6 +64,12 @@ pub enum PlantError {
         /// What is wrong, with the allowed range.
         message: String,
     },
+    /// The plan tracker (`[controller.compensation.tracking]`) cannot be built or run.
+    #[error("controller.compensation.tracking: {message}")]
+    Tracker {
+        /// What is wrong.
+        message: String,
+    },
     /// Integration produced a NaN or infinite state (e.g. divergence, or θ = ±π/2 where
     /// R2 of eq. (1) is singular). The plant keeps the last finite state.
     #[error("the plant state became non-finite at {time} (last finite state at {last_finite})")]

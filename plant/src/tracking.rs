@@ -116,7 +116,7 @@ impl Tracker {
         gains: TrackingConfig,
     ) -> Result<Self, PlantError> {
         let Some(n) = steps_per_sample(sample, step) else {
-            return Err(PlantError::Estimator {
+            return Err(PlantError::Tracker {
                 message: format!(
                     "the sample time {sample} must be a positive multiple of the step {step}"
                 ),
@@ -169,12 +169,7 @@ impl Tracker {
             }
         });
         self.since_report.clear();
-        let positions = ActuatorState {
-            delta_s_rad: positions[0],
-            delta_r_rad: positions[1],
-            n_rad_s: positions[2],
-            ..ActuatorState::default()
-        };
+        let positions = ActuatorState::from_reported(positions);
         self.reports.push_back((
             seq,
             Point {
@@ -186,6 +181,7 @@ impl Tracker {
         if self.reports.len() > REPORTS_KEPT {
             self.reports.pop_front();
         }
+        self.forget_before_reports();
         corrections
     }
 
@@ -198,7 +194,7 @@ impl Tracker {
     /// playback gives `tau` from packet `packet` with anchor `anchor` (module docs).
     ///
     /// # Errors
-    /// [`PlantError::Estimator`] if the reference becomes non-finite.
+    /// [`PlantError::Tracker`] if the reference becomes non-finite.
     pub fn command(
         &mut self,
         t: SimTime,
@@ -219,20 +215,15 @@ impl Tracker {
             self.played_from = t;
         }
         self.played.push_back(*tau);
-        self.forget_before_reports();
         let Some(mut r) = self.reference else {
             self.since_report.push([0.0; 3]);
             return Ok(*tau);
         };
-        let out = self.correct(&r.at, x, tau);
-        self.since_report.push([
-            out.tau_x_n - tau.tau_x_n,
-            out.tau_m_nm - tau.tau_m_nm,
-            out.tau_n_nm - tau.tau_n_nm,
-        ]);
+        let (out, added) = self.correct(&r.at, x, tau);
+        self.since_report.push(added);
         r.at = self.step(&r.at, tau, &r.current_ned, &r.force);
         if !r.at.x.is_finite() {
-            return Err(PlantError::Estimator {
+            return Err(PlantError::Tracker {
                 message: format!("the tracker's reference became non-finite at {t}"),
             });
         }
@@ -284,13 +275,18 @@ impl Tracker {
         }
     }
 
-    /// τ plus the feedback toward `reference` (module docs).
-    fn correct(&mut self, reference: &Point, x: &VehicleState, tau: &Actuation) -> Actuation {
+    /// τ plus the feedback toward `reference` (module docs), and the correction added.
+    fn correct(
+        &mut self,
+        reference: &Point,
+        x: &VehicleState,
+        tau: &Actuation,
+    ) -> (Actuation, [f64; 3]) {
         self.stats.samples_tracked += 1;
         let (xr, g) = (&reference.x, &self.gains);
         // An exact reference adds nothing (and keeps a matched run's bits).
         if xr == x {
-            return *tau;
+            return (*tau, [0.0; 3]);
         }
         let e_p = r1(&x.zeta).transpose() * (xr.eta - x.eta);
         let e_nu = xr.varpi - x.varpi;
@@ -317,11 +313,12 @@ impl Tracker {
             self.stats.correction_sum[k] += limited.abs();
             out[k] = limited;
         }
-        Actuation {
+        let applied = Actuation {
             tau_x_n: tau.tau_x_n + out[0],
             tau_m_nm: tau.tau_m_nm + out[1],
             tau_n_nm: tau.tau_n_nm + out[2],
-        }
+        };
+        (applied, out)
     }
 
     /// Drop the commands played before the oldest report kept.
@@ -347,6 +344,15 @@ mod tests {
 
     const TS: SimTime = SimTime::from_millis(5);
     const H: SimTime = SimTime::from_millis(1);
+
+    /// An anchor on report `report_seq` with θ̂ = 0.
+    fn still_water_anchor(report_seq: u64) -> PlanAnchor {
+        PlanAnchor {
+            report_seq,
+            current_ned: [0.0; 3],
+            force: [0.0; 6],
+        }
+    }
 
     fn cruising() -> VehicleState {
         let mut x = VehicleState::rest();
@@ -374,11 +380,7 @@ mod tests {
         let x0 = *plant.state();
         let p0 = [0.0, 0.0, 0.0];
         assert!(tracker.on_report(0, SimTime::ZERO, &x0, p0).is_none());
-        let anchor = PlanAnchor {
-            report_seq: 0,
-            current_ned: [0.0; 3],
-            force: [0.0; 6],
-        };
+        let anchor = still_water_anchor(0);
         let tau = Actuation {
             tau_x_n: 2.3,
             tau_m_nm: 0.3,
@@ -457,11 +459,7 @@ mod tests {
         let act = ActuatorModel::new(&ActuatorConfig::remus100()).unwrap();
         let mut tracker = Tracker::new(&p, act, TS, H, TrackingConfig::default()).unwrap();
         tracker.on_report(0, SimTime::ZERO, &cruising(), [0.0; 3]);
-        let anchor = PlanAnchor {
-            report_seq: 99,
-            current_ned: [0.0; 3],
-            force: [0.0; 6],
-        };
+        let anchor = still_water_anchor(99);
         let tau = Actuation {
             tau_x_n: 1.0,
             ..Actuation::default()

@@ -108,14 +108,9 @@ impl FleetTdma {
     pub fn next_slot_start(&self, modem: usize, t: SimTime) -> SimTime {
         let (slot, cycle) = (self.slot.as_nanos(), self.cycle().as_nanos().max(1));
         let offset = slot.saturating_mul(modem as u64 % self.modems.max(1) as u64);
+        // Before the modem's first slot, k = 0: the offset itself.
         let k = t.as_nanos().saturating_sub(offset).div_ceil(cycle);
-        let start = offset.saturating_add(k.saturating_mul(cycle));
-        // Before the modem's first slot, k = 0 gives the offset itself.
-        SimTime::from_nanos(if t.as_nanos() <= offset {
-            offset
-        } else {
-            start
-        })
+        SimTime::from_nanos(offset.saturating_add(k.saturating_mul(cycle)))
     }
 }
 
