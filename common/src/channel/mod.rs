@@ -27,6 +27,7 @@ mod link;
 mod loss;
 pub mod medium;
 pub mod phy;
+pub mod polling;
 mod presets;
 pub mod schedule;
 mod stats;
@@ -40,6 +41,8 @@ mod tests_geometry;
 mod tests_medium;
 #[cfg(test)]
 mod tests_phy;
+#[cfg(test)]
+mod tests_polling;
 #[cfg(test)]
 mod tests_water;
 
