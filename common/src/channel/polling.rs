@@ -31,10 +31,11 @@
 //!
 //! **Polling against TDMA.** A polling exchange pays its own vehicle's delay twice; a
 //! [`FleetTdma`](super::schedule::FleetTdma) slot pays the longest delay between any two
-//! modems once per slot, whoever sends. Polling wins where ranges differ, and when the
-//! station must send each vehicle its own frame; TDMA wins when one station frame serves the
-//! whole fleet ([`broadcast_saving`] says when it can). `docs/channels.md` ("Towards a
-//! fleet") has the numbers of `fleet-4`.
+//! modems once per slot, whoever sends. Polling's round is shorter where the ranges differ;
+//! where they do not it is about even with a TDMA that gives the station a slot per vehicle
+//! (`fleet-4`: 9.46 s against 9.48 s); TDMA's cycle is shorter when one station frame serves
+//! the whole fleet (5.925 s; [`broadcast_saving`] says when one frame can).
+//! `docs/channels.md` ("Towards a fleet") has the numbers.
 //!
 //! ```
 //! use murmur_common::channel::polling::{PollTiming, StationPolling};

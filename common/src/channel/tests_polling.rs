@@ -291,6 +291,8 @@ fn a_broadcast_saves_frames_only_for_short_command_packets_but_station_slots_alw
     let cases = [
         ((1, 4), (4, 1, 1)),
         ((1, 8), (8, 2, 1)),
+        // The most commands for which one frame serves fleet-4: 4 × (1 + 25 + 36) = 248 B.
+        ((3, 4), (4, 1, 1)),
         ((4, 4), (4, 2, 1)),
         ((4, 8), (8, 3, 1)),
         ((19, 4), (4, 4, 1)),

@@ -448,6 +448,7 @@ fn a_frame_is_lost_when_the_draw_falls_below_its_per() {
         .unwrap();
     let per = w.sinr(k, 0).unwrap().per;
     assert!((0.1..0.9).contains(&per), "{range_m} m: {per}");
+    eprintln!("BPSK, 2048 bits at {range_m} m: PER {per:.4}");
     assert_eq!(w.fate_drawn(k, 0, per * 0.999), Reception::Lost);
     assert_eq!(w.fate_drawn(k, 0, per), Reception::Received);
     assert_eq!(
