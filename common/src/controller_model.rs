@@ -189,6 +189,25 @@ pub struct CompensationConfig {
     /// controller predicted ([`TrackingConfig`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tracking: Option<TrackingConfig>,
+    /// How the controller's model is integrated, in its predictions, its observer and the
+    /// vehicle's plan tracker: `"plant-step"` (default: RK4 at the plant's step, so that a
+    /// matched model predicts the plant to the last bit) or `"sample-step"` (one RK4 step
+    /// per sample: a model integrated at the control rate, as a real predictor is; about
+    /// five times cheaper per predicted sample).
+    #[serde(default, skip_serializing_if = "JacobianStep::is_default")]
+    #[schemars(extend("default" = JacobianStep::default()))]
+    pub prediction_step: JacobianStep,
+}
+
+impl CompensationConfig {
+    /// The RK4 step of the controller's model: the plant's `plant_step`, or the `sample`
+    /// with `prediction_step = "sample-step"`.
+    pub fn model_step(&self, sample: SimTime, plant_step: SimTime) -> SimTime {
+        match self.prediction_step {
+            JacobianStep::PlantStep => plant_step,
+            JacobianStep::SampleStep => sample,
+        }
+    }
 }
 
 /// `[controller.compensation.tracking]`: the vehicle's plan tracker
@@ -307,6 +326,7 @@ impl Default for CompensationConfig {
             observer: ObserverConfig::default(),
             default_thrust_n: None,
             tracking: None,
+            prediction_step: JacobianStep::default(),
         }
     }
 }
@@ -366,13 +386,41 @@ pub struct ObserverConfig {
     /// How the finite-difference Jacobian's predictions are integrated: `"plant-step"`
     /// (default: RK4 at the plant's step, like the prediction itself) or `"sample-step"`
     /// (one RK4 step per sample, against a base integrated the same way: about five times
-    /// cheaper; the residual itself is always exact).
+    /// cheaper; the residual itself is always the prediction's own).
     #[serde(default, skip_serializing_if = "JacobianStep::is_default")]
     #[schemars(extend("default" = JacobianStep::default()))]
     pub jacobian: JacobianStep,
+    /// Re-linearise at every iteration (default true: Gauss–Newton), or keep the first
+    /// iteration's Jacobian for the others (false: a chord iteration; each further iteration
+    /// then costs one prediction instead of one per estimated component plus one).
+    #[serde(default = "yes", skip_serializing_if = "is_true")]
+    #[schemars(extend("default" = true))]
+    pub relinearise: bool,
+    /// Samples per step of the Jacobian's predictions (default 1). Above 1 each of them
+    /// takes `jacobian_stride` samples as one, with the stride's first command allocated at
+    /// its start and one RK4 step over it: a Jacobian of the final state to a constant θ,
+    /// whose precision sets how fast θ̂ converges but not where (the residual stays the
+    /// prediction's own); `jacobian` then no longer applies.
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    #[schemars(extend("default" = 1))]
+    #[schemars(extend("x-range" = ObserverConfig::JACOBIAN_STRIDE))]
+    pub jacobian_stride: usize,
 }
 
-/// The integration step of the observer's Jacobian ([`ObserverConfig::jacobian`]).
+fn one() -> usize {
+    1
+}
+fn is_one(n: &usize) -> bool {
+    *n == 1
+}
+
+fn is_true(b: &bool) -> bool {
+    *b
+}
+
+/// An integration step of the controller's model: the observer's Jacobian
+/// ([`ObserverConfig::jacobian`]) and the predictions
+/// ([`CompensationConfig::prediction_step`]).
 #[derive(
     Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema, Default,
 )]
@@ -411,6 +459,8 @@ fn default_bounds() -> [f64; 2] {
 impl ObserverConfig {
     /// The allowed Gauss–Newton iterations per measurement.
     pub const ITERATIONS: Range = Range::closed(1.0, 20.0);
+    /// The allowed samples per RK4 step of the Jacobian.
+    pub const JACOBIAN_STRIDE: Range = Range::closed(1.0, 200.0);
 }
 
 impl Default for ObserverConfig {
@@ -428,6 +478,8 @@ impl Default for ObserverConfig {
             prior: default_prior(),
             bounds: default_bounds(),
             jacobian: JacobianStep::default(),
+            relinearise: true,
+            jacobian_stride: 1,
         }
     }
 }
@@ -471,6 +523,11 @@ impl CompensationConfig {
             "observer.iterations",
             o.iterations as f64,
             &ObserverConfig::ITERATIONS,
+        );
+        check(
+            "observer.jacobian_stride",
+            o.jacobian_stride as f64,
+            &ObserverConfig::JACOBIAN_STRIDE,
         );
         check("observer.gain", o.gain, &Range::FRACTION);
         for (k, s) in o.sigma.iter().enumerate() {
@@ -544,6 +601,7 @@ mod tests {
             observer: ObserverConfig {
                 gain: 1.5,
                 sigma: [0.0, 1.0, 1.0, 1.0],
+                jacobian_stride: 0,
                 ..ObserverConfig::default()
             },
             ..CompensationConfig::default()
@@ -554,6 +612,7 @@ mod tests {
             "spacing_s",
             "observer.gain",
             "observer.sigma[0]",
+            "observer.jacobian_stride",
         ] {
             assert!(
                 fields.contains(&format!("controller.compensation.{f}")),

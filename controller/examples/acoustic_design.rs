@@ -382,6 +382,7 @@ fn run(a: &Args) -> Result<Outcome, String> {
         observer,
         default_thrust_n: None,
         tracking: None,
+        prediction_step: Default::default(),
     };
     if let Some(e) = compensation.validate(ts.as_secs_f64()).first() {
         return Err(e.to_string());

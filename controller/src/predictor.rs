@@ -176,6 +176,44 @@ pub struct Predictor {
     external_force: [bool; 6],
 }
 
+/// A residual Jacobian (12 × active components) and its prior weights.
+type Jacobian = (DMatrix<f64>, DVector<f64>);
+
+/// The strided predictions of the observer's Jacobian ([`Predictor::strided`]): per
+/// stride, the command at its start and the stride's length, s.
+struct Strided {
+    strides: Vec<(Actuation, f64)>,
+}
+
+impl Strided {
+    /// The state at the end of the strides from `from` under `d`: each stride one sample
+    /// of its length, its command allocated at the stride's start ([`ModelStep::sample`]
+    /// with one RK4 step).
+    fn predict(
+        &self,
+        p: &Predictor,
+        from: &PredictedState,
+        d: &Disturbance,
+    ) -> Result<VehicleState, PredictError> {
+        let (mut x, mut positions, mut t) = (from.x, from.positions, from.t);
+        for (tau, h_s) in &self.strides {
+            let model = ModelStep {
+                dynamics: &p.dynamics,
+                actuators: &p.actuators,
+                sample_s: *h_s,
+                rk4: (*h_s, 1),
+            };
+            let (next, out) = model.sample(&x, &positions, tau, &d.current_ned, &d.force);
+            (x, positions) = (next, out.state);
+            t += SimTime::from_secs_f64(*h_s).unwrap_or(SimTime::ZERO);
+            if !x.is_finite() {
+                return Err(PredictError::NonFinite { t });
+            }
+        }
+        Ok(x)
+    }
+}
+
 impl Predictor {
     /// The controller's model with parameters `params` and `actuators`, predicting per
     /// sample `sample` with RK4 steps `step` (use the plant's step for an exact match).
@@ -376,8 +414,10 @@ impl Predictor {
         }
         let mut base = base;
         let iterations = o.iterations.max(1);
+        // With `relinearise = false`, the first iteration's Jacobian serves them all.
+        let mut chord = None;
         for i in 0..iterations {
-            if !self.gauss_newton_step(from, taus, measured, &base, &active)? {
+            if !self.gauss_newton_step(from, taus, measured, &base, &active, &mut chord)? {
                 break;
             }
             // The prediction at the new θ̂ is only needed by a next iteration.
@@ -392,7 +432,8 @@ impl Predictor {
     }
 
     /// One damped Gauss–Newton step of θ̂ about the prediction `base`; false (θ̂ unchanged)
-    /// if the residual is zero or the normal equations could not be solved.
+    /// if the residual is zero or the normal equations could not be solved. `chord` keeps
+    /// the first Jacobian for later steps when the observer does not re-linearise.
     fn gauss_newton_step(
         &mut self,
         from: &PredictedState,
@@ -400,43 +441,27 @@ impl Predictor {
         measured: &VehicleState,
         base: &PredictedState,
         active: &[usize],
+        chord: &mut Option<Jacobian>,
     ) -> Result<bool, PredictError> {
-        let o = &self.observer;
         let r = self.weighted_residual(measured, &base.x);
         // A zero residual gives a zero step (b = Jᵀ r = 0): skip the Jacobian.
         if r.iter().all(|v| *v == 0.0) {
             return Ok(false);
         }
-        let mut j = DMatrix::zeros(12, active.len());
-        let mut lambda = DVector::zeros(active.len());
-        // The Jacobian's predictions, and the base they are differenced against, integrated
-        // alike (exact, or one RK4 step per sample).
-        let coarse = (o.jacobian == JacobianStep::SampleStep).then(|| self.coarse());
-        let jac = coarse.as_ref().unwrap_or(self);
-        let jac_base = match &coarse {
-            Some(c) => c.predict_with(from, taus, &self.estimate)?,
-            None => *base,
+        let (j, lambda) = match chord.take() {
+            Some(kept) => kept,
+            None => self.jacobian(from, taus, base, active)?,
         };
-        for (col, &k) in active.iter().enumerate() {
-            let (h, prior) = if k < 3 {
-                (0.01, o.prior[0])
-            } else {
-                (0.1, o.prior[1])
-            };
-            let mut d = self.estimate;
-            d.set(k, d.get(k) + h);
-            let pert = jac.predict_with(from, taus, &d)?;
-            let diff = self.weighted_residual(&pert.x, &jac_base.x) / h;
-            j.set_column(col, &diff);
-            lambda[col] = 1.0 / (prior * prior);
-        }
         let jt = j.transpose();
         let a = &jt * &j + DMatrix::from_diagonal(&lambda);
         let b = &jt * r;
+        if !self.observer.relinearise {
+            *chord = Some((j, lambda));
+        }
         let Some(step) = a.cholesky().map(|c| c.solve(&b)) else {
             return Ok(false);
         };
-        let (gain, bounds) = (o.gain, o.bounds);
+        let (gain, bounds) = (self.observer.gain, self.observer.bounds);
         for (col, &k) in active.iter().enumerate() {
             let bound = if k < 3 { bounds[0] } else { bounds[1] };
             let v = self.estimate.get(k) + gain * step[col];
@@ -445,6 +470,73 @@ impl Predictor {
             }
         }
         Ok(true)
+    }
+
+    /// The weighted residual's finite-difference Jacobian in the `active` components of θ
+    /// at θ̂ (about the prediction `base` under θ̂), and the prior's diagonal weights.
+    fn jacobian(
+        &self,
+        from: &PredictedState,
+        taus: &[Actuation],
+        base: &PredictedState,
+        active: &[usize],
+    ) -> Result<Jacobian, PredictError> {
+        let o = &self.observer;
+        let mut j = DMatrix::zeros(12, active.len());
+        let mut lambda = DVector::zeros(active.len());
+        if o.jacobian_stride > 1 {
+            let strided = self.strided(taus, o.jacobian_stride);
+            let jac_base = strided.predict(self, from, &self.estimate)?;
+            for (col, &k) in active.iter().enumerate() {
+                let (h, prior) = self.perturbation(k);
+                let mut d = self.estimate;
+                d.set(k, d.get(k) + h);
+                let pert = strided.predict(self, from, &d)?;
+                j.set_column(col, &(self.weighted_residual(&pert, &jac_base) / h));
+                lambda[col] = 1.0 / (prior * prior);
+            }
+            return Ok((j, lambda));
+        }
+        // The Jacobian's predictions, and the base they are differenced against, integrated
+        // alike (exact, or one RK4 step per sample; a predictor already at one step per
+        // sample differences against `base` itself, the same bits).
+        let coarse = (o.jacobian == JacobianStep::SampleStep && self.steps_per_sample > 1)
+            .then(|| self.coarse());
+        let jac = coarse.as_ref().unwrap_or(self);
+        let jac_base = match &coarse {
+            Some(c) => c.predict_with(from, taus, &self.estimate)?,
+            None => *base,
+        };
+        for (col, &k) in active.iter().enumerate() {
+            let (h, prior) = self.perturbation(k);
+            let mut d = self.estimate;
+            d.set(k, d.get(k) + h);
+            let pert = jac.predict_with(from, taus, &d)?;
+            let diff = self.weighted_residual(&pert.x, &jac_base.x) / h;
+            j.set_column(col, &diff);
+            lambda[col] = 1.0 / (prior * prior);
+        }
+        Ok((j, lambda))
+    }
+
+    /// The finite-difference step of θ's component `k` and its prior scale.
+    fn perturbation(&self, k: usize) -> (f64, f64) {
+        let prior = self.observer.prior;
+        match k < 3 {
+            true => (0.01, prior[0]),
+            false => (0.1, prior[1]),
+        }
+    }
+
+    /// `taus` from `from` in strides of `stride` samples
+    /// ([`ObserverConfig::jacobian_stride`]).
+    fn strided(&self, taus: &[Actuation], stride: usize) -> Strided {
+        let sample_s = self.sample.as_secs_f64();
+        let strides = taus
+            .chunks(stride)
+            .filter_map(|c| c.first().map(|tau| (*tau, c.len() as f64 * sample_s)))
+            .collect();
+        Strided { strides }
     }
 
     /// What a current `current_ned` looks like to a force observer that assumes still
@@ -707,6 +799,90 @@ mod tests {
         assert!(last < 0.01 * first, "residual {first} → {last}");
         assert!((est.current_ned[1] - 0.2).abs() < 0.005, "{est:?}");
         assert!(est.current_ned[0].abs() < 0.005, "{est:?}");
+    }
+
+    /// Eight reports of 480 samples of a turning vehicle in a 0.2 m/s current to the
+    /// east, observed by `pred`: its last position residual and its estimate.
+    fn learn_current(mut pred: Predictor) -> (f64, Disturbance, Predictor) {
+        let current = CurrentConfig::constant(0.2, std::f64::consts::FRAC_PI_2);
+        let mut sim = plant(&VehicleParams::prestero(), current);
+        let mut last = 0.0;
+        for m in 0..8 {
+            let start = measured(&sim);
+            let taus = commands(480, 480 * m);
+            run(&mut sim, &taus);
+            last = pred
+                .observe(&start, &taus, sim.state())
+                .unwrap()
+                .position_residual_m;
+        }
+        let est = *pred.estimate();
+        (last, est, pred)
+    }
+
+    fn observing(observer: ObserverConfig, step: SimTime) -> Predictor {
+        let act = ActuatorModel::new(&ActuatorConfig::remus100()).unwrap();
+        Predictor::new(&VehicleParams::prestero(), act, TS, step, observer).unwrap()
+    }
+
+    #[test]
+    fn a_model_at_one_rk4_step_per_sample_predicts_the_plant_to_a_micrometre() {
+        // The plant steps 1 ms, the model 5 ms: RK4's error over 5 s of manoeuvring.
+        let p = VehicleParams::prestero();
+        let mut sim = plant(&p, CurrentConfig::constant(0.2, 1.0));
+        let mut pred = observing(ObserverConfig::default(), TS);
+        pred.set_estimate(Disturbance {
+            current_ned: Vector3::new(0.2 * 1.0_f64.cos(), 0.2 * 1.0_f64.sin(), 0.0),
+            ..Disturbance::default()
+        });
+        let start = measured(&sim);
+        let taus = commands(1000, 0);
+        run(&mut sim, &taus);
+        let s = pred.predict(&start, &taus).unwrap();
+        let err = (s.x.eta - sim.state().eta).norm();
+        assert!(err > 0.0 && err < 1e-6, "position error {err} m");
+        assert!((s.x.varpi - sim.state().varpi).norm() < 1e-6);
+    }
+
+    #[test]
+    fn strided_and_chord_jacobians_learn_the_same_current() {
+        let exact = learn_current(predictor(&VehicleParams::prestero()));
+        let cases = [
+            (
+                "stride 10",
+                ObserverConfig {
+                    jacobian_stride: 10,
+                    ..ObserverConfig::default()
+                },
+            ),
+            (
+                "chord",
+                ObserverConfig {
+                    relinearise: false,
+                    ..ObserverConfig::default()
+                },
+            ),
+            (
+                "stride 10, chord",
+                ObserverConfig {
+                    jacobian_stride: 10,
+                    relinearise: false,
+                    ..ObserverConfig::default()
+                },
+            ),
+        ];
+        for (name, observer) in cases {
+            let (last, est, _) = learn_current(observing(observer, H));
+            assert!((est.current_ned[1] - 0.2).abs() < 0.005, "{name}: {est:?}");
+            assert!(
+                (est.current_ned - exact.1.current_ned).norm() < 0.002,
+                "{name}: {est:?} vs {:?}",
+                exact.1
+            );
+            assert!(last < 0.01, "{name}: residual {last}");
+            // Not the exact Jacobian's bits: the option changed the computation.
+            assert_ne!(est, exact.1, "{name}");
+        }
     }
 
     #[test]

@@ -307,7 +307,7 @@ impl PlantEndpoint {
                     &nominal,
                     act,
                     s.time.sample(),
-                    s.time.plant_step(),
+                    (s.controller.compensation).model_step(s.time.sample(), s.time.plant_step()),
                     gains.clone(),
                 )?)
             }

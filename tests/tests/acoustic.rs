@@ -42,8 +42,10 @@ fn the_predictor_holds_as_two_processes_equal_to_one() {
     let comp = &want.summary["compensation"];
     assert_eq!(comp["kind"], "predictor");
     assert!(comp["packets_sent"].as_u64().unwrap() >= 5, "{comp}");
-    // A matched model on ideal actuator timing: the observer's residual is zero.
-    assert_eq!(comp["mean_residual_m"].as_f64(), Some(0.0), "{comp}");
+    // A matched model: the observer's residual is only the prediction's integration error
+    // (one RK4 step per sample against the plant's five), far below a millimetre.
+    let residual = comp["mean_residual_m"].as_f64().unwrap();
+    assert!(residual < 1e-6, "{comp}");
     let act = &want.summary["actuators"];
     let peak = act["peak_tau_achieved"].as_array().unwrap();
     assert!(
