@@ -22,6 +22,7 @@
 //! ```
 
 mod config;
+pub mod fleet;
 pub mod geometry;
 mod link;
 mod loss;
@@ -35,6 +36,8 @@ pub mod water;
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_fleet;
 #[cfg(test)]
 mod tests_geometry;
 #[cfg(test)]

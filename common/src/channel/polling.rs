@@ -131,6 +131,7 @@ pub struct StationPolling {
     offsets: Vec<[SimTime; 4]>,
     timeout: SimTime,
     sample: SimTime,
+    timing: PollTiming,
 }
 
 impl StationPolling {
@@ -227,6 +228,7 @@ impl StationPolling {
             offsets,
             timeout,
             sample: ts,
+            timing: *timing,
         };
         let mut t = SimTime::ZERO;
         for (i, &v) in vehicles.iter().enumerate() {
@@ -260,6 +262,11 @@ impl StationPolling {
     /// whole number of samples.
     pub fn round(&self) -> SimTime {
         self.slots.last().map_or(SimTime::ZERO, |s| s.next_poll)
+    }
+
+    /// The timing this polling was built with.
+    pub fn timing(&self) -> PollTiming {
+        self.timing
     }
 
     /// How long the station waits from a poll's start for a reply it does not hear.
