@@ -80,6 +80,8 @@ pub struct ControllerEndpoint {
 impl ControllerEndpoint {
     /// Build the controller side of a validated scenario.
     pub fn new(s: &Scenario) -> Result<Self, EndpointError> {
+        s.require_one_vehicle()
+            .map_err(|e| EndpointError::Scenario(e.to_string()))?;
         let ctl = EventTriggeredController::from_scenario(s)?;
         let predictive = match s.is_predictive() {
             true => Some(Box::new(PredictiveSide::new(s)?)),

@@ -124,6 +124,44 @@ fn bad_numbers_are_rejected() {
 }
 
 #[test]
+fn a_fleet_of_more_than_one_vehicle_is_refused_naming_the_field() {
+    // Issue 19: a fleet is described and validated, not yet run; a fleet of one runs.
+    let d = temp("fleet");
+    std::fs::create_dir_all(&d).unwrap();
+    let text = std::fs::read_to_string(paper()).unwrap();
+    let fleet = d.join("fleet.toml");
+    std::fs::write(
+        &fleet,
+        format!("{text}\n[fleet]\nvehicles = 2\noffsets_m = [[0.0, 0.0, 0.0], [50.0, 0.0, 0.0]]\n"),
+    )
+    .unwrap();
+    let out = d.join("run");
+    let o = murmur(&[
+        "run",
+        fleet.to_str().unwrap(),
+        "--in-process",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert_fails_with(&o, &["fleet.vehicles", "is 2"]);
+    let one = d.join("one.toml");
+    std::fs::write(&one, format!("{text}\n[fleet]\nvehicles = 1\n")).unwrap();
+    let o = murmur(&[
+        "run",
+        one.to_str().unwrap(),
+        "--in-process",
+        "--set",
+        "time.horizon_s=1.0",
+        "--set",
+        "time.steady_state_from_s=0.0",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "a fleet of one runs: {}", stderr(&o));
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
 fn in_process_run_writes_its_folder_and_prints_the_tables() {
     let d = temp("inproc");
     let out = d.join("run");

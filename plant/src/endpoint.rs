@@ -247,6 +247,8 @@ pub struct PlantEndpoint {
 impl PlantEndpoint {
     /// Build the plant side of a validated scenario.
     pub fn new(s: &Scenario) -> Result<Self, EndpointError> {
+        s.require_one_vehicle()
+            .map_err(|e| EndpointError::Scenario(e.to_string()))?;
         let params = s
             .vehicle
             .params()

@@ -6,6 +6,7 @@
 
 mod acoustic;
 mod controller;
+pub mod fleet;
 mod links;
 mod medium;
 mod overrides;
@@ -22,6 +23,7 @@ pub use controller::{
     AdaptationConfig, BetaInit, ControllerConfig, ControllerUpdate, PerformanceConfig, RbfConfig,
     RbfInput,
 };
+pub use fleet::{FleetConfig, VehicleOverride};
 pub use links::{LinkId, LinkSpec, LinksConfig};
 pub use medium::Medium;
 pub use overrides::{Setting, SettingError};
@@ -160,6 +162,10 @@ pub struct Scenario {
     )]
     #[schemars(extend("default" = crate::channel::phy::WaterConfig::default()))]
     pub water: crate::channel::phy::WaterConfig,
+    /// `[fleet]`: many vehicles on this mission, each moved by its own offset (issue 19;
+    /// described and validated, not yet run: [`fleet`]). Absent: one vehicle.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fleet: Option<FleetConfig>,
 }
 
 impl Scenario {
@@ -292,6 +298,9 @@ impl Scenario {
             }
         }
         self.validate_controller(&mut v);
+        if let Some(fleet) = &self.fleet {
+            v.0.extend(fleet.validate());
+        }
         if let Some(station) = &self.station {
             match station.validate("station") {
                 Err(e) => v.0.push(FieldError::from_channel("station", e)),

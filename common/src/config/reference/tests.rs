@@ -175,6 +175,8 @@ fn setups() -> Vec<(PathBuf, Vec<Setting>)> {
         "sensor.estimator={ kind = \"force\" }",
         "controller.compensation.tracking={ surge = [2.0, 20.0], pitch = [2.0, 15.0, 15.0], \
          yaw = [2.0, 15.0, 15.0], integral_time_s = 2.0, max_correction = [2.0, 5.0, 5.0] }",
+        // Issue 19's fleet.
+        "fleet={ vehicles = 2, offsets_m = [[0.0, 0.0, 0.0], [50.0, 0.0, 0.0]] }",
     ] {
         out.push((acoustic.clone(), vec![set(s)]));
     }
@@ -257,7 +259,9 @@ fn reference_ranges_agree_with_the_validation() {
             uncovered.push(f.path.clone());
             continue;
         };
-        let key = if f.ty.starts_with('[') {
+        let key = if f.ty.starts_with("[[") {
+            format!("{}[0][0]", f.path)
+        } else if f.ty.starts_with('[') {
             format!("{}[0]", f.path)
         } else if f.ty.starts_with("table of") {
             format!("{}.{}", f.path, f.keys.first().map_or("x", |k| k.as_str()))

@@ -1,0 +1,163 @@
+//! `[fleet]` (issue 19, a part): a fleet of one is the scenario itself, a fleet's members fly
+//! the mission moved by their offsets with their own seeds and overrides, and every bad fleet
+//! is refused naming its field.
+
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // tests may panic
+
+use murmur_common::config::{ConfigError, Scenario};
+use murmur_common::reference::Reference;
+
+const ACOUSTIC: &str = include_str!("../../scenarios/acoustic-1km.toml");
+
+/// `acoustic-1km` with `fleet` appended as its `[fleet]` table.
+fn fleet(fleet: &str) -> Result<Scenario, ConfigError> {
+    Scenario::from_toml_str(&format!("{ACOUSTIC}\n[fleet]\n{fleet}\n"))
+}
+
+const LINE_ABREAST: &str =
+    "vehicles = 4\noffsets_m = [[0.0, 0.0, 0.0], [50.0, 0.0, 0.0], [100.0, 0.0, 0.0], [150.0, 0.0, 0.0]]";
+
+/// The messages of a refused fleet, whether refused when parsed or when expanded.
+fn refused(text: &str) -> Vec<String> {
+    let err = match fleet(text) {
+        Err(e) => e,
+        Ok(s) => match s.fleet_members() {
+            Err(e) => e,
+            Ok(m) => panic!("a bad fleet was accepted: {} members", m.len()),
+        },
+    };
+    match err {
+        ConfigError::Invalid(errs) => errs.into_iter().map(|e| e.to_string()).collect(),
+        e => vec![e.to_string()],
+    }
+}
+
+fn assert_refused(text: &str, field: &str, words: &str) {
+    let msgs = refused(text);
+    assert!(
+        msgs.iter()
+            .any(|m| m.starts_with(field) && m.contains(words)),
+        "{text:?} should be refused naming {field} ({words}); got {msgs:?}"
+    );
+}
+
+#[test]
+fn a_fleet_of_one_is_the_scenario_itself() {
+    let plain = Scenario::from_toml_str(ACOUSTIC).unwrap();
+    assert_eq!(plain.vehicles(), 1);
+    assert_eq!(plain.fleet_members().unwrap(), vec![plain.clone()]);
+    // Serialised without `[fleet]`, the scenario has no trace of the new table.
+    assert!(!toml::to_string(&plain).unwrap().contains("fleet"));
+    for one in [
+        "vehicles = 1",
+        "vehicles = 1\noffsets_m = [[0.0, 0.0, 0.0]]",
+    ] {
+        let s = fleet(one).unwrap();
+        assert_eq!(s.vehicles(), 1);
+        assert!(s.require_one_vehicle().is_ok());
+        assert_eq!(s.fleet_members().unwrap(), vec![plain.clone()], "{one}");
+    }
+}
+
+#[test]
+fn a_line_abreast_moves_each_mission_by_its_offset_with_its_own_seed() {
+    let s = fleet(&format!(
+        "{LINE_ABREAST}\n[[fleet.overrides]]\nvehicle = 2\nset = [\"vehicle.set=\\\"prestero-alternative\\\"\", \"trigger.rule={{ kind = \\\"time-triggered\\\", every = 1 }}\"]"
+    ))
+    .unwrap();
+    assert_eq!(s.vehicles(), 4);
+    let e = s.require_one_vehicle().unwrap_err();
+    assert_eq!(e.field, "fleet.vehicles");
+    let m = s.fleet_members().unwrap();
+    assert_eq!(m.len(), 4);
+    let Reference::Helix { centre_m: c0, .. } = s.reference else {
+        panic!("acoustic-1km flies a helix")
+    };
+    let mut seeds: Vec<u64> = m.iter().map(|v| v.seed).collect();
+    for (k, v) in m.iter().enumerate() {
+        let dx = 50.0 * k as f64;
+        assert_eq!(v.name, format!("acoustic-1km-v{k}"));
+        assert!(v.fleet.is_none());
+        assert_eq!(
+            v.initial.eta_m,
+            [
+                s.initial.eta_m[0] + dx,
+                s.initial.eta_m[1],
+                s.initial.eta_m[2]
+            ]
+        );
+        let Reference::Helix { centre_m, .. } = v.reference else {
+            panic!("a member flies the same helix")
+        };
+        assert_eq!(centre_m, [c0[0] + dx, c0[1], c0[2]]);
+        // Each vehicle starts on its own path exactly as the scenario's vehicle does.
+        let e0 = s.reference.at(0.0).eta_d;
+        let ek = v.reference.at(0.0).eta_d;
+        assert_eq!(ek - e0, nalgebra::Vector3::new(dx, 0.0, 0.0));
+    }
+    assert_eq!(m[0].seed, s.seed, "vehicle 0 keeps the scenario's seed");
+    seeds.sort_unstable();
+    seeds.dedup();
+    assert_eq!(seeds.len(), 4, "every vehicle draws its own stream");
+    // The override reached vehicle 2 only.
+    assert_ne!(m[2].vehicle, m[1].vehicle);
+    assert_eq!(m[1].vehicle, m[3].vehicle);
+    assert_ne!(m[2].trigger, m[1].trigger);
+    // The same fleet expands to the same members every time.
+    assert_eq!(s.fleet_members().unwrap(), m);
+}
+
+#[test]
+fn bad_fleets_are_refused_naming_the_field() {
+    assert_refused("vehicles = 0", "fleet.vehicles", "[1, 64]");
+    assert_refused("vehicles = 65", "fleet.vehicles", "[1, 64]");
+    assert_refused(
+        "vehicles = 3\noffsets_m = [[0.0, 0.0, 0.0], [50.0, 0.0, 0.0]]",
+        "fleet.offsets_m",
+        "one offset per vehicle, 3 (the fleet's `vehicles`), got 2",
+    );
+    assert_refused("vehicles = 2", "fleet.offsets_m", "got 0");
+    assert_refused(
+        "vehicles = 2\noffsets_m = [[0.0, 0.0, 0.0], [0.0, 1e9, 0.0]]",
+        "fleet.offsets_m[1][1]",
+        "[-100000, 100000]",
+    );
+    assert_refused(
+        "vehicles = 3\noffsets_m = [[0.0, 0.0, 0.0], [50.0, 0.0, 0.0], [0.0, 0.5, 0.0]]",
+        "fleet.offsets_m[2]",
+        "within 1 m of vehicle 0 (two vehicles at one point)",
+    );
+    assert_refused(
+        &format!("{LINE_ABREAST}\n[[fleet.overrides]]\nvehicle = 4\nset = []"),
+        "fleet.overrides[0].vehicle",
+        "0 to 3, got 4",
+    );
+    assert_refused(
+        &format!("{LINE_ABREAST}\n[[fleet.overrides]]\nvehicle = 1\nset = [\"fleet.vehicles=1\"]"),
+        "fleet.overrides[0].set[0]",
+        "may not change the fleet",
+    );
+    assert_refused(
+        &format!("{LINE_ABREAST}\n[[fleet.overrides]]\nvehicle = 1\nset = [\"no equals sign\"]"),
+        "fleet.overrides[0].set[0]",
+        "KEY=VALUE",
+    );
+    // An override that makes its vehicle's scenario invalid names the field and the vehicle.
+    assert_refused(
+        &format!(
+            "{LINE_ABREAST}\n[[fleet.overrides]]\nvehicle = 1\nset = [\"controller.kappa_2=-1.0\"]"
+        ),
+        "controller.kappa_2",
+        "fleet.overrides[0] (vehicle 1)",
+    );
+    // An override that moves a vehicle and its path onto another's is two vehicles at one
+    // point (moving the vehicle alone takes it out of its funnel, refused as above).
+    assert_refused(
+        &format!("{LINE_ABREAST}\n[[fleet.overrides]]\nvehicle = 3\nset = [\"initial.eta_m=[130.6, 0.3, 20.2]\", \"reference.centre_m=[100.0, 0.0, 20.0]\"]"),
+        "fleet.offsets_m[3]",
+        "within 1 m of vehicle 2",
+    );
+    // An unknown field in the table itself.
+    let msgs = refused("vehicles = 1\nspacing = 3.0");
+    assert!(msgs.iter().any(|m| m.contains("spacing")), "{msgs:?}");
+}
