@@ -348,6 +348,10 @@ fn run() -> Result<()> {
                 );
             }
             let s = load_with_overrides(&scenario, overrides)?;
+            // A fleet is described and validated but not yet run (issue 19): say so here,
+            // before any node starts, rather than in each node's log.
+            s.require_one_vehicle()
+                .map_err(|e| anyhow::anyhow!("{}: {e}", scenario.display()))?;
             warn_infeasible(&s);
             let live = live
                 .map(|addr| start_live(addr, &s, realtime.filter(|_| in_process)))
