@@ -15,6 +15,7 @@ pub mod assemble;
 pub mod bench;
 pub mod budget;
 pub mod experiments;
+pub mod fleet_plan;
 pub mod floor;
 pub mod inprocess;
 pub mod network;

@@ -1,4 +1,5 @@
-//! `murmur scenario`: the scenario reference, and one scenario's effective values.
+//! `murmur scenario`: the scenario reference, one scenario's effective values, and what a
+//! fleet would ask of its water (`murmur scenario fleet`, [`murmur_launcher::fleet_plan`]).
 //!
 //! `murmur scenario reference` prints `docs/scenario-reference.md`, generated from the
 //! config types' schema ([`murmur_common::config::reference`]). `murmur scenario explain
@@ -39,6 +40,21 @@ enum ScenarioCommand {
         #[arg(long)]
         json: bool,
     },
+    /// Print what the scenario's `[fleet]` would ask of its one water, before it runs (the
+    /// fleet itself does not run yet, issue 19): each vehicle's modem, seed, start and range
+    /// to the station; TDMA over every modem (slot, cycle, how often each vehicle reports);
+    /// station polling (the round); the station's packets one per vehicle or as one
+    /// broadcast. Needs `[station]`.
+    Fleet {
+        /// The scenario TOML file.
+        file: PathBuf,
+        /// Change one scenario field, KEY=VALUE, as `murmur run --set` does (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<Setting>,
+        /// Print JSON instead of the table.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 /// Runs `murmur scenario …`.
@@ -46,6 +62,17 @@ pub fn cmd_scenario(args: &ScenarioArgs) -> Result<()> {
     match &args.command {
         ScenarioCommand::Reference => {
             print!("{}", reference::markdown());
+            Ok(())
+        }
+        ScenarioCommand::Fleet { file, set, json } => {
+            let s = murmur_common::config::Scenario::from_file_with(file, set)
+                .with_context(|| format!("loading {}", file.display()))?;
+            let p = murmur_launcher::fleet_plan::plan(&s)
+                .with_context(|| format!("the fleet of {}", file.display()))?;
+            match *json {
+                true => println!("{}", serde_json::to_string_pretty(&p)?),
+                false => print!("{}", murmur_launcher::fleet_plan::text(&p)),
+            }
             Ok(())
         }
         ScenarioCommand::Explain { file, set, json } => {

@@ -173,3 +173,77 @@ fn a_closed_stdout_stops_quietly() {
     assert_eq!(st.code(), Some(141), "{st}: {err}");
     assert!(!err.contains("panicked"), "{err}");
 }
+
+#[test]
+fn fleet_prints_what_fleet_4_asks_of_its_water() {
+    // Issue 19: the plan of a fleet that does not run yet, checked against the geometry
+    // computed here from its own positions (1500 m/s), not against murmur's numbers.
+    let p = repo("scenarios/fleet-4.toml");
+    let o = murmur(&["scenario", "fleet", &p, "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let plan: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let members = plan["members"].as_array().unwrap();
+    assert_eq!(members.len(), 4);
+    let station = [1000.0, 0.0, 0.0];
+    let mut points = vec![station];
+    for (k, m) in members.iter().enumerate() {
+        assert_eq!(m["modem"].as_u64(), Some(k as u64 + 1));
+        let start: Vec<f64> = m["start_m"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
+        assert_eq!(
+            start,
+            [30.6 + 50.0 * k as f64, 0.3, 20.2],
+            "line abreast 50 m apart"
+        );
+        points.push([start[0], start[1], start[2]]);
+    }
+    let dist = |a: &[f64; 3], b: &[f64; 3]| {
+        ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+    };
+    let longest = points
+        .iter()
+        .flat_map(|a| points.iter().map(move |b| dist(a, b)))
+        .fold(0.0, f64::max)
+        / 1500.0;
+    let f = |k: &str| plan[k].as_f64().unwrap();
+    assert!((f("longest_delay_s") - longest).abs() < 1e-6, "{plan}");
+    // One 256-byte frame at 5000 bit/s each way.
+    assert_eq!(f("report_airtime_s"), 0.4096);
+    assert_eq!(f("packet_airtime_s"), 0.4096);
+    // The slot: airtime + the longest delay + the 0.1 s guard, up to a 5 ms sample.
+    let slot = ((0.4096 + longest + 0.1) / 0.005 - 1e-9).ceil() * 0.005;
+    assert!(
+        (f("tdma_slot_s") - slot).abs() < 1e-9,
+        "slot {} against {slot}",
+        f("tdma_slot_s")
+    );
+    assert!((f("tdma_cycle_s") - 5.0 * slot).abs() < 1e-9);
+    assert!(f("pair_cycle_s") < f("tdma_cycle_s") / 2.0);
+    // Polling: each exchange holds the poll, the two delays and the reply.
+    let ex = plan["polling_exchanges_s"].as_array().unwrap();
+    for (k, e) in ex.iter().enumerate() {
+        let d = dist(&station, &points[k + 1]) / 1500.0;
+        assert!(
+            e.as_f64().unwrap() >= 2.0 * (0.4096 + d),
+            "exchange {k}: {e}"
+        );
+    }
+    let sum: f64 = ex.iter().map(|e| e.as_f64().unwrap()).sum();
+    assert!((f("polling_round_s") - sum).abs() < 1e-9);
+    // 253-byte packets fill a frame each: a broadcast saves no frame.
+    assert_eq!(plan["unicast_frames"].as_u64(), Some(4));
+    assert!(plan["broadcast_frames"].as_u64().unwrap() >= 4);
+    let text = stdout(&murmur(&["scenario", "fleet", &p]));
+    assert!(
+        text.contains("fleet of 4") && text.contains("TDMA over 5 modems"),
+        "{text}"
+    );
+    // Without a station there is no water to plan.
+    let o = murmur(&["scenario", "fleet", &repo("scenarios/paper.toml")]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("needs [station]"), "{}", stderr(&o));
+}

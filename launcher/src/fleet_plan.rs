@@ -1,0 +1,237 @@
+//! `murmur scenario fleet FILE`: what a fleet would ask of its one water, before it runs
+//! (issue 19, a part; the fleet itself does not run yet).
+//!
+//! From the scenario's `[fleet]` ([`Scenario::fleet_members`]) and its `[station]`, the
+//! station is modem 0 and vehicle k modem k + 1, each at its start. With the frames of the
+//! scenario's actuator modem (its report and its packet, [`Scenario::payload_bytes`]) and its
+//! TDMA guard, the plan gives:
+//!
+//! - **TDMA over every modem** ([`FleetTdma::derived`]): the slot (the longer frame, the
+//!   longest delay between two modems and the guard, up to a sample), the cycle, and so how
+//!   often each vehicle may report and how often the station may send, against the cycle of
+//!   the scenario's own pair (the station and vehicle 0 alone);
+//! - **station polling** ([`StationPolling`]): the round, each vehicle's exchange;
+//! - **a broadcast** of the station's packets ([`broadcast_saving`]): frames and airtime
+//!   saved against one packet per vehicle.
+
+use anyhow::{bail, Context, Result};
+use murmur_common::channel::fleet::FrameTiming;
+use murmur_common::channel::polling::{broadcast_saving, Framing, PollTiming, StationPolling};
+use murmur_common::channel::schedule::FleetTdma;
+use murmur_common::channel::water::Water;
+use murmur_common::channel::{MacConfig, MediumConfig, DEFAULT_SOUND_SPEED_M_S};
+use murmur_common::config::{LinkId, Scenario};
+use murmur_common::time::SimTime;
+use serde::Serialize;
+
+/// One vehicle of the plan.
+#[derive(Debug, Clone, Serialize)]
+pub struct Member {
+    /// Its index in the fleet.
+    pub vehicle: usize,
+    /// Its modem in the water (the station is 0).
+    pub modem: usize,
+    /// Its scenario's name.
+    pub name: String,
+    /// Its seed.
+    pub seed: u64,
+    /// Where it starts, NED, m.
+    pub start_m: [f64; 3],
+    /// Its range to the station at the start, m.
+    pub station_range_m: f64,
+}
+
+/// What the fleet asks of its water (module docs). Times in s.
+#[derive(Debug, Clone, Serialize)]
+pub struct FleetPlan {
+    /// The vehicles.
+    pub members: Vec<Member>,
+    /// A report's and a packet's modelled payload, bytes.
+    pub report_bytes: usize,
+    /// See `report_bytes`.
+    pub packet_bytes: usize,
+    /// Their airtimes on the actuator modem.
+    pub report_airtime_s: f64,
+    /// See `report_airtime_s`.
+    pub packet_airtime_s: f64,
+    /// The longest delay between two modems.
+    pub longest_delay_s: f64,
+    /// TDMA over every modem: the slot and the cycle (one report per vehicle, one station
+    /// slot per cycle).
+    pub tdma_slot_s: f64,
+    /// See `tdma_slot_s`.
+    pub tdma_cycle_s: f64,
+    /// The cycle of the station and vehicle 0 alone (the scenario's own pair).
+    pub pair_cycle_s: f64,
+    /// Station polling: the round, and each vehicle's exchange.
+    pub polling_round_s: f64,
+    /// See `polling_round_s`.
+    pub polling_exchanges_s: Vec<f64>,
+    /// One packet per vehicle, and one broadcast for all: frames and airtime.
+    pub unicast_frames: usize,
+    /// See `unicast_frames`.
+    pub broadcast_frames: usize,
+    /// See `unicast_frames`.
+    pub unicast_airtime_s: f64,
+    /// See `unicast_frames`.
+    pub broadcast_airtime_s: f64,
+}
+
+/// The modem's frame and packet sizes for [`broadcast_saving`]: the WHOI Micro-Modem's
+/// 256-byte frames, up to 8 a packet (`shared/channel-facts.md`).
+const FRAME_BYTES: usize = 256;
+const FRAMES_PER_PACKET: usize = 8;
+/// A broadcast section's address, bytes (the vehicle it is for).
+const ADDRESS_BYTES: usize = 1;
+
+/// The plan of `s` (module docs).
+///
+/// # Errors
+/// Without `[station]`, or if the actuator link's modem has no bit rate or models its own
+/// losses (the fleet's water decides those), or the geometry is refused (naming the field).
+pub fn plan(s: &Scenario) -> Result<FleetPlan> {
+    let Some(station) = &s.station else {
+        bail!("a fleet plan needs [station] (where the station's modem is): the scenario has none");
+    };
+    let members = s.fleet_members().context("expanding [fleet]")?;
+    let mut positions = vec![station.position_m];
+    positions.extend(members.iter().map(|m| m.initial.eta_m));
+    let water = Water::new(&positions, DEFAULT_SOUND_SPEED_M_S)
+        .map_err(|e| anyhow::anyhow!("the fleet's water: {e}"))?;
+    let link = s
+        .links
+        .actuator
+        .resolve("links.actuator")
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let frame = FrameTiming::from_link(&link)
+        .map_err(|e| anyhow::anyhow!("links.actuator as a fleet's modem: {e}"))?;
+    let (report_bytes, packet_bytes) = (
+        s.payload_bytes(LinkId::Sensor),
+        s.payload_bytes(LinkId::Actuator),
+    );
+    let (report_air, packet_air) = (frame.airtime(report_bytes), frame.airtime(packet_bytes));
+    let guard = match &s.medium {
+        MediumConfig::HalfDuplexPair {
+            mac: MacConfig::Tdma { guard_s, .. },
+        } => *guard_s,
+        _ => murmur_common::channel::medium::DEFAULT_TDMA_GUARD_S,
+    };
+    let guard = SimTime::from_secs_f64(guard).unwrap_or(SimTime::ZERO);
+    let sample = s.time.sample();
+    let airtime = report_air.max(packet_air);
+    let tdma = FleetTdma::derived(&water, airtime, guard, sample);
+    let pair = Water::new(&positions[..2], DEFAULT_SOUND_SPEED_M_S)
+        .map_err(|e| anyhow::anyhow!("the scenario's pair: {e}"))?;
+    let pair_cycle = FleetTdma::derived(&pair, airtime, guard, sample).cycle();
+    let vehicles: Vec<usize> = (1..positions.len()).collect();
+    let timing = PollTiming {
+        poll_airtime: packet_air,
+        reply_airtime: report_air,
+        turnaround: guard,
+        guard,
+        sample,
+    };
+    let polling = StationPolling::new(&water, &vehicles, &timing, None)
+        .map_err(|e| anyhow::anyhow!("station polling: {e}"))?;
+    let framing = Framing {
+        frame_bytes: FRAME_BYTES,
+        max_packet_bytes: FRAME_BYTES * FRAMES_PER_PACKET,
+        bitrate_bps: frame.bitrate_bps(),
+    };
+    let saving = broadcast_saving(&framing, members.len(), packet_bytes, ADDRESS_BYTES)
+        .map_err(|e| anyhow::anyhow!("broadcast: {e}"))?;
+    let delay = (0..positions.len())
+        .flat_map(|i| (0..positions.len()).map(move |j| (i, j)))
+        .map(|(i, j)| water.delay(i, j))
+        .max()
+        .unwrap_or(SimTime::ZERO);
+    let members = members
+        .iter()
+        .enumerate()
+        .map(|(k, m)| Member {
+            vehicle: k,
+            modem: k + 1,
+            name: m.name.clone(),
+            seed: m.seed,
+            start_m: m.initial.eta_m,
+            station_range_m: (nalgebra::Vector3::from(m.initial.eta_m)
+                - nalgebra::Vector3::from(station.position_m))
+            .norm(),
+        })
+        .collect();
+    Ok(FleetPlan {
+        members,
+        report_bytes,
+        packet_bytes,
+        report_airtime_s: report_air.as_secs_f64(),
+        packet_airtime_s: packet_air.as_secs_f64(),
+        longest_delay_s: delay.as_secs_f64(),
+        tdma_slot_s: tdma.slot().as_secs_f64(),
+        tdma_cycle_s: tdma.cycle().as_secs_f64(),
+        pair_cycle_s: pair_cycle.as_secs_f64(),
+        polling_round_s: polling.round().as_secs_f64(),
+        polling_exchanges_s: polling
+            .slots()
+            .iter()
+            .map(|p| p.exchange().as_secs_f64())
+            .collect(),
+        unicast_frames: saving.unicast.frames,
+        broadcast_frames: saving.broadcast.frames,
+        unicast_airtime_s: saving.unicast.airtime.as_secs_f64(),
+        broadcast_airtime_s: saving.broadcast.airtime.as_secs_f64(),
+    })
+}
+
+/// The plan as text.
+pub fn text(p: &FleetPlan) -> String {
+    let mut out = format!(
+        "fleet of {} (the station is modem 0)\n{:>7} {:>5}  {:<24} {:>20}  {:<28} {:>9}\n",
+        p.members.len(),
+        "vehicle",
+        "modem",
+        "name",
+        "seed",
+        "start NED (m)",
+        "range (m)"
+    );
+    for m in &p.members {
+        let start = format!(
+            "[{:.1}, {:.1}, {:.1}]",
+            m.start_m[0], m.start_m[1], m.start_m[2]
+        );
+        out += &format!(
+            "{:>7} {:>5}  {:<24} {:>20}  {:<28} {:>9.1}\n",
+            m.vehicle, m.modem, m.name, m.seed, start, m.station_range_m
+        );
+    }
+    let n = p.members.len();
+    out += &format!(
+        "frames: report {} B ({:.4} s), packet {} B ({:.4} s); longest delay between two modems {:.3} s\n",
+        p.report_bytes, p.report_airtime_s, p.packet_bytes, p.packet_airtime_s, p.longest_delay_s
+    );
+    out += &format!(
+        "TDMA over {} modems: slot {:.3} s, cycle {:.3} s: each vehicle reports every {:.3} s and the station \
+         sends once per cycle for all {n} (the pair alone: a {:.3} s cycle, {:.2}x faster)\n",
+        n + 1,
+        p.tdma_slot_s,
+        p.tdma_cycle_s,
+        p.tdma_cycle_s,
+        p.pair_cycle_s,
+        p.tdma_cycle_s / p.pair_cycle_s
+    );
+    let ex: Vec<String> = p
+        .polling_exchanges_s
+        .iter()
+        .map(|x| format!("{x:.3}"))
+        .collect();
+    out += &format!(
+        "station polling: round {:.3} s (exchanges {} s): each vehicle reports and is sent to once per round\n",
+        p.polling_round_s,
+        ex.join(", ")
+    );
+    out += &format!(
+        "the station's packets for all {n}: {} frames ({:.3} s) one per vehicle, {} frames ({:.3} s) as one broadcast\n",
+        p.unicast_frames, p.unicast_airtime_s, p.broadcast_frames, p.broadcast_airtime_s
+    );
+    out
+}
