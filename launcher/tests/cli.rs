@@ -144,20 +144,32 @@ fn a_fleet_of_more_than_one_vehicle_is_refused_naming_the_field() {
         out.to_str().unwrap(),
     ]);
     assert_fails_with(&o, &["fleet.vehicles", "is 2"]);
+    // A fleet of one runs, and gives the scenario's own trace and link log byte for byte.
     let one = d.join("one.toml");
     std::fs::write(&one, format!("{text}\n[fleet]\nvehicles = 1\n")).unwrap();
-    let o = murmur(&[
-        "run",
-        one.to_str().unwrap(),
-        "--in-process",
-        "--set",
-        "time.horizon_s=1.0",
-        "--set",
-        "time.steady_state_from_s=0.0",
-        "-o",
-        out.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "a fleet of one runs: {}", stderr(&o));
+    let run = |file: &str, out: &Path| {
+        let o = murmur(&[
+            "run",
+            file,
+            "--in-process",
+            "--no-plot",
+            "--set",
+            "time.horizon_s=1.0",
+            "--set",
+            "time.steady_state_from_s=0.0",
+            "-o",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{file}: {}", stderr(&o));
+    };
+    let (fleet_out, plain_out) = (d.join("fleet-of-one"), d.join("plain"));
+    run(one.to_str().unwrap(), &fleet_out);
+    run(&paper(), &plain_out);
+    for f in ["trace.csv", "links.csv"] {
+        let a = std::fs::read(fleet_out.join(f)).unwrap();
+        assert!(!a.is_empty());
+        assert_eq!(a, std::fs::read(plain_out.join(f)).unwrap(), "{f}");
+    }
     let _ = std::fs::remove_dir_all(&d);
 }
 
