@@ -197,6 +197,50 @@ pub struct CompensationConfig {
     #[serde(default, skip_serializing_if = "JacobianStep::is_default")]
     #[schemars(extend("default" = JacobianStep::default()))]
     pub prediction_step: JacobianStep,
+    /// What the model may still get wrong after the compensation (absent: nothing stated).
+    /// Stated, the funnel is checked before the run against the feasibility rules R1–R3
+    /// with it (`murmur_common::feasibility`), and a funnel no controller could hold under
+    /// it is refused with the rule that fails ([`UncertaintyConfig`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub uncertainty: Option<UncertaintyConfig>,
+}
+
+/// `[controller.compensation.uncertainty]`: bounds on what the predictor's model gets wrong
+/// after its compensation, for the feasibility rule R3 (`murmur_common::feasibility`): over
+/// the prediction horizon T_p the predicted position drifts by up to v_u T_p + ½ a_u T_p²,
+/// which must stay below half the final funnel δ μ∞. The rule is necessary, not sufficient.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct UncertaintyConfig {
+    /// v_u, m/s: an unmodelled velocity, e.g. the part of the current the observer cannot
+    /// follow (a Gauss–Markov variation of σ = 0.05 m/s: 0.05).
+    #[schemars(extend("x-range" = UncertaintyConfig::VELOCITY))]
+    #[schemars(extend("x-unit" = "m/s"))]
+    pub velocity_m_s: f64,
+    /// a_u, m/s²: an unmodelled acceleration, e.g. a force error over the vehicle's mass
+    /// (7 N of buoyancy on a 30 kg vehicle with its added mass: about 0.2).
+    #[schemars(extend("x-range" = UncertaintyConfig::ACCELERATION))]
+    #[schemars(extend("x-unit" = "m/s^2"))]
+    pub acceleration_m_s2: f64,
+}
+
+impl UncertaintyConfig {
+    /// The allowed v_u, m/s.
+    pub const VELOCITY: Range = Range::closed(0.0, 5.0);
+    /// The allowed a_u, m/s².
+    pub const ACCELERATION: Range = Range::closed(0.0, 10.0);
+
+    /// Every problem, naming its field.
+    pub fn validate(&self) -> Vec<FieldError> {
+        let f = "controller.compensation.uncertainty";
+        [
+            Self::VELOCITY.check(&format!("{f}.velocity_m_s"), self.velocity_m_s),
+            Self::ACCELERATION.check(&format!("{f}.acceleration_m_s2"), self.acceleration_m_s2),
+        ]
+        .into_iter()
+        .filter_map(Result::err)
+        .collect()
+    }
 }
 
 impl CompensationConfig {
@@ -327,6 +371,7 @@ impl Default for CompensationConfig {
             default_thrust_n: None,
             tracking: None,
             prediction_step: JacobianStep::default(),
+            uncertainty: None,
         }
     }
 }
@@ -541,6 +586,9 @@ impl CompensationConfig {
         }
         if let Some(t) = &self.tracking {
             errs.extend(t.validate());
+        }
+        if let Some(u) = &self.uncertainty {
+            errs.extend(u.validate());
         }
         let ratio = self.spacing_s / sample_s;
         if self.spacing_s != 0.0

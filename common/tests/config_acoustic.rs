@@ -135,3 +135,58 @@ fn bad_actuator_current_and_model_values_name_their_fields() {
         "{f:?}"
     );
 }
+
+#[test]
+fn a_stated_uncertainty_refuses_a_funnel_the_predictor_cannot_hold() {
+    // Issue 17's robust sizing: R3 over acoustic-1km's prediction horizon T_p allows a drift
+    // v_u T_p + ½ a_u T_p² of half the final bound δ μ∞ = 0.7 m on s2 and s3.
+    let u = |v: f64, a: f64| {
+        format!(
+            "controller.compensation.uncertainty={{ velocity_m_s = {v}, acceleration_m_s2 = {a} }}"
+        )
+    };
+    let ok = set(ACOUSTIC, &[&u(0.05, 0.0)]).unwrap();
+    let tp = 0.35 / 0.05; // at most: 0.05 m/s passes
+    assert!(ok.feasibility().ok());
+    // Just past the bound, on either term, the run is refused naming the field and the rule.
+    for (v, a) in [(0.06, 0.0), (0.0, 0.02)] {
+        let msgs = fields(set(ACOUSTIC, &[&u(v, a)]));
+        assert!(
+            msgs.iter()
+                .any(|m| m.starts_with("controller.compensation.uncertainty:")
+                    && m.contains("R3 s2")
+                    && m.contains("R3 s3")
+                    && !m.contains("R3 s1")),
+            "v_u {v}, a_u {a} (T_p ≤ {tp} s): {msgs:?}"
+        );
+    }
+    // A bound below zero, or on the paper's loop, names its field.
+    let msgs = fields(set(ACOUSTIC, &[&u(-0.1, 0.0)]));
+    assert!(
+        msgs.iter()
+            .any(|m| m.starts_with("controller.compensation.uncertainty.velocity_m_s")),
+        "{msgs:?}"
+    );
+    let msgs = fields(set(ACOUSTIC, &[&u(0.0, -1.0)]));
+    assert!(
+        msgs.iter()
+            .any(|m| m.starts_with("controller.compensation.uncertainty.acceleration_m_s2")),
+        "{msgs:?}"
+    );
+    let msgs = fields(set(
+        ACOUSTIC,
+        &[&u(0.0, 0.0), "controller.compensation.kind=\"none\""],
+    ));
+    assert!(
+        msgs.iter()
+            .any(|m| m.contains("it needs controller.compensation.kind")),
+        "{msgs:?}"
+    );
+    // Unstated, nothing is checked beyond the matched model (today's scenarios unchanged).
+    assert!(Scenario::from_toml_str(ACOUSTIC)
+        .unwrap()
+        .controller
+        .compensation
+        .uncertainty
+        .is_none());
+}

@@ -383,6 +383,7 @@ fn run(a: &Args) -> Result<Outcome, String> {
         default_thrust_n: None,
         tracking: None,
         prediction_step: Default::default(),
+        uncertainty: None,
     };
     if let Some(e) = compensation.validate(ts.as_secs_f64()).first() {
         return Err(e.to_string());

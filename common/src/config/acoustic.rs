@@ -145,7 +145,8 @@ impl Scenario {
     /// start from `[initial]`, the first command's latency from the links
     /// ([`first_command_s`](Self::first_command_s)), the vehicle's top speed from its
     /// thrust limit and surge drag (unlimited without `[vehicle.actuators]`), and, with
-    /// `kind = "predictor"`, R3 for a matched model over one cycle and the packet's latency.
+    /// `kind = "predictor"`, R3 over two cycles and the packet's latency for a matched model,
+    /// or under `[controller.compensation.uncertainty]` when it is stated.
     pub fn feasibility(&self) -> crate::feasibility::Feasibility {
         use crate::feasibility::{check_funnel, FeasibilityInput};
         use nalgebra::Vector3;
@@ -164,6 +165,7 @@ impl Scenario {
             _ => f64::INFINITY,
         };
         let t1 = self.first_command_s();
+        let u = self.controller.compensation.uncertainty;
         let tp = match self.tdma() {
             Some(t) if self.is_predictive() => {
                 self.worst_first_command_s() + t.cycle().as_secs_f64() * 2.0
@@ -180,8 +182,8 @@ impl Scenario {
                 1e9
             },
             first_command_s: t1,
-            unmodelled_velocity_m_s: 0.0,
-            unmodelled_accel_m_s2: 0.0,
+            unmodelled_velocity_m_s: u.map_or(0.0, |u| u.velocity_m_s),
+            unmodelled_accel_m_s2: u.map_or(0.0, |u| u.acceleration_m_s2),
             prediction_horizon_s: tp,
             margin: 0.5,
         };

@@ -357,7 +357,41 @@ impl Scenario {
                 }
             }
         }
+        // Robust sizing (issue 17): a stated uncertainty is checked last, on a scenario
+        // otherwise valid (the rules need its links, funnel and vehicle).
+        if let (Some(u), true) = (&self.controller.compensation.uncertainty, v.0.is_empty()) {
+            self.validate_uncertainty(&mut v, u);
+        }
         v.finish()
+    }
+
+    /// `[controller.compensation.uncertainty]`: the funnel against R1–R3 under it.
+    fn validate_uncertainty(
+        &self,
+        v: &mut Validator,
+        u: &crate::controller_model::UncertaintyConfig,
+    ) {
+        let field = "controller.compensation.uncertainty";
+        if !self.is_predictive() {
+            v.err(
+                field,
+                "bounds the predictor's model error: it needs controller.compensation.kind = \"predictor\"",
+            );
+            return;
+        }
+        let f = self.feasibility();
+        if !f.ok() {
+            v.err(
+                field,
+                format!(
+                    "under v_u = {} m/s and a_u = {} m/s² a predictor over these links cannot hold this \
+                     funnel (the necessary rules of murmur_common::feasibility): {}",
+                    u.velocity_m_s,
+                    u.acceleration_m_s2,
+                    f.warnings.join("; ")
+                ),
+            );
+        }
     }
 
     /// `[vehicle.actuators]`, `[environment]`, `[controller.model]` and

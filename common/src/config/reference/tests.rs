@@ -175,6 +175,7 @@ fn setups() -> Vec<(PathBuf, Vec<Setting>)> {
         "sensor.estimator={ kind = \"force\" }",
         "controller.compensation.tracking={ surge = [2.0, 20.0], pitch = [2.0, 15.0, 15.0], \
          yaw = [2.0, 15.0, 15.0], integral_time_s = 2.0, max_correction = [2.0, 5.0, 5.0] }",
+        "controller.compensation.uncertainty={ velocity_m_s = 0.0, acceleration_m_s2 = 0.0 }",
         // Issue 19's fleet.
         "fleet={ vehicles = 2, offsets_m = [[0.0, 0.0, 0.0], [50.0, 0.0, 0.0]] }",
     ] {
