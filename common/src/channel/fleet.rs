@@ -105,7 +105,7 @@
 
 use super::config::{Jitter, LinkConfig, LossModel, ModemPower};
 use super::link::{AcousticLink, Shape};
-use super::polling::{PollSlot, PollTiming, StationPolling, STATION};
+use super::polling::{PollSlot, StationPolling, STATION};
 use super::schedule::FleetTdma;
 use super::water::{Reception, ReceptionRule, Water};
 use super::{preset, ChannelError};
@@ -239,14 +239,6 @@ impl FleetMac {
             None => FleetTdma::derived(water, air, guard, sample),
             Some(s) => FleetTdma::given(water, air, guard, s, "mac.slot_s")?,
         }))
-    }
-
-    fn name(&self) -> &'static str {
-        match self {
-            FleetMac::Tdma(_) => "tdma",
-            FleetMac::Aloha => "aloha",
-            FleetMac::Polling(_) => "polling",
-        }
     }
 }
 
@@ -432,7 +424,6 @@ struct TxCounts {
 #[derive(Debug, Clone)]
 struct Poll {
     polling: StationPolling,
-    timing: PollTiming,
     /// The current exchange: its index in the round and its times.
     i: usize,
     slot: PollSlot,
@@ -447,16 +438,24 @@ enum Mac {
     Polling(Box<Poll>),
 }
 
+impl Mac {
+    fn name(&self) -> &'static str {
+        match self {
+            Mac::Tdma(_) => "tdma",
+            Mac::Aloha => "aloha",
+            Mac::Polling(_) => "polling",
+        }
+    }
+}
+
 /// The fleet's medium (module docs).
 #[derive(Debug, Clone)]
 pub struct FleetMedium {
     water: Water,
     mac: Mac,
-    mac_name: &'static str,
     frame: FrameTiming,
     rng: ChaCha8Rng,
     capacity: usize,
-    longest_delay: SimTime,
     /// Every transmission starting before `now` is on the water.
     now: SimTime,
     /// Per modem, the latest `known_until` promised.
@@ -493,13 +492,8 @@ impl FleetMedium {
         seed: u64,
     ) -> Result<Self, ChannelError> {
         let n = water.modems();
-        let longest_delay = (0..n)
-            .flat_map(|i| (0..n).map(move |j| (i, j)))
-            .map(|(i, j)| water.delay(i, j))
-            .max()
-            .unwrap_or(SimTime::ZERO);
+        let longest_delay = water.longest_delay();
         let smallest = frame.airtime(1);
-        let mac_name = mac.name();
         let mac = match mac {
             FleetMac::Aloha => Mac::Aloha,
             FleetMac::Tdma(s) => {
@@ -578,7 +572,6 @@ impl FleetMedium {
                 };
                 Mac::Polling(Box::new(Poll {
                     polling: p,
-                    timing,
                     i: 0,
                     slot,
                     poll_sent: false,
@@ -588,11 +581,9 @@ impl FleetMedium {
         Ok(Self {
             water,
             mac,
-            mac_name,
             frame,
             rng: ChaCha8Rng::seed_from_u64(seed),
             capacity: DEFAULT_QUEUE_CAPACITY,
-            longest_delay,
             now: SimTime::ZERO,
             promised: vec![SimTime::ZERO; n],
             pending: BTreeMap::new(),
@@ -684,14 +675,14 @@ impl FleetMedium {
         match &self.mac {
             Mac::Aloha => {}
             Mac::Tdma(s) => {
-                if air.saturating_add(self.longest_delay) > s.slot() {
+                let longest_delay = self.water.longest_delay();
+                if air.saturating_add(longest_delay) > s.slot() {
                     return Err(invalid(
                         "bytes",
                         format!(
                             "must fit the TDMA slot {}: its airtime {air} and the longest \
-                             delay between two modems {} exceed it",
+                             delay between two modems {longest_delay} exceed it",
                             s.slot(),
-                            self.longest_delay
                         ),
                         bytes,
                     ));
@@ -700,9 +691,9 @@ impl FleetMedium {
             Mac::Polling(p) => {
                 let polled = |v: usize| p.polling.slots().iter().any(|s| s.vehicle == v);
                 let (frame, limit) = if modem == STATION {
-                    ("poll", p.timing.poll_airtime)
+                    ("poll", p.polling.timing().poll_airtime)
                 } else {
-                    ("reply", p.timing.reply_airtime)
+                    ("reply", p.polling.timing().reply_airtime)
                 };
                 if modem != STATION && !polled(modem) {
                     return Err(invalid(
@@ -922,7 +913,11 @@ impl FleetMedium {
     /// Modem `m` starts its due transmission at `t`.
     fn start(&mut self, m: usize, t: SimTime) -> Result<(), ChannelError> {
         let n = self.water.modems();
-        let (k, msg) = match &mut self.mac {
+        // The bits for the counters: the message's shape, or under polling the frame's
+        // airtime × the framing's bit rate (saturating, never wrapping).
+        let bitrate_bps = self.frame.bitrate_bps;
+        let frame_bits = |air: SimTime| (air.as_secs_f64() * bitrate_bps).round() as u64;
+        let (k, msg, bits) = match &mut self.mac {
             Mac::Aloha | Mac::Tdma(_) => {
                 let Some(q) = self.queues[m].pop_front() else {
                     return Ok(());
@@ -931,7 +926,7 @@ impl FleetMedium {
                 let k = self
                     .water
                     .transmit_bits(m, t, shape.airtime, shape.air_bits)?;
-                (k, Some(q))
+                (k, Some(q), shape.air_bits)
             }
             Mac::Polling(p) if m == STATION => {
                 let v = p.slot.vehicle;
@@ -939,14 +934,16 @@ impl FleetMedium {
                     .iter()
                     .position(|q| q.to == Destination::Modem(v) || q.to == Destination::Broadcast);
                 let q = pick.and_then(|i| self.queues[m].remove(i));
-                let k = self.water.transmit(m, t, p.timing.poll_airtime)?;
+                let air = p.polling.timing().poll_airtime;
+                let k = self.water.transmit(m, t, air)?;
                 p.poll_sent = true;
-                (k, q)
+                (k, q, frame_bits(air))
             }
             Mac::Polling(p) => {
                 let q = self.queues[m].pop_front();
-                let k = self.water.transmit(m, t, p.timing.reply_airtime)?;
-                (k, q)
+                let air = p.polling.timing().reply_airtime;
+                let k = self.water.transmit(m, t, air)?;
+                (k, q, frame_bits(air))
             }
         };
         // One draw for every other modem, in modem order.
@@ -960,7 +957,6 @@ impl FleetMedium {
             })
             .collect();
         let tx = self.water.transmissions()[k];
-        let bits = self.water_bits(k, msg.as_ref());
         self.record(m, tx.start, tx.end, bits);
         if let Some(q) = msg {
             self.tx[m].sent += 1;
@@ -989,19 +985,6 @@ impl FleetMedium {
             }
         }
         Ok(())
-    }
-
-    /// The bits of transmission `k` for the counters: its message's shape, or under
-    /// polling the frame's airtime × bit rate.
-    fn water_bits(&self, k: usize, msg: Option<&Queued>) -> u64 {
-        match (&self.mac, msg) {
-            (Mac::Aloha | Mac::Tdma(_), Some(q)) => self.frame.shape(q.bytes).air_bits,
-            _ => {
-                let t = self.water.transmissions()[k];
-                // Non-negative and finite; saturates, never wraps.
-                ((t.end - t.start).as_secs_f64() * self.frame.bitrate_bps).round() as u64
-            }
-        }
     }
 
     fn record(&mut self, m: usize, start: SimTime, end: SimTime, bits: u64) {
@@ -1070,7 +1053,7 @@ impl FleetMedium {
             })
             .collect();
         Report {
-            mac: self.mac_name.into(),
+            mac: self.mac.name().into(),
             rule: match self.water.rule() {
                 ReceptionRule::CaptureFree => "capture-free".into(),
                 ReceptionRule::Sinr => "sinr".into(),

@@ -130,7 +130,6 @@ pub struct StationPolling {
     /// a start).
     offsets: Vec<[SimTime; 4]>,
     timeout: SimTime,
-    sample: SimTime,
     timing: PollTiming,
 }
 
@@ -227,7 +226,6 @@ impl StationPolling {
             slots: Vec::with_capacity(vehicles.len()),
             offsets,
             timeout,
-            sample: ts,
             timing: *timing,
         };
         let mut t = SimTime::ZERO;
@@ -278,7 +276,7 @@ impl StationPolling {
     /// rounded up to a sample instant; `None` past the last vehicle.
     pub fn slot(&self, i: usize, poll_start: SimTime) -> Option<PollSlot> {
         let vehicle = self.slots.get(i)?.vehicle;
-        Some(self.slot_of(i, vehicle, poll_start.ceil_to(self.sample)))
+        Some(self.slot_of(i, vehicle, poll_start.ceil_to(self.timing.sample)))
     }
 
     /// When the station polls next after `slot`: once the reply has arrived (and the
@@ -299,7 +297,7 @@ impl StationPolling {
         start: SimTime,
         mut heard: impl FnMut(usize) -> bool,
     ) -> (Vec<PollSlot>, SimTime) {
-        let mut t = start.ceil_to(self.sample);
+        let mut t = start.ceil_to(self.timing.sample);
         let mut out = Vec::with_capacity(self.slots.len());
         for (i, s) in self.slots.iter().enumerate() {
             let slot = self.slot_of(i, s.vehicle, t);

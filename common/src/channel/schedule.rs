@@ -42,10 +42,8 @@ impl FleetTdma {
     /// `water`: airtime + the longest delay + `guard`, rounded up to a whole `sample`
     /// (module docs).
     pub fn derived(water: &Water, airtime: SimTime, guard: SimTime, sample: SimTime) -> Self {
-        let need = Self::shortest(water, airtime, guard);
-        let ts = sample.as_nanos().max(1);
         Self {
-            slot: SimTime::from_nanos(need.as_nanos().div_ceil(ts).saturating_mul(ts)),
+            slot: Self::shortest(water, airtime, guard).ceil_to(sample),
             modems: water.modems(),
         }
     }
@@ -72,25 +70,16 @@ impl FleetTdma {
                     "must be ≥ {:.6} s: the airtime {airtime}, the longest delay between two of the {} modems {} and the guard {guard}, so that no frame collides",
                     need.as_secs_f64(),
                     water.modems(),
-                    Self::longest_delay(water),
+                    water.longest_delay(),
                 ),
                 got: format!("{slot_s}"),
             }),
         }
     }
 
-    fn longest_delay(water: &Water) -> SimTime {
-        let n = water.modems();
-        (0..n)
-            .flat_map(|i| (0..n).map(move |j| (i, j)))
-            .map(|(i, j)| water.delay(i, j))
-            .max()
-            .unwrap_or(SimTime::ZERO)
-    }
-
     fn shortest(water: &Water, airtime: SimTime, guard: SimTime) -> SimTime {
         airtime
-            .saturating_add(Self::longest_delay(water))
+            .saturating_add(water.longest_delay())
             .saturating_add(guard)
     }
 
@@ -114,17 +103,40 @@ impl FleetTdma {
     }
 }
 
+/// `fleet-4`'s geometry, shared by the channel's tests: a station at the origin, `n`
+/// vehicles in line abreast 50 m apart, 1 km north of it at 20 m depth.
+#[cfg(test)]
+pub(crate) fn fleet_positions(n: usize) -> Vec<[f64; 3]> {
+    let mut p = vec![[0.0, 0.0, 0.0]];
+    p.extend((0..n).map(|i| [1000.0, 50.0 * i as f64, 20.0]));
+    p
+}
+
+/// Every frame's fate at every modem but its sender's, counted: (received, lost). Shared by
+/// the channel's tests.
+#[cfg(test)]
+pub(crate) fn fates_everywhere(w: &Water) -> (usize, usize) {
+    use super::water::Reception;
+    let (mut received, mut lost) = (0, 0);
+    for (k, tx) in w.transmissions().iter().enumerate() {
+        for at in (0..w.modems()).filter(|&j| j != tx.modem) {
+            match w.fate(k, at) {
+                Reception::Received => received += 1,
+                _ => lost += 1,
+            }
+        }
+    }
+    (received, lost)
+}
+
 #[cfg(test)]
 #[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
-    use crate::channel::water::Reception;
 
-    /// A station 1 km from four vehicles in line abreast 50 m apart (`fleet-4`'s geometry).
+    /// A station 1 km from `n` vehicles in line abreast 50 m apart (`fleet-4`'s geometry).
     fn fleet(n: usize) -> Water {
-        let mut p = vec![[0.0, 0.0, 0.0]];
-        p.extend((0..n).map(|i| [1000.0, 50.0 * i as f64, 20.0]));
-        Water::new(&p, 1500.0).unwrap()
+        Water::new(&fleet_positions(n), 1500.0).unwrap()
     }
 
     const AIR: SimTime = SimTime::from_millis(410);
@@ -142,16 +154,7 @@ mod tests {
                 w.transmit(m, start, AIR).unwrap();
             }
         }
-        let (mut received, mut lost) = (0, 0);
-        for (k, tx) in w.transmissions().iter().enumerate() {
-            for at in (0..n).filter(|&j| j != tx.modem) {
-                match w.fate(k, at) {
-                    Reception::Received => received += 1,
-                    _ => lost += 1,
-                }
-            }
-        }
-        (received, lost)
+        fates_everywhere(&w)
     }
 
     #[test]

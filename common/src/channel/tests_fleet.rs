@@ -7,7 +7,7 @@
 use super::fleet::{Delivery, DeliveryFate, Destination, FleetMac, FleetMedium, FrameTiming};
 use super::phy::{budget, PhyConfig, WaterConfig};
 use super::polling::{PollTiming, StationPolling, STATION};
-use super::schedule::FleetTdma;
+use super::schedule::{fleet_positions, FleetTdma};
 use super::water::Water;
 use super::{preset, ChannelError, LossModel};
 use crate::time::SimTime;
@@ -34,14 +34,6 @@ fn ring_positions(n: usize, radius_m: f64) -> Vec<[f64; 3]> {
     p
 }
 
-/// `fleet-4`'s geometry as `schedule.rs` builds it: `n` vehicles in line abreast 50 m
-/// apart, 1 km north of the station, at 20 m depth.
-fn fleet_positions(n: usize) -> Vec<[f64; 3]> {
-    let mut p = vec![[0.0, 0.0, 0.0]];
-    p.extend((0..n).map(|i| [1000.0, 50.0 * i as f64, 20.0]));
-    p
-}
-
 /// The WHOI PSK modem's physical layer (185 dB, 25 kHz, BPSK) at 5000 bit/s.
 fn sinr_water(p: &[[f64; 3]]) -> Water {
     Water::with_phy(
@@ -54,8 +46,9 @@ fn sinr_water(p: &[[f64; 3]]) -> Water {
     .unwrap()
 }
 
-/// Both reception rules on one geometry.
-fn waters(p: &[[f64; 3]]) -> [Water; 2] {
+/// Both reception rules on one geometry (the capture-free rule first; shared with
+/// `tests_polling.rs`).
+pub(super) fn waters(p: &[[f64; 3]]) -> [Water; 2] {
     [Water::new(p, 1500.0).unwrap(), sinr_water(p)]
 }
 
@@ -93,6 +86,16 @@ fn run(
         t = until;
     }
     out
+}
+
+/// The starts of the station's transmissions on `m`'s water (its polls), in hand-over order.
+fn station_starts(m: &FleetMedium) -> Vec<SimTime> {
+    m.water()
+        .transmissions()
+        .iter()
+        .filter(|t| t.modem == STATION)
+        .map(|t| t.start)
+        .collect()
 }
 
 fn in_order(_: &mut [Offer]) {}
@@ -301,13 +304,7 @@ fn polling_over_fleet_4_loses_nothing_and_keeps_its_round() {
             "{rule:?}"
         );
         // Each poll where the schedule puts it, round after round: every reply was heard.
-        let polls: Vec<SimTime> = m
-            .water()
-            .transmissions()
-            .iter()
-            .filter(|t| t.modem == STATION)
-            .map(|t| t.start)
-            .collect();
+        let polls: Vec<SimTime> = station_starts(&m);
         assert_eq!(polls.len(), 40);
         for (i, s) in polls.iter().enumerate() {
             let want =
@@ -379,13 +376,7 @@ fn polling_waits_the_timeout_after_a_reply_it_did_not_hear() {
         .map(|i| (2, MS(2000 * i), i, 100, Destination::Modem(STATION)))
         .collect();
     let out = run(&mut m, &offers, MS(1000), MS(1_000_000), in_order);
-    let polls: Vec<SimTime> = m
-        .water()
-        .transmissions()
-        .iter()
-        .filter(|t| t.modem == STATION)
-        .map(|t| t.start)
-        .collect();
+    let polls: Vec<SimTime> = station_starts(&m);
     let (mut lost, mut heard) = (0, 0);
     for d in out.iter().filter(|d| d.fate != DeliveryFate::Dropped) {
         // The reply's poll is the last poll before it; the next poll after it.

@@ -1,9 +1,9 @@
 //! Station polling against the water's own fates (nothing lost in a round, a lost reply
 //! costs the timeout), against TDMA on the same geometry, and what a broadcast packet saves.
 
-use super::phy::{PhyConfig, WaterConfig};
 use super::polling::{broadcast_saving, Framing, PollSlot, PollTiming, StationPolling, STATION};
-use super::schedule::FleetTdma;
+use super::schedule::{fates_everywhere, fleet_positions, FleetTdma};
+use super::tests_fleet::waters;
 use super::water::{Reception, Water};
 use super::{preset, WHOI_POWER};
 use crate::packet::CommandPacket;
@@ -23,30 +23,6 @@ const TIMING: PollTiming = PollTiming {
     sample: TS,
 };
 
-/// `fleet-4`'s geometry as `schedule.rs` builds it: a station at the origin, `n` vehicles
-/// in line abreast 50 m apart, 1 km north of it at 20 m depth.
-fn fleet_positions(n: usize) -> Vec<[f64; 3]> {
-    let mut p = vec![[0.0, 0.0, 0.0]];
-    p.extend((0..n).map(|i| [1000.0, 50.0 * i as f64, 20.0]));
-    p
-}
-
-/// The same positions under the capture-free rule and under the SINR rule (the WHOI PSK
-/// modem: 185 dB, 25 kHz, BPSK, 5000 bit/s).
-fn waters(p: &[[f64; 3]]) -> [Water; 2] {
-    [
-        Water::new(p, 1500.0).unwrap(),
-        Water::with_phy(
-            p,
-            1500.0,
-            &PhyConfig::default(),
-            &WaterConfig::default(),
-            5000.0,
-        )
-        .unwrap(),
-    ]
-}
-
 fn all_vehicles(w: &Water) -> Vec<usize> {
     (1..w.modems()).collect()
 }
@@ -63,20 +39,6 @@ fn fly(w: &mut Water, slots: &[PollSlot], replied: impl Fn(usize) -> bool) -> Ve
         }
     }
     sent
-}
-
-/// Every frame's fate at every modem but its sender's: (received, lost).
-fn fates_everywhere(w: &Water) -> (usize, usize) {
-    let (mut received, mut lost) = (0, 0);
-    for (k, tx) in w.transmissions().iter().enumerate() {
-        for at in (0..w.modems()).filter(|&j| j != tx.modem) {
-            match w.fate(k, at) {
-                Reception::Received => received += 1,
-                _ => lost += 1,
-            }
-        }
-    }
-    (received, lost)
 }
 
 #[test]

@@ -318,6 +318,11 @@ impl Water {
         self.delay[from][to]
     }
 
+    /// The longest propagation delay between two of its modems.
+    pub fn longest_delay(&self) -> SimTime {
+        self.max_delay
+    }
+
     /// Modem `modem` puts `airtime` on the water from `start`; returns the transmission's
     /// index. A modem sends one thing at a time: a start before the end of its previous
     /// transmission is an error (the MAC above decides when a modem may send). Under the
