@@ -87,11 +87,7 @@ impl CurrentConfig {
     /// The seed of the current's draws, derived from the scenario seed by SplitMix64 with a
     /// salt of its own (independent of the links' streams).
     pub fn seed(scenario_seed: u64) -> u64 {
-        let mut z = scenario_seed ^ 0xc0de_c0de_0000_0003u64;
-        z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
+        crate::math::splitmix64(scenario_seed ^ 0xc0de_c0de_0000_0003u64)
     }
 
     /// Every problem, each naming its field under `prefix`.

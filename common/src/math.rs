@@ -85,6 +85,16 @@ pub fn wrap_pi(angle_rad: f64) -> f64 {
     a
 }
 
+/// SplitMix64's output function of `x` (Steele, Lea & Flood 2014): the golden-ratio increment,
+/// then two xor-shift-multiplies. murmur derives every independent seed stream from the
+/// scenario's seed with it, each with a salt of its own.
+pub fn splitmix64(x: u64) -> u64 {
+    let mut z = x.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

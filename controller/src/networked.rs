@@ -96,7 +96,7 @@ impl PredictiveSide {
             &params,
             actuators,
             sample,
-            comp.model_step(sample, s.time.plant_step()),
+            s.model_step(),
             comp.observer.clone(),
         )
         .map(|p| p.with_external_force_axes(s.sensor.estimator.axes_mask()))

@@ -482,38 +482,29 @@ impl Predictor {
         active: &[usize],
     ) -> Result<Jacobian, PredictError> {
         let o = &self.observer;
+        // The Jacobian's predictions, and the base they are differenced against, integrated
+        // alike: strided, or at one RK4 step per sample, or exactly as the prediction (then
+        // against `base` itself; so is a predictor already at one step per sample).
+        let strided = (o.jacobian_stride > 1).then(|| self.strided(taus, o.jacobian_stride));
+        let coarse = (strided.is_none()
+            && o.jacobian == JacobianStep::SampleStep
+            && self.steps_per_sample > 1)
+            .then(|| self.coarse());
+        let end = |d: &Disturbance| match (&strided, &coarse) {
+            (Some(st), _) => st.predict(self, from, d),
+            (None, c) => Ok(c.as_ref().unwrap_or(self).predict_with(from, taus, d)?.x),
+        };
+        let jac_base = match (&strided, &coarse) {
+            (None, None) => base.x,
+            _ => end(&self.estimate)?,
+        };
         let mut j = DMatrix::zeros(12, active.len());
         let mut lambda = DVector::zeros(active.len());
-        if o.jacobian_stride > 1 {
-            let strided = self.strided(taus, o.jacobian_stride);
-            let jac_base = strided.predict(self, from, &self.estimate)?;
-            for (col, &k) in active.iter().enumerate() {
-                let (h, prior) = self.perturbation(k);
-                let mut d = self.estimate;
-                d.set(k, d.get(k) + h);
-                let pert = strided.predict(self, from, &d)?;
-                j.set_column(col, &(self.weighted_residual(&pert, &jac_base) / h));
-                lambda[col] = 1.0 / (prior * prior);
-            }
-            return Ok((j, lambda));
-        }
-        // The Jacobian's predictions, and the base they are differenced against, integrated
-        // alike (exact, or one RK4 step per sample; a predictor already at one step per
-        // sample differences against `base` itself, the same bits).
-        let coarse = (o.jacobian == JacobianStep::SampleStep && self.steps_per_sample > 1)
-            .then(|| self.coarse());
-        let jac = coarse.as_ref().unwrap_or(self);
-        let jac_base = match &coarse {
-            Some(c) => c.predict_with(from, taus, &self.estimate)?,
-            None => *base,
-        };
         for (col, &k) in active.iter().enumerate() {
             let (h, prior) = self.perturbation(k);
             let mut d = self.estimate;
             d.set(k, d.get(k) + h);
-            let pert = jac.predict_with(from, taus, &d)?;
-            let diff = self.weighted_residual(&pert.x, &jac_base.x) / h;
-            j.set_column(col, &diff);
+            j.set_column(col, &(self.weighted_residual(&end(&d)?, &jac_base) / h));
             lambda[col] = 1.0 / (prior * prior);
         }
         Ok((j, lambda))
@@ -803,7 +794,7 @@ mod tests {
 
     /// Eight reports of 480 samples of a turning vehicle in a 0.2 m/s current to the
     /// east, observed by `pred`: its last position residual and its estimate.
-    fn learn_current(mut pred: Predictor) -> (f64, Disturbance, Predictor) {
+    fn learn_current(mut pred: Predictor) -> (f64, Disturbance) {
         let current = CurrentConfig::constant(0.2, std::f64::consts::FRAC_PI_2);
         let mut sim = plant(&VehicleParams::prestero(), current);
         let mut last = 0.0;
@@ -816,8 +807,7 @@ mod tests {
                 .unwrap()
                 .position_residual_m;
         }
-        let est = *pred.estimate();
-        (last, est, pred)
+        (last, *pred.estimate())
     }
 
     fn observing(observer: ObserverConfig, step: SimTime) -> Predictor {
@@ -872,7 +862,7 @@ mod tests {
             ),
         ];
         for (name, observer) in cases {
-            let (last, est, _) = learn_current(observing(observer, H));
+            let (last, est) = learn_current(observing(observer, H));
             assert!((est.current_ned[1] - 0.2).abs() < 0.005, "{name}: {est:?}");
             assert!(
                 (est.current_ned - exact.1.current_ned).norm() < 0.002,

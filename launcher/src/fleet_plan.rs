@@ -77,10 +77,6 @@ pub struct FleetPlan {
     pub broadcast_airtime_s: f64,
 }
 
-/// The modem's frame and packet sizes for [`broadcast_saving`]: the WHOI Micro-Modem's
-/// 256-byte frames, up to 8 a packet (`shared/channel-facts.md`).
-const FRAME_BYTES: usize = 256;
-const FRAMES_PER_PACKET: usize = 8;
 /// A broadcast section's address, bytes (the vehicle it is for).
 const ADDRESS_BYTES: usize = 1;
 
@@ -133,18 +129,15 @@ pub fn plan(s: &Scenario) -> Result<FleetPlan> {
     };
     let polling = StationPolling::new(&water, &vehicles, &timing, None)
         .map_err(|e| anyhow::anyhow!("station polling: {e}"))?;
+    // The modem's own framing: its padded frame and its largest packet (a link without a
+    // limit sends any packet whole).
     let framing = Framing {
-        frame_bytes: FRAME_BYTES,
-        max_packet_bytes: FRAME_BYTES * FRAMES_PER_PACKET,
+        frame_bytes: link.min_frame_bytes.max(1),
+        max_packet_bytes: link.max_payload_bytes.unwrap_or(usize::MAX),
         bitrate_bps: frame.bitrate_bps(),
     };
     let saving = broadcast_saving(&framing, members.len(), packet_bytes, ADDRESS_BYTES)
         .map_err(|e| anyhow::anyhow!("broadcast: {e}"))?;
-    let delay = (0..positions.len())
-        .flat_map(|i| (0..positions.len()).map(move |j| (i, j)))
-        .map(|(i, j)| water.delay(i, j))
-        .max()
-        .unwrap_or(SimTime::ZERO);
     let members = members
         .iter()
         .enumerate()
@@ -165,7 +158,7 @@ pub fn plan(s: &Scenario) -> Result<FleetPlan> {
         packet_bytes,
         report_airtime_s: report_air.as_secs_f64(),
         packet_airtime_s: packet_air.as_secs_f64(),
-        longest_delay_s: delay.as_secs_f64(),
+        longest_delay_s: water.longest_delay().as_secs_f64(),
         tdma_slot_s: tdma.slot().as_secs_f64(),
         tdma_cycle_s: tdma.cycle().as_secs_f64(),
         pair_cycle_s: pair_cycle.as_secs_f64(),

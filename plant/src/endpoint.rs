@@ -309,7 +309,7 @@ impl PlantEndpoint {
                     &nominal,
                     act,
                     s.time.sample(),
-                    (s.controller.compensation).model_step(s.time.sample(), s.time.plant_step()),
+                    s.model_step(),
                     gains.clone(),
                 )?)
             }

@@ -141,6 +141,13 @@ impl Scenario {
         (send + self.worst_latency(LinkId::Actuator)).as_secs_f64()
     }
 
+    /// The RK4 step of the controller's model, in its predictor and in the vehicle's plan
+    /// tracker ([`CompensationConfig::model_step`](crate::controller_model::CompensationConfig::model_step)).
+    pub fn model_step(&self) -> crate::time::SimTime {
+        let comp = &self.controller.compensation;
+        comp.model_step(self.time.sample(), self.time.plant_step())
+    }
+
     /// The delay-feasibility rules R1–R3 of [`crate::feasibility`] for this scenario: the
     /// start from `[initial]`, the first command's latency from the links
     /// ([`first_command_s`](Self::first_command_s)), the vehicle's top speed from its

@@ -149,17 +149,15 @@ impl FleetConfig {
     }
 }
 
-/// Vehicle `k`'s seed: the scenario's own for vehicle 0 (a fleet of one is the scenario), a
-/// SplitMix64 step of it per further vehicle (distinct, decorrelated streams), kept below
-/// 2⁶³ so that the member's scenario can be written as TOML (whose integers are i64).
+/// Vehicle `k`'s seed: the scenario's own for vehicle 0 (a fleet of one is the scenario),
+/// [`splitmix64`](crate::math::splitmix64) of it with a salt per further vehicle (distinct,
+/// decorrelated streams), kept below 2⁶³ so that the member's scenario can be written as TOML
+/// (whose integers are i64).
 pub fn member_seed(seed: u64, k: usize) -> u64 {
-    if k == 0 {
-        return seed;
+    match k {
+        0 => seed,
+        k => crate::math::splitmix64(seed ^ (0xf1ee_7000_0000_0000 | k as u64)) & (i64::MAX as u64),
     }
-    let mut z = seed.wrapping_add((k as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    (z ^ (z >> 31)) & (i64::MAX as u64)
 }
 
 impl Reference {

@@ -241,11 +241,7 @@ impl Scenario {
             LinkId::Sensor => 0x5e50_0000_0000_0001u64,
             LinkId::Actuator => 0xac70_0000_0000_0002u64,
         };
-        let mut z = self.seed ^ salt;
-        z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
+        crate::math::splitmix64(self.seed ^ salt)
     }
 
     /// The plant's state at t = 0 over ground (`[initial]`, with `velocity_frame = "water"`
