@@ -484,9 +484,9 @@ fn run() -> Result<()> {
                 speed,
                 wait_for_client: wait.map(Duration::from_secs_f64),
             };
-            let r = murmur_launcher::record::replay(&o, |url| {
+            let r = murmur_launcher::record::replay(&o, |bound, url| {
                 eprintln!(
-                    "replaying {} on ws://{live}, waiting for a client (Foxglove: Open connection; {url})",
+                    "replaying {} on ws://{bound}, waiting for a client (Foxglove: Open connection; {url})",
                     dir.display()
                 )
             })

@@ -42,29 +42,30 @@ fn check_advancing(poses: &[(u64, u64, Instant)], what: &str) {
     );
 }
 
-fn live_run(port: u16, extra: &[&str], out: &std::path::Path) -> std::process::Child {
-    let live = format!("--live=127.0.0.1:{port}");
+fn live_run(extra: &[&str], out: &std::path::Path, deadline: Instant) -> LiveChild {
     let out = out.display().to_string();
     let paper = paper().display().to_string();
-    let mut args = vec!["run", "--realtime", &live, "--no-plot", "-o", &out];
+    let mut args = vec![
+        "run",
+        "--realtime",
+        "--live=127.0.0.1:0",
+        "--no-plot",
+        "-o",
+        &out,
+    ];
     args.extend_from_slice(extra);
     args.push(&paper);
     args.extend_from_slice(&SHORT);
-    murmur(&args)
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .expect("start murmur")
+    LiveChild::spawn(murmur(&args), deadline)
 }
 
 #[test]
 fn a_client_receives_advancing_poses_during_an_in_process_realtime_run() {
     let dir = tempdir();
-    let port = free_port();
     let started = Instant::now();
-    let child = live_run(port, &["--in-process"], dir.path());
-    let poses = vehicle_poses(port, usize::MAX, started + DEADLINE);
-    let out = wait_output(child, DEADLINE);
+    let child = live_run(&["--in-process"], dir.path(), started + DEADLINE);
+    let poses = vehicle_poses(child.port, usize::MAX, started + DEADLINE);
+    let out = child.wait(DEADLINE);
     assert_ok(&out, "murmur run --in-process --live");
     check_advancing(&poses, "in-process");
 }
@@ -73,11 +74,10 @@ fn a_client_receives_advancing_poses_during_an_in_process_realtime_run() {
 fn a_client_receives_advancing_poses_from_two_processes_through_their_telemetry() {
     require_node_binaries();
     let dir = tempdir();
-    let port = free_port();
     let started = Instant::now();
-    let child = live_run(port, &[], dir.path());
-    let poses = vehicle_poses(port, usize::MAX, started + DEADLINE);
-    let out = wait_output(child, DEADLINE);
+    let child = live_run(&[], dir.path(), started + DEADLINE);
+    let poses = vehicle_poses(child.port, usize::MAX, started + DEADLINE);
+    let out = child.wait(DEADLINE);
     assert_ok(&out, "murmur run --live (two processes)");
     check_advancing(&poses, "two processes");
     // The telemetry is not link traffic: the bytes handed to Zenoh are the frames only.
@@ -130,16 +130,21 @@ fn replay_serves_a_recording_and_ends() {
     args.extend_from_slice(&SHORT_LOSSY);
     assert_ok(&run_murmur(&args, DEADLINE), "murmur run");
     let rec = Recording::read(&dir.path().join("run.mcap"));
-    let port = free_port();
-    let live = format!("--live=127.0.0.1:{port}");
     let started = Instant::now();
-    let child = murmur(&["replay", &out_s, &live, "--speed", "2", "--wait", "60"])
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let poses = vehicle_poses(port, usize::MAX, started + DEADLINE);
-    let out = wait_output(child, DEADLINE);
+    let child = LiveChild::spawn(
+        murmur(&[
+            "replay",
+            &out_s,
+            "--live=127.0.0.1:0",
+            "--speed",
+            "2",
+            "--wait",
+            "60",
+        ]),
+        started + DEADLINE,
+    );
+    let poses = vehicle_poses(child.port, usize::MAX, started + DEADLINE);
+    let out = child.wait(DEADLINE);
     assert_ok(&out, "murmur replay");
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(stdout.contains("replayed"), "{stdout}");

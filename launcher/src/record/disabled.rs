@@ -69,7 +69,7 @@ pub struct ReplayReport {
 /// Fails: no replay without the Foxglove SDK.
 pub fn replay(
     _o: &ReplayOptions,
-    _on_listening: impl FnMut(&str),
+    _on_listening: impl FnMut(std::net::SocketAddr, &str),
 ) -> Result<ReplayReport, RecordError> {
     Err(RecordError::Disabled {
         what: "murmur replay",

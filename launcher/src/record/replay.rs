@@ -112,7 +112,7 @@ fn read(path: &Path) -> Result<(BTreeMap<u16, Recorded>, Vec<(u16, u64, Vec<u8>)
 /// Serves the recording of `o.dir` until its last message has been sent.
 pub fn replay(
     o: &ReplayOptions,
-    mut on_listening: impl FnMut(&str),
+    mut on_listening: impl FnMut(SocketAddr, &str),
 ) -> Result<ReplayReport, RecordError> {
     if !(o.speed.is_finite() && o.speed > 0.0) {
         return Err(RecordError::Sdk {
@@ -154,7 +154,10 @@ pub fn replay(
                 reason: other.to_string(),
             },
         })?;
-    on_listening(&server.app_url().to_string());
+    on_listening(
+        SocketAddr::new(o.addr.ip(), server.port()),
+        &server.app_url().to_string(),
+    );
     let wait_start = Instant::now();
     let mut played = true;
     while !channels.values().any(|c| c.has_sinks()) {

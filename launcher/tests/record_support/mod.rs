@@ -93,13 +93,71 @@ pub fn tempdir() -> tempfile::TempDir {
         .expect("tempdir")
 }
 
-/// A free TCP port on 127.0.0.1.
-pub fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
+/// A murmur that serves a live view on a port it chose itself (`127.0.0.1:0`): the port
+/// is read from the line murmur prints on stderr, so no other process can take it between
+/// the test choosing it and murmur binding it (as a port picked by the test could).
+pub struct LiveChild {
+    child: Child,
+    /// The port murmur's live view listens on.
+    pub port: u16,
+    stderr: std::thread::JoinHandle<Vec<u8>>,
+}
+
+impl LiveChild {
+    /// Starts `cmd` (which must hold `--live=127.0.0.1:0`) and waits until `deadline` for
+    /// the line that says `… on ws://127.0.0.1:PORT` (the live view's or the replay's).
+    pub fn spawn(mut cmd: Command, deadline: Instant) -> Self {
+        use std::io::BufRead;
+        let mut child = cmd
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("start murmur");
+        let pipe = child.stderr.take().expect("stderr is piped");
+        let (tx, rx) = std::sync::mpsc::channel();
+        let stderr = std::thread::spawn(move || {
+            let mut all = Vec::new();
+            for line in std::io::BufReader::new(pipe).lines() {
+                let Ok(line) = line else { break };
+                if let Some(port) = line
+                    .split(" on ws://127.0.0.1:")
+                    .nth(1)
+                    .and_then(|r| r.split(|c: char| !c.is_ascii_digit()).next())
+                    .and_then(|p| p.parse::<u16>().ok())
+                {
+                    let _ = tx.send(port);
+                }
+                all.extend_from_slice(line.as_bytes());
+                all.push(b'\n');
+            }
+            all
+        });
+        let wait = deadline.saturating_duration_since(Instant::now());
+        let port = match rx.recv_timeout(wait) {
+            Ok(p) => p,
+            Err(_) => {
+                let _ = child.kill();
+                let out = child.wait_with_output().expect("output");
+                panic!(
+                    "murmur printed no live view address\nstdout:\n{}\nstderr:\n{}",
+                    String::from_utf8_lossy(&out.stdout),
+                    String::from_utf8_lossy(&stderr.join().unwrap_or_default())
+                );
+            }
+        };
+        Self {
+            child,
+            port,
+            stderr,
+        }
+    }
+
+    /// Waits for murmur to end (killing it after `timeout`), with all it printed.
+    pub fn wait(self, timeout: Duration) -> Output {
+        let mut out = wait_output(self.child, timeout);
+        out.stderr = self.stderr.join().unwrap_or_default();
+        out
+    }
 }
 
 /// A recording read back with the `mcap` crate.
