@@ -190,3 +190,30 @@ fn a_stated_uncertainty_refuses_a_funnel_the_predictor_cannot_hold() {
         .uncertainty
         .is_none());
 }
+
+#[test]
+fn a_pair_placed_in_a_longer_cycle_is_checked_naming_its_field() {
+    // acoustic-1km's slots are 1.18 s each: placed 2.36 s into a 9.44 s cycle (a member of
+    // a fleet of four), its controller plans at 3.54 s + k 9.44 s.
+    let s = set(
+        ACOUSTIC,
+        &["medium.mac.offset_s=2.36", "medium.mac.cycle_s=9.44"],
+    )
+    .unwrap();
+    let t = s.tdma().unwrap();
+    assert_eq!(t.cycle().as_nanos(), 9_440_000_000);
+    assert_eq!(t.actuator_start().as_nanos(), 3_540_000_000);
+    // The cycle must hold the offset and both slots.
+    let f = fields(set(
+        ACOUSTIC,
+        &["medium.mac.offset_s=2.36", "medium.mac.cycle_s=4.0"],
+    ));
+    assert!(f.iter().any(|f| f.contains("medium.mac.cycle_s")), "{f:?}");
+    // With the predictor both are whole samples; a negative offset is refused.
+    let f = fields(set(ACOUSTIC, &["medium.mac.offset_s=0.0012"]));
+    assert!(f.iter().any(|f| f.contains("medium.mac.offset_s")), "{f:?}");
+    let f = fields(set(ACOUSTIC, &["medium.mac.cycle_s=9.4412"]));
+    assert!(f.iter().any(|f| f.contains("medium.mac.cycle_s")), "{f:?}");
+    let f = fields(set(ACOUSTIC, &["medium.mac.offset_s=-1.0"]));
+    assert!(f.iter().any(|f| f.contains("medium.mac.offset_s")), "{f:?}");
+}

@@ -175,7 +175,7 @@ impl PredictiveSide {
     /// The actuator slot whose first sample is `t`, if it is one.
     fn slot_start(&mut self, t: SimTime) -> Option<u64> {
         let (s, c) = (
-            self.tdma.sensor_slot.as_nanos(),
+            self.tdma.actuator_start().as_nanos(),
             self.tdma.cycle().as_nanos(),
         );
         let tn = t.as_nanos();

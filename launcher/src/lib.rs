@@ -14,8 +14,10 @@
 pub mod assemble;
 pub mod bench;
 pub mod budget;
+pub mod capacity;
 pub mod experiments;
 pub mod fleet_plan;
+pub mod fleet_run;
 pub mod floor;
 pub mod inprocess;
 pub mod network;

@@ -203,6 +203,10 @@ enum Command {
     Sweep(sweep::SweepArgs),
     /// The largest actuator delay at which the funnel holds, per loss (× bit rate).
     Frontier(frontier::FrontierArgs),
+    /// How many vehicles one acoustic channel keeps inside their funnels, per triggering
+    /// rule: fleets of 1 to 8 (--vehicles) on one water under TDMA, over seeds; a table,
+    /// OUT/capacity.csv and OUT/capacity.json, with the largest fleet held.
+    Capacity(murmur_launcher::capacity::CapacityArgs),
     /// The link budget of each modem preset against range, from murmur's physical layer
     /// (TL, received level, noise, SNR, Eb/N0, PER of one packet, one-way delay): a
     /// table, OUT/budget.csv and OUT/link_budget.png.
@@ -348,10 +352,14 @@ fn run() -> Result<()> {
                 );
             }
             let s = load_with_overrides(&scenario, overrides)?;
-            // A fleet is described and validated but not yet run (issue 19): say so here,
-            // before any node starts, rather than in each node's log.
-            s.require_one_vehicle()
-                .map_err(|e| anyhow::anyhow!("{}: {e}", scenario.display()))?;
+            if s.vehicles() > 1 {
+                return run_fleet(
+                    &scenario,
+                    &s,
+                    &out,
+                    live.is_some() || realtime.is_some() || controller.is_some() || secure,
+                );
+            }
             warn_infeasible(&s);
             let live = live
                 .map(|addr| start_live(addr, &s, realtime.filter(|_| in_process)))
@@ -512,6 +520,7 @@ fn run() -> Result<()> {
         Command::Plot(args) => murmur_launcher::plot::cmd_plot(&args)?,
         Command::Bandwidth(args) => bandwidth::cmd_bandwidth(&args)?,
         Command::Sweep(args) => sweep::cmd_sweep(&args)?,
+        Command::Capacity(args) => murmur_launcher::capacity::cmd(&args)?,
         Command::Frontier(args) => frontier::cmd_frontier(&args)?,
         Command::Budget(args) => murmur_launcher::budget::cmd_budget(&args)?,
         Command::Scenario(args) => scenario_cmd::cmd_scenario(&args)?,
@@ -662,6 +671,34 @@ fn stream_options(no_mcap: bool, trace_every: u64) -> output::StreamOptions {
         eprintln!("note: this murmur was built without the `foxglove` feature: no run.mcap");
     }
     output::StreamOptions { trace_every, mcap }
+}
+
+/// `murmur run` of a fleet (`fleet.vehicles` > 1): in one process, written to `out`.
+fn run_fleet(file: &Path, s: &Scenario, out: &Path, unsupported: bool) -> Result<()> {
+    if unsupported {
+        bail!(
+            "{}: a fleet (fleet.vehicles = {}) runs in one process without --live, --realtime, \
+             --controller or --secure so far",
+            file.display(),
+            s.vehicles()
+        );
+    }
+    eprintln!(
+        "note: a fleet of {} runs in one process (its nodes as separate processes are not built yet)",
+        s.vehicles()
+    );
+    let run = murmur_launcher::fleet_run::run(s)
+        .with_context(|| format!("running the fleet of {}", file.display()))?;
+    murmur_launcher::fleet_run::write_folder(out, s, &run)?;
+    print!("{}", murmur_launcher::fleet_run::text(&run.summary));
+    println!("wrote {}", out.display());
+    if let Some(i) = signals::interrupted() {
+        bail!(
+            "{i}: the fleet stopped at the current round; its partial folder is {}",
+            out.display()
+        );
+    }
+    Ok(())
 }
 
 /// Start the live view on `addr` and say where it is.

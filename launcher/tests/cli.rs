@@ -15,6 +15,14 @@ fn murmur(args: &[&str]) -> Output {
         .expect("run murmur")
 }
 
+fn repo(path: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("..")
+        .join(path)
+        .display()
+        .to_string()
+}
+
 fn paper() -> String {
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../scenarios/paper.toml")
@@ -124,8 +132,8 @@ fn bad_numbers_are_rejected() {
 }
 
 #[test]
-fn a_fleet_of_more_than_one_vehicle_is_refused_naming_the_field() {
-    // Issue 19: a fleet is described and validated, not yet run; a fleet of one runs.
+fn a_fleet_needs_a_station_and_a_fleet_of_one_is_the_scenario() {
+    // Issue 19: a fleet runs on one water, which needs the station's position.
     let d = temp("fleet");
     std::fs::create_dir_all(&d).unwrap();
     let text = std::fs::read_to_string(paper()).unwrap();
@@ -143,7 +151,16 @@ fn a_fleet_of_more_than_one_vehicle_is_refused_naming_the_field() {
         "-o",
         out.to_str().unwrap(),
     ]);
-    assert_fails_with(&o, &["fleet.vehicles", "is 2"]);
+    assert_fails_with(&o, &["[station]"]);
+    // Nor does it run with what only the pair's run has yet.
+    let o = murmur(&[
+        "run",
+        &repo("scenarios/fleet-4.toml"),
+        "--live=127.0.0.1:0",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert_fails_with(&o, &["fleet.vehicles = 4", "--live"]);
     // A fleet of one runs, and gives the scenario's own trace and link log byte for byte.
     let one = d.join("one.toml");
     std::fs::write(&one, format!("{text}\n[fleet]\nvehicles = 1\n")).unwrap();

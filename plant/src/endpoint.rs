@@ -241,7 +241,21 @@ pub struct PlantEndpoint {
     down: ActuatorLink,
     /// The modem's mounting offset in the body frame, m.
     modem_offset_m: [f64; 3],
+    /// A medium outside the endpoint (a fleet's), instead of its own two links.
+    external: Option<External>,
     stop: Option<PlantStop>,
+}
+
+/// The plant's modem on a medium the endpoint does not hold (a fleet's
+/// [`FleetMedium`](murmur_common::channel::fleet::FleetMedium), run by its caller): the
+/// sensor messages wait in `outbox` for the caller, which delivers the commands
+/// ([`PlantEndpoint::deliver_command`]) and says how far they are known
+/// ([`PlantEndpoint::set_commands_known_before`]).
+#[derive(Debug, Default)]
+struct External {
+    outbox: Vec<Offer<Uplink>>,
+    /// Every command still to be delivered arrives at or after this.
+    known_before: SimTime,
 }
 
 impl PlantEndpoint {
@@ -327,7 +341,10 @@ impl PlantEndpoint {
             sample: s.time.sample(),
             samples: s.time.samples(),
             uplink: LinkEnd::new(uplink, s.payload_bytes(LinkId::Sensor)),
-            gate: SensorGate::new(&s.sensor.trigger, s.tdma().map(|t| t.cycle())),
+            gate: SensorGate::new(
+                &s.sensor.trigger,
+                s.tdma().map(|t| (t.cycle(), t.sensor_start())),
+            ),
             encoding: s.sensor.encoding,
             next_a: 0,
             next_b: 0,
@@ -355,8 +372,51 @@ impl PlantEndpoint {
                 track_every: (TRACK_PERIOD.as_nanos() / s.time.sample().as_nanos().max(1)).max(1),
             },
             modem_offset_m: s.vehicle.modem_offset_m,
+            external: None,
             stop: None,
         })
+    }
+
+    /// The plant side of a vehicle whose modem is on a medium outside the endpoint (a
+    /// fleet's): its own two links are built but never used; the sensor messages go to
+    /// [`take_offers`](Self::take_offers), the commands come from
+    /// [`deliver_command`](Self::deliver_command), and phase B of a sample waits until
+    /// [`set_commands_known_before`](Self::set_commands_known_before) has passed it.
+    pub fn new_external(s: &Scenario) -> Result<Self, EndpointError> {
+        let mut e = Self::new(s)?;
+        e.external = Some(External::default());
+        Ok(e)
+    }
+
+    /// The sensor messages offered since the last call, in offer order (a medium outside
+    /// the endpoint only; otherwise nothing). Every message still to come is offered at or
+    /// after [`offers_before`](Self::offers_before).
+    pub fn take_offers(&mut self, out: &mut Vec<Offer<Uplink>>) {
+        if let Some(x) = &mut self.external {
+            out.append(&mut x.outbox);
+        }
+    }
+
+    /// Every sensor message still to be offered is offered at or after this: the next
+    /// sample's time (the horizon once the plant has stopped: `SimTime::MAX`).
+    pub fn offers_before(&self) -> SimTime {
+        match self.stop {
+            Some(_) => SimTime::MAX,
+            None => self.t(self.next_a),
+        }
+    }
+
+    /// A command or packet the medium outside the endpoint delivered (arrival order).
+    pub fn deliver_command(&mut self, d: Delivery<Downlink>) {
+        self.deliver(d);
+    }
+
+    /// Every command still to be delivered from the medium outside the endpoint arrives
+    /// at or after `t` (a smaller bound than one given before changes nothing).
+    pub fn set_commands_known_before(&mut self, t: SimTime) {
+        if let Some(x) = &mut self.external {
+            x.known_before = x.known_before.max(t);
+        }
     }
 
     /// A message the controller offered to its modem (a frame on the actuator key; in
@@ -491,10 +551,15 @@ impl PlantEndpoint {
     /// (phase B waits; phase A of the next sample may run): for pacing the plant sample by
     /// sample. The result is the same however an advance is split.
     pub fn advance_to(&mut self, limit: SimTime, out: &mut Vec<Delivery<Uplink>>) -> PlantProgress {
-        self.step_downlink(true);
-        let actuator_known_before = self.actuator_known_before().min(limit);
+        let external = self.external.as_ref().map(|x| x.known_before);
+        if external.is_none() {
+            self.step_downlink(true);
+        }
+        let actuator_known_before = external
+            .unwrap_or_else(|| self.actuator_known_before())
+            .min(limit);
         // Deliveries decided since the last call (on an ALOHA pair, by the peer's report).
-        if let Some(k) = self.next_a.checked_sub(1) {
+        if let (Some(k), None) = (self.next_a.checked_sub(1), external) {
             self.uplink.advance(self.t(k), out);
         }
         while self.stop.is_none() {
@@ -514,7 +579,7 @@ impl PlantEndpoint {
         }
         // The actuator link learns this round's transmissions and track, unless the plant
         // stopped before the horizon (the controller then only finishes its samples).
-        if matches!(self.stop, None | Some(PlantStop::Horizon)) {
+        if matches!(self.stop, None | Some(PlantStop::Horizon)) && external.is_none() {
             self.feed_downlink();
         }
         self.progress()
@@ -593,7 +658,7 @@ impl PlantEndpoint {
         // The modem's track point, only where a geometry needs it: the sensor link's every
         // sample, the actuator link's one per `track_every`.
         let to_downlink = self.down.end.link.has_path() && k.is_multiple_of(self.down.track_every);
-        if self.uplink.link.has_path() || to_downlink {
+        if self.external.is_none() && (self.uplink.link.has_path() || to_downlink) {
             let point = TrackPoint::of_modem(t, &x, &self.modem_offset_m);
             if let Err(e) = self.uplink.link.observe(point) {
                 self.stop = Some(PlantStop::Diverged(format!("sensor link: {e}")));
@@ -629,12 +694,16 @@ impl PlantEndpoint {
                     }))
                 }
             };
-            if let Err(e) = self.uplink.offer(t, k, msg) {
+            if let Some(x) = &mut self.external {
+                x.outbox.push(Offer { at: t, seq: k, msg });
+            } else if let Err(e) = self.uplink.offer(t, k, msg) {
                 self.stop = Some(PlantStop::Diverged(format!("sensor link: {e}")));
                 return;
             }
         }
-        self.uplink.advance(t, out);
+        if self.external.is_none() {
+            self.uplink.advance(t, out);
+        }
         self.next_a = k + 1;
     }
 

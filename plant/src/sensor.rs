@@ -21,14 +21,15 @@ pub struct SensorGate {
     /// The last sample sent: its time and state.
     last: Option<(SimTime, VehicleState)>,
     sent: u64,
-    /// The TDMA cycle (`slot` rule; the sensor slot starts each cycle).
-    cycle: Option<SimTime>,
+    /// The TDMA cycle and where its sensor slot starts (`slot` rule).
+    cycle: Option<(SimTime, SimTime)>,
 }
 
 impl SensorGate {
     /// A gate for `rule` that has sent nothing yet. `cycle` is the TDMA cycle the `slot`
-    /// rule follows (without one, `slot` sends every sample).
-    pub fn new(rule: &SensorTrigger, cycle: Option<SimTime>) -> Self {
+    /// rule follows and the start of its first sensor slot (without one, `slot` sends
+    /// every sample).
+    pub fn new(rule: &SensorTrigger, cycle: Option<(SimTime, SimTime)>) -> Self {
         Self {
             rule: rule.clone(),
             last: None,
@@ -42,9 +43,17 @@ impl SensorGate {
     pub fn fires(&mut self, k: u64, t: SimTime, x: &VehicleState) -> bool {
         let send = match &self.rule {
             SensorTrigger::Every {} => true,
-            SensorTrigger::Slot {} => match (self.cycle, &self.last) {
-                (Some(c), Some((t_last, _))) if c > SimTime::ZERO => {
-                    t.as_nanos() / c.as_nanos() > t_last.as_nanos() / c.as_nanos()
+            SensorTrigger::Slot {} => match self.cycle {
+                Some((c, start)) if c > SimTime::ZERO => {
+                    // The cycle a time is in, counted from the first sensor slot's start.
+                    let index = |t: SimTime| {
+                        (t >= start).then(|| (t.as_nanos() - start.as_nanos()) / c.as_nanos())
+                    };
+                    match (index(t), &self.last) {
+                        (None, _) => false,
+                        (Some(_), None) => true,
+                        (Some(i), Some((t_last, _))) => index(*t_last).is_none_or(|j| i > j),
+                    }
                 }
                 _ => true,
             },
@@ -107,10 +116,16 @@ mod tests {
     #[test]
     fn slot_sends_the_first_sample_of_each_cycle() {
         let x = at(0.0, 0.0, 0.0);
-        let mut g = SensorGate::new(&SensorTrigger::Slot {}, Some(SimTime::from_millis(12)));
+        let ms = SimTime::from_millis;
+        let mut g = SensorGate::new(&SensorTrigger::Slot {}, Some((ms(12), SimTime::ZERO)));
         let sent: Vec<u64> = (0..10).filter(|k| g.fires(*k, t(*k), &x)).collect();
         // Samples every 5 ms, cycles of 12 ms: 0, 15 (first ≥ 12), 25 (≥ 24), 40 (≥ 36).
         assert_eq!(sent, vec![0, 3, 5, 8]);
+        // The sensor slot 7 ms into each cycle: nothing before 7, then 10 (≥ 7), 20 (≥ 19),
+        // 35 (≥ 31), 45 (≥ 43).
+        let mut g = SensorGate::new(&SensorTrigger::Slot {}, Some((ms(12), ms(7))));
+        let sent: Vec<u64> = (0..10).filter(|k| g.fires(*k, t(*k), &x)).collect();
+        assert_eq!(sent, vec![2, 4, 7, 9]);
     }
 
     #[test]

@@ -474,6 +474,9 @@ pub struct FleetMedium {
     /// The union of all transmissions' intervals: its measure and its end.
     union_busy: SimTime,
     union_end: SimTime,
+    /// Per modem, the earliest start of a transmission not yet on the water, as of the
+    /// last advance.
+    horizons: Vec<SimTime>,
 }
 
 impl FleetMedium {
@@ -596,6 +599,7 @@ impl FleetMedium {
             heard: vec![FateCounts::default(); n],
             union_busy: SimTime::ZERO,
             union_end: SimTime::ZERO,
+            horizons: vec![SimTime::ZERO; n],
         })
     }
 
@@ -816,6 +820,7 @@ impl FleetMedium {
             *p = (*p).max(k);
         }
         let h = self.horizons(until);
+        self.horizons.clone_from(&h);
         let mut out = std::mem::take(&mut self.decided);
         let mut keep = Vec::with_capacity(self.awaiting.len());
         for a in std::mem::take(&mut self.awaiting) {
@@ -841,6 +846,40 @@ impl FleetMedium {
         self.awaiting = keep;
         out.sort_by_key(Delivery::key);
         Ok(out)
+    }
+
+    /// Every reception at modem `to` that [`advance`](Self::advance) has not returned yet
+    /// ends (its last bit at `to`) at or after this: the earliest end of those on the water,
+    /// and of any transmission not yet on it (from each other modem's horizon, its delay to
+    /// `to` and the shortest frame). What a receiver needs to act on its deliveries up to
+    /// an instant (a plant applying the commands that have arrived); a message dropped
+    /// from a full queue is no reception and may be returned with an earlier instant.
+    pub fn known_before(&self, to: usize) -> SimTime {
+        let on_water = self
+            .awaiting
+            .iter()
+            .filter(|a| a.to == to)
+            .map(|a| self.water.arrival(a.k, to).1)
+            .min();
+        let shortest = self.frame.airtime(1);
+        let to_come = (0..self.water.modems())
+            .filter(|&m| m != to)
+            .map(|m| {
+                let h = self
+                    .horizons
+                    .get(m)
+                    .copied()
+                    .unwrap_or(self.now)
+                    .max(self.now);
+                h.saturating_add(self.water.delay(m, to))
+                    .saturating_add(shortest)
+            })
+            .min();
+        [on_water, to_come]
+            .into_iter()
+            .flatten()
+            .min()
+            .unwrap_or(SimTime::MAX)
     }
 
     /// The receivers a message of `from` for `to` is addressed to.

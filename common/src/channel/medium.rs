@@ -113,6 +113,16 @@ pub enum MacConfig {
         #[serde(default, skip_serializing_if = "Option::is_none")]
         #[schemars(extend("x-range" = SLOT_RANGE))]
         actuator_slot_s: Option<f64>,
+        /// Where the pair's sensor slot starts in each cycle, s (default 0). With
+        /// `cycle_s`, the pair owns two slots of a longer cycle whose other slots are other
+        /// modems' (as a member of a fleet's TDMA is given it).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        #[schemars(extend("x-range" = GUARD_RANGE))]
+        offset_s: Option<f64>,
+        /// The cycle, s (default: the two slots): at least `offset_s` + both slots.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        #[schemars(extend("x-range" = SLOT_RANGE))]
+        cycle_s: Option<f64>,
     },
     /// Send when the own modem is idle; receptions that overlap the receiver's own
     /// transmissions are lost (`deaf`).
@@ -125,6 +135,8 @@ impl Default for MacConfig {
             guard_s: DEFAULT_TDMA_GUARD_S,
             sensor_slot_s: None,
             actuator_slot_s: None,
+            offset_s: None,
+            cycle_s: None,
         }
     }
 }
@@ -139,28 +151,59 @@ pub enum Direction {
     Actuator,
 }
 
-/// A TDMA cycle: the sensor slot `[k C, k C + S)` then the actuator slot
-/// `[k C + S, (k + 1) C)`, with `C = S + A`.
+/// A TDMA cycle: the sensor slot `[O + k C, O + k C + S)` then the actuator slot
+/// `[O + k C + S, O + k C + S + A)`, with `C = S + A + I`: the pair's two slots start `O`
+/// into each cycle, and the cycle's other `I` belong to other modems (a pair of a fleet's
+/// TDMA; `O = I = 0` for a pair alone on its water).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct TdmaSchedule {
     /// Sensor slot length S.
     pub sensor_slot: SimTime,
     /// Actuator slot length A.
     pub actuator_slot: SimTime,
+    /// O, where the sensor slot starts in each cycle.
+    pub offset: SimTime,
+    /// I, the rest of the cycle (other modems' slots).
+    pub idle: SimTime,
 }
 
 impl TdmaSchedule {
-    /// A schedule with these slot lengths.
+    /// A schedule with these slot lengths, alone on its water (`O = I = 0`).
     pub fn new(sensor_slot: SimTime, actuator_slot: SimTime) -> Self {
         Self {
             sensor_slot,
             actuator_slot,
+            offset: SimTime::ZERO,
+            idle: SimTime::ZERO,
         }
     }
 
-    /// The cycle length C = S + A.
+    /// The same slots, starting `offset` into cycles of `cycle`; `None` unless
+    /// `offset + S + A ≤ cycle`.
+    pub fn in_cycle(self, offset: SimTime, cycle: SimTime) -> Option<Self> {
+        let used = offset
+            .saturating_add(self.sensor_slot)
+            .saturating_add(self.actuator_slot);
+        (used <= cycle && used < SimTime::MAX).then(|| Self {
+            offset,
+            idle: cycle - self.sensor_slot - self.actuator_slot,
+            ..self
+        })
+    }
+
+    /// The cycle length C = S + A + I.
     pub fn cycle(&self) -> SimTime {
-        self.sensor_slot + self.actuator_slot
+        self.sensor_slot + self.actuator_slot + self.idle
+    }
+
+    /// Where the first sensor slot starts: O.
+    pub fn sensor_start(&self) -> SimTime {
+        self.offset
+    }
+
+    /// Where the first actuator slot starts: O + S.
+    pub fn actuator_start(&self) -> SimTime {
+        self.offset + self.sensor_slot
     }
 
     /// The gate of the sensor direction, for a link whose receptions end `tail` after its
@@ -168,7 +211,7 @@ impl TdmaSchedule {
     pub fn sensor_gate(&self, tail: SimTime) -> SlotGate {
         SlotGate {
             cycle_ns: self.cycle().as_nanos(),
-            offset_ns: 0,
+            offset_ns: self.sensor_start().as_nanos(),
             len_ns: self.sensor_slot.as_nanos(),
             tail_ns: tail.as_nanos(),
         }
@@ -178,7 +221,7 @@ impl TdmaSchedule {
     pub fn actuator_gate(&self, tail: SimTime) -> SlotGate {
         SlotGate {
             cycle_ns: self.cycle().as_nanos(),
-            offset_ns: self.sensor_slot.as_nanos(),
+            offset_ns: self.actuator_start().as_nanos(),
             len_ns: self.actuator_slot.as_nanos(),
             tail_ns: tail.as_nanos(),
         }
@@ -290,6 +333,39 @@ mod tests {
         assert_eq!(
             tdma.slot_of(Direction::Sensor, ms(1500)),
             Some((ms(1500), ms(2500)))
+        );
+    }
+
+    #[test]
+    fn a_pair_in_a_longer_cycle_keeps_its_slots_in_their_place() {
+        // Slots of 1 s at 2 s into cycles of 6 s: sensor [2, 3), actuator [3, 4), then 6 s on.
+        let tdma = TdmaSchedule::new(ms(1000), ms(1000))
+            .in_cycle(ms(2000), ms(6000))
+            .unwrap();
+        assert_eq!(tdma.cycle(), ms(6000));
+        assert_eq!(
+            (tdma.sensor_start(), tdma.actuator_start()),
+            (ms(2000), ms(3000))
+        );
+        let (s, a) = (tdma.sensor_gate(ms(300)), tdma.actuator_gate(ms(300)));
+        assert_eq!(s.next_start(ms(0), ms(500)), Some(ms(2000)));
+        assert_eq!(s.next_start(ms(2100), ms(500)), Some(ms(2100)));
+        assert_eq!(s.next_start(ms(2300), ms(500)), Some(ms(8000)));
+        assert_eq!(a.next_start(ms(0), ms(500)), Some(ms(3000)));
+        assert_eq!(a.next_start(ms(4000), ms(500)), Some(ms(9000)));
+        assert_eq!(tdma.slot_of(Direction::Sensor, ms(1999)), None);
+        assert_eq!(
+            tdma.slot_of(Direction::Actuator, ms(9999)),
+            Some((ms(9000), ms(10000)))
+        );
+        assert_eq!(tdma.slot_of(Direction::Actuator, ms(10000)), None);
+        // The slots must fit the cycle after the offset.
+        assert!(TdmaSchedule::new(ms(1000), ms(1000))
+            .in_cycle(ms(4001), ms(6000))
+            .is_none());
+        assert_eq!(
+            TdmaSchedule::new(ms(1000), ms(500)).in_cycle(SimTime::ZERO, ms(1500)),
+            Some(TdmaSchedule::new(ms(1000), ms(500)))
         );
     }
 

@@ -666,3 +666,41 @@ fn bad_input_is_refused_naming_the_field() {
     let e = field(FrameTiming::from_link(&lossy).unwrap_err());
     assert!(e.starts_with("loss:"), "{e}");
 }
+
+#[test]
+fn known_before_is_never_passed_by_a_reception_returned_later() {
+    // ALOHA under the SINR rule, stepped in 50 ms rounds: after each advance, every
+    // reception at modem j still to be returned ends at or after known_before(j), and the
+    // bound grows with the medium's time (the guarantee a plant applies its commands by).
+    let (mut m, mut offers) = cliff_aloha(4);
+    offers.sort_by_key(|o| (o.1, o.0, o.2));
+    let n = m.water().modems();
+    let (step, end) = (MS(50), MS(300_000));
+    let mut bounds = vec![SimTime::ZERO; n];
+    let (mut i, mut t, mut checked) = (0, SimTime::ZERO, 0);
+    while t < end {
+        let until = (t + step).min(end);
+        while i < offers.len() && offers[i].1 < until {
+            let (modem, at, id, bytes, to) = offers[i];
+            m.offer(modem, at, id, bytes, to).unwrap();
+            i += 1;
+        }
+        for d in m.advance(until, &vec![until; n]).unwrap() {
+            if d.fate != DeliveryFate::Dropped {
+                assert!(d.at >= bounds[d.to], "{d:?} before {}", bounds[d.to]);
+                checked += 1;
+            }
+        }
+        for (j, b) in bounds.iter_mut().enumerate() {
+            let now = m.known_before(j);
+            assert!(now >= *b, "modem {j}'s bound went back");
+            assert!(
+                now > until,
+                "modem {j}'s bound {now} is not ahead of {until}"
+            );
+            *b = now;
+        }
+        t = until;
+    }
+    assert!(checked > 100, "only {checked} receptions");
+}

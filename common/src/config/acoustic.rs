@@ -132,7 +132,7 @@ impl Scenario {
         let arrive = self.on_sample_grid(self.worst_latency(LinkId::Sensor));
         let send = match self.tdma() {
             Some(t) => {
-                let (s, c) = (t.sensor_slot.as_nanos(), t.cycle().as_nanos().max(1));
+                let (s, c) = (t.actuator_start().as_nanos(), t.cycle().as_nanos().max(1));
                 let k = arrive.as_nanos().saturating_sub(s).div_ceil(c);
                 self.on_sample_grid(SimTime::from_nanos(s + k * c))
             }

@@ -1,7 +1,8 @@
 //! `[fleet]`: many vehicles on one mission (issue 19, a part): the scenario's description of a
 //! fleet, its validation, and its expansion into one scenario per vehicle
-//! ([`Scenario::fleet_members`]). The co-simulation does not run a fleet yet: the plant and
-//! controller endpoints refuse a scenario of more than one vehicle, naming `fleet.vehicles`.
+//! ([`Scenario::fleet_members`]). A fleet runs as one endpoint pair per member on one
+//! water (the launcher's `fleet_run`, in one process so far): an endpoint itself refuses a
+//! scenario of more than one vehicle, naming `fleet.vehicles`.
 //!
 //! Every vehicle flies the scenario's mission translated by its own offset (its reference and
 //! its initial position move together, so each vehicle starts where the scenario's vehicle
@@ -204,17 +205,17 @@ impl Scenario {
         self.fleet.as_ref().map_or(1, |f| f.vehicles)
     }
 
-    /// The co-simulation's own check: one vehicle, or a fleet of one. A fleet of more is
-    /// described and validated but not yet run (module docs); its error names the field.
+    /// An endpoint's own check: one vehicle, or a fleet of one. A fleet of more runs as one
+    /// endpoint pair per member (module docs); its error names the field.
     pub fn require_one_vehicle(&self) -> Result<(), FieldError> {
         match self.vehicles() {
             1 => Ok(()),
             n => Err(FieldError {
                 field: "fleet.vehicles".into(),
                 message: format!(
-                    "is {n}: murmur runs one vehicle per scenario so far (a fleet on one medium \
-                     is issue 19, not yet run); a fleet of 1 runs, and \
-                     Scenario::fleet_members gives each vehicle's own scenario"
+                    "is {n}: an endpoint runs one vehicle; a fleet runs one endpoint pair per \
+                     vehicle on one water (`murmur run` of the fleet's scenario, in one \
+                     process), and Scenario::fleet_members gives each vehicle's own scenario"
                 ),
             }),
         }

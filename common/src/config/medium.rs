@@ -117,13 +117,20 @@ impl Scenario {
             MediumConfig::Independent {} => return Ok(Medium::Independent),
             MediumConfig::HalfDuplexPair { mac } => mac,
         };
-        let (guard_s, given) = match mac {
+        let (guard_s, given, offset_s, cycle_s) = match mac {
             MacConfig::Aloha {} => return Ok(Medium::Aloha),
             MacConfig::Tdma {
                 guard_s,
                 sensor_slot_s,
                 actuator_slot_s,
-            } => (*guard_s, [*sensor_slot_s, *actuator_slot_s]),
+                offset_s,
+                cycle_s,
+            } => (
+                *guard_s,
+                [*sensor_slot_s, *actuator_slot_s],
+                *offset_s,
+                *cycle_s,
+            ),
         };
         if !GUARD_RANGE.contains(guard_s) {
             return Err(FieldError {
@@ -176,7 +183,56 @@ impl Scenario {
                 }
             };
         }
-        Ok(Medium::Tdma(TdmaSchedule::new(slots[0], slots[1])))
+        let pair = TdmaSchedule::new(slots[0], slots[1]);
+        if offset_s.is_none() && cycle_s.is_none() {
+            return Ok(Medium::Tdma(pair));
+        }
+        let on_grid = |field: &str, t: SimTime, x: f64| -> Result<SimTime, FieldError> {
+            if predictive && !t.as_nanos().is_multiple_of(ts) {
+                return Err(FieldError {
+                    field: field.into(),
+                    message: format!(
+                        "must be a whole number of samples (time.sample_s = {} s) with \
+                         controller.compensation.kind = \"predictor\", got {x} s",
+                        self.time.sample_s
+                    ),
+                });
+            }
+            Ok(t)
+        };
+        let offset = match offset_s {
+            None => SimTime::ZERO,
+            Some(x) if GUARD_RANGE.contains(x) => on_grid(
+                "medium.mac.offset_s",
+                SimTime::from_secs_f64(x).unwrap_or(SimTime::ZERO),
+                x,
+            )?,
+            Some(x) => {
+                return Err(FieldError {
+                    field: "medium.mac.offset_s".into(),
+                    message: format!("must be {} s, got {x}", GUARD_RANGE.phrase()),
+                })
+            }
+        };
+        let used = offset + pair.cycle();
+        let cycle = match cycle_s {
+            None => used,
+            Some(x) => on_grid("medium.mac.cycle_s", secs("medium.mac.cycle_s", x)?, x)?,
+        };
+        pair.in_cycle(offset, cycle)
+            .map(Medium::Tdma)
+            .ok_or_else(|| FieldError {
+                field: "medium.mac.cycle_s".into(),
+                message: format!(
+                    "must hold the offset and both slots: at least {:.4} s + {:.4} s + {:.4} s \
+                     = {:.4} s, got {:.4} s",
+                    offset.as_secs_f64(),
+                    slots[0].as_secs_f64(),
+                    slots[1].as_secs_f64(),
+                    used.as_secs_f64(),
+                    cycle.as_secs_f64()
+                ),
+            })
     }
 
     /// The channel model of link `id` on the scenario's medium (gated by its TDMA slot, or

@@ -1,0 +1,541 @@
+//! A fleet on one water, in one process (issue 19): N plant endpoints and N controller
+//! endpoints, every link message of all of them through one
+//! [`FleetMedium`], where its fate is decided once.
+//!
+//! **The water.** Vehicle k's modem is modem 2k, at its start; the station has one modem per
+//! controller (modem 2k + 1 is controller k's), on one string under the scenario's
+//! `[station]`, [`STATION_SPACING_M`] apart in depth. Positions are fixed at the start (the
+//! vehicles fly tens of metres around them; the pair's own links follow the track). The
+//! water is capture-free: a frame is lost to an overlapping frame at its receiver
+//! (collision) or to the receiver's own transmission (deafness), not to its SNR.
+//!
+//! **TDMA.** One slot per modem per cycle, in modem order: vehicle 0's report, controller
+//! 0's packet, vehicle 1's report, … The slot is the longest that any member's own pair
+//! derives and that [`FleetTdma::derived`] needs over the fleet's water; each member is
+//! given its place in the cycle as its own `[medium.mac]` (`offset_s = 2k` slots,
+//! `cycle_s = 2N` slots), so its controller plans and its vehicle reports at its slots, and
+//! a fleet of one is its pair with the same slots. The member's own links are not used:
+//! its plant endpoint hands its reports to the medium
+//! ([`PlantEndpoint::new_external`]) and its controller offers to its station modem, and
+//! holds no channel model.
+//!
+//! **Conservative time.** Each round the plants advance as far as the commands known allow
+//! ([`FleetMedium::known_before`] at their modems), their reports go to the medium, the
+//! medium advances to the earliest promise of every modem, the controllers advance over
+//! the reports known at their modems, and their packets go to the medium. The fates do not
+//! depend on the rounds (the medium's own guarantee), so the run is deterministic.
+
+use crate::assemble::Run;
+use anyhow::{bail, Context, Result};
+use murmur_common::channel::fleet::{
+    Delivery as MediumDelivery, DeliveryFate, Destination, FleetMac, FleetMedium, FrameTiming,
+    Report,
+};
+use murmur_common::channel::schedule::FleetTdma;
+use murmur_common::channel::water::Water;
+use murmur_common::channel::{MacConfig, MediumConfig, DEFAULT_SOUND_SPEED_M_S};
+use murmur_common::config::{LinkId, Scenario};
+use murmur_common::cosim::{Delivery, Offer};
+use murmur_common::time::SimTime;
+use murmur_common::trace::Summary;
+use murmur_common::wire::{Downlink, Uplink};
+use murmur_controller::endpoint::{ControllerEndpoint, ControllerStop};
+use murmur_plant::endpoint::{PlantEndpoint, PlantStop};
+use serde::Serialize;
+use std::collections::BTreeMap;
+
+/// The station's modems hang this far apart on its string, m.
+pub const STATION_SPACING_M: f64 = 2.0;
+
+/// The salt of the medium's seed (from the scenario's seed).
+const MEDIUM_SALT: u64 = 0xf1ee_7000_0000_0019;
+
+/// The fleet's layout on its water: the members' own scenarios (each with its place in the
+/// cycle) and the medium that joins them.
+#[derive(Debug)]
+pub struct Layout {
+    /// Vehicle k's scenario.
+    pub members: Vec<Scenario>,
+    /// The medium, before the run.
+    pub medium: FleetMedium,
+    /// The TDMA slot.
+    pub slot: SimTime,
+}
+
+/// The layout of a validated fleet scenario `s` under TDMA (module docs).
+///
+/// # Errors
+/// Without `[station]`; a medium other than a TDMA pair; an actuator modem the fleet's
+/// water cannot frame ([`FrameTiming::from_link`], naming its field); a member whose place
+/// in the cycle its own pair refuses.
+pub fn layout(s: &Scenario) -> Result<Layout> {
+    let Some(station) = &s.station else {
+        bail!("a fleet needs [station] (where the station's modems are): the scenario has none");
+    };
+    let guard_s = match &s.medium {
+        MediumConfig::HalfDuplexPair {
+            mac: MacConfig::Tdma { guard_s, .. },
+        } => *guard_s,
+        _ => bail!(
+            "medium: a fleet runs under TDMA so far: set [medium] kind = \"half-duplex-pair\" \
+             with mac.kind = \"tdma\" (ALOHA and polling are built in the medium, not yet in \
+             the fleet's run)"
+        ),
+    };
+    let members = s.fleet_members().context("expanding [fleet]")?;
+    let n = members.len();
+    let mut positions = Vec::with_capacity(2 * n);
+    for (k, m) in members.iter().enumerate() {
+        positions.push(m.initial.eta_m);
+        let mut p = station.position_m;
+        p[2] += STATION_SPACING_M * k as f64;
+        positions.push(p);
+    }
+    let water = Water::new(&positions, DEFAULT_SOUND_SPEED_M_S)
+        .map_err(|e| anyhow::anyhow!("the fleet's water: {e}"))?;
+    let link = s
+        .links
+        .actuator
+        .resolve("links.actuator")
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let frame = FrameTiming::from_link(&link)
+        .map_err(|e| anyhow::anyhow!("links.actuator as the fleet's modem: {e}"))?;
+    let bytes = s
+        .payload_bytes(LinkId::Sensor)
+        .max(s.payload_bytes(LinkId::Actuator));
+    let guard = SimTime::from_secs_f64(guard_s).unwrap_or(SimTime::ZERO);
+    let sample = s.time.sample();
+    let mut slot = FleetTdma::derived(&water, frame.airtime(bytes), guard, sample).slot();
+    for m in &members {
+        if let Some(t) = m.tdma() {
+            slot = slot.max(t.sensor_slot).max(t.actuator_slot);
+        }
+    }
+    let tdma = FleetTdma::given(
+        &water,
+        frame.airtime(bytes),
+        guard,
+        slot.as_secs_f64(),
+        "medium.mac",
+    )
+    .map_err(|e| anyhow::anyhow!("the fleet's TDMA: {e}"))?;
+    let slot_s = slot.as_secs_f64();
+    let mut placed = Vec::with_capacity(n);
+    for (k, mut m) in members.into_iter().enumerate() {
+        m.medium = MediumConfig::HalfDuplexPair {
+            mac: MacConfig::Tdma {
+                guard_s,
+                sensor_slot_s: Some(slot_s),
+                actuator_slot_s: Some(slot_s),
+                offset_s: Some(SimTime::from_nanos(2 * k as u64 * slot.as_nanos()).as_secs_f64()),
+                cycle_s: Some(SimTime::from_nanos(2 * n as u64 * slot.as_nanos()).as_secs_f64()),
+            },
+        };
+        m.medium()
+            .map_err(|e| anyhow::anyhow!("vehicle {k}'s place in the fleet's cycle: {e}"))?;
+        placed.push(m);
+    }
+    let seed = murmur_common::math::splitmix64(s.seed ^ MEDIUM_SALT);
+    let medium = FleetMedium::new(water, FleetMac::Tdma(tdma), frame, seed)
+        .map_err(|e| anyhow::anyhow!("the fleet's medium: {e}"))?;
+    Ok(Layout {
+        members: placed,
+        medium,
+        slot,
+    })
+}
+
+/// One message on the fleet's water, for `fleet-links.csv`.
+#[derive(Debug, Clone, Serialize)]
+pub struct ChannelRow {
+    /// The vehicle whose loop it belongs to.
+    pub vehicle: usize,
+    /// `sensor` (a report, vehicle → station) or `actuator` (a packet).
+    pub link: &'static str,
+    /// Its sequence number.
+    pub seq: u64,
+    /// The sending and the receiving modem.
+    pub from: usize,
+    /// See `from`.
+    pub to: usize,
+    /// Payload bytes.
+    pub bytes: usize,
+    /// When it was offered, s.
+    pub offered_s: f64,
+    /// Its transmission at the sender, s (empty if dropped).
+    pub sent_start_s: Option<f64>,
+    /// See `sent_start_s`.
+    pub sent_end_s: Option<f64>,
+    /// Its last bit at the receiver, s.
+    pub at_s: f64,
+    /// `received`, `collision`, `deaf`, `lost` or `dropped`.
+    pub fate: &'static str,
+}
+
+/// One vehicle's result.
+#[derive(Debug, Clone, Serialize)]
+pub struct VehicleResult {
+    /// Its index.
+    pub vehicle: usize,
+    /// Its modem and its controller's.
+    pub modems: [usize; 2],
+    /// Whether it stayed in its funnel to the horizon.
+    pub held: bool,
+    /// Its run's summary.
+    pub summary: Summary,
+}
+
+/// The fleet's summary (`summary.json` of a fleet run).
+#[derive(Debug, Clone, Serialize)]
+pub struct FleetSummary {
+    /// The scenario's name.
+    pub name: String,
+    /// N.
+    pub vehicles: usize,
+    /// How many stayed in their funnels to the horizon.
+    pub held: usize,
+    /// The TDMA slot and cycle, s.
+    pub slot_s: f64,
+    /// See `slot_s`.
+    pub cycle_s: f64,
+    /// Per vehicle.
+    pub members: Vec<VehicleResult>,
+    /// The channel.
+    pub channel: Report,
+}
+
+/// A fleet run: each vehicle's run, the channel's messages and the summary.
+#[derive(Debug)]
+pub struct FleetRun {
+    /// Vehicle k's scenario, with its place in the cycle.
+    pub members: Vec<Scenario>,
+    /// Vehicle k's run (its trace and summary; its `links` are empty: the channel's
+    /// messages are in `channel`).
+    pub runs: Vec<Run>,
+    /// Every message's fate, in the medium's order.
+    pub channel: Vec<ChannelRow>,
+    /// The summary.
+    pub summary: FleetSummary,
+}
+
+/// One vehicle's loop.
+struct Loop {
+    plant: PlantEndpoint,
+    ctl: ControllerEndpoint,
+    /// Reports and packets on the water, by sequence number.
+    reports: BTreeMap<u64, Uplink>,
+    packets: BTreeMap<u64, Downlink>,
+    done: bool,
+}
+
+/// Runs the fleet of `s` to its horizon (module docs). Each vehicle stops on its own
+/// (its funnel left, its state diverged); the others go on.
+///
+/// # Errors
+/// The layout's ([`layout`]), or an endpoint that cannot be built.
+pub fn run(s: &Scenario) -> Result<FleetRun> {
+    let Layout {
+        members,
+        mut medium,
+        slot,
+    } = layout(s)?;
+    let n = members.len();
+    let mut loops = Vec::with_capacity(n);
+    for (k, m) in members.iter().enumerate() {
+        loops.push(Loop {
+            plant: PlantEndpoint::new_external(m).with_context(|| format!("vehicle {k}"))?,
+            ctl: ControllerEndpoint::new(m).with_context(|| format!("vehicle {k}"))?,
+            reports: BTreeMap::new(),
+            packets: BTreeMap::new(),
+            done: false,
+        });
+    }
+    let bytes = |id| members[0].payload_bytes(id);
+    let (report_bytes, packet_bytes) = (bytes(LinkId::Sensor), bytes(LinkId::Actuator));
+    let mut promise = vec![SimTime::ZERO; 2 * n];
+    let mut channel = Vec::new();
+    let mut offers = Vec::new();
+    let mut reports = Vec::new();
+    let mut failure: Option<String> = None;
+    // The controllers' first Done, as in the pair's lockstep.
+    for (k, l) in loops.iter_mut().enumerate() {
+        let cp = l.ctl.advance(SimTime::ZERO, &mut offers);
+        offer_packets(&mut medium, k, l, &mut offers, packet_bytes, &mut failure);
+        promise[2 * k + 1] = cp.offers_before;
+    }
+    while loops.iter().any(|l| !l.done) && failure.is_none() {
+        if let Some(i) = crate::signals::interrupted() {
+            for l in &mut loops {
+                l.plant.abort(&i.to_string());
+                l.ctl.abort(&i.to_string());
+            }
+            break;
+        }
+        for (k, l) in loops.iter_mut().enumerate() {
+            if l.done {
+                continue;
+            }
+            l.plant
+                .set_commands_known_before(medium.known_before(2 * k));
+            let pp = l.plant.advance(&mut Vec::new());
+            l.plant.take_offers(&mut reports);
+            for o in reports.drain(..) {
+                let r = medium.offer(
+                    2 * k,
+                    o.at,
+                    o.seq,
+                    report_bytes,
+                    Destination::Modem(2 * k + 1),
+                );
+                if let Err(e) = r {
+                    failure = Some(format!("vehicle {k}'s report {}: {e}", o.seq));
+                }
+                l.reports.insert(o.seq, o.msg);
+            }
+            promise[2 * k] = l.plant.offers_before();
+            if pp.finished && l.plant.stop() != Some(&PlantStop::Horizon) {
+                // Stopped early: the controller finishes the samples the plant measured.
+                l.ctl
+                    .finish_after_plant(l.plant.rows_recorded(), &mut offers);
+                offers.clear();
+                l.done = true;
+                promise[2 * k] = SimTime::MAX;
+                promise[2 * k + 1] = SimTime::MAX;
+            }
+        }
+        step_medium(
+            &mut medium,
+            &promise,
+            &mut loops,
+            &mut channel,
+            &mut failure,
+        );
+        for (k, l) in loops.iter_mut().enumerate() {
+            if l.done {
+                continue;
+            }
+            let cp = l.ctl.advance(medium.known_before(2 * k + 1), &mut offers);
+            if let Some(ControllerStop::Failed(_)) = l.ctl.stop() {
+                offers.clear();
+                l.plant.abort("the controller failed");
+                l.done = true;
+                promise[2 * k] = SimTime::MAX;
+                promise[2 * k + 1] = SimTime::MAX;
+                continue;
+            }
+            offer_packets(&mut medium, k, l, &mut offers, packet_bytes, &mut failure);
+            promise[2 * k + 1] = cp.offers_before;
+            if cp.finished && l.plant.stop().is_some() {
+                l.done = true;
+                promise[2 * k] = SimTime::MAX;
+                promise[2 * k + 1] = SimTime::MAX;
+            }
+        }
+        step_medium(
+            &mut medium,
+            &promise,
+            &mut loops,
+            &mut channel,
+            &mut failure,
+        );
+    }
+    if let Some(f) = failure {
+        bail!("the fleet's medium refused a message: {f}");
+    }
+    let mut runs = Vec::with_capacity(n);
+    let mut results = Vec::with_capacity(n);
+    for (k, (m, mut l)) in members.iter().zip(loops).enumerate() {
+        let run = crate::inprocess::finish(m, &mut l.plant, &mut l.ctl);
+        let held = run.summary.status == murmur_common::trace::RunStatus::Complete
+            && run.summary.funnel_held;
+        results.push(VehicleResult {
+            vehicle: k,
+            modems: [2 * k, 2 * k + 1],
+            held,
+            summary: run.summary.clone(),
+        });
+        runs.push(Run {
+            links: Vec::new(),
+            ..run
+        });
+    }
+    let summary = FleetSummary {
+        name: s.name.clone(),
+        vehicles: n,
+        held: results.iter().filter(|r| r.held).count(),
+        slot_s: slot.as_secs_f64(),
+        cycle_s: (slot.as_secs_f64()) * (2 * n) as f64,
+        members: results,
+        channel: medium.report(),
+    };
+    Ok(FleetRun {
+        members,
+        runs,
+        channel,
+        summary,
+    })
+}
+
+/// Writes a fleet run into `dir`: `summary.json` (the [`FleetSummary`]), `fleet-links.csv`
+/// (every message's fate on the water), `scenario.toml` (the fleet's scenario as used)
+/// and one folder `vehicle-K/` per vehicle with its `trace.csv`, `summary.json`,
+/// `scenario.toml` (its own, with its place in the cycle) and `provenance.json`.
+pub fn write_folder(dir: &std::path::Path, s: &Scenario, run: &FleetRun) -> Result<()> {
+    use crate::output::{write_rows, write_run_with, WriteOptions};
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    for (k, (m, r)) in run.members.iter().zip(&run.runs).enumerate() {
+        let sub = dir.join(format!("vehicle-{k}"));
+        write_run_with(&sub, m, r, WriteOptions { mcap: false })
+            .with_context(|| format!("writing {}", sub.display()))?;
+    }
+    write_rows(&dir.join("fleet-links.csv"), &run.channel)
+        .with_context(|| format!("writing {}", dir.join("fleet-links.csv").display()))?;
+    std::fs::write(dir.join("scenario.toml"), s.to_toml())
+        .with_context(|| format!("writing {}", dir.join("scenario.toml").display()))?;
+    let json = serde_json::to_string_pretty(&run.summary)?;
+    std::fs::write(dir.join("summary.json"), json + "\n")
+        .with_context(|| format!("writing {}", dir.join("summary.json").display()))?;
+    Ok(())
+}
+
+/// The fleet's result as text: one line per vehicle, then the channel.
+pub fn text(f: &FleetSummary) -> String {
+    let mut out = format!(
+        "fleet {} of {}: {} held their funnels (TDMA slot {:.3} s, cycle {:.3} s)\n{:>7}  {:<18} {:>10} {:>10} {:>10} {:>8}\n",
+        f.name, f.vehicles, f.held, f.slot_s, f.cycle_s, "vehicle", "status", "MSE x", "MSE y", "MSE z", "packets"
+    );
+    for m in &f.members {
+        let mse = |i: usize| m.summary.mse[i].map_or("-".to_string(), |v| format!("{v:.5}"));
+        let status = if m.held {
+            "held".to_string()
+        } else {
+            m.summary
+                .violation
+                .as_ref()
+                .map_or(format!("{:?}", m.summary.status), |v| {
+                    format!("s{} left at {:.3} s", v.axis, v.t)
+                })
+        };
+        out += &format!(
+            "{:>7}  {:<18} {:>10} {:>10} {:>10} {:>8}\n",
+            m.vehicle,
+            status,
+            mse(0),
+            mse(1),
+            mse(2),
+            m.summary.events
+        );
+    }
+    let c = &f.channel;
+    out += &format!(
+        "channel: {} over {:.1} s, utilisation {:.3}, load {:.3}; fates at the receivers: {} received, {} collisions, {} deaf, {} lost, {} dropped\n",
+        c.mac, c.elapsed_s, c.utilisation, c.load, c.fates.received, c.fates.collisions, c.fates.deaf, c.fates.lost, c.fates.dropped
+    );
+    out
+}
+
+/// Controller k's offers to its station modem.
+fn offer_packets(
+    medium: &mut FleetMedium,
+    k: usize,
+    l: &mut Loop,
+    offers: &mut Vec<Offer<Downlink>>,
+    packet_bytes: usize,
+    failure: &mut Option<String>,
+) {
+    for o in offers.drain(..) {
+        let r = medium.offer(
+            2 * k + 1,
+            o.at,
+            o.seq,
+            packet_bytes,
+            Destination::Modem(2 * k),
+        );
+        if let Err(e) = r {
+            failure.get_or_insert(format!("controller {k}'s packet {}: {e}", o.seq));
+        }
+        l.packets.insert(o.seq, o.msg);
+    }
+}
+
+/// Advances the medium to the earliest promise and routes what became final: a received
+/// report to its controller, a received packet to its vehicle.
+fn step_medium(
+    medium: &mut FleetMedium,
+    promise: &[SimTime],
+    loops: &mut [Loop],
+    channel: &mut Vec<ChannelRow>,
+    failure: &mut Option<String>,
+) {
+    let Some(&until) = promise.iter().min() else {
+        return;
+    };
+    // Once every modem is done, the medium is closed at the latest time it reached.
+    let until = if until == SimTime::MAX {
+        medium.now().max(
+            loops
+                .iter()
+                .map(|l| l.plant.simulated())
+                .max()
+                .unwrap_or(SimTime::ZERO),
+        )
+    } else {
+        until
+    };
+    let known: Vec<SimTime> = promise.iter().map(|p| (*p).max(until)).collect();
+    let out = match medium.advance(until, &known) {
+        Ok(out) => out,
+        Err(e) => {
+            failure.get_or_insert(format!("advancing to {until}: {e}"));
+            return;
+        }
+    };
+    for d in out {
+        let k = d.from / 2;
+        let report = d.from % 2 == 0;
+        channel.push(row(&d, k, report));
+        let Some(l) = loops.get_mut(k) else { continue };
+        let received = d.fate == DeliveryFate::Received;
+        if report {
+            if let Some(msg) = l.reports.remove(&d.message_id) {
+                if received && !l.done {
+                    l.ctl.deliver(Delivery {
+                        arrive: d.at,
+                        seq: d.message_id,
+                        msg,
+                    });
+                }
+            }
+        } else if let Some(msg) = l.packets.remove(&d.message_id) {
+            if received && !l.done {
+                l.plant.deliver_command(Delivery {
+                    arrive: d.at,
+                    seq: d.message_id,
+                    msg,
+                });
+            }
+        }
+    }
+}
+
+fn row(d: &MediumDelivery, vehicle: usize, report: bool) -> ChannelRow {
+    ChannelRow {
+        vehicle,
+        link: if report { "sensor" } else { "actuator" },
+        seq: d.message_id,
+        from: d.from,
+        to: d.to,
+        bytes: d.bytes,
+        offered_s: d.offered_at.as_secs_f64(),
+        sent_start_s: d.sent.map(|s| s.0.as_secs_f64()),
+        sent_end_s: d.sent.map(|s| s.1.as_secs_f64()),
+        at_s: d.at.as_secs_f64(),
+        fate: match d.fate {
+            DeliveryFate::Received => "received",
+            DeliveryFate::Collision => "collision",
+            DeliveryFate::Deaf => "deaf",
+            DeliveryFate::Lost => "lost",
+            DeliveryFate::Dropped => "dropped",
+        },
+    }
+}

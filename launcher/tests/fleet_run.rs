@@ -1,0 +1,111 @@
+//! A fleet on one water (issue 19): the fleet's TDMA places each member's pair in one
+//! cycle, every message passes the one medium, and a fleet of one flies as its own pair.
+
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // tests may panic
+
+use murmur_common::config::{Scenario, Setting};
+use murmur_launcher::fleet_run;
+use std::path::Path;
+
+fn scenario(file: &str, extra: &[&str]) -> Scenario {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../scenarios")
+        .join(file);
+    let mut set: Vec<Setting> = vec![
+        "time.horizon_s=30.0".parse().unwrap(),
+        "time.steady_state_from_s=5.0".parse().unwrap(),
+    ];
+    set.extend(extra.iter().map(|s| s.parse::<Setting>().unwrap()));
+    let s = Scenario::from_file_with(&path, &set).unwrap();
+    s.validate().unwrap();
+    s
+}
+
+#[test]
+fn each_member_owns_two_slots_of_one_cycle() {
+    let s = scenario("fleet-4.toml", &[]);
+    let l = fleet_run::layout(&s).unwrap();
+    assert_eq!(l.members.len(), 4);
+    for (k, m) in l.members.iter().enumerate() {
+        let t = m.tdma().expect("a TDMA member");
+        assert_eq!(t.sensor_slot, l.slot);
+        assert_eq!(t.actuator_slot, l.slot);
+        assert_eq!(
+            t.sensor_start().as_nanos(),
+            2 * k as u64 * l.slot.as_nanos()
+        );
+        assert_eq!(t.cycle().as_nanos(), 8 * l.slot.as_nanos());
+    }
+}
+
+#[test]
+fn a_fleet_shares_its_cycle_without_a_loss_and_counts_every_message() {
+    let s = scenario("fleet-4.toml", &[]);
+    let f = fleet_run::run(&s).unwrap();
+    let slot = f.summary.slot_s;
+    let cycle = f.summary.cycle_s;
+    assert!((cycle - 8.0 * slot).abs() < 1e-9);
+    assert!(!f.channel.is_empty());
+    for r in &f.channel {
+        // Derived TDMA over the fleet's water: nothing collides, no modem is deaf.
+        assert_eq!(r.fate, "received", "{r:?}");
+        // Modem m sends only at the start of its own slot: m slots into a cycle.
+        let start = r.sent_start_s.unwrap();
+        let phase = (start / cycle).fract() * cycle;
+        assert!(
+            (phase - r.from as f64 * slot).abs() < 1e-6,
+            "modem {} sent at {start} s, phase {phase} s",
+            r.from
+        );
+        // A vehicle's report goes to its controller's modem, a packet back.
+        assert_eq!(r.from / 2, r.vehicle);
+        assert_eq!(r.to, r.from ^ 1);
+        assert_eq!(r.link == "sensor", r.from % 2 == 0);
+    }
+    // The medium's counters are the messages on the water.
+    let sent: u64 = f
+        .summary
+        .channel
+        .modems
+        .iter()
+        .map(|m| m.messages_sent)
+        .sum();
+    assert_eq!(sent, f.channel.len() as u64);
+    for (k, v) in f.summary.members.iter().enumerate() {
+        let packets = f
+            .channel
+            .iter()
+            .filter(|r| r.vehicle == k && r.link == "actuator")
+            .count() as u64;
+        assert_eq!(v.summary.events, packets, "vehicle {k}'s packets");
+        assert!(v.held, "vehicle {k}: {:?}", v.summary.status_detail);
+        assert!(packets >= 1);
+    }
+    // The same scenario gives the same fleet.
+    let again = fleet_run::run(&s).unwrap();
+    assert_eq!(
+        serde_json::to_string(&again.summary).unwrap(),
+        serde_json::to_string(&f.summary).unwrap()
+    );
+    assert_eq!(again.runs[3].trace.len(), f.runs[3].trace.len());
+    for (a, b) in again.runs[3].trace.iter().zip(&f.runs[3].trace) {
+        assert_eq!(format!("{a:?}"), format!("{b:?}"));
+    }
+}
+
+#[test]
+fn a_fleet_of_one_flies_as_its_pair() {
+    // The pair's links follow the vehicle's track; the fleet's water holds it at its start
+    // (tens of metres of a 1 km range): the same packets, nearly the same tracking.
+    let s = scenario("acoustic-1km.toml", &[]);
+    let pair = murmur_launcher::inprocess::run(&s).unwrap();
+    let f = fleet_run::run(&s).unwrap();
+    assert_eq!(f.summary.vehicles, 1);
+    let one = &f.runs[0].summary;
+    assert!(one.funnel_held && pair.summary.funnel_held);
+    assert_eq!(one.events, pair.summary.events);
+    for i in 0..3 {
+        let (a, b) = (one.mse[i].unwrap(), pair.summary.mse[i].unwrap());
+        assert!((a - b).abs() <= 0.02 * b, "MSE {i}: fleet {a}, pair {b}");
+    }
+}
