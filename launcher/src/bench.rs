@@ -39,7 +39,13 @@ pub enum InProcessTarget {
     /// At most this multiple of the paper case's in-process median per simulated second,
     /// when the paper case is in the same bench (issue 8's bound on the predictor).
     PaperPerSimulatedSecond(f64),
+    /// At most this multiple of the named case's in-process median, when that case is in
+    /// the same bench (issue 19's bound on a fleet).
+    MultipleOf(&'static str, f64),
 }
+
+/// A fleet of four's bound: at most 4.5× one `acoustic-1km` run in one process.
+pub const FLEET_RATIO_TARGET: f64 = 4.5;
 
 /// The predictor's bound: at most 3× the paper scenario's in-process time per simulated
 /// second.
@@ -62,16 +68,20 @@ pub struct Case {
     pub in_process_target: InProcessTarget,
     /// Target for the two-process run, s.
     pub two_process_target_s: f64,
+    /// A fleet (`[fleet]`, [`crate::fleet_run`]): timed in one process only, since its
+    /// nodes do not run as separate processes yet.
+    pub fleet: bool,
 }
 
 /// The cases `murmur bench` runs.
-pub const CASES: [Case; 5] = [
+pub const CASES: [Case; 6] = [
     Case {
         name: "paper",
         file: "paper.toml",
         ideal_links: true,
         in_process_target: InProcessTarget::Seconds(IN_PROCESS_TARGET_S),
         two_process_target_s: 2.5,
+        fleet: false,
     },
     Case {
         name: "bench-1km",
@@ -79,6 +89,7 @@ pub const CASES: [Case; 5] = [
         ideal_links: false,
         in_process_target: InProcessTarget::Seconds(IN_PROCESS_TARGET_S),
         two_process_target_s: 0.5,
+        fleet: false,
     },
     // The paper's loop on a 1 km modem pair: it leaves the funnel at 0.69 s (a result).
     Case {
@@ -87,6 +98,7 @@ pub const CASES: [Case; 5] = [
         ideal_links: false,
         in_process_target: InProcessTarget::Seconds(IN_PROCESS_TARGET_S),
         two_process_target_s: 0.5,
+        fleet: false,
     },
     // A whole 60 s on the same pair (detuned, wide funnel): the lookahead under TDMA.
     Case {
@@ -95,6 +107,7 @@ pub const CASES: [Case; 5] = [
         ideal_links: false,
         in_process_target: InProcessTarget::Seconds(IN_PROCESS_TARGET_S),
         two_process_target_s: 0.5,
+        fleet: false,
     },
     // The predictor over the 1 km pair, 120 s (issue 8: under 1 s as two processes, and in
     // one process at most 3x the paper's time per simulated second; `cargo bench --bench
@@ -105,6 +118,17 @@ pub const CASES: [Case; 5] = [
         ideal_links: false,
         in_process_target: InProcessTarget::PaperPerSimulatedSecond(PREDICTOR_PAPER_RATIO_TARGET),
         two_process_target_s: 1.0,
+        fleet: false,
+    },
+    // Four vehicles of acoustic-1km on one water (issue 19: at most 4.5x one acoustic-1km
+    // run in one process).
+    Case {
+        name: "fleet-4",
+        file: "fleet-4.toml",
+        ideal_links: false,
+        in_process_target: InProcessTarget::MultipleOf("acoustic-1km", FLEET_RATIO_TARGET),
+        two_process_target_s: f64::NAN,
+        fleet: true,
     },
 ];
 
@@ -259,6 +283,10 @@ pub fn run(o: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<CaseR
     {
         let s = load(o, &c)?;
         let dir = o.out.join(c.name);
+        if c.fleet {
+            results.push(time_fleet(o, &c, &s, &dir, &mut progress)?);
+            continue;
+        }
         let mut in_process = Timing::default();
         let mut reference = None;
         for k in 0..o.runs {
@@ -372,6 +400,50 @@ pub fn run(o: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<CaseR
     Ok(results)
 }
 
+/// A fleet case: its in-process runs only (module docs), the first one written.
+fn time_fleet(
+    o: &BenchOptions,
+    c: &Case,
+    s: &Scenario,
+    dir: &Path,
+    progress: &mut impl FnMut(&str),
+) -> Result<CaseResult> {
+    let mut in_process = Timing::default();
+    let mut simulated_s = 0.0;
+    for k in 0..o.runs {
+        let t0 = Instant::now();
+        let run =
+            crate::fleet_run::run(s).with_context(|| format!("{}: in-process run", c.name))?;
+        let dt = t0.elapsed();
+        in_process.runs.push(dt);
+        progress(&format!(
+            "{} in-process {}/{}: {:.4} s",
+            c.name,
+            k + 1,
+            o.runs,
+            dt.as_secs_f64()
+        ));
+        if k == 0 {
+            let d = dir.join("in-process");
+            crate::fleet_run::write_folder(&d, s, &run)?;
+            simulated_s = run
+                .summary
+                .members
+                .first()
+                .map_or(0.0, |m| m.summary.simulated_s);
+        }
+    }
+    Ok(CaseResult {
+        case: *c,
+        simulated_s,
+        in_process,
+        two_process: Timing::default(),
+        identical_traces: 0,
+        floor: None,
+        outside: None,
+    })
+}
+
 /// A case's in-process median per simulated second (none for an empty run).
 fn per_simulated_second(c: &CaseResult) -> Option<f64> {
     (c.simulated_s > 0.0).then(|| c.in_process.median_s() / c.simulated_s)
@@ -395,6 +467,10 @@ fn in_process_target(r: &CaseResult, results: &[CaseResult]) -> Option<f64> {
         InProcessTarget::PaperPerSimulatedSecond(k) => {
             Some(k * paper_per_simulated_second(results)? * r.simulated_s)
         }
+        InProcessTarget::MultipleOf(name, k) => results
+            .iter()
+            .find(|x| x.case.name == name)
+            .map(|x| k * x.in_process.median_s()),
     }
 }
 
@@ -421,17 +497,17 @@ pub fn table(results: &[CaseResult], runs: usize) -> String {
             .floor
             .as_ref()
             .map(|f| FLOOR_RATIO_TARGET * f.timing.median_s());
-        let mut rows = vec![
-            ("in-process", &r.in_process, in_process_target(r, results)),
-            (
+        let mut rows = vec![("in-process", &r.in_process, in_process_target(r, results))];
+        if !r.case.fleet {
+            rows.push((
                 "two-process",
                 &r.two_process,
                 Some(match floor_target {
                     Some(f) => f.min(r.case.two_process_target_s),
                     None => r.case.two_process_target_s,
                 }),
-            ),
-        ];
+            ));
+        }
         if let Some(f) = &r.floor {
             rows.push(("zenoh-floor", &f.timing, None));
         }
@@ -491,6 +567,24 @@ pub fn table(results: &[CaseResult], runs: usize) -> String {
                 r.case.name,
                 t.median_s() / r.two_process.median_s()
             );
+        }
+        if let InProcessTarget::MultipleOf(name, k) = r.case.in_process_target {
+            if let Some(x) = results.iter().find(|x| x.case.name == name) {
+                let _ = writeln!(
+                    o,
+                    "{}: in-process median / {name}'s = {:.2} (target <= {k})",
+                    r.case.name,
+                    r.in_process.median_s() / x.in_process.median_s()
+                );
+            }
+        }
+        if r.case.fleet {
+            let _ = writeln!(
+                o,
+                "{}: a fleet runs in one process only so far (its nodes as separate processes are not built)",
+                r.case.name
+            );
+            continue;
         }
         let n = r.two_process.runs.len();
         let _ = writeln!(

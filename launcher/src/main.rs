@@ -95,7 +95,7 @@ enum Command {
         #[arg(long, value_name = "CMD", conflicts_with = "in_process")]
         controller: Option<String>,
     },
-    /// Time the paper scenario, bench-1km, pair-1km and bench-pair-1km, in-process and as two processes over
+    /// Time the paper scenario, bench-1km, pair-1km, bench-pair-1km, acoustic-1km and fleet-4 (in one process only), in-process and as two processes over
     /// Zenoh, and check that both give the same trace (use a release build).
     Bench {
         /// Timed runs per scenario and mode.
@@ -112,7 +112,7 @@ enum Command {
         /// next to this executable].
         #[arg(long, value_name = "DIR")]
         bin_dir: Option<PathBuf>,
-        /// Only this case: paper, bench-1km, pair-1km, bench-pair-1km, acoustic-1km (repeatable).
+        /// Only this case: paper, bench-1km, pair-1km, bench-pair-1km, acoustic-1km, fleet-4 (repeatable).
         #[arg(long, value_name = "NAME")]
         case: Vec<String>,
         /// Change one field of every case's scenario, KEY=VALUE (repeatable), e.g.
