@@ -293,9 +293,12 @@ pub struct CapacityArgs {
     /// Runs in parallel (default: the number of cores).
     #[arg(short, long, default_value_t = crate::experiments::pool::default_jobs(), value_parser = crate::experiments::pool::parse_jobs)]
     pub jobs: usize,
-    /// Output folder for capacity.csv and capacity.json.
+    /// Output folder for capacity.csv, capacity.json and capacity.png.
     #[arg(short, long, default_value = "out/capacity")]
     pub out: std::path::PathBuf,
+    /// Do not draw capacity.png.
+    #[arg(long)]
+    pub no_plot: bool,
 }
 
 /// Splits `text` at the commas outside braces.
@@ -350,6 +353,53 @@ pub fn cmd(a: &CapacityArgs) -> Result<()> {
     )
     .with_context(|| format!("writing {}", a.out.join("capacity.json").display()))?;
     print!("{}", text(&c));
+    if !a.no_plot {
+        let st = crate::plot::style::Style::new(None)?;
+        let name = a
+            .scenario
+            .file_name()
+            .map_or_else(|| s.name.clone(), |f| f.to_string_lossy().into_owned());
+        let file = crate::plot::capacity::plot_capacity(&a.out, &c, &name, &st)
+            .with_context(|| format!("drawing {} (the tables are written)", a.out.display()))?;
+        println!("drew {}", file.display());
+    }
     println!("wrote {}", a.out.display());
     Ok(())
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sizes_and_rules_parse_and_bad_ones_name_the_option() {
+        assert_eq!(parse_sizes("1:4").unwrap(), vec![1, 2, 3, 4]);
+        assert_eq!(parse_sizes("3").unwrap(), vec![3]);
+        for bad in ["0:3", "4:2", "1:65", "x", "1:"] {
+            let e = parse_sizes(bad).unwrap_err().to_string();
+            assert!(e.contains("--vehicles"), "{bad}: {e}");
+        }
+        let r = split_rules(r#"paper,time-triggered,f={ kind = "fixed-threshold", m = 0.5 }"#);
+        assert_eq!(r.len(), 3);
+        let rules: Vec<Rule> = r.iter().map(|t| Rule::parse(t).unwrap()).collect();
+        assert_eq!(rules[1].value, r#"{ kind = "time-triggered", every = 1 }"#);
+        assert_eq!(rules[2].name, "f");
+        assert!(Rule::parse("sometimes")
+            .unwrap_err()
+            .to_string()
+            .contains("--rules"));
+    }
+
+    #[test]
+    fn a_fleet_of_n_is_a_line_of_the_scenarios_step_with_its_rule_and_seed() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/fleet-4.toml");
+        let s = Scenario::from_file(path).unwrap();
+        let f = fleet_of(&s, 6, &Rule::parse("time-triggered").unwrap(), 9).unwrap();
+        let fleet = f.fleet.as_ref().unwrap();
+        assert_eq!(fleet.vehicles, 6);
+        assert_eq!(fleet.offsets_m[5], [250.0, 0.0, 0.0]);
+        assert_eq!(f.seed, 9);
+        assert!(f.to_toml().contains("time-triggered"));
+    }
 }

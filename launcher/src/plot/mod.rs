@@ -34,6 +34,7 @@
 //! ([`style`]). Text uses an embedded font, so no system font is needed.
 
 pub mod budget;
+pub mod capacity;
 mod panel;
 mod run;
 pub mod scatter;

@@ -1,0 +1,121 @@
+//! `capacity.png` of `murmur capacity` ([`crate::capacity`]): two panels side by side,
+//! 2100 × 850 px.
+//!
+//! - (a) vehicles held (the mean over the seeds) against fleet size, one line per rule,
+//!   with the dashed diagonal where every vehicle holds (lines that coincide stay visible:
+//!   each is drawn wider than the next);
+//! - (b) transmit energy per vehicle (its modem and its controller's) against fleet size,
+//!   one line per rule (absent without a modem power).
+
+use super::panel::{Mark, Panel, Series};
+use super::style::{Style, CYCLE, GREY};
+use super::{render, Figure, Format};
+use crate::capacity::Capacity;
+use anyhow::{Context, Result};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::path::{Path, PathBuf};
+
+/// The figure's file name without extension.
+pub const STEM: &str = "capacity";
+
+#[derive(Debug, Clone)]
+struct CapacityFigure {
+    title: String,
+    /// Per rule: its name, (N, vehicles held) and (N, J per vehicle).
+    lines: Vec<(String, Vec<(f64, f64)>, Vec<(f64, f64)>)>,
+    largest: f64,
+}
+
+/// Draw `c` into `out/capacity.png`; returns the file written.
+pub fn plot_capacity(out: &Path, c: &Capacity, scenario: &str, st: &Style) -> Result<PathBuf> {
+    let mut lines: Vec<(String, Vec<(f64, f64)>, Vec<(f64, f64)>)> = Vec::new();
+    for cell in &c.cells {
+        let k = match lines.iter().position(|l| l.0 == cell.rule) {
+            Some(k) => k,
+            None => {
+                lines.push((cell.rule.clone(), Vec::new(), Vec::new()));
+                lines.len() - 1
+            }
+        };
+        let n = cell.vehicles as f64;
+        lines[k].1.push((n, cell.held_share * n));
+        if let Some(e) = cell.tx_energy_per_vehicle_j {
+            lines[k].2.push((n, e));
+        }
+    }
+    let largest = c.cells.iter().map(|c| c.vehicles).max().unwrap_or(1) as f64;
+    let held: Vec<String> = c
+        .largest_held
+        .iter()
+        .map(|(r, n)| format!("{r} {n}"))
+        .collect();
+    let fig = CapacityFigure {
+        title: format!(
+            "How many vehicles one channel carries: {scenario}; largest fleet held: {}",
+            held.join(", ")
+        ),
+        lines,
+        largest,
+    };
+    let files = render(&fig, out, Format::Png, st)?;
+    files
+        .into_iter()
+        .next()
+        .context("the figure was not written")
+}
+
+impl CapacityFigure {
+    fn panels(&self, st: &Style) -> (Panel, Panel) {
+        let x = 0.5..self.largest + 0.5;
+        let mut held = vec![Series::new(
+            vec![(0.5, 0.5), (self.largest + 0.5, self.largest + 0.5)],
+            st.thin(GREY),
+            Mark::Dashed,
+        )
+        .label("every vehicle held")];
+        let mut energy = Vec::new();
+        for (i, (rule, h, e)) in self.lines.iter().enumerate() {
+            let c = CYCLE[i % CYCLE.len()];
+            held.push(Series::new(h.clone(), st.line(c), Mark::LinePoints).label(rule.clone()));
+            if !e.is_empty() {
+                energy
+                    .push(Series::new(e.clone(), st.line(c), Mark::LinePoints).label(rule.clone()));
+            }
+        }
+        let mut a = Panel::new("(a)", "vehicles in the fleet", "vehicles held (mean)", held)
+            .x_range(x.clone())
+            .legend_at(SeriesLabelPosition::UpperLeft);
+        a.y_range = Some(0.0..self.largest + 0.5);
+        let b = Panel::new(
+            "(b)",
+            "vehicles in the fleet",
+            "transmit energy per vehicle [J]",
+            energy,
+        )
+        .x_range(x);
+        (a, b)
+    }
+}
+
+impl Figure for CapacityFigure {
+    fn stem(&self) -> String {
+        STEM.into()
+    }
+
+    fn base_size(&self) -> (u32, u32) {
+        (2100, 850)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, st: &Style) -> Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        let body = root.titled(&self.title, st.title_font())?;
+        let (left, right) = body.split_horizontally(body.dim_in_pixel().0 / 2);
+        let (a, b) = self.panels(st);
+        a.draw(&left, st)?;
+        b.draw(&right, st)?;
+        Ok(())
+    }
+}
