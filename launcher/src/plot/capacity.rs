@@ -19,17 +19,19 @@ use std::path::{Path, PathBuf};
 /// The figure's file name without extension.
 pub const STEM: &str = "capacity";
 
+/// One rule's line: its name, (N, vehicles held) and (N, J per vehicle).
+type RuleLine = (String, Vec<(f64, f64)>, Vec<(f64, f64)>);
+
 #[derive(Debug, Clone)]
 struct CapacityFigure {
     title: String,
-    /// Per rule: its name, (N, vehicles held) and (N, J per vehicle).
-    lines: Vec<(String, Vec<(f64, f64)>, Vec<(f64, f64)>)>,
+    lines: Vec<RuleLine>,
     largest: f64,
 }
 
 /// Draw `c` into `out/capacity.png`; returns the file written.
 pub fn plot_capacity(out: &Path, c: &Capacity, scenario: &str, st: &Style) -> Result<PathBuf> {
-    let mut lines: Vec<(String, Vec<(f64, f64)>, Vec<(f64, f64)>)> = Vec::new();
+    let mut lines: Vec<RuleLine> = Vec::new();
     for cell in &c.cells {
         let k = match lines.iter().position(|l| l.0 == cell.rule) {
             Some(k) => k,
