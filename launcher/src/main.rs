@@ -357,6 +357,7 @@ fn run() -> Result<()> {
                     &scenario,
                     &s,
                     &out,
+                    !no_plot,
                     live.is_some() || realtime.is_some() || controller.is_some() || secure,
                 );
             }
@@ -674,7 +675,7 @@ fn stream_options(no_mcap: bool, trace_every: u64) -> output::StreamOptions {
 }
 
 /// `murmur run` of a fleet (`fleet.vehicles` > 1): in one process, written to `out`.
-fn run_fleet(file: &Path, s: &Scenario, out: &Path, unsupported: bool) -> Result<()> {
+fn run_fleet(file: &Path, s: &Scenario, out: &Path, plot: bool, unsupported: bool) -> Result<()> {
     if unsupported {
         bail!(
             "{}: a fleet (fleet.vehicles = {}) runs in one process without --live, --realtime, \
@@ -691,6 +692,20 @@ fn run_fleet(file: &Path, s: &Scenario, out: &Path, unsupported: bool) -> Result
         .with_context(|| format!("running the fleet of {}", file.display()))?;
     murmur_launcher::fleet_run::write_folder(out, s, &run)?;
     print!("{}", murmur_launcher::fleet_run::text(&run.summary));
+    if plot {
+        let figures = out.join("figures");
+        std::fs::create_dir_all(&figures)
+            .with_context(|| format!("creating {}", figures.display()))?;
+        let st = murmur_launcher::plot::style::Style::new(None)?;
+        let f =
+            murmur_launcher::plot::fleet::plot_fleet(&figures, &run, &st).with_context(|| {
+                format!(
+                    "drawing the fleet's figure (its data is written in {}; --no-plot skips this)",
+                    out.display()
+                )
+            })?;
+        println!("drew {}", f.display());
+    }
     println!("wrote {}", out.display());
     if let Some(i) = signals::interrupted() {
         bail!(

@@ -161,6 +161,29 @@ fn a_fleet_needs_a_station_and_a_fleet_of_one_is_the_scenario() {
         out.to_str().unwrap(),
     ]);
     assert_fails_with(&o, &["fleet.vehicles = 4", "--live"]);
+    // fleet-4 runs: its summary, every vehicle's folder, the channel's log and the figure.
+    let fleet_out = d.join("fleet-4");
+    let o = murmur(&[
+        "run",
+        &repo("scenarios/fleet-4.toml"),
+        "--set",
+        "time.horizon_s=3.0",
+        "--set",
+        "time.steady_state_from_s=0.0",
+        "-o",
+        fleet_out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "fleet-4: {}", stderr(&o));
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(fleet_out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["vehicles"], 4);
+    assert_eq!(summary["members"].as_array().unwrap().len(), 4);
+    assert_eq!(summary["channel"]["modems"].as_array().unwrap().len(), 8);
+    for k in 0..4 {
+        assert!(fleet_out.join(format!("vehicle-{k}/trace.csv")).is_file());
+    }
+    assert!(fleet_out.join("fleet-links.csv").is_file());
+    assert!(fleet_out.join("figures/fleet.png").is_file());
     // A fleet of one runs, and gives the scenario's own trace and link log byte for byte.
     let one = d.join("one.toml");
     std::fs::write(&one, format!("{text}\n[fleet]\nvehicles = 1\n")).unwrap();

@@ -35,6 +35,7 @@
 
 pub mod budget;
 pub mod capacity;
+pub mod fleet;
 mod panel;
 mod run;
 pub mod scatter;
