@@ -23,13 +23,16 @@ pub const STEM: &str = "fleet";
 /// Every how many samples a trace row is drawn.
 const EVERY: usize = 20;
 
+/// Points (x, y) of one line.
+type Line = Vec<(f64, f64)>;
+
 #[derive(Debug, Clone)]
 struct FleetFigure {
     title: String,
     /// Per vehicle: the path and the reference, (east, north), m.
-    paths: Vec<(Vec<(f64, f64)>, Vec<(f64, f64)>)>,
+    paths: Vec<(Line, Line)>,
     /// Per vehicle: (t, margin), s and m.
-    margins: Vec<Vec<(f64, f64)>>,
+    margins: Vec<Line>,
     /// Transmissions: (modem, start, end, received), s.
     tx: Vec<(usize, f64, f64, bool)>,
     modems: usize,
