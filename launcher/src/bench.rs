@@ -425,7 +425,7 @@ fn time_fleet(
         ));
         if k == 0 {
             let d = dir.join("in-process");
-            crate::fleet_run::write_folder(&d, s, &run)?;
+            crate::fleet_run::write_folder(&d, s, &run, false)?;
             simulated_s = run
                 .summary
                 .members

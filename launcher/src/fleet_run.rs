@@ -379,8 +379,11 @@ pub fn run(s: &Scenario) -> Result<FleetRun> {
 /// Writes a fleet run into `dir`: `summary.json` (the [`FleetSummary`]), `fleet-links.csv`
 /// (every message's fate on the water), `scenario.toml` (the fleet's scenario as used)
 /// and one folder `vehicle-K/` per vehicle with its `trace.csv`, `summary.json`,
-/// `scenario.toml` (its own, with its place in the cycle) and `provenance.json`.
-pub fn write_folder(dir: &std::path::Path, s: &Scenario, run: &FleetRun) -> Result<()> {
+/// `scenario.toml` (its own, with its place in the cycle) and `provenance.json`; with
+/// `mcap`, `run.mcap` with every vehicle under `/vehicle-K`
+/// ([`crate::record::write_fleet_mcap`]), written last (its failure is returned after the
+/// rest is on disk).
+pub fn write_folder(dir: &std::path::Path, s: &Scenario, run: &FleetRun, mcap: bool) -> Result<()> {
     use crate::output::{write_rows, write_run_with, WriteOptions};
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     for (k, (m, r)) in run.members.iter().zip(&run.runs).enumerate() {
@@ -395,6 +398,15 @@ pub fn write_folder(dir: &std::path::Path, s: &Scenario, run: &FleetRun) -> Resu
     let json = serde_json::to_string_pretty(&run.summary)?;
     std::fs::write(dir.join("summary.json"), json + "\n")
         .with_context(|| format!("writing {}", dir.join("summary.json").display()))?;
+    let path = dir.join(crate::record::MCAP_FILE);
+    if mcap {
+        let members: Vec<(&Scenario, &Run)> = run.members.iter().zip(&run.runs).collect();
+        crate::record::write_fleet_mcap(&path, s, &members)
+            .with_context(|| format!("writing {} (the other files are written)", path.display()))?;
+    } else if path.exists() {
+        // A recording left by an earlier run in this folder would not be this run's.
+        std::fs::remove_file(&path).with_context(|| format!("removing {}", path.display()))?;
+    }
     Ok(())
 }
 

@@ -358,6 +358,7 @@ fn run() -> Result<()> {
                     &s,
                     &out,
                     !no_plot,
+                    !no_mcap && cfg!(feature = "foxglove"),
                     live.is_some() || realtime.is_some() || controller.is_some() || secure,
                 );
             }
@@ -675,7 +676,14 @@ fn stream_options(no_mcap: bool, trace_every: u64) -> output::StreamOptions {
 }
 
 /// `murmur run` of a fleet (`fleet.vehicles` > 1): in one process, written to `out`.
-fn run_fleet(file: &Path, s: &Scenario, out: &Path, plot: bool, unsupported: bool) -> Result<()> {
+fn run_fleet(
+    file: &Path,
+    s: &Scenario,
+    out: &Path,
+    plot: bool,
+    mcap: bool,
+    unsupported: bool,
+) -> Result<()> {
     if unsupported {
         bail!(
             "{}: a fleet (fleet.vehicles = {}) runs in one process without --live, --realtime, \
@@ -690,7 +698,7 @@ fn run_fleet(file: &Path, s: &Scenario, out: &Path, plot: bool, unsupported: boo
     );
     let run = murmur_launcher::fleet_run::run(s)
         .with_context(|| format!("running the fleet of {}", file.display()))?;
-    murmur_launcher::fleet_run::write_folder(out, s, &run)?;
+    murmur_launcher::fleet_run::write_folder(out, s, &run, mcap)?;
     print!("{}", murmur_launcher::fleet_run::text(&run.summary));
     if plot {
         let figures = out.join("figures");

@@ -109,3 +109,37 @@ fn a_fleet_of_one_flies_as_its_pair() {
         assert!((a - b).abs() <= 0.02 * b, "MSE {i}: fleet {a}, pair {b}");
     }
 }
+
+#[cfg(feature = "foxglove")]
+#[test]
+fn the_recording_holds_every_vehicle_under_its_own_topics_and_frame() {
+    let s = scenario(
+        "fleet-4.toml",
+        &["time.horizon_s=2.0", "time.steady_state_from_s=0.0"],
+    );
+    let f = fleet_run::run(&s).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    fleet_run::write_folder(dir.path(), &s, &f, true).unwrap();
+    // Read back with the mcap crate.
+    let bytes = std::fs::read(dir.path().join("run.mcap")).unwrap();
+    let mut poses = std::collections::BTreeMap::<String, usize>::new();
+    let mut frames = std::collections::BTreeSet::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        let topic = m.channel.topic.clone();
+        if topic.ends_with("/vehicle/pose") {
+            *poses.entry(topic.clone()).or_default() += 1;
+        }
+        if topic.ends_with("/tf") {
+            use prost::Message;
+            let t = foxglove::messages::FrameTransform::decode(&m.data[..]).unwrap();
+            frames.insert(t.child_frame_id);
+        }
+    }
+    assert_eq!(poses.len(), 4, "{poses:?}");
+    for k in 0..4 {
+        let n = poses[&format!("/vehicle-{k}/vehicle/pose")];
+        assert_eq!(n, f.runs[k].trace.len(), "vehicle {k}'s poses");
+        assert!(frames.contains(&format!("vehicle-{k}")), "{frames:?}");
+    }
+}

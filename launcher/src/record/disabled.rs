@@ -14,6 +14,15 @@ pub fn write_mcap(_path: &Path, _scenario: &Scenario, _run: &Run) -> Result<(), 
     Err(RecordError::Disabled { what: "run.mcap" })
 }
 
+/// Fails: no recording without the Foxglove SDK.
+pub fn write_fleet_mcap(
+    _path: &Path,
+    _fleet: &Scenario,
+    _members: &[(&Scenario, &Run)],
+) -> Result<(), RecordError> {
+    Err(RecordError::Disabled { what: "run.mcap" })
+}
+
 /// A recording that cannot start without the Foxglove SDK.
 #[derive(Debug)]
 pub struct Recorder(());

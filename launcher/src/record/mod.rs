@@ -47,14 +47,16 @@ pub mod topics;
 #[cfg(feature = "foxglove")]
 pub use live::Live;
 #[cfg(feature = "foxglove")]
-pub use recording::{write_mcap, Recorder};
+pub use recording::{write_fleet_mcap, write_mcap, Recorder};
 #[cfg(feature = "foxglove")]
 pub use replay::{replay, ReplayOptions, ReplayReport};
 
 #[cfg(not(feature = "foxglove"))]
 mod disabled;
 #[cfg(not(feature = "foxglove"))]
-pub use disabled::{replay, write_mcap, Live, Recorder, ReplayOptions, ReplayReport};
+pub use disabled::{
+    replay, write_fleet_mcap, write_mcap, Live, Recorder, ReplayOptions, ReplayReport,
+};
 
 #[allow(unused_imports)] // used in the docs above and by both builds' signatures
 use crate::assemble::Run;

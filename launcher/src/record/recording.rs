@@ -40,8 +40,24 @@ struct Mcap {
     meta: BTreeMap<String, String>,
 }
 
+/// An MCAP writer of `path` with `scenario.toml` attached, and the metadata known at the
+/// start.
+type Writer = mcap::Writer<BufWriter<File>>;
+
 impl Mcap {
     fn create(path: &Path, scenario: &Scenario) -> Result<Self, RecordError> {
+        let (writer, meta) = Self::open(path, scenario)?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            topics: Topics::mcap(writer, scenario)?,
+            meta,
+        })
+    }
+
+    fn open(
+        path: &Path,
+        scenario: &Scenario,
+    ) -> Result<(Writer, BTreeMap<String, String>), RecordError> {
         let file = File::create(path).map_err(io_error(path))?;
         let options = McapWriteOptions::default()
             // LZ4: the paper run's 11 MB of messages become 5.8 MB; without compression the
@@ -84,11 +100,7 @@ impl Mcap {
         .into_iter()
         .map(|(k, v)| (k.to_string(), v))
         .collect();
-        Ok(Self {
-            path: path.to_path_buf(),
-            topics: Topics::mcap(writer, scenario)?,
-            meta,
-        })
+        Ok((writer, meta))
     }
 
     /// Writes the summary and the metadata record (scenario, seed, trigger, status,
@@ -129,6 +141,66 @@ impl Mcap {
         std::io::Write::flush(&mut out).map_err(io_error(&self.path))?;
         Ok(())
     }
+}
+
+/// Writes a fleet's runs as one MCAP recording to `path`, creating or replacing it: vehicle
+/// K's channels under `/vehicle-K` with its body frame `vehicle-K`
+/// ([`Topics::mcap_vehicle`]), one vehicle after the other (readers order the messages by
+/// log time; the file is indexed). The fleet's scenario is attached and the `murmur`
+/// metadata names it and the vehicles; `members` are each vehicle's scenario and run.
+pub fn write_fleet_mcap(
+    path: &Path,
+    fleet: &Scenario,
+    members: &[(&Scenario, &Run)],
+) -> Result<(), RecordError> {
+    let (mut writer, mut meta) = Mcap::open(path, fleet)?;
+    meta.insert("vehicles".into(), members.len().to_string());
+    meta.insert(
+        "frames".into(),
+        "world: ENU; vehicle-K: vehicle K's FLU body frame (converted from NED / FRD)".into(),
+    );
+    let sdk = |context: &'static str| {
+        move |e: mcap::McapError| RecordError::Sdk {
+            context: context.to_string(),
+            reason: e.to_string(),
+        }
+    };
+    for (k, (s, run)) in members.iter().enumerate() {
+        let mut topics = Topics::mcap_vehicle(writer, s, Some(k))?;
+        let mut links = run.links.iter().peekable();
+        for (i, row) in run.trace.iter().enumerate() {
+            let i = i as u64;
+            topics.row(i, row);
+            let ns = topics.sample_ns(i);
+            while let Some(e) = links.next_if(|e| secs_to_ns(e.offered_s) <= ns) {
+                topics.link(e);
+            }
+        }
+        for e in links {
+            topics.link(e);
+        }
+        topics.summary(&run.summary);
+        let Some(mut m) = topics.into_mcap() else {
+            return Err(RecordError::Sdk {
+                context: "the fleet's recording".into(),
+                reason: "its channels are not an MCAP file".into(),
+            });
+        };
+        if let Some(e) = m.error.take() {
+            return Err(sdk("writing a message")(e));
+        }
+        writer = m.writer;
+    }
+    writer
+        .write_metadata(&mcap::records::Metadata {
+            name: "murmur".into(),
+            metadata: meta,
+        })
+        .map_err(sdk("writing the metadata"))?;
+    writer.finish().map_err(sdk("finishing the MCAP file"))?;
+    let mut out = writer.into_inner();
+    std::io::Write::flush(&mut out).map_err(io_error(path))?;
+    Ok(())
 }
 
 /// Writes `run` (of `scenario`) as an MCAP recording to `path`, creating or replacing it.

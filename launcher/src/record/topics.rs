@@ -78,6 +78,8 @@ pub struct Topics {
     next_scene_ns: u64,
     last_event: Option<f64>,
     buf: Vec<u8>,
+    /// The vehicle's body frame ([`VEHICLE`], or `vehicle-K` in a fleet's recording).
+    frame: String,
 }
 
 /// The channels' indices, in [`TOPICS`] order.
@@ -197,12 +199,25 @@ impl Topics {
 
     /// Declares the channels of a run of `scenario` in the MCAP file `writer` writes.
     pub fn mcap(
-        mut writer: mcap::Writer<std::io::BufWriter<std::fs::File>>,
+        writer: mcap::Writer<std::io::BufWriter<std::fs::File>>,
         scenario: &Scenario,
     ) -> Result<Self, RecordError> {
+        Self::mcap_vehicle(writer, scenario, None)
+    }
+
+    /// [`mcap`](Self::mcap) for vehicle `K` of a fleet (`Some(K)`): every topic under
+    /// `/vehicle-K` (`/vehicle-K/tf`, `/vehicle-K/vehicle/pose`, …) and its body frame
+    /// `vehicle-K`, so that one file holds every vehicle of the fleet.
+    pub fn mcap_vehicle(
+        mut writer: mcap::Writer<std::io::BufWriter<std::fs::File>>,
+        scenario: &Scenario,
+        vehicle: Option<usize>,
+    ) -> Result<Self, RecordError> {
+        let prefix = vehicle.map_or(String::new(), |k| format!("/vehicle-{k}"));
         let mut ids = Vec::with_capacity(TOPICS.len());
         let none = std::collections::BTreeMap::new();
         for (topic, (schema, encoding)) in TOPICS.iter().zip(schemas()) {
+            let topic = &format!("{prefix}{topic}");
             let channel = |e: mcap::McapError| RecordError::Channel {
                 topic: topic.to_string(),
                 reason: e.to_string(),
@@ -215,7 +230,7 @@ impl Topics {
             };
             ids.push(
                 writer
-                    .add_channel(schema_id, topic, &encoding, &none)
+                    .add_channel(schema_id, topic.as_str(), &encoding, &none)
                     .map_err(channel)?,
             );
         }
@@ -225,7 +240,11 @@ impl Topics {
             ids,
             error: None,
         };
-        Ok(Self::with_out(Out::Mcap(Box::new(out)), scenario))
+        let mut t = Self::with_out(Out::Mcap(Box::new(out)), scenario);
+        if let Some(k) = vehicle {
+            t.frame = format!("{VEHICLE}-{k}");
+        }
+        Ok(t)
     }
 
     /// The MCAP file, if this writes one.
@@ -259,6 +278,7 @@ impl Topics {
             next_scene_ns: 0,
             last_event: None,
             buf: Vec::with_capacity(1024),
+            frame: VEHICLE.into(),
         }
     }
 
@@ -325,7 +345,7 @@ impl Topics {
             &FrameTransform {
                 timestamp: stamp,
                 parent_frame_id: WORLD.into(),
-                child_frame_id: VEHICLE.into(),
+                child_frame_id: self.frame.clone(),
                 translation: vehicle.position,
                 rotation: vehicle.orientation,
             },
@@ -426,8 +446,8 @@ impl Topics {
         };
         let vehicle = SceneEntity {
             timestamp: stamp,
-            frame_id: VEHICLE.into(),
-            id: "vehicle".into(),
+            frame_id: self.frame.clone(),
+            id: self.frame.clone(),
             frame_locked: true,
             cylinders: vec![CylinderPrimitive {
                 pose: at(0.0, along_x),
@@ -446,7 +466,11 @@ impl Topics {
         let path = SceneEntity {
             timestamp: stamp,
             frame_id: WORLD.into(),
-            id: "reference_path".into(),
+            id: if self.frame == VEHICLE {
+                "reference_path".into()
+            } else {
+                format!("{}/reference_path", self.frame)
+            },
             lines: vec![LinePrimitive {
                 r#type: foxglove::messages::line_primitive::Type::LineStrip as i32,
                 pose: at(0.0, identity),
