@@ -195,6 +195,15 @@ impl Keys {
         self.sync_to(Role::Plant)
     }
 
+    /// `murmur/<id>/fleet/<vehicle>/step`: the queryable of vehicle `vehicle`'s plant in a
+    /// fleet, which the station asks each round
+    /// ([`FleetStep`](crate::wire::FleetStep), answered with a
+    /// [`FleetStepped`](crate::wire::FleetStepped)). Simulation machinery: the link frames
+    /// it carries were decided by the station's medium.
+    pub fn fleet_step(&self, vehicle: usize) -> String {
+        format!("{}/fleet/{vehicle}/step", self.prefix)
+    }
+
     /// `murmur/<id>/alive/<role>`: the liveliness token `role` declares while it runs.
     pub fn liveliness(&self, role: Role) -> String {
         format!("{}/alive/{}", self.prefix, role.as_str())

@@ -218,35 +218,137 @@ pub struct FleetRun {
     pub summary: FleetSummary,
 }
 
-/// One vehicle's loop.
-struct Loop {
-    plant: PlantEndpoint,
+/// What one round of a vehicle's plant gives the station.
+#[derive(Debug, Clone)]
+pub struct Stepped {
+    /// The reports it offered to its modem since the last step, in offer order.
+    pub reports: Vec<Offer<Uplink>>,
+    /// Every report still to come is offered at or after this.
+    pub offers_before: SimTime,
+    /// It has stopped.
+    pub stopped: bool,
+    /// It stopped at the horizon.
+    pub at_horizon: bool,
+    /// Rows recorded so far.
+    pub rows_recorded: u64,
+    /// The simulated time it covered (the end of its last integrated sample).
+    pub simulated: SimTime,
+}
+
+/// A vehicle's plant as the station drives it: in this process ([`LocalPlant`]) or in its
+/// own ([`crate::fleet_net`]). The station's loop is the same for both, so every process
+/// count gives the same bytes.
+pub trait PlantSide {
+    /// Hands over the commands the medium delivered since the last step and the bound
+    /// before which no other arrives, and advances the plant as far as that allows.
+    fn step(&mut self, known_before: SimTime, commands: Vec<Delivery<Downlink>>)
+        -> Result<Stepped>;
+    /// Stops the plant (its controller failed, the run was interrupted).
+    fn abort(&mut self, why: &str) -> Result<()>;
+    /// Ends the plant: its rows and its report.
+    fn finish(
+        self,
+    ) -> Result<(
+        Vec<murmur_common::trace::PlantRow>,
+        murmur_common::report::SideReport,
+    )>;
+}
+
+/// A vehicle's plant endpoint in this process.
+#[derive(Debug)]
+pub struct LocalPlant(pub PlantEndpoint);
+
+impl PlantSide for LocalPlant {
+    fn step(
+        &mut self,
+        known_before: SimTime,
+        commands: Vec<Delivery<Downlink>>,
+    ) -> Result<Stepped> {
+        let p = &mut self.0;
+        for d in commands {
+            p.deliver_command(d);
+        }
+        p.set_commands_known_before(known_before);
+        let pp = p.advance(&mut Vec::new());
+        let mut reports = Vec::new();
+        p.take_offers(&mut reports);
+        Ok(Stepped {
+            reports,
+            offers_before: p.offers_before(),
+            stopped: pp.finished,
+            at_horizon: p.stop() == Some(&PlantStop::Horizon),
+            rows_recorded: p.rows_recorded(),
+            simulated: p.simulated(),
+        })
+    }
+
+    fn abort(&mut self, why: &str) -> Result<()> {
+        self.0.abort(why);
+        Ok(())
+    }
+
+    fn finish(
+        mut self,
+    ) -> Result<(
+        Vec<murmur_common::trace::PlantRow>,
+        murmur_common::report::SideReport,
+    )> {
+        let report = self.0.report(None);
+        Ok((self.0.rows().to_vec(), report))
+    }
+}
+
+/// One vehicle's loop: its plant, its controller, and what the station holds for them.
+struct Loop<P> {
+    plant: P,
     ctl: ControllerEndpoint,
     /// Reports and packets on the water, by sequence number.
     reports: BTreeMap<u64, Uplink>,
     packets: BTreeMap<u64, Downlink>,
+    /// Commands delivered since the plant's last step.
+    delivered: Vec<Delivery<Downlink>>,
+    /// The plant's last step said it had stopped.
+    plant_stopped: bool,
+    /// The simulated time its plant covered, as of its last step.
+    simulated: SimTime,
     done: bool,
 }
 
-/// Runs the fleet of `s` to its horizon (module docs). Each vehicle stops on its own
-/// (its funnel left, its state diverged); the others go on.
+/// Runs the fleet of `s` to its horizon in this process (module docs). Each vehicle stops
+/// on its own (its funnel left, its state diverged); the others go on.
 ///
 /// # Errors
 /// The layout's ([`layout`]), or an endpoint that cannot be built.
 pub fn run(s: &Scenario) -> Result<FleetRun> {
+    let l = layout(s)?;
+    let mut plants = Vec::with_capacity(l.members.len());
+    for (k, m) in l.members.iter().enumerate() {
+        plants.push(LocalPlant(
+            PlantEndpoint::new_external(m).with_context(|| format!("vehicle {k}"))?,
+        ));
+    }
+    drive(s, l, plants)
+}
+
+/// The station's loop over `plants` (one per member of `layout`, in order): the fleet's
+/// run, wherever the plants are (module docs).
+pub fn drive<P: PlantSide>(s: &Scenario, layout: Layout, plants: Vec<P>) -> Result<FleetRun> {
     let Layout {
         members,
         mut medium,
         slot,
-    } = layout(s)?;
+    } = layout;
     let n = members.len();
     let mut loops = Vec::with_capacity(n);
-    for (k, m) in members.iter().enumerate() {
+    for (k, (m, plant)) in members.iter().zip(plants).enumerate() {
         loops.push(Loop {
-            plant: PlantEndpoint::new_external(m).with_context(|| format!("vehicle {k}"))?,
+            plant,
             ctl: ControllerEndpoint::new(m).with_context(|| format!("vehicle {k}"))?,
             reports: BTreeMap::new(),
             packets: BTreeMap::new(),
+            delivered: Vec::new(),
+            plant_stopped: false,
+            simulated: SimTime::ZERO,
             done: false,
         });
     }
@@ -255,7 +357,6 @@ pub fn run(s: &Scenario) -> Result<FleetRun> {
     let mut promise = vec![SimTime::ZERO; 2 * n];
     let mut channel = Vec::new();
     let mut offers = Vec::new();
-    let mut reports = Vec::new();
     let mut failure: Option<String> = None;
     // The controllers' first Done, as in the pair's lockstep.
     for (k, l) in loops.iter_mut().enumerate() {
@@ -266,7 +367,9 @@ pub fn run(s: &Scenario) -> Result<FleetRun> {
     while loops.iter().any(|l| !l.done) && failure.is_none() {
         if let Some(i) = crate::signals::interrupted() {
             for l in &mut loops {
-                l.plant.abort(&i.to_string());
+                if !l.done {
+                    l.plant.abort(&i.to_string())?;
+                }
                 l.ctl.abort(&i.to_string());
             }
             break;
@@ -275,28 +378,23 @@ pub fn run(s: &Scenario) -> Result<FleetRun> {
             if l.done {
                 continue;
             }
-            l.plant
-                .set_commands_known_before(medium.known_before(2 * k));
-            let pp = l.plant.advance(&mut Vec::new());
-            l.plant.take_offers(&mut reports);
-            for o in reports.drain(..) {
-                let r = medium.offer(
-                    2 * k,
-                    o.at,
-                    o.seq,
-                    report_bytes,
-                    Destination::Modem(2 * k + 1),
-                );
-                if let Err(e) = r {
-                    failure = Some(format!("vehicle {k}'s report {}: {e}", o.seq));
+            let st = l
+                .plant
+                .step(medium.known_before(2 * k), std::mem::take(&mut l.delivered))
+                .with_context(|| format!("vehicle {k}'s plant"))?;
+            for o in st.reports {
+                let to = Destination::Modem(2 * k + 1);
+                if let Err(e) = medium.offer(2 * k, o.at, o.seq, report_bytes, to) {
+                    failure.get_or_insert(format!("vehicle {k}'s report {}: {e}", o.seq));
                 }
                 l.reports.insert(o.seq, o.msg);
             }
-            promise[2 * k] = l.plant.offers_before();
-            if pp.finished && l.plant.stop() != Some(&PlantStop::Horizon) {
+            promise[2 * k] = st.offers_before;
+            l.plant_stopped = st.stopped;
+            l.simulated = st.simulated;
+            if st.stopped && !st.at_horizon {
                 // Stopped early: the controller finishes the samples the plant measured.
-                l.ctl
-                    .finish_after_plant(l.plant.rows_recorded(), &mut offers);
+                l.ctl.finish_after_plant(st.rows_recorded, &mut offers);
                 offers.clear();
                 l.done = true;
                 promise[2 * k] = SimTime::MAX;
@@ -317,7 +415,7 @@ pub fn run(s: &Scenario) -> Result<FleetRun> {
             let cp = l.ctl.advance(medium.known_before(2 * k + 1), &mut offers);
             if let Some(ControllerStop::Failed(_)) = l.ctl.stop() {
                 offers.clear();
-                l.plant.abort("the controller failed");
+                l.plant.abort("the controller failed")?;
                 l.done = true;
                 promise[2 * k] = SimTime::MAX;
                 promise[2 * k + 1] = SimTime::MAX;
@@ -325,7 +423,7 @@ pub fn run(s: &Scenario) -> Result<FleetRun> {
             }
             offer_packets(&mut medium, k, l, &mut offers, packet_bytes, &mut failure);
             promise[2 * k + 1] = cp.offers_before;
-            if cp.finished && l.plant.stop().is_some() {
+            if cp.finished && l.plant_stopped {
                 l.done = true;
                 promise[2 * k] = SimTime::MAX;
                 promise[2 * k + 1] = SimTime::MAX;
@@ -344,8 +442,13 @@ pub fn run(s: &Scenario) -> Result<FleetRun> {
     }
     let mut runs = Vec::with_capacity(n);
     let mut results = Vec::with_capacity(n);
-    for (k, (m, mut l)) in members.iter().zip(loops).enumerate() {
-        let run = crate::inprocess::finish(m, &mut l.plant, &mut l.ctl);
+    for (k, (m, l)) in members.iter().zip(loops).enumerate() {
+        let Loop { plant, ctl, .. } = l;
+        let (plant_rows, p) = plant
+            .finish()
+            .with_context(|| format!("vehicle {k}'s plant at the end"))?;
+        let c = ctl.report(None);
+        let run = crate::assemble::assemble(m, &plant_rows, ctl.rows(), &p, &c);
         let held = run.summary.status == murmur_common::trace::RunStatus::Complete
             && run.summary.funnel_held;
         results.push(VehicleResult {
@@ -354,10 +457,7 @@ pub fn run(s: &Scenario) -> Result<FleetRun> {
             held,
             summary: run.summary.clone(),
         });
-        runs.push(Run {
-            links: Vec::new(),
-            ..run
-        });
+        runs.push(run);
     }
     let summary = FleetSummary {
         name: s.name.clone(),
@@ -447,10 +547,10 @@ pub fn text(f: &FleetSummary) -> String {
 }
 
 /// Controller k's offers to its station modem.
-fn offer_packets(
+fn offer_packets<P>(
     medium: &mut FleetMedium,
     k: usize,
-    l: &mut Loop,
+    l: &mut Loop<P>,
     offers: &mut Vec<Offer<Downlink>>,
     packet_bytes: usize,
     failure: &mut Option<String>,
@@ -472,10 +572,10 @@ fn offer_packets(
 
 /// Advances the medium to the earliest promise and routes what became final: a received
 /// report to its controller, a received packet to its vehicle.
-fn step_medium(
+fn step_medium<P>(
     medium: &mut FleetMedium,
     promise: &[SimTime],
-    loops: &mut [Loop],
+    loops: &mut [Loop<P>],
     channel: &mut Vec<ChannelRow>,
     failure: &mut Option<String>,
 ) {
@@ -487,7 +587,7 @@ fn step_medium(
         medium.now().max(
             loops
                 .iter()
-                .map(|l| l.plant.simulated())
+                .map(|l| l.simulated)
                 .max()
                 .unwrap_or(SimTime::ZERO),
         )
@@ -520,7 +620,7 @@ fn step_medium(
             }
         } else if let Some(msg) = l.packets.remove(&d.message_id) {
             if received && !l.done {
-                l.plant.deliver_command(Delivery {
+                l.delivered.push(Delivery {
                     arrive: d.at,
                     seq: d.message_id,
                     msg,

@@ -107,6 +107,7 @@
 
 mod acoustic;
 mod error;
+mod fleet;
 mod frame;
 mod messages;
 mod sync;
@@ -121,6 +122,7 @@ pub use acoustic::{
     AnchorMsg, Downlink, LinkPayload, PacketMsg, ReportMsg, Uplink, MAX_PACKET_COMMANDS,
 };
 pub use error::{RejectCounts, RejectKind, WireError};
+pub use fleet::{FleetStep, FleetStepped, MAX_FLEET_FRAMES};
 pub use frame::{ActuatorFrame, LinkFrame, LinkMessage, SensorFrame};
 pub use messages::{ActuatorCommand, SensorSample};
 pub use sync::{FinishReason, SyncMsg};

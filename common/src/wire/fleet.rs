@@ -1,0 +1,131 @@
+//! A fleet's lockstep between the station (which holds the fleet's medium and the
+//! controllers) and each vehicle's plant process: one query per round on
+//! [`Keys::fleet_step`](crate::keys::Keys::fleet_step), answered by the plant.
+//!
+//! The station asks with a [`FleetStep`]: the commands and packets its medium delivered to
+//! the vehicle's modem since the last step (their link frames, at their arrival) and the
+//! bound before which no other arrives. The plant advances as far as that bound allows and
+//! answers with a [`FleetStepped`]: the reports it offered to its modem (their link frames,
+//! at their offer), the bound before which it offers nothing more, and whether it has
+//! stopped. A step with `finish` set asks the plant to write its outputs and end.
+//!
+//! Bytes: `[WIRE_VERSION][postcard bytes]`, each frame a length-prefixed byte string of
+//! the frame as its link key carries it ([`LinkPayload`](super::LinkPayload)).
+
+use super::{sealed, WireError, WireMessage};
+use serde::{Deserialize, Serialize};
+
+/// The most frames one step may carry (a round covers seconds of simulation; a vehicle
+/// sends at most a report a sample).
+pub const MAX_FLEET_FRAMES: usize = 100_000;
+
+/// Station → plant: one round's deliveries and bound (module docs).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct FleetStep {
+    /// Every delivery still to come arrives at or after this, ns.
+    pub known_before_ns: u64,
+    /// The actuator frames delivered since the last step, in arrival order.
+    pub commands: Vec<Vec<u8>>,
+    /// Stop the plant with this reason (the run was interrupted, its controller failed).
+    pub abort: Option<String>,
+    /// Write the outputs and end (the last step).
+    pub finish: bool,
+}
+
+/// Plant → station: the answer to a [`FleetStep`] (module docs).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct FleetStepped {
+    /// Every report still to come is offered at or after this, ns (`u64::MAX` once stopped).
+    pub offers_before_ns: u64,
+    /// The sensor frames offered since the last step, in offer order.
+    pub reports: Vec<Vec<u8>>,
+    /// The plant has stopped.
+    pub stopped: bool,
+    /// It stopped at the horizon (not on its funnel or a failure).
+    pub at_horizon: bool,
+    /// Rows recorded so far (the samples the controller may still process after a stop).
+    pub rows_recorded: u64,
+    /// The simulated time the plant covered, ns.
+    pub simulated_ns: u64,
+}
+
+impl sealed::Sealed for FleetStep {}
+impl sealed::Sealed for FleetStepped {}
+
+fn frames(message: &'static str, n: usize) -> Result<(), WireError> {
+    if n > MAX_FLEET_FRAMES {
+        return Err(WireError::Invalid {
+            message,
+            reason: "more than MAX_FLEET_FRAMES frames in one step",
+        });
+    }
+    Ok(())
+}
+
+impl WireMessage for FleetStep {
+    const NAME: &'static str = "FleetStep";
+    fn check(&self) -> Result<(), WireError> {
+        frames(Self::NAME, self.commands.len())
+    }
+}
+
+impl WireMessage for FleetStepped {
+    const NAME: &'static str = "FleetStepped";
+    fn check(&self) -> Result<(), WireError> {
+        frames(Self::NAME, self.reports.len())
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::super::{decode, encode};
+    use super::*;
+
+    #[test]
+    fn golden_bytes_and_a_round_trip() {
+        let step = FleetStep {
+            known_before_ns: 1_056_006_989,
+            commands: vec![vec![1, 2, 3]],
+            abort: None,
+            finish: false,
+        };
+        let bytes = encode(&step).unwrap();
+        assert_eq!(
+            bytes,
+            [8, 205, 198, 197, 247, 3, 1, 3, 1, 2, 3, 0, 0],
+            "bumped the version? regenerate the golden vector"
+        );
+        assert_eq!(decode::<FleetStep>(&bytes).unwrap(), step);
+        let stepped = FleetStepped {
+            offers_before_ns: 5_000_000,
+            reports: vec![vec![9]],
+            stopped: true,
+            at_horizon: false,
+            rows_recorded: 2,
+            simulated_ns: 5_000_000,
+        };
+        let bytes = encode(&stepped).unwrap();
+        assert_eq!(
+            bytes,
+            [8, 192, 150, 177, 2, 1, 1, 9, 1, 0, 2, 192, 150, 177, 2]
+        );
+        assert_eq!(decode::<FleetStepped>(&bytes).unwrap(), stepped);
+    }
+
+    #[test]
+    fn untrusted_bytes_never_panic_and_too_many_frames_are_refused() {
+        for n in 0..40u8 {
+            let junk: Vec<u8> = (0..n).map(|i| i.wrapping_mul(37).wrapping_add(8)).collect();
+            let _ = decode::<FleetStep>(&junk);
+            let _ = decode::<FleetStepped>(&junk);
+        }
+        let big = FleetStep {
+            known_before_ns: 0,
+            commands: vec![Vec::new(); MAX_FLEET_FRAMES + 1],
+            abort: None,
+            finish: false,
+        };
+        assert!(encode(&big).is_err());
+    }
+}
