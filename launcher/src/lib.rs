@@ -16,6 +16,7 @@ pub mod bench;
 pub mod budget;
 pub mod capacity;
 pub mod experiments;
+pub mod fleet_net;
 pub mod fleet_plan;
 pub mod fleet_run;
 pub mod floor;

@@ -357,6 +357,7 @@ fn run() -> Result<()> {
                     &scenario,
                     &s,
                     &out,
+                    (!in_process).then_some(bin_dir.as_deref()),
                     !no_plot,
                     !no_mcap && cfg!(feature = "foxglove"),
                     live.is_some() || realtime.is_some() || controller.is_some() || secure,
@@ -675,29 +676,35 @@ fn stream_options(no_mcap: bool, trace_every: u64) -> output::StreamOptions {
     output::StreamOptions { trace_every, mcap }
 }
 
-/// `murmur run` of a fleet (`fleet.vehicles` > 1): in one process, written to `out`.
+/// `murmur run` of a fleet (`fleet.vehicles` > 1), written to `out`: each plant in its own
+/// process (`processes`: the node binaries' folder, if given) or all in this one.
 fn run_fleet(
     file: &Path,
     s: &Scenario,
     out: &Path,
+    processes: Option<Option<&Path>>,
     plot: bool,
     mcap: bool,
     unsupported: bool,
 ) -> Result<()> {
     if unsupported {
         bail!(
-            "{}: a fleet (fleet.vehicles = {}) runs in one process without --live, --realtime, \
-             --controller or --secure so far",
+            "{}: a fleet (fleet.vehicles = {}) runs without --live, --realtime, --controller or \
+             --secure so far",
             file.display(),
             s.vehicles()
         );
     }
-    eprintln!(
-        "note: a fleet of {} runs in one process (its nodes as separate processes are not built yet)",
-        s.vehicles()
-    );
-    let run = murmur_launcher::fleet_run::run(s)
-        .with_context(|| format!("running the fleet of {}", file.display()))?;
+    let run = match processes {
+        None => murmur_launcher::fleet_run::run(s),
+        Some(bin_dir) => murmur_launcher::fleet_net::run(
+            s,
+            out,
+            &Binaries::locate(bin_dir)?,
+            murmur_launcher::fleet_net::DEFAULT_STEP_TIMEOUT,
+        ),
+    }
+    .with_context(|| format!("running the fleet of {}", file.display()))?;
     murmur_launcher::fleet_run::write_folder(out, s, &run, mcap)?;
     print!("{}", murmur_launcher::fleet_run::text(&run.summary));
     if plot {

@@ -44,6 +44,7 @@ pub mod current;
 pub mod dynamics;
 pub mod endpoint;
 pub mod error;
+pub mod fleet_node;
 pub mod forces;
 pub mod integrator;
 pub mod node;

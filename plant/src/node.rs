@@ -53,6 +53,11 @@ pub struct PlantArgs {
     #[arg(long, value_name = "FACTOR", num_args = 0..=1, default_missing_value = "1.0",
           value_parser = parse_factor)]
     pub realtime: Option<f64>,
+    /// Run as vehicle K of a fleet: the station (`murmur run` of a `[fleet]` scenario)
+    /// steps this plant over its medium (`-c` is the vehicle's own scenario, with its place
+    /// in the fleet's TDMA cycle).
+    #[arg(long, value_name = "K", conflicts_with = "realtime")]
+    pub fleet_vehicle: Option<usize>,
 }
 
 fn parse_factor(s: &str) -> Result<f64, String> {
@@ -86,6 +91,9 @@ pub enum NodeError {
 
 /// Runs the plant node to the end of the run and writes its outputs.
 pub fn run(args: &PlantArgs) -> Result<Exit, NodeError> {
+    if let Some(k) = args.fleet_vehicle {
+        return crate::fleet_node::run(args, k);
+    }
     let loaded = net::load_scenario(&args.node)?;
     let out = args.node.out_dir(Role::Plant);
     std::fs::create_dir_all(&out).map_err(|source| NodeError::OutDir {

@@ -1,0 +1,266 @@
+//! A fleet as separate processes (issue 19): every vehicle's plant in its own
+//! `murmur-plant --fleet-vehicle K` process, and the station (the fleet's medium and every
+//! controller) in this one.
+//!
+//! The station's loop is [`crate::fleet_run::drive`], the same as in one process; only the
+//! plants are elsewhere ([`RemotePlant`]): each round the station asks each plant with a
+//! Zenoh query on [`Keys::fleet_step`] ([`FleetStep`]: the commands its medium delivered
+//! and the bound before which no other arrives) and the plant answers ([`FleetStepped`]:
+//! the reports it offered and its own bound). The link frames are those of the pair's
+//! keys, so every process count gives the same bytes. At the end each plant writes
+//! `plant.csv` and `plant.json` into `vehicle-K/`, which the station reads back.
+//!
+//! The station's session listens on a free loopback port without multicast scouting; the
+//! plants connect to it. Each plant's log is `vehicle-K/plant.log`.
+
+use crate::fleet_run::{FleetRun, PlantSide, Stepped};
+use crate::network::{free_port, Binaries};
+use anyhow::{bail, Context, Result};
+use murmur_common::config::Scenario;
+use murmur_common::cosim::{Delivery, Offer};
+use murmur_common::keys::Keys;
+use murmur_common::report::SideReport;
+use murmur_common::time::SimTime;
+use murmur_common::trace::PlantRow;
+use murmur_common::wire::{self, Downlink, FleetStep, FleetStepped, LinkPayload, Uplink};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+use zenoh::Wait;
+
+/// How long the station waits for a plant's answer to one step (and for a plant to come
+/// up), unless the options say otherwise.
+pub const DEFAULT_STEP_TIMEOUT: Duration = Duration::from_secs(30);
+
+/// Vehicle K's plant in its own process.
+pub struct RemotePlant {
+    vehicle: usize,
+    key: String,
+    session: Arc<zenoh::Session>,
+    timeout: Duration,
+    dir: PathBuf,
+    child: Option<Child>,
+}
+
+impl std::fmt::Debug for RemotePlant {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RemotePlant")
+            .field("vehicle", &self.vehicle)
+            .field("key", &self.key)
+            .finish_non_exhaustive()
+    }
+}
+
+impl RemotePlant {
+    /// Sends `payload` (empty: a readiness probe) and waits for the answer's bytes.
+    fn ask_bytes(&self, payload: Vec<u8>, timeout: Duration) -> Result<Option<Vec<u8>>> {
+        let replies = self
+            .session
+            .get(self.key.as_str())
+            .payload(payload)
+            .timeout(timeout)
+            .wait()
+            .map_err(|e| anyhow::anyhow!("asking vehicle {}'s plant: {e}", self.vehicle))?;
+        match replies.recv() {
+            Ok(reply) => match reply.result() {
+                Ok(sample) => Ok(Some(sample.payload().to_bytes().into_owned())),
+                Err(e) => bail!(
+                    "vehicle {}'s plant refused the step: {}",
+                    self.vehicle,
+                    e.payload().try_to_string().unwrap_or_default()
+                ),
+            },
+            Err(_) => Ok(None),
+        }
+    }
+
+    fn ask(&mut self, step: &FleetStep) -> Result<FleetStepped> {
+        let bytes = wire::encode(step)?;
+        match self.ask_bytes(bytes, self.timeout)? {
+            Some(answer) => Ok(wire::decode(&answer)?),
+            None => bail!(
+                "vehicle {}'s plant did not answer within {:.1} s (its log: {})",
+                self.vehicle,
+                self.timeout.as_secs_f64(),
+                self.dir.join("plant.log").display()
+            ),
+        }
+    }
+
+    /// Waits until the plant answers a probe (its queryable is up and reached).
+    fn wait_ready(&mut self, deadline: Instant) -> Result<()> {
+        loop {
+            if self
+                .ask_bytes(Vec::new(), Duration::from_millis(250))?
+                .is_some()
+            {
+                return Ok(());
+            }
+            if let Some(c) = &mut self.child {
+                if let Ok(Some(status)) = c.try_wait() {
+                    bail!(
+                        "vehicle {}'s plant exited ({status}) before the run; its log: {}",
+                        self.vehicle,
+                        self.dir.join("plant.log").display()
+                    );
+                }
+            }
+            if Instant::now() > deadline {
+                bail!(
+                    "vehicle {}'s plant did not come up within {:.1} s; its log: {}",
+                    self.vehicle,
+                    self.timeout.as_secs_f64(),
+                    self.dir.join("plant.log").display()
+                );
+            }
+        }
+    }
+}
+
+impl PlantSide for RemotePlant {
+    fn step(
+        &mut self,
+        known_before: SimTime,
+        commands: Vec<Delivery<Downlink>>,
+    ) -> Result<Stepped> {
+        let mut frames = Vec::with_capacity(commands.len());
+        for d in &commands {
+            let mut buf = Vec::new();
+            Downlink::encode_frame(d, &mut buf)?;
+            frames.push(buf);
+        }
+        let a = self.ask(&FleetStep {
+            known_before_ns: known_before.as_nanos(),
+            commands: frames,
+            abort: None,
+            finish: false,
+        })?;
+        let mut reports = Vec::with_capacity(a.reports.len());
+        for f in &a.reports {
+            reports.push(Offer::from_frame(Uplink::decode_frame(f)?));
+        }
+        Ok(Stepped {
+            reports,
+            offers_before: SimTime::from_nanos(a.offers_before_ns),
+            stopped: a.stopped,
+            at_horizon: a.at_horizon,
+            rows_recorded: a.rows_recorded,
+            simulated: SimTime::from_nanos(a.simulated_ns),
+        })
+    }
+
+    fn abort(&mut self, why: &str) -> Result<()> {
+        self.ask(&FleetStep {
+            known_before_ns: 0,
+            commands: Vec::new(),
+            abort: Some(why.to_string()),
+            finish: false,
+        })?;
+        Ok(())
+    }
+
+    fn finish(mut self) -> Result<(Vec<PlantRow>, SideReport)> {
+        self.ask(&FleetStep {
+            known_before_ns: 0,
+            commands: Vec::new(),
+            abort: None,
+            finish: true,
+        })?;
+        if let Some(mut c) = self.child.take() {
+            let deadline = Instant::now() + self.timeout;
+            while c.try_wait().ok().flatten().is_none() && Instant::now() < deadline {
+                std::thread::sleep(Duration::from_millis(5));
+            }
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+        let csv = self.dir.join("plant.csv");
+        let mut rows = Vec::new();
+        let mut r =
+            csv::Reader::from_path(&csv).with_context(|| format!("reading {}", csv.display()))?;
+        for row in r.deserialize() {
+            rows.push(row.with_context(|| format!("reading {}", csv.display()))?);
+        }
+        let json = self.dir.join("plant.json");
+        let report: SideReport = serde_json::from_slice(
+            &std::fs::read(&json).with_context(|| format!("reading {}", json.display()))?,
+        )
+        .with_context(|| format!("reading {}", json.display()))?;
+        Ok((rows, report))
+    }
+}
+
+impl Drop for RemotePlant {
+    fn drop(&mut self) {
+        if let Some(mut c) = self.child.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+/// Runs the fleet of `s` with each plant in its own process (module docs); `out` gets the
+/// plants' folders `vehicle-K/` (their scenario, log and outputs).
+pub fn run(s: &Scenario, out: &Path, binaries: &Binaries, timeout: Duration) -> Result<FleetRun> {
+    let layout = crate::fleet_run::layout(s)?;
+    let run_id = crate::network::fresh_run_id();
+    let keys = Keys::new(run_id.as_str()).with_context(|| format!("run id {run_id:?}"))?;
+    let port = free_port()?;
+    let mut args = murmur_common::net::NodeArgs::new("unused.toml");
+    args.listen = vec![format!("tcp/127.0.0.1:{port}")];
+    args.no_multicast_scouting = true;
+    let session = Arc::new(
+        zenoh::open(murmur_common::net::zenoh_config(&args)?)
+            .wait()
+            .map_err(|e| anyhow::anyhow!("opening the station's Zenoh session: {e}"))?,
+    );
+    let mut plants = Vec::with_capacity(layout.members.len());
+    for (k, m) in layout.members.iter().enumerate() {
+        let dir = out.join(format!("vehicle-{k}"));
+        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+        let file = dir.join("scenario.toml");
+        std::fs::write(&file, m.to_toml())
+            .with_context(|| format!("writing {}", file.display()))?;
+        let log_path = dir.join("plant.log");
+        let log = std::fs::File::create(&log_path)
+            .with_context(|| format!("creating {}", log_path.display()))?;
+        let log2 = log.try_clone()?;
+        let mut cmd = Command::new(&binaries.plant);
+        cmd.arg("-c")
+            .arg(&file)
+            .arg("-e")
+            .arg(format!("tcp/127.0.0.1:{port}"))
+            .arg("--no-multicast-scouting")
+            .arg("--run-id")
+            .arg(&run_id)
+            .arg("--out")
+            .arg(&dir)
+            .arg("--peer-timeout")
+            .arg(timeout.as_secs_f64().to_string())
+            .arg("--fleet-vehicle")
+            .arg(k.to_string())
+            .stdin(Stdio::null())
+            .stdout(log)
+            .stderr(log2);
+        #[cfg(unix)]
+        std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
+        let child = cmd
+            .spawn()
+            .with_context(|| format!("starting {}", binaries.plant.display()))?;
+        crate::signals::register_child(child.id());
+        plants.push(RemotePlant {
+            vehicle: k,
+            key: keys.fleet_step(k),
+            session: session.clone(),
+            timeout,
+            dir,
+            child: Some(child),
+        });
+    }
+    let deadline = Instant::now() + timeout;
+    for p in &mut plants {
+        p.wait_ready(deadline)?;
+    }
+    crate::fleet_run::drive(s, layout, plants)
+}

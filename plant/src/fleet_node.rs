@@ -1,0 +1,134 @@
+//! `murmur-plant --fleet-vehicle K`: vehicle K of a fleet in its own process, its modem on
+//! the station's medium (see [`murmur_common::wire::FleetStep`]).
+//!
+//! The node declares the queryable [`Keys::fleet_step`] and answers each step of the
+//! station: it hands the delivered commands to its [`PlantEndpoint`] (built with
+//! [`PlantEndpoint::new_external`]: it holds no channel model), advances it as far as the
+//! station's bound allows, and answers with the reports it offered and its own bound. The
+//! last step (`finish`) makes it write `plant.csv` (its rows) and `plant.json` (its report)
+//! into `--out`, and end. A query without a payload is the station's probe before the run,
+//! answered with an empty reply. No step within `--peer-timeout` ends it with its outputs
+//! written and exit code 2.
+
+use crate::endpoint::{PlantEndpoint, PlantStop};
+use crate::node::{Exit, NodeError, PlantArgs};
+use murmur_common::cosim::Offer;
+use murmur_common::keys::{Keys, Role};
+use murmur_common::net::{self, NetError};
+use murmur_common::time::SimTime;
+use murmur_common::wire::{self, Downlink, FleetStep, FleetStepped, LinkPayload, Uplink};
+use std::path::Path;
+use zenoh::Wait;
+
+fn zenoh_err(context: &str) -> impl FnOnce(zenoh::Error) -> NetError + '_ {
+    move |e| NetError::Zenoh {
+        context: context.to_string(),
+        reason: e.to_string(),
+    }
+}
+
+/// Runs vehicle `vehicle`'s plant to the station's last step and writes its outputs.
+pub fn run(args: &PlantArgs, vehicle: usize) -> Result<Exit, NodeError> {
+    let loaded = net::load_scenario(&args.node)?;
+    let out = args.node.out_dir(Role::Plant);
+    std::fs::create_dir_all(&out).map_err(|source| NodeError::OutDir {
+        path: out.display().to_string(),
+        source,
+    })?;
+    let mut plant = PlantEndpoint::new_external(&loaded.scenario)?;
+    let keys = Keys::new(args.node.run_id.as_str()).map_err(NetError::from)?;
+    let config = net::zenoh_config(&args.node)?;
+    let session = zenoh::open(config)
+        .wait()
+        .map_err(zenoh_err("opening the Zenoh session"))?;
+    let key = keys.fleet_step(vehicle);
+    let queryable = session
+        .declare_queryable(key.as_str())
+        .wait()
+        .map_err(zenoh_err("declaring the fleet step queryable"))?;
+    tracing::info!(vehicle, key = %key, "fleet plant ready");
+    let timeout = args.node.peer_timeout();
+    loop {
+        let query = match queryable.recv_timeout(timeout) {
+            Ok(Some(q)) => q,
+            Ok(None) | Err(_) => {
+                plant.abort("the station did not step within --peer-timeout");
+                write_outputs(&out, &mut plant)?;
+                return Ok(Exit::PeerLost(format!(
+                    "the station did not step within {} s",
+                    timeout.as_secs_f64()
+                )));
+            }
+        };
+        let bytes = query
+            .payload()
+            .map(|p| p.to_bytes().into_owned())
+            .unwrap_or_default();
+        if bytes.is_empty() {
+            // The station's probe before the run: the queryable is up.
+            query
+                .reply(key.as_str(), Vec::<u8>::new())
+                .wait()
+                .map_err(zenoh_err("answering the station's probe"))?;
+            continue;
+        }
+        let step: FleetStep = match wire::decode(&bytes) {
+            Ok(s) => s,
+            Err(e) => {
+                // An undecodable step is the station's bug or someone else's bytes: say
+                // so to the asker and wait for the next.
+                let _ = query.reply_err(e.to_string()).wait();
+                continue;
+            }
+        };
+        if let Some(why) = &step.abort {
+            plant.abort(why);
+        }
+        for f in &step.commands {
+            match Downlink::decode_frame(f) {
+                Ok(d) => plant.deliver_command(d),
+                Err(e) => {
+                    tracing::warn!(vehicle, error = %e, "a command frame that does not decode, dropped")
+                }
+            }
+        }
+        if step.finish {
+            write_outputs(&out, &mut plant)?;
+        } else {
+            plant.set_commands_known_before(SimTime::from_nanos(step.known_before_ns));
+            plant.advance(&mut Vec::new());
+        }
+        let mut offers: Vec<Offer<Uplink>> = Vec::new();
+        plant.take_offers(&mut offers);
+        let mut reports = Vec::with_capacity(offers.len());
+        for o in offers {
+            let mut buf = Vec::new();
+            Uplink::encode_frame(&o.as_frame(), &mut buf).map_err(NetError::from)?;
+            reports.push(buf);
+        }
+        let answer = FleetStepped {
+            offers_before_ns: plant.offers_before().as_nanos(),
+            reports,
+            stopped: plant.stop().is_some(),
+            at_horizon: plant.stop() == Some(&PlantStop::Horizon),
+            rows_recorded: plant.rows_recorded(),
+            simulated_ns: plant.simulated().as_nanos(),
+        };
+        let payload = wire::encode(&answer).map_err(NetError::from)?;
+        query
+            .reply(key.as_str(), payload)
+            .wait()
+            .map_err(zenoh_err("answering the station's step"))?;
+        if step.finish {
+            return Ok(Exit::Complete);
+        }
+    }
+}
+
+/// `plant.csv` and `plant.json` (the endpoint's report, its links closed) in `out`.
+fn write_outputs(out: &Path, plant: &mut PlantEndpoint) -> Result<(), NodeError> {
+    let report = plant.report(None);
+    net::write_csv(&out.join("plant.csv"), plant.rows())?;
+    net::write_json(&out.join("plant.json"), &report)?;
+    Ok(())
+}
