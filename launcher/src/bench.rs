@@ -47,6 +47,9 @@ pub enum InProcessTarget {
 /// A fleet of four's bound: at most 4.5× one `acoustic-1km` run in one process.
 pub const FLEET_RATIO_TARGET: f64 = 4.5;
 
+/// A fleet as separate processes: at most this multiple of its own in-process median.
+pub const FLEET_PROCESSES_RATIO_TARGET: f64 = 2.0;
+
 /// The predictor's bound: at most 3× the paper scenario's in-process time per simulated
 /// second.
 pub const PREDICTOR_PAPER_RATIO_TARGET: f64 = 3.0;
@@ -68,8 +71,8 @@ pub struct Case {
     pub in_process_target: InProcessTarget,
     /// Target for the two-process run, s.
     pub two_process_target_s: f64,
-    /// A fleet (`[fleet]`, [`crate::fleet_run`]): timed in one process only, since its
-    /// nodes do not run as separate processes yet.
+    /// A fleet (`[fleet]`, [`crate::fleet_run`]): timed in one process and with each plant
+    /// in its own process ([`crate::fleet_net`]), the station in this one.
     pub fleet: bool,
 }
 
@@ -433,15 +436,48 @@ fn time_fleet(
                 .map_or(0.0, |m| m.summary.simulated_s);
         }
     }
+    let reference = fleet_bytes(&dir.join("in-process"), s.vehicles())?;
+    let mut processes = Timing::default();
+    let mut identical = 0;
+    let d = dir.join("processes");
+    for k in 0..o.runs {
+        let t0 = Instant::now();
+        let run = crate::fleet_net::run(s, &d, &o.binaries, crate::fleet_net::DEFAULT_STEP_TIMEOUT)
+            .with_context(|| format!("{}: the run as separate processes", c.name))?;
+        let dt = t0.elapsed();
+        processes.runs.push(dt);
+        crate::fleet_run::write_folder(&d, s, &run, false)?;
+        let same = fleet_bytes(&d, s.vehicles())? == reference;
+        identical += usize::from(same);
+        progress(&format!(
+            "{} processes {}/{}: {:.3} s, outputs {}",
+            c.name,
+            k + 1,
+            o.runs,
+            dt.as_secs_f64(),
+            if same { "identical" } else { "DIFFER" }
+        ));
+    }
     Ok(CaseResult {
         case: *c,
         simulated_s,
         in_process,
-        two_process: Timing::default(),
-        identical_traces: 0,
+        two_process: processes,
+        identical_traces: identical,
         floor: None,
         outside: None,
     })
+}
+
+/// A fleet folder's outputs compared between runs: its summary, its channel log, and every
+/// vehicle's trace.
+fn fleet_bytes(dir: &Path, vehicles: usize) -> Result<Vec<Vec<u8>>> {
+    let mut files = vec![dir.join("summary.json"), dir.join("fleet-links.csv")];
+    files.extend((0..vehicles).map(|k| dir.join(format!("vehicle-{k}/trace.csv"))));
+    files
+        .iter()
+        .map(|f| fs::read(f).with_context(|| format!("reading {}", f.display())))
+        .collect()
 }
 
 /// A case's in-process median per simulated second (none for an empty run).
@@ -498,7 +534,13 @@ pub fn table(results: &[CaseResult], runs: usize) -> String {
             .as_ref()
             .map(|f| FLOOR_RATIO_TARGET * f.timing.median_s());
         let mut rows = vec![("in-process", &r.in_process, in_process_target(r, results))];
-        if !r.case.fleet {
+        if r.case.fleet {
+            rows.push((
+                "processes",
+                &r.two_process,
+                Some(FLEET_PROCESSES_RATIO_TARGET * r.in_process.median_s()),
+            ));
+        } else {
             rows.push((
                 "two-process",
                 &r.two_process,
@@ -579,10 +621,16 @@ pub fn table(results: &[CaseResult], runs: usize) -> String {
             }
         }
         if r.case.fleet {
+            let n = r.two_process.runs.len();
             let _ = writeln!(
                 o,
-                "{}: a fleet runs in one process only so far (its nodes as separate processes are not built)",
-                r.case.name
+                "{}: processes median / in-process median = {:.2} (target <= {FLEET_PROCESSES_RATIO_TARGET}); \
+                 each plant in its own process, the station in murmur; outputs equal to the in-process \
+                 run byte for byte: {} ({} of {n} runs)",
+                r.case.name,
+                r.two_process.median_s() / r.in_process.median_s(),
+                if r.identical_traces == n { "yes" } else { "NO" },
+                r.identical_traces
             );
             continue;
         }

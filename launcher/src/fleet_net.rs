@@ -41,6 +41,8 @@ pub struct RemotePlant {
     timeout: Duration,
     dir: PathBuf,
     child: Option<Child>,
+    /// The answers to the step last sent.
+    pending: Option<zenoh::handlers::FifoChannelHandler<zenoh::query::Reply>>,
 }
 
 impl std::fmt::Debug for RemotePlant {
@@ -53,15 +55,31 @@ impl std::fmt::Debug for RemotePlant {
 }
 
 impl RemotePlant {
-    /// Sends `payload` (empty: a readiness probe) and waits for the answer's bytes.
-    fn ask_bytes(&self, payload: Vec<u8>, timeout: Duration) -> Result<Option<Vec<u8>>> {
-        let replies = self
-            .session
+    /// Sends `payload` (empty: a readiness probe); the answers come on the handler.
+    fn query(
+        &self,
+        payload: Vec<u8>,
+        timeout: Duration,
+    ) -> Result<zenoh::handlers::FifoChannelHandler<zenoh::query::Reply>> {
+        self.session
             .get(self.key.as_str())
             .payload(payload)
             .timeout(timeout)
             .wait()
-            .map_err(|e| anyhow::anyhow!("asking vehicle {}'s plant: {e}", self.vehicle))?;
+            .map_err(|e| anyhow::anyhow!("asking vehicle {}'s plant: {e}", self.vehicle))
+    }
+
+    /// Sends `payload` and waits for the answer's bytes.
+    fn ask_bytes(&self, payload: Vec<u8>, timeout: Duration) -> Result<Option<Vec<u8>>> {
+        let replies = self.query(payload, timeout)?;
+        self.answer(&replies)
+    }
+
+    /// The bytes of the first answer on `replies` (`None`: none within the timeout).
+    fn answer(
+        &self,
+        replies: &zenoh::handlers::FifoChannelHandler<zenoh::query::Reply>,
+    ) -> Result<Option<Vec<u8>>> {
         match replies.recv() {
             Ok(reply) => match reply.result() {
                 Ok(sample) => Ok(Some(sample.payload().to_bytes().into_owned())),
@@ -77,7 +95,12 @@ impl RemotePlant {
 
     fn ask(&mut self, step: &FleetStep) -> Result<FleetStepped> {
         let bytes = wire::encode(step)?;
-        match self.ask_bytes(bytes, self.timeout)? {
+        let answer = self.ask_bytes(bytes, self.timeout)?;
+        self.decoded(answer)
+    }
+
+    fn decoded(&self, answer: Option<Vec<u8>>) -> Result<FleetStepped> {
+        match answer {
             Some(answer) => Ok(wire::decode(&answer)?),
             None => bail!(
                 "vehicle {}'s plant did not answer within {:.1} s (its log: {})",
@@ -119,23 +142,29 @@ impl RemotePlant {
 }
 
 impl PlantSide for RemotePlant {
-    fn step(
-        &mut self,
-        known_before: SimTime,
-        commands: Vec<Delivery<Downlink>>,
-    ) -> Result<Stepped> {
+    fn send(&mut self, known_before: SimTime, commands: Vec<Delivery<Downlink>>) -> Result<()> {
         let mut frames = Vec::with_capacity(commands.len());
         for d in &commands {
             let mut buf = Vec::new();
             Downlink::encode_frame(d, &mut buf)?;
             frames.push(buf);
         }
-        let a = self.ask(&FleetStep {
+        let bytes = wire::encode(&FleetStep {
             known_before_ns: known_before.as_nanos(),
             commands: frames,
             abort: None,
             finish: false,
         })?;
+        self.pending = Some(self.query(bytes, self.timeout)?);
+        Ok(())
+    }
+
+    fn receive(&mut self) -> Result<Stepped> {
+        let Some(replies) = self.pending.take() else {
+            bail!("no step was sent to vehicle {}'s plant", self.vehicle);
+        };
+        let answer = self.answer(&replies)?;
+        let a = self.decoded(answer)?;
         let mut reports = Vec::with_capacity(a.reports.len());
         for f in &a.reports {
             reports.push(Offer::from_frame(Uplink::decode_frame(f)?));
@@ -256,6 +285,7 @@ pub fn run(s: &Scenario, out: &Path, binaries: &Binaries, timeout: Duration) -> 
             timeout,
             dir,
             child: Some(child),
+            pending: None,
         });
     }
     let deadline = Instant::now() + timeout;

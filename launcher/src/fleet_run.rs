@@ -240,9 +240,12 @@ pub struct Stepped {
 /// count gives the same bytes.
 pub trait PlantSide {
     /// Hands over the commands the medium delivered since the last step and the bound
-    /// before which no other arrives, and advances the plant as far as that allows.
-    fn step(&mut self, known_before: SimTime, commands: Vec<Delivery<Downlink>>)
-        -> Result<Stepped>;
+    /// before which no other arrives: the plant advances as far as that allows, and
+    /// [`receive`](Self::receive) gives what it did. The station sends every plant its
+    /// step before it receives any (the plants of a round are independent).
+    fn send(&mut self, known_before: SimTime, commands: Vec<Delivery<Downlink>>) -> Result<()>;
+    /// What the plant did in the step last sent.
+    fn receive(&mut self) -> Result<Stepped>;
     /// Stops the plant (its controller failed, the run was interrupted).
     fn abort(&mut self, why: &str) -> Result<()>;
     /// Ends the plant: its rows and its report.
@@ -254,16 +257,30 @@ pub trait PlantSide {
     )>;
 }
 
-/// A vehicle's plant endpoint in this process.
+/// A vehicle's plant endpoint in this process (a step sent runs when it is received).
 #[derive(Debug)]
-pub struct LocalPlant(pub PlantEndpoint);
+pub struct LocalPlant(
+    pub PlantEndpoint,
+    Option<(SimTime, Vec<Delivery<Downlink>>)>,
+);
+
+impl LocalPlant {
+    /// `p`, with no step sent.
+    pub fn new(p: PlantEndpoint) -> Self {
+        Self(p, None)
+    }
+}
 
 impl PlantSide for LocalPlant {
-    fn step(
-        &mut self,
-        known_before: SimTime,
-        commands: Vec<Delivery<Downlink>>,
-    ) -> Result<Stepped> {
+    fn send(&mut self, known_before: SimTime, commands: Vec<Delivery<Downlink>>) -> Result<()> {
+        self.1 = Some((known_before, commands));
+        Ok(())
+    }
+
+    fn receive(&mut self) -> Result<Stepped> {
+        let Some((known_before, commands)) = self.1.take() else {
+            bail!("no step was sent");
+        };
         let p = &mut self.0;
         for d in commands {
             p.deliver_command(d);
@@ -323,7 +340,7 @@ pub fn run(s: &Scenario) -> Result<FleetRun> {
     let l = layout(s)?;
     let mut plants = Vec::with_capacity(l.members.len());
     for (k, m) in l.members.iter().enumerate() {
-        plants.push(LocalPlant(
+        plants.push(LocalPlant::new(
             PlantEndpoint::new_external(m).with_context(|| format!("vehicle {k}"))?,
         ));
     }
@@ -375,12 +392,19 @@ pub fn drive<P: PlantSide>(s: &Scenario, layout: Layout, plants: Vec<P>) -> Resu
             break;
         }
         for (k, l) in loops.iter_mut().enumerate() {
+            if !l.done {
+                l.plant
+                    .send(medium.known_before(2 * k), std::mem::take(&mut l.delivered))
+                    .with_context(|| format!("vehicle {k}'s plant"))?;
+            }
+        }
+        for (k, l) in loops.iter_mut().enumerate() {
             if l.done {
                 continue;
             }
             let st = l
                 .plant
-                .step(medium.known_before(2 * k), std::mem::take(&mut l.delivered))
+                .receive()
                 .with_context(|| format!("vehicle {k}'s plant"))?;
             for o in st.reports {
                 let to = Destination::Modem(2 * k + 1);

@@ -170,6 +170,7 @@ fn a_fleet_needs_a_station_and_a_fleet_of_one_is_the_scenario() {
         "time.horizon_s=3.0",
         "--set",
         "time.steady_state_from_s=0.0",
+        "--in-process",
         "-o",
         fleet_out.to_str().unwrap(),
     ]);
