@@ -12,7 +12,9 @@
 //!   the scenario's own pair (the station and vehicle 0 alone);
 //! - **station polling** ([`StationPolling`]): the round, each vehicle's exchange;
 //! - **a broadcast** of the station's packets ([`broadcast_saving`]): frames and airtime
-//!   saved against one packet per vehicle.
+//!   saved against one packet per vehicle;
+//! - **what `murmur run` runs** ([`crate::fleet_run::layout`]): TDMA over 2N modems, a
+//!   station modem per controller, its slot and cycle.
 
 use anyhow::{bail, Context, Result};
 use murmur_common::channel::fleet::FrameTiming;
@@ -75,6 +77,14 @@ pub struct FleetPlan {
     pub unicast_airtime_s: f64,
     /// See `unicast_frames`.
     pub broadcast_airtime_s: f64,
+    /// What `murmur run` runs ([`crate::fleet_run::layout`]): TDMA over 2N modems, a
+    /// station modem per controller, its slot and cycle (`None` where it would not run,
+    /// with the reason in `run_refused`).
+    pub run_slot_s: Option<f64>,
+    /// See `run_slot_s`.
+    pub run_cycle_s: Option<f64>,
+    /// Why `murmur run` would refuse the fleet, if it would.
+    pub run_refused: Option<String>,
 }
 
 /// A broadcast section's address, bytes (the vehicle it is for).
@@ -138,6 +148,7 @@ pub fn plan(s: &Scenario) -> Result<FleetPlan> {
     };
     let saving = broadcast_saving(&framing, members.len(), packet_bytes, ADDRESS_BYTES)
         .map_err(|e| anyhow::anyhow!("broadcast: {e}"))?;
+    let run = crate::fleet_run::layout(s);
     let members = members
         .iter()
         .enumerate()
@@ -172,6 +183,12 @@ pub fn plan(s: &Scenario) -> Result<FleetPlan> {
         broadcast_frames: saving.broadcast.frames,
         unicast_airtime_s: saving.unicast.airtime.as_secs_f64(),
         broadcast_airtime_s: saving.broadcast.airtime.as_secs_f64(),
+        run_slot_s: run.as_ref().ok().map(|l| l.slot.as_secs_f64()),
+        run_cycle_s: run
+            .as_ref()
+            .ok()
+            .map(|l| l.slot.as_secs_f64() * (2 * l.members.len()) as f64),
+        run_refused: run.as_ref().err().map(|e| format!("{e:#}")),
     })
 }
 
@@ -226,5 +243,14 @@ pub fn text(p: &FleetPlan) -> String {
         "the station's packets for all {n}: {} frames ({:.3} s) one per vehicle, {} frames ({:.3} s) as one broadcast\n",
         p.unicast_frames, p.unicast_airtime_s, p.broadcast_frames, p.broadcast_airtime_s
     );
+    out += &match (p.run_slot_s, p.run_cycle_s, &p.run_refused) {
+        (Some(slot), Some(cycle), _) => format!(
+            "what `murmur run` runs: TDMA over {} modems, a station modem per controller: slot {slot:.3} s, \
+             cycle {cycle:.3} s: each vehicle reports and is sent to once per cycle\n",
+            2 * n
+        ),
+        (_, _, Some(why)) => format!("`murmur run` would refuse this fleet: {why}\n"),
+        _ => String::new(),
+    };
     out
 }

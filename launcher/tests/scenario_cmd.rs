@@ -223,6 +223,10 @@ fn fleet_prints_what_fleet_4_asks_of_its_water() {
     );
     assert!((f("tdma_cycle_s") - 5.0 * slot).abs() < 1e-9);
     assert!(f("pair_cycle_s") < f("tdma_cycle_s") / 2.0);
+    // What `murmur run` runs: 8 slots, none shorter than the fleet's nor the pair's own.
+    assert!(f("run_slot_s") >= slot - 1e-9);
+    assert!((f("run_cycle_s") - 8.0 * f("run_slot_s")).abs() < 1e-9);
+    assert!(plan["run_refused"].is_null());
     // Polling: each exchange holds the poll, the two delays and the reply.
     let ex = plan["polling_exchanges_s"].as_array().unwrap();
     for (k, e) in ex.iter().enumerate() {
