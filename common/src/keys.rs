@@ -204,6 +204,24 @@ impl Keys {
         format!("{}/fleet/{vehicle}/step", self.prefix)
     }
 
+    /// `murmur/<id>/fleet/<vehicle>/link/sensor`: vehicle `vehicle`'s reports in a fleet,
+    /// each at its offer to the vehicle's modem (the station's medium decides its fate).
+    /// Acoustic link traffic, as [`sensor`](Self::sensor) is the pair's.
+    pub fn fleet_sensor(&self, vehicle: usize) -> String {
+        format!("{}/fleet/{vehicle}/link/sensor", self.prefix)
+    }
+
+    /// `murmur/<id>/fleet/<vehicle>/link/actuator`: the packets the station's medium
+    /// delivered to vehicle `vehicle`'s modem, each at its arrival. Acoustic link traffic.
+    pub fn fleet_actuator(&self, vehicle: usize) -> String {
+        format!("{}/fleet/{vehicle}/link/actuator", self.prefix)
+    }
+
+    /// `murmur/<id>/fleet/*/link/*`: every vehicle's link frames, for a tap.
+    pub fn fleet_links(&self) -> String {
+        format!("{}/fleet/*/link/*", self.prefix)
+    }
+
     /// `murmur/<id>/alive/<role>`: the liveliness token `role` declares while it runs.
     pub fn liveliness(&self, role: Role) -> String {
         format!("{}/alive/{}", self.prefix, role.as_str())

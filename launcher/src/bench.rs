@@ -442,8 +442,14 @@ fn time_fleet(
     let d = dir.join("processes");
     for k in 0..o.runs {
         let t0 = Instant::now();
-        let run = crate::fleet_net::run(s, &d, &o.binaries, crate::fleet_net::DEFAULT_STEP_TIMEOUT)
-            .with_context(|| format!("{}: the run as separate processes", c.name))?;
+        let run = crate::fleet_net::run(
+            s,
+            &d,
+            &o.binaries,
+            crate::fleet_net::DEFAULT_STEP_TIMEOUT,
+            &[],
+        )
+        .with_context(|| format!("{}: the run as separate processes", c.name))?;
         let dt = t0.elapsed();
         processes.runs.push(dt);
         crate::fleet_run::write_folder(&d, s, &run, false)?;

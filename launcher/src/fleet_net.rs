@@ -4,10 +4,12 @@
 //!
 //! The station's loop is [`crate::fleet_run::drive`], the same as in one process; only the
 //! plants are elsewhere ([`RemotePlant`]): each round the station asks each plant with a
-//! Zenoh query on [`Keys::fleet_step`] ([`FleetStep`]: the commands its medium delivered
-//! and the bound before which no other arrives) and the plant answers ([`FleetStepped`]:
-//! the reports it offered and its own bound). The link frames are those of the pair's
-//! keys, so every process count gives the same bytes. At the end each plant writes
+//! Zenoh query on [`Keys::fleet_step`] ([`FleetStep`]: how many commands its medium
+//! delivered, published before on the vehicle's actuator key, and the bound before which no
+//! other arrives) and the plant answers ([`FleetStepped`]: how many reports it offered,
+//! published on its sensor key, and its own bound). The link frames are those of the pair's
+//! keys, so a tap on `murmur/<run>/fleet/*/link/*` counts them, and every process count
+//! gives the same bytes. At the end each plant writes
 //! `plant.csv` and `plant.json` into `vehicle-K/`, which the station reads back.
 //!
 //! The station's session listens on a free loopback port without multicast scouting; the
@@ -43,6 +45,10 @@ pub struct RemotePlant {
     child: Option<Child>,
     /// The answers to the step last sent.
     pending: Option<zenoh::handlers::FifoChannelHandler<zenoh::query::Reply>>,
+    /// The vehicle's actuator key (the commands delivered) and its sensor key (its
+    /// reports).
+    actuator: zenoh::pubsub::Publisher<'static>,
+    sensor: zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
 }
 
 impl std::fmt::Debug for RemotePlant {
@@ -143,15 +149,16 @@ impl RemotePlant {
 
 impl PlantSide for RemotePlant {
     fn send(&mut self, known_before: SimTime, commands: Vec<Delivery<Downlink>>) -> Result<()> {
-        let mut frames = Vec::with_capacity(commands.len());
+        let mut buf = Vec::new();
         for d in &commands {
-            let mut buf = Vec::new();
             Downlink::encode_frame(d, &mut buf)?;
-            frames.push(buf);
+            self.actuator.put(buf.clone()).wait().map_err(|e| {
+                anyhow::anyhow!("publishing vehicle {}'s command: {e}", self.vehicle)
+            })?;
         }
         let bytes = wire::encode(&FleetStep {
             known_before_ns: known_before.as_nanos(),
-            commands: frames,
+            commands: commands.len() as u32,
             abort: None,
             finish: false,
         })?;
@@ -165,9 +172,19 @@ impl PlantSide for RemotePlant {
         };
         let answer = self.answer(&replies)?;
         let a = self.decoded(answer)?;
-        let mut reports = Vec::with_capacity(a.reports.len());
-        for f in &a.reports {
-            reports.push(Offer::from_frame(Uplink::decode_frame(f)?));
+        let mut reports = Vec::with_capacity(a.reports as usize);
+        for _ in 0..a.reports {
+            let sample = match self.sensor.recv_timeout(self.timeout) {
+                Ok(Some(s)) => s,
+                _ => bail!(
+                    "vehicle {}'s plant announced {} reports that did not arrive within {:.1} s",
+                    self.vehicle,
+                    a.reports,
+                    self.timeout.as_secs_f64()
+                ),
+            };
+            let bytes = sample.payload().to_bytes();
+            reports.push(Offer::from_frame(Uplink::decode_frame(&bytes)?));
         }
         Ok(Stepped {
             reports,
@@ -182,7 +199,7 @@ impl PlantSide for RemotePlant {
     fn abort(&mut self, why: &str) -> Result<()> {
         self.ask(&FleetStep {
             known_before_ns: 0,
-            commands: Vec::new(),
+            commands: 0,
             abort: Some(why.to_string()),
             finish: false,
         })?;
@@ -192,7 +209,7 @@ impl PlantSide for RemotePlant {
     fn finish(mut self) -> Result<(Vec<PlantRow>, SideReport)> {
         self.ask(&FleetStep {
             known_before_ns: 0,
-            commands: Vec::new(),
+            commands: 0,
             abort: None,
             finish: true,
         })?;
@@ -231,13 +248,22 @@ impl Drop for RemotePlant {
 
 /// Runs the fleet of `s` with each plant in its own process (module docs); `out` gets the
 /// plants' folders `vehicle-K/` (their scenario, log and outputs).
-pub fn run(s: &Scenario, out: &Path, binaries: &Binaries, timeout: Duration) -> Result<FleetRun> {
+/// With `connect`, the station and every plant also connect to those endpoints (a tap, a
+/// router).
+pub fn run(
+    s: &Scenario,
+    out: &Path,
+    binaries: &Binaries,
+    timeout: Duration,
+    connect: &[String],
+) -> Result<FleetRun> {
     let layout = crate::fleet_run::layout(s)?;
     let run_id = crate::network::fresh_run_id();
     let keys = Keys::new(run_id.as_str()).with_context(|| format!("run id {run_id:?}"))?;
     let port = free_port()?;
     let mut args = murmur_common::net::NodeArgs::new("unused.toml");
     args.listen = vec![format!("tcp/127.0.0.1:{port}")];
+    args.connect = connect.to_vec();
     args.no_multicast_scouting = true;
     let session = Arc::new(
         zenoh::open(murmur_common::net::zenoh_config(&args)?)
@@ -260,6 +286,7 @@ pub fn run(s: &Scenario, out: &Path, binaries: &Binaries, timeout: Duration) -> 
             .arg(&file)
             .arg("-e")
             .arg(format!("tcp/127.0.0.1:{port}"))
+            .args(connect.iter().flat_map(|e| ["-e", e.as_str()]))
             .arg("--no-multicast-scouting")
             .arg("--run-id")
             .arg(&run_id)
@@ -278,7 +305,15 @@ pub fn run(s: &Scenario, out: &Path, binaries: &Binaries, timeout: Duration) -> 
             .spawn()
             .with_context(|| format!("starting {}", binaries.plant.display()))?;
         crate::signals::register_child(child.id());
+        let actuator = murmur_common::net::declare_publisher(&session, keys.fleet_actuator(k))?;
+        let sensor = session
+            .declare_subscriber(keys.fleet_sensor(k))
+            .with(zenoh::handlers::FifoChannel::new(1 << 16))
+            .wait()
+            .map_err(|e| anyhow::anyhow!("subscribing to vehicle {k}'s sensor key: {e}"))?;
         plants.push(RemotePlant {
+            actuator,
+            sensor,
             vehicle: k,
             key: keys.fleet_step(k),
             session: session.clone(),

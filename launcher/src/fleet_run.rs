@@ -38,7 +38,7 @@ use murmur_common::config::{LinkId, Scenario};
 use murmur_common::cosim::{Delivery, Offer};
 use murmur_common::time::SimTime;
 use murmur_common::trace::Summary;
-use murmur_common::wire::{Downlink, Uplink};
+use murmur_common::wire::{Downlink, LinkPayload, Uplink};
 use murmur_controller::endpoint::{ControllerEndpoint, ControllerStop};
 use murmur_plant::endpoint::{PlantEndpoint, PlantStop};
 use serde::Serialize;
@@ -172,6 +172,22 @@ pub struct ChannelRow {
     pub fate: &'static str,
 }
 
+/// The link frames of one vehicle as they travel on its link keys
+/// ([`Keys::fleet_sensor`](murmur_common::keys::Keys::fleet_sensor): every report offered
+/// to its modem; [`Keys::fleet_actuator`](murmur_common::keys::Keys::fleet_actuator): every
+/// packet its modem received): what a tap on those keys counts.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct LinkFrames {
+    /// Reports, and their frames' bytes.
+    pub sensor_messages: u64,
+    /// See `sensor_messages`.
+    pub sensor_bytes: u64,
+    /// Packets delivered, and their frames' bytes.
+    pub actuator_messages: u64,
+    /// See `actuator_messages`.
+    pub actuator_bytes: u64,
+}
+
 /// One vehicle's result.
 #[derive(Debug, Clone, Serialize)]
 pub struct VehicleResult {
@@ -179,6 +195,8 @@ pub struct VehicleResult {
     pub vehicle: usize,
     /// Its modem and its controller's.
     pub modems: [usize; 2],
+    /// Its link frames (what a tap on its link keys counts).
+    pub link_frames: LinkFrames,
     /// Whether it stayed in its funnel to the horizon.
     pub held: bool,
     /// Its run's summary.
@@ -328,6 +346,7 @@ struct Loop<P> {
     plant_stopped: bool,
     /// The simulated time its plant covered, as of its last step.
     simulated: SimTime,
+    frames: LinkFrames,
     done: bool,
 }
 
@@ -366,6 +385,7 @@ pub fn drive<P: PlantSide>(s: &Scenario, layout: Layout, plants: Vec<P>) -> Resu
             delivered: Vec::new(),
             plant_stopped: false,
             simulated: SimTime::ZERO,
+            frames: LinkFrames::default(),
             done: false,
         });
     }
@@ -407,6 +427,8 @@ pub fn drive<P: PlantSide>(s: &Scenario, layout: Layout, plants: Vec<P>) -> Resu
                 .receive()
                 .with_context(|| format!("vehicle {k}'s plant"))?;
             for o in st.reports {
+                l.frames.sensor_messages += 1;
+                l.frames.sensor_bytes += frame_len(|b| Uplink::encode_frame(&o.as_frame(), b))?;
                 let to = Destination::Modem(2 * k + 1);
                 if let Err(e) = medium.offer(2 * k, o.at, o.seq, report_bytes, to) {
                     failure.get_or_insert(format!("vehicle {k}'s report {}: {e}", o.seq));
@@ -467,7 +489,9 @@ pub fn drive<P: PlantSide>(s: &Scenario, layout: Layout, plants: Vec<P>) -> Resu
     let mut runs = Vec::with_capacity(n);
     let mut results = Vec::with_capacity(n);
     for (k, (m, l)) in members.iter().zip(loops).enumerate() {
-        let Loop { plant, ctl, .. } = l;
+        let Loop {
+            plant, ctl, frames, ..
+        } = l;
         let (plant_rows, p) = plant
             .finish()
             .with_context(|| format!("vehicle {k}'s plant at the end"))?;
@@ -478,6 +502,7 @@ pub fn drive<P: PlantSide>(s: &Scenario, layout: Layout, plants: Vec<P>) -> Resu
         results.push(VehicleResult {
             vehicle: k,
             modems: [2 * k, 2 * k + 1],
+            link_frames: frames,
             held,
             summary: run.summary.clone(),
         });
@@ -570,6 +595,15 @@ pub fn text(f: &FleetSummary) -> String {
     out
 }
 
+/// The length of the frame `encode` writes.
+fn frame_len(
+    encode: impl FnOnce(&mut Vec<u8>) -> Result<(), murmur_common::wire::WireError>,
+) -> Result<u64> {
+    let mut buf = Vec::new();
+    encode(&mut buf)?;
+    Ok(buf.len() as u64)
+}
+
 /// Controller k's offers to its station modem.
 fn offer_packets<P>(
     medium: &mut FleetMedium,
@@ -644,11 +678,21 @@ fn step_medium<P>(
             }
         } else if let Some(msg) = l.packets.remove(&d.message_id) {
             if received && !l.done {
-                l.delivered.push(Delivery {
+                let d = Delivery {
                     arrive: d.at,
                     seq: d.message_id,
                     msg,
-                });
+                };
+                match frame_len(|b| Downlink::encode_frame(&d, b)) {
+                    Ok(n) => {
+                        l.frames.actuator_messages += 1;
+                        l.frames.actuator_bytes += n;
+                    }
+                    Err(e) => {
+                        failure.get_or_insert(format!("vehicle {k}'s packet as a frame: {e}"));
+                    }
+                }
+                l.delivered.push(d);
             }
         }
     }

@@ -94,6 +94,16 @@ enum Command {
         /// like murmur's own.
         #[arg(long, value_name = "CMD", conflicts_with = "in_process")]
         controller: Option<String>,
+        /// A fleet's run only: also connect the station and every plant to this Zenoh
+        /// endpoint (repeatable), e.g. a tap that counts the link frames on
+        /// murmur/<run>/fleet/*/link/* or a router on another host.
+        #[arg(
+            short = 'e',
+            long = "connect",
+            value_name = "ENDPOINT",
+            conflicts_with = "in_process"
+        )]
+        connect: Vec<String>,
     },
     /// Time the paper scenario, bench-1km, pair-1km, bench-pair-1km, acoustic-1km and fleet-4 (in one process only), in-process and as two processes over
     /// Zenoh, and check that both give the same trace (use a release build).
@@ -338,6 +348,7 @@ fn run() -> Result<()> {
             trace_every,
             secure,
             controller,
+            connect,
         } => {
             positive("--realtime", realtime)?;
             if controller.as_deref().is_some_and(|c| c.trim().is_empty()) {
@@ -357,11 +368,14 @@ fn run() -> Result<()> {
                     &scenario,
                     &s,
                     &out,
-                    (!in_process).then_some(bin_dir.as_deref()),
+                    (!in_process).then_some((bin_dir.as_deref(), connect.as_slice())),
                     !no_plot,
                     !no_mcap && cfg!(feature = "foxglove"),
                     live.is_some() || realtime.is_some() || controller.is_some() || secure,
                 );
+            }
+            if !connect.is_empty() {
+                bail!("--connect: applies to a fleet's run (fleet.vehicles > 1) so far; a pair's nodes take -e/-l when started by hand (docs/running.md)");
             }
             warn_infeasible(&s);
             let live = live
@@ -682,7 +696,7 @@ fn run_fleet(
     file: &Path,
     s: &Scenario,
     out: &Path,
-    processes: Option<Option<&Path>>,
+    processes: Option<(Option<&Path>, &[String])>,
     plot: bool,
     mcap: bool,
     unsupported: bool,
@@ -697,11 +711,12 @@ fn run_fleet(
     }
     let run = match processes {
         None => murmur_launcher::fleet_run::run(s),
-        Some(bin_dir) => murmur_launcher::fleet_net::run(
+        Some((bin_dir, connect)) => murmur_launcher::fleet_net::run(
             s,
             out,
             &Binaries::locate(bin_dir)?,
             murmur_launcher::fleet_net::DEFAULT_STEP_TIMEOUT,
+            connect,
         ),
     }
     .with_context(|| format!("running the fleet of {}", file.display()))?;

@@ -2,9 +2,11 @@
 //! the station's medium (see [`murmur_common::wire::FleetStep`]).
 //!
 //! The node declares the queryable [`Keys::fleet_step`] and answers each step of the
-//! station: it hands the delivered commands to its [`PlantEndpoint`] (built with
+//! station: it takes the commands the station announced from its actuator key
+//! ([`Keys::fleet_actuator`]) and hands them to its [`PlantEndpoint`] (built with
 //! [`PlantEndpoint::new_external`]: it holds no channel model), advances it as far as the
-//! station's bound allows, and answers with the reports it offered and its own bound. The
+//! station's bound allows, publishes the reports it offered on its sensor key
+//! ([`Keys::fleet_sensor`]) and answers with their number and its own bound. The
 //! last step (`finish`) makes it write `plant.csv` (its rows) and `plant.json` (its report)
 //! into `--out`, and end. A query without a payload is the station's probe before the run,
 //! answered with an empty reply. No step within `--peer-timeout` ends it with its outputs
@@ -42,6 +44,13 @@ pub fn run(args: &PlantArgs, vehicle: usize) -> Result<Exit, NodeError> {
         .wait()
         .map_err(zenoh_err("opening the Zenoh session"))?;
     let key = keys.fleet_step(vehicle);
+    // Room for every command of a round (a packet a slot: a few a round).
+    let commands = session
+        .declare_subscriber(keys.fleet_actuator(vehicle))
+        .with(zenoh::handlers::FifoChannel::new(1 << 16))
+        .wait()
+        .map_err(zenoh_err("subscribing to the vehicle's actuator key"))?;
+    let sensor = net::declare_publisher(&session, keys.fleet_sensor(vehicle))?;
     let queryable = session
         .declare_queryable(key.as_str())
         .wait()
@@ -84,8 +93,20 @@ pub fn run(args: &PlantArgs, vehicle: usize) -> Result<Exit, NodeError> {
         if let Some(why) = &step.abort {
             plant.abort(why);
         }
-        for f in &step.commands {
-            match Downlink::decode_frame(f) {
+        for _ in 0..step.commands {
+            let sample = match commands.recv_timeout(timeout) {
+                Ok(Some(s)) => s,
+                _ => {
+                    plant.abort("the station's announced commands did not arrive");
+                    write_outputs(&out, &mut plant)?;
+                    return Ok(Exit::PeerLost(format!(
+                        "the station announced {} command frames that did not arrive within {} s",
+                        step.commands,
+                        timeout.as_secs_f64()
+                    )));
+                }
+            };
+            match Downlink::decode_frame(&sample.payload().to_bytes()) {
                 Ok(d) => plant.deliver_command(d),
                 Err(e) => {
                     tracing::warn!(vehicle, error = %e, "a command frame that does not decode, dropped")
@@ -100,15 +121,17 @@ pub fn run(args: &PlantArgs, vehicle: usize) -> Result<Exit, NodeError> {
         }
         let mut offers: Vec<Offer<Uplink>> = Vec::new();
         plant.take_offers(&mut offers);
-        let mut reports = Vec::with_capacity(offers.len());
+        let (n, mut buf) = (offers.len(), Vec::new());
         for o in offers {
-            let mut buf = Vec::new();
             Uplink::encode_frame(&o.as_frame(), &mut buf).map_err(NetError::from)?;
-            reports.push(buf);
+            sensor
+                .put(buf.clone())
+                .wait()
+                .map_err(zenoh_err("publishing a report"))?;
         }
         let answer = FleetStepped {
             offers_before_ns: plant.offers_before().as_nanos(),
-            reports,
+            reports: n as u32,
             stopped: plant.stop().is_some(),
             at_horizon: plant.stop() == Some(&PlantStop::Horizon),
             rows_recorded: plant.rows_recorded(),

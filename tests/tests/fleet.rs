@@ -73,3 +73,54 @@ fn fleet_4_as_five_processes_equals_one_process_byte_for_byte() {
         s["channel"]
     );
 }
+
+#[test]
+fn a_python_tap_counts_every_link_frame_of_the_fleet_as_the_summary_reports() {
+    use std::io::{BufRead, BufReader};
+    if !python_zenoh() {
+        eprintln!(
+            "SKIPPED: python3 with the zenoh module (pip install eclipse-zenoh==1.10.2) is \
+             not available here; .ci/run installs it"
+        );
+        return;
+    }
+    let _ = node_bin(murmur_common::keys::Role::Plant);
+    let tmp = TempDir::new("fleet-tap");
+    let tap_endpoint = endpoint(free_port());
+    let done = tmp.path().join("done");
+    let mut tap = std::process::Command::new("python3")
+        .arg(workspace_root().join("tests/python/fleet_tap.py"))
+        .args([tap_endpoint.clone(), done.display().to_string()])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::inherit())
+        .spawn()
+        .expect("start the Python tap");
+    let mut lines = BufReader::new(tap.stdout.take().expect("piped stdout")).lines();
+    assert_eq!(lines.next().unwrap().unwrap(), "ready", "the tap subscribed");
+    let out = run(&tmp, "processes", &["--connect", &tap_endpoint]);
+    fs::write(&done, "").unwrap();
+    let counts: serde_json::Value =
+        serde_json::from_str(&lines.next().expect("the tap's counts").unwrap()).unwrap();
+    let _ = tap.wait();
+    let s: serde_json::Value =
+        serde_json::from_slice(&fs::read(out.join("summary.json")).unwrap()).unwrap();
+    let mut total = 0;
+    for (k, v) in s["members"].as_array().unwrap().iter().enumerate() {
+        let f = &v["link_frames"];
+        for link in ["sensor", "actuator"] {
+            let c = &counts[format!("{k}/{link}")];
+            assert_eq!(
+                c["messages"], f[format!("{link}_messages")],
+                "vehicle {k}'s {link} frames: tap {counts}, summary {f}"
+            );
+            assert_eq!(c["bytes"], f[format!("{link}_bytes")], "vehicle {k}'s {link} bytes");
+            total += c["messages"].as_u64().unwrap();
+        }
+        // The reports are the vehicle modem's offers; the packets, what it received.
+        let modem = &s["channel"]["modems"][2 * k];
+        assert_eq!(f["sensor_messages"], modem["offered"], "vehicle {k}");
+        assert_eq!(f["actuator_messages"], modem["heard"]["received"], "vehicle {k}");
+    }
+    assert!(total >= 12, "at least a report and a packet per vehicle: {counts}");
+    assert!(counts.get("other").is_none(), "{counts}");
+}

@@ -2,30 +2,36 @@
 //! controllers) and each vehicle's plant process: one query per round on
 //! [`Keys::fleet_step`](crate::keys::Keys::fleet_step), answered by the plant.
 //!
-//! The station asks with a [`FleetStep`]: the commands and packets its medium delivered to
-//! the vehicle's modem since the last step (their link frames, at their arrival) and the
-//! bound before which no other arrives. The plant advances as far as that bound allows and
-//! answers with a [`FleetStepped`]: the reports it offered to its modem (their link frames,
-//! at their offer), the bound before which it offers nothing more, and whether it has
-//! stopped. A step with `finish` set asks the plant to write its outputs and end.
+//! The link frames travel on the vehicle's own link keys, as the pair's do
+//! ([`Keys::fleet_sensor`](crate::keys::Keys::fleet_sensor),
+//! [`Keys::fleet_actuator`](crate::keys::Keys::fleet_actuator); the frames of
+//! [`LinkPayload`](super::LinkPayload)), so that a tap counts them; the step and its
+//! answer announce how many were published. The station publishes the commands and
+//! packets its medium delivered to the vehicle's modem since the last step (at their
+//! arrival), then asks with a [`FleetStep`]: their number and the bound before which no
+//! other arrives. The plant takes that many frames, advances as far as the bound allows,
+//! publishes the reports it offered to its modem (at their offer) and answers with a
+//! [`FleetStepped`]: their number, the bound before which it offers nothing more, and
+//! whether it has stopped. A step with `finish` set asks the plant to write its outputs
+//! and end.
 //!
-//! Bytes: `[WIRE_VERSION][postcard bytes]`, each frame a length-prefixed byte string of
-//! the frame as its link key carries it ([`LinkPayload`](super::LinkPayload)).
+//! Bytes: `[WIRE_VERSION][postcard bytes]`.
 
 use super::{sealed, WireError, WireMessage};
 use serde::{Deserialize, Serialize};
 
-/// The most frames one step may carry (a round covers seconds of simulation; a vehicle
+/// The most frames one step may announce (a round covers seconds of simulation; a vehicle
 /// sends at most a report a sample).
-pub const MAX_FLEET_FRAMES: usize = 100_000;
+pub const MAX_FLEET_FRAMES: u32 = 100_000;
 
 /// Station → plant: one round's deliveries and bound (module docs).
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct FleetStep {
     /// Every delivery still to come arrives at or after this, ns.
     pub known_before_ns: u64,
-    /// The actuator frames delivered since the last step, in arrival order.
-    pub commands: Vec<Vec<u8>>,
+    /// Actuator frames published on the vehicle's actuator key for this step (delivered
+    /// since the last step, in arrival order).
+    pub commands: u32,
     /// Stop the plant with this reason (the run was interrupted, its controller failed).
     pub abort: Option<String>,
     /// Write the outputs and end (the last step).
@@ -37,8 +43,9 @@ pub struct FleetStep {
 pub struct FleetStepped {
     /// Every report still to come is offered at or after this, ns (`u64::MAX` once stopped).
     pub offers_before_ns: u64,
-    /// The sensor frames offered since the last step, in offer order.
-    pub reports: Vec<Vec<u8>>,
+    /// Sensor frames published on the vehicle's sensor key in this step (offered, in
+    /// offer order).
+    pub reports: u32,
     /// The plant has stopped.
     pub stopped: bool,
     /// It stopped at the horizon (not on its funnel or a failure).
@@ -52,7 +59,7 @@ pub struct FleetStepped {
 impl sealed::Sealed for FleetStep {}
 impl sealed::Sealed for FleetStepped {}
 
-fn frames(message: &'static str, n: usize) -> Result<(), WireError> {
+fn frames(message: &'static str, n: u32) -> Result<(), WireError> {
     if n > MAX_FLEET_FRAMES {
         return Err(WireError::Invalid {
             message,
@@ -65,14 +72,14 @@ fn frames(message: &'static str, n: usize) -> Result<(), WireError> {
 impl WireMessage for FleetStep {
     const NAME: &'static str = "FleetStep";
     fn check(&self) -> Result<(), WireError> {
-        frames(Self::NAME, self.commands.len())
+        frames(Self::NAME, self.commands)
     }
 }
 
 impl WireMessage for FleetStepped {
     const NAME: &'static str = "FleetStepped";
     fn check(&self) -> Result<(), WireError> {
-        frames(Self::NAME, self.reports.len())
+        frames(Self::NAME, self.reports)
     }
 }
 
@@ -86,30 +93,27 @@ mod tests {
     fn golden_bytes_and_a_round_trip() {
         let step = FleetStep {
             known_before_ns: 1_056_006_989,
-            commands: vec![vec![1, 2, 3]],
+            commands: 1,
             abort: None,
             finish: false,
         };
         let bytes = encode(&step).unwrap();
         assert_eq!(
             bytes,
-            [8, 205, 198, 197, 247, 3, 1, 3, 1, 2, 3, 0, 0],
+            [8, 205, 198, 197, 247, 3, 1, 0, 0],
             "bumped the version? regenerate the golden vector"
         );
         assert_eq!(decode::<FleetStep>(&bytes).unwrap(), step);
         let stepped = FleetStepped {
             offers_before_ns: 5_000_000,
-            reports: vec![vec![9]],
+            reports: 1,
             stopped: true,
             at_horizon: false,
             rows_recorded: 2,
             simulated_ns: 5_000_000,
         };
         let bytes = encode(&stepped).unwrap();
-        assert_eq!(
-            bytes,
-            [8, 192, 150, 177, 2, 1, 1, 9, 1, 0, 2, 192, 150, 177, 2]
-        );
+        assert_eq!(bytes, [8, 192, 150, 177, 2, 1, 1, 0, 2, 192, 150, 177, 2]);
         assert_eq!(decode::<FleetStepped>(&bytes).unwrap(), stepped);
     }
 
@@ -122,7 +126,7 @@ mod tests {
         }
         let big = FleetStep {
             known_before_ns: 0,
-            commands: vec![Vec::new(); MAX_FLEET_FRAMES + 1],
+            commands: MAX_FLEET_FRAMES + 1,
             abort: None,
             finish: false,
         };
