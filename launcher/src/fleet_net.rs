@@ -24,7 +24,9 @@ use murmur_common::keys::Keys;
 use murmur_common::report::SideReport;
 use murmur_common::time::SimTime;
 use murmur_common::trace::PlantRow;
-use murmur_common::wire::{self, Downlink, FleetStep, FleetStepped, LinkPayload, Uplink};
+use murmur_common::wire::{
+    self, Downlink, FleetFinished, FleetStep, FleetStepped, LinkPayload, Uplink,
+};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::Arc;
@@ -137,12 +139,15 @@ impl RemotePlant {
             }
             if Instant::now() > deadline {
                 bail!(
-                    "vehicle {}'s plant did not come up within {:.1} s; its log: {}",
+                    "vehicle {}'s plant did not come up (started by murmur, its log is {}; \
+                     started by hand, start `murmur-plant -c FLEET.toml --fleet-vehicle {} -e \
+                     STATION_ENDPOINT --run-id ID`)",
                     self.vehicle,
-                    self.timeout.as_secs_f64(),
-                    self.dir.join("plant.log").display()
+                    self.dir.join("plant.log").display(),
+                    self.vehicle
                 );
             }
+            std::thread::sleep(Duration::from_millis(50));
         }
     }
 }
@@ -161,6 +166,7 @@ impl PlantSide for RemotePlant {
             commands: commands.len() as u32,
             abort: None,
             finish: false,
+            rows_from: 0,
         })?;
         self.pending = Some(self.query(bytes, self.timeout)?);
         Ok(())
@@ -202,17 +208,45 @@ impl PlantSide for RemotePlant {
             commands: 0,
             abort: Some(why.to_string()),
             finish: false,
+            rows_from: 0,
         })?;
         Ok(())
     }
 
     fn finish(mut self) -> Result<(Vec<PlantRow>, SideReport)> {
-        self.ask(&FleetStep {
-            known_before_ns: 0,
-            commands: 0,
-            abort: None,
-            finish: true,
-        })?;
+        let mut rows: Vec<PlantRow> = Vec::new();
+        let report_json = loop {
+            let bytes = wire::encode(&FleetStep {
+                known_before_ns: 0,
+                commands: 0,
+                abort: None,
+                finish: true,
+                rows_from: rows.len() as u64,
+            })?;
+            let answer = self.ask_bytes(bytes, self.timeout)?.with_context(|| {
+                format!(
+                    "vehicle {}'s plant did not answer its last step within {:.1} s",
+                    self.vehicle,
+                    self.timeout.as_secs_f64()
+                )
+            })?;
+            let f: FleetFinished = wire::decode(&answer)?;
+            if f.first_row != rows.len() as u64 {
+                bail!(
+                    "vehicle {}'s plant answered rows from {}, not {}",
+                    self.vehicle,
+                    f.first_row,
+                    rows.len()
+                );
+            }
+            let got = f.rows.len();
+            rows.extend(f.rows);
+            if rows.len() as u64 >= f.total_rows || got == 0 {
+                break f.report_json;
+            }
+        };
+        let report: SideReport = serde_json::from_str(&report_json)
+            .with_context(|| format!("vehicle {}'s plant report", self.vehicle))?;
         if let Some(mut c) = self.child.take() {
             let deadline = Instant::now() + self.timeout;
             while c.try_wait().ok().flatten().is_none() && Instant::now() < deadline {
@@ -221,18 +255,6 @@ impl PlantSide for RemotePlant {
             let _ = c.kill();
             let _ = c.wait();
         }
-        let csv = self.dir.join("plant.csv");
-        let mut rows = Vec::new();
-        let mut r =
-            csv::Reader::from_path(&csv).with_context(|| format!("reading {}", csv.display()))?;
-        for row in r.deserialize() {
-            rows.push(row.with_context(|| format!("reading {}", csv.display()))?);
-        }
-        let json = self.dir.join("plant.json");
-        let report: SideReport = serde_json::from_slice(
-            &std::fs::read(&json).with_context(|| format!("reading {}", json.display()))?,
-        )
-        .with_context(|| format!("reading {}", json.display()))?;
         Ok((rows, report))
     }
 }
@@ -257,12 +279,48 @@ pub fn run(
     timeout: Duration,
     connect: &[String],
 ) -> Result<FleetRun> {
-    let layout = crate::fleet_run::layout(s)?;
-    let run_id = crate::network::fresh_run_id();
-    let keys = Keys::new(run_id.as_str()).with_context(|| format!("run id {run_id:?}"))?;
     let port = free_port()?;
+    station(
+        s,
+        out,
+        &Station {
+            listen: vec![format!("tcp/127.0.0.1:{port}")],
+            connect: connect.to_vec(),
+            run_id: crate::network::fresh_run_id(),
+            timeout,
+            wait: timeout,
+            spawn: Some(binaries.clone()),
+        },
+    )
+}
+
+/// Where the station listens and what it starts.
+#[derive(Debug, Clone)]
+pub struct Station {
+    /// Its Zenoh endpoints: listened on, connected to.
+    pub listen: Vec<String>,
+    /// See `listen`.
+    pub connect: Vec<String>,
+    /// The run's id (its keys).
+    pub run_id: String,
+    /// How long one step may take.
+    pub timeout: Duration,
+    /// How long the plants may take to come up.
+    pub wait: Duration,
+    /// Start the plants from these binaries (they connect to the first `listen`
+    /// endpoint); `None`: they are started by hand (`murmur-plant -c FLEET.toml
+    /// --fleet-vehicle K -e ENDPOINT --run-id ID`).
+    pub spawn: Option<Binaries>,
+}
+
+/// The station of the fleet of `s` (module docs), its plants started from `st.spawn` or by
+/// hand; `out` gets the started plants' folders `vehicle-K/`.
+pub fn station(s: &Scenario, out: &Path, st: &Station) -> Result<FleetRun> {
+    let (connect, run_id, timeout) = (&st.connect, &st.run_id, st.timeout);
+    let layout = crate::fleet_run::layout(s)?;
+    let keys = Keys::new(run_id.as_str()).with_context(|| format!("run id {run_id:?}"))?;
     let mut args = murmur_common::net::NodeArgs::new("unused.toml");
-    args.listen = vec![format!("tcp/127.0.0.1:{port}")];
+    args.listen = st.listen.clone();
     args.connect = connect.to_vec();
     args.no_multicast_scouting = true;
     let session = Arc::new(
@@ -273,38 +331,10 @@ pub fn run(
     let mut plants = Vec::with_capacity(layout.members.len());
     for (k, m) in layout.members.iter().enumerate() {
         let dir = out.join(format!("vehicle-{k}"));
-        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-        let file = dir.join("scenario.toml");
-        std::fs::write(&file, m.to_toml())
-            .with_context(|| format!("writing {}", file.display()))?;
-        let log_path = dir.join("plant.log");
-        let log = std::fs::File::create(&log_path)
-            .with_context(|| format!("creating {}", log_path.display()))?;
-        let log2 = log.try_clone()?;
-        let mut cmd = Command::new(&binaries.plant);
-        cmd.arg("-c")
-            .arg(&file)
-            .arg("-e")
-            .arg(format!("tcp/127.0.0.1:{port}"))
-            .args(connect.iter().flat_map(|e| ["-e", e.as_str()]))
-            .arg("--no-multicast-scouting")
-            .arg("--run-id")
-            .arg(&run_id)
-            .arg("--out")
-            .arg(&dir)
-            .arg("--peer-timeout")
-            .arg(timeout.as_secs_f64().to_string())
-            .arg("--fleet-vehicle")
-            .arg(k.to_string())
-            .stdin(Stdio::null())
-            .stdout(log)
-            .stderr(log2);
-        #[cfg(unix)]
-        std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
-        let child = cmd
-            .spawn()
-            .with_context(|| format!("starting {}", binaries.plant.display()))?;
-        crate::signals::register_child(child.id());
+        let child = match &st.spawn {
+            Some(binaries) => Some(spawn_plant(binaries, m, &dir, k, st)?),
+            None => None,
+        };
         let actuator = murmur_common::net::declare_publisher(&session, keys.fleet_actuator(k))?;
         let sensor = session
             .declare_subscriber(keys.fleet_sensor(k))
@@ -319,13 +349,60 @@ pub fn run(
             session: session.clone(),
             timeout,
             dir,
-            child: Some(child),
+            child,
             pending: None,
         });
     }
-    let deadline = Instant::now() + timeout;
+    let deadline = Instant::now() + st.wait;
     for p in &mut plants {
         p.wait_ready(deadline)?;
     }
     crate::fleet_run::drive(s, layout, plants)
+}
+
+/// Starts vehicle `k`'s plant (`m`, its own scenario, written into `dir`), connected to the
+/// station's first endpoint and to `st.connect`.
+fn spawn_plant(
+    binaries: &Binaries,
+    m: &Scenario,
+    dir: &Path,
+    k: usize,
+    st: &Station,
+) -> Result<Child> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let file = dir.join("scenario.toml");
+    std::fs::write(&file, m.to_toml()).with_context(|| format!("writing {}", file.display()))?;
+    let log_path = dir.join("plant.log");
+    let log = std::fs::File::create(&log_path)
+        .with_context(|| format!("creating {}", log_path.display()))?;
+    let log2 = log.try_clone()?;
+    let station = st
+        .listen
+        .first()
+        .context("the station listens on no endpoint for its plants")?;
+    let mut cmd = Command::new(&binaries.plant);
+    cmd.arg("-c")
+        .arg(&file)
+        .arg("-e")
+        .arg(station)
+        .args(st.connect.iter().flat_map(|e| ["-e", e.as_str()]))
+        .arg("--no-multicast-scouting")
+        .arg("--run-id")
+        .arg(&st.run_id)
+        .arg("--out")
+        .arg(dir)
+        .arg("--peer-timeout")
+        .arg(st.timeout.as_secs_f64().to_string())
+        .arg("--fleet-vehicle")
+        .arg(k.to_string())
+        .stdin(Stdio::null())
+        .stdout(log)
+        .stderr(log2);
+    #[cfg(unix)]
+    std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
+    let child = cmd
+        .spawn()
+        .with_context(|| format!("starting {}", binaries.plant.display()))?;
+    crate::signals::register_child(child.id());
+    Ok(child)
 }

@@ -2,22 +2,12 @@
 //! endpoints, every link message of all of them through one
 //! [`FleetMedium`], where its fate is decided once.
 //!
-//! **The water.** Vehicle k's modem is modem 2k, at its start; the station has one modem per
-//! controller (modem 2k + 1 is controller k's), on one string under the scenario's
-//! `[station]`, [`STATION_SPACING_M`] apart in depth. Positions are fixed at the start (the
-//! vehicles fly tens of metres around them; the pair's own links follow the track). The
-//! water is capture-free: a frame is lost to an overlapping frame at its receiver
-//! (collision) or to the receiver's own transmission (deafness), not to its SNR.
-//!
-//! **TDMA.** One slot per modem per cycle, in modem order: vehicle 0's report, controller
-//! 0's packet, vehicle 1's report, … The slot is the longest that any member's own pair
-//! derives and that [`FleetTdma::derived`] needs over the fleet's water; each member is
-//! given its place in the cycle as its own `[medium.mac]` (`offset_s = 2k` slots,
-//! `cycle_s = 2N` slots), so its controller plans and its vehicle reports at its slots, and
-//! a fleet of one is its pair with the same slots. The member's own links are not used:
-//! its plant endpoint hands its reports to the medium
-//! ([`PlantEndpoint::new_external`]) and its controller offers to its station modem, and
-//! holds no channel model.
+//! **The water and its TDMA** are the scenario's [`Scenario::fleet_layout`]: vehicle k is
+//! modem 2k, its controller's station modem 2k + 1, one slot each per cycle, and each
+//! member given its two slots as its own `[medium.mac]`, so its controller plans and its
+//! vehicle reports at its slots. The member's own links are not used: its plant endpoint
+//! hands its reports to the medium ([`PlantEndpoint::new_external`]) and its controller
+//! offers to its station modem, and holds no channel model.
 //!
 //! **Conservative time.** Each round the plants advance as far as the commands known allow
 //! ([`FleetMedium::known_before`] at their modems), their reports go to the medium, the
@@ -28,12 +18,8 @@
 use crate::assemble::Run;
 use anyhow::{bail, Context, Result};
 use murmur_common::channel::fleet::{
-    Delivery as MediumDelivery, DeliveryFate, Destination, FleetMac, FleetMedium, FrameTiming,
-    Report,
+    Delivery as MediumDelivery, DeliveryFate, Destination, FleetMedium, Report,
 };
-use murmur_common::channel::schedule::FleetTdma;
-use murmur_common::channel::water::Water;
-use murmur_common::channel::{MacConfig, MediumConfig, DEFAULT_SOUND_SPEED_M_S};
 use murmur_common::config::{LinkId, Scenario};
 use murmur_common::cosim::{Delivery, Offer};
 use murmur_common::time::SimTime;
@@ -44,105 +30,17 @@ use murmur_plant::endpoint::{PlantEndpoint, PlantStop};
 use serde::Serialize;
 use std::collections::BTreeMap;
 
-/// The station's modems hang this far apart on its string, m.
-pub const STATION_SPACING_M: f64 = 2.0;
-
-/// The salt of the medium's seed (from the scenario's seed).
-const MEDIUM_SALT: u64 = 0xf1ee_7000_0000_0019;
-
 /// The fleet's layout on its water: the members' own scenarios (each with its place in the
 /// cycle) and the medium that joins them.
-#[derive(Debug)]
-pub struct Layout {
-    /// Vehicle k's scenario.
-    pub members: Vec<Scenario>,
-    /// The medium, before the run.
-    pub medium: FleetMedium,
-    /// The TDMA slot.
-    pub slot: SimTime,
-}
+/// The fleet's layout on its water ([`Scenario::fleet_layout`]).
+pub type Layout = murmur_common::config::fleet_layout::FleetLayout;
 
-/// The layout of a validated fleet scenario `s` under TDMA (module docs).
+/// The layout of a validated fleet scenario `s` under TDMA ([`Scenario::fleet_layout`]).
 ///
 /// # Errors
-/// Without `[station]`; a medium other than a TDMA pair; an actuator modem the fleet's
-/// water cannot frame ([`FrameTiming::from_link`], naming its field); a member whose place
-/// in the cycle its own pair refuses.
+/// Its refusal, naming the field.
 pub fn layout(s: &Scenario) -> Result<Layout> {
-    let Some(station) = &s.station else {
-        bail!("a fleet needs [station] (where the station's modems are): the scenario has none");
-    };
-    let guard_s = match &s.medium {
-        MediumConfig::HalfDuplexPair {
-            mac: MacConfig::Tdma { guard_s, .. },
-        } => *guard_s,
-        _ => bail!(
-            "medium: a fleet runs under TDMA so far: set [medium] kind = \"half-duplex-pair\" \
-             with mac.kind = \"tdma\" (ALOHA and polling are built in the medium, not yet in \
-             the fleet's run)"
-        ),
-    };
-    let members = s.fleet_members().context("expanding [fleet]")?;
-    let n = members.len();
-    let mut positions = Vec::with_capacity(2 * n);
-    for (k, m) in members.iter().enumerate() {
-        positions.push(m.initial.eta_m);
-        let mut p = station.position_m;
-        p[2] += STATION_SPACING_M * k as f64;
-        positions.push(p);
-    }
-    let water = Water::new(&positions, DEFAULT_SOUND_SPEED_M_S)
-        .map_err(|e| anyhow::anyhow!("the fleet's water: {e}"))?;
-    let link = s
-        .links
-        .actuator
-        .resolve("links.actuator")
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
-    let frame = FrameTiming::from_link(&link)
-        .map_err(|e| anyhow::anyhow!("links.actuator as the fleet's modem: {e}"))?;
-    let bytes = s
-        .payload_bytes(LinkId::Sensor)
-        .max(s.payload_bytes(LinkId::Actuator));
-    let guard = SimTime::from_secs_f64(guard_s).unwrap_or(SimTime::ZERO);
-    let sample = s.time.sample();
-    let mut slot = FleetTdma::derived(&water, frame.airtime(bytes), guard, sample).slot();
-    for m in &members {
-        if let Some(t) = m.tdma() {
-            slot = slot.max(t.sensor_slot).max(t.actuator_slot);
-        }
-    }
-    let tdma = FleetTdma::given(
-        &water,
-        frame.airtime(bytes),
-        guard,
-        slot.as_secs_f64(),
-        "medium.mac",
-    )
-    .map_err(|e| anyhow::anyhow!("the fleet's TDMA: {e}"))?;
-    let slot_s = slot.as_secs_f64();
-    let mut placed = Vec::with_capacity(n);
-    for (k, mut m) in members.into_iter().enumerate() {
-        m.medium = MediumConfig::HalfDuplexPair {
-            mac: MacConfig::Tdma {
-                guard_s,
-                sensor_slot_s: Some(slot_s),
-                actuator_slot_s: Some(slot_s),
-                offset_s: Some(SimTime::from_nanos(2 * k as u64 * slot.as_nanos()).as_secs_f64()),
-                cycle_s: Some(SimTime::from_nanos(2 * n as u64 * slot.as_nanos()).as_secs_f64()),
-            },
-        };
-        m.medium()
-            .map_err(|e| anyhow::anyhow!("vehicle {k}'s place in the fleet's cycle: {e}"))?;
-        placed.push(m);
-    }
-    let seed = murmur_common::math::splitmix64(s.seed ^ MEDIUM_SALT);
-    let medium = FleetMedium::new(water, FleetMac::Tdma(tdma), frame, seed)
-        .map_err(|e| anyhow::anyhow!("the fleet's medium: {e}"))?;
-    Ok(Layout {
-        members: placed,
-        medium,
-        slot,
-    })
+    s.fleet_layout().map_err(|e| anyhow::anyhow!("{e}"))
 }
 
 /// One message on the fleet's water, for `fleet-links.csv`.

@@ -213,6 +213,43 @@ enum Command {
     Sweep(sweep::SweepArgs),
     /// The largest actuator delay at which the funnel holds, per loss (× bit rate).
     Frontier(frontier::FrontierArgs),
+    /// The station of a fleet whose plants are started by hand (on this host or others):
+    /// it holds the fleet's medium and every controller, waits for each `murmur-plant -c
+    /// FLEET.toml --fleet-vehicle K -e ENDPOINT --run-id ID`, runs the fleet and writes its
+    /// folder as `murmur run` does.
+    Station {
+        /// The fleet's scenario TOML file.
+        scenario: PathBuf,
+        /// Listen on this Zenoh endpoint for the plants (repeatable), e.g.
+        /// tcp/0.0.0.0:7447.
+        #[arg(short = 'l', long = "listen", value_name = "ENDPOINT", required = true)]
+        listen: Vec<String>,
+        /// Also connect to this Zenoh endpoint (repeatable).
+        #[arg(short = 'e', long = "connect", value_name = "ENDPOINT")]
+        connect: Vec<String>,
+        /// The run's id: the plants must be given the same.
+        #[arg(long, value_name = "ID")]
+        run_id: String,
+        /// How long the plants may take to come up, s.
+        #[arg(long, value_name = "SECS", default_value_t = 120.0)]
+        wait: f64,
+        /// How long one step of a plant may take, s.
+        #[arg(long, value_name = "SECS", default_value_t = 30.0)]
+        peer_timeout: f64,
+        /// Output folder.
+        #[arg(short, long, default_value = "out/run")]
+        out: PathBuf,
+        /// Change one scenario field, KEY=VALUE (repeatable; the plants must be given the
+        /// same).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<murmur_common::config::Setting>,
+        /// Do not draw the figures.
+        #[arg(long)]
+        no_plot: bool,
+        /// Do not write run.mcap.
+        #[arg(long)]
+        no_mcap: bool,
+    },
     /// How many vehicles one acoustic channel keeps inside their funnels, per triggering
     /// rule: fleets of 1 to 8 (--vehicles) on one water under TDMA, over seeds; a table,
     /// OUT/capacity.csv and OUT/capacity.json, with the largest fleet held.
@@ -538,6 +575,56 @@ fn run() -> Result<()> {
         Command::Bandwidth(args) => bandwidth::cmd_bandwidth(&args)?,
         Command::Sweep(args) => sweep::cmd_sweep(&args)?,
         Command::Capacity(args) => murmur_launcher::capacity::cmd(&args)?,
+        Command::Station {
+            scenario,
+            listen,
+            connect,
+            run_id,
+            wait,
+            peer_timeout,
+            out,
+            set,
+            no_plot,
+            no_mcap,
+        } => {
+            positive("--wait", Some(wait))?;
+            positive("--peer-timeout", Some(peer_timeout))?;
+            let s = Scenario::from_file_with(&scenario, &set)
+                .with_context(|| format!("loading {}", scenario.display()))?;
+            s.validate()
+                .with_context(|| format!("validating {}", scenario.display()))?;
+            if s.vehicles() < 2 {
+                bail!(
+                    "{}: murmur station runs a fleet (fleet.vehicles > 1); a pair's nodes are \
+                     started as murmur-plant and murmur-controller",
+                    scenario.display()
+                );
+            }
+            let st = murmur_launcher::fleet_net::Station {
+                listen,
+                connect,
+                run_id,
+                timeout: Duration::from_secs_f64(peer_timeout.min(1e6)),
+                wait: Duration::from_secs_f64(wait.min(1e6)),
+                spawn: None,
+            };
+            eprintln!(
+                "station of {} vehicles listening on {}: start each plant with `murmur-plant -c {} --fleet-vehicle K -e ENDPOINT --run-id {}`",
+                s.vehicles(),
+                st.listen.join(", "),
+                scenario.display(),
+                st.run_id
+            );
+            let run = murmur_launcher::fleet_net::station(&s, &out, &st)
+                .with_context(|| format!("the station of {}", scenario.display()))?;
+            finish_fleet(
+                &s,
+                &out,
+                &run,
+                !no_plot,
+                !no_mcap && cfg!(feature = "foxglove"),
+            )?;
+        }
         Command::Frontier(args) => frontier::cmd_frontier(&args)?,
         Command::Budget(args) => murmur_launcher::budget::cmd_budget(&args)?,
         Command::Scenario(args) => scenario_cmd::cmd_scenario(&args)?,
@@ -720,7 +807,18 @@ fn run_fleet(
         ),
     }
     .with_context(|| format!("running the fleet of {}", file.display()))?;
-    murmur_launcher::fleet_run::write_folder(out, s, &run, mcap)?;
+    finish_fleet(s, out, &run, plot, mcap)
+}
+
+/// Writes a fleet's folder, prints its summary and draws its figure.
+fn finish_fleet(
+    s: &Scenario,
+    out: &Path,
+    run: &murmur_launcher::fleet_run::FleetRun,
+    plot: bool,
+    mcap: bool,
+) -> Result<()> {
+    murmur_launcher::fleet_run::write_folder(out, s, run, mcap)?;
     print!("{}", murmur_launcher::fleet_run::text(&run.summary));
     if plot {
         let figures = out.join("figures");
@@ -728,7 +826,7 @@ fn run_fleet(
             .with_context(|| format!("creating {}", figures.display()))?;
         let st = murmur_launcher::plot::style::Style::new(None)?;
         let f =
-            murmur_launcher::plot::fleet::plot_fleet(&figures, &run, &st).with_context(|| {
+            murmur_launcher::plot::fleet::plot_fleet(&figures, run, &st).with_context(|| {
                 format!(
                     "drawing the fleet's figure (its data is written in {}; --no-plot skips this)",
                     out.display()

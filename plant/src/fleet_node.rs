@@ -12,13 +12,16 @@
 //! answered with an empty reply. No step within `--peer-timeout` ends it with its outputs
 //! written and exit code 2.
 
-use crate::endpoint::{PlantEndpoint, PlantStop};
+use crate::endpoint::{EndpointError, PlantEndpoint, PlantStop};
 use crate::node::{Exit, NodeError, PlantArgs};
 use murmur_common::cosim::Offer;
 use murmur_common::keys::{Keys, Role};
 use murmur_common::net::{self, NetError};
 use murmur_common::time::SimTime;
-use murmur_common::wire::{self, Downlink, FleetStep, FleetStepped, LinkPayload, Uplink};
+use murmur_common::wire::{
+    self, Downlink, FleetFinished, FleetStep, FleetStepped, LinkPayload, Uplink,
+    FLEET_ROWS_PER_ANSWER,
+};
 use std::path::Path;
 use zenoh::Wait;
 
@@ -37,7 +40,26 @@ pub fn run(args: &PlantArgs, vehicle: usize) -> Result<Exit, NodeError> {
         path: out.display().to_string(),
         source,
     })?;
-    let mut plant = PlantEndpoint::new_external(&loaded.scenario)?;
+    // The fleet's scenario (started by hand): this vehicle's own, with its place in the
+    // cycle, as the station derives it; a member's own scenario is taken as it is.
+    let member = match loaded.scenario.vehicles() {
+        1 => loaded.scenario.clone(),
+        n => {
+            let mut layout = loaded
+                .scenario
+                .fleet_layout()
+                .map_err(|e| EndpointError::Scenario(e.to_string()))?;
+            if vehicle >= n {
+                return Err(EndpointError::Scenario(format!(
+                    "--fleet-vehicle {vehicle}: the fleet has {n} vehicles (0 to {})",
+                    n - 1
+                ))
+                .into());
+            }
+            layout.members.swap_remove(vehicle)
+        }
+    };
+    let mut plant = PlantEndpoint::new_external(&member)?;
     let keys = Keys::new(args.node.run_id.as_str()).map_err(NetError::from)?;
     let config = net::zenoh_config(&args.node)?;
     let session = zenoh::open(config)
@@ -57,6 +79,8 @@ pub fn run(args: &PlantArgs, vehicle: usize) -> Result<Exit, NodeError> {
         .map_err(zenoh_err("declaring the fleet step queryable"))?;
     tracing::info!(vehicle, key = %key, "fleet plant ready");
     let timeout = args.node.peer_timeout();
+    // The report, once the outputs are written (the last steps fetch the rows in parts).
+    let mut finished_report: Option<String> = None;
     loop {
         let query = match queryable.recv_timeout(timeout) {
             Ok(Some(q)) => q,
@@ -114,7 +138,38 @@ pub fn run(args: &PlantArgs, vehicle: usize) -> Result<Exit, NodeError> {
             }
         }
         if step.finish {
-            write_outputs(&out, &mut plant)?;
+            let report = match &finished_report {
+                Some(r) => r.clone(),
+                None => {
+                    let r =
+                        serde_json::to_string(&write_outputs(&out, &mut plant)?).map_err(|e| {
+                            NetError::Protocol(format!("the plant's report as JSON: {e}"))
+                        })?;
+                    finished_report = Some(r.clone());
+                    r
+                }
+            };
+            let rows = plant.rows();
+            let from = (step.rows_from as usize).min(rows.len());
+            let to = (from + FLEET_ROWS_PER_ANSWER).min(rows.len());
+            let answer = FleetFinished {
+                first_row: from as u64,
+                total_rows: rows.len() as u64,
+                rows: rows[from..to].to_vec(),
+                report_json: report,
+            };
+            let payload = wire::encode(&answer).map_err(NetError::from)?;
+            query
+                .reply(key.as_str(), payload)
+                .wait()
+                .map_err(zenoh_err("answering the station's last step"))?;
+            if to == rows.len() {
+                drop(query);
+                // Closing the session sends what its queues hold before the process ends.
+                let _ = session.close().wait();
+                return Ok(Exit::Complete);
+            }
+            continue;
         } else {
             plant.set_commands_known_before(SimTime::from_nanos(step.known_before_ns));
             plant.advance(&mut Vec::new());
@@ -142,16 +197,17 @@ pub fn run(args: &PlantArgs, vehicle: usize) -> Result<Exit, NodeError> {
             .reply(key.as_str(), payload)
             .wait()
             .map_err(zenoh_err("answering the station's step"))?;
-        if step.finish {
-            return Ok(Exit::Complete);
-        }
     }
 }
 
-/// `plant.csv` and `plant.json` (the endpoint's report, its links closed) in `out`.
-fn write_outputs(out: &Path, plant: &mut PlantEndpoint) -> Result<(), NodeError> {
+/// `plant.csv` and `plant.json` (the endpoint's report, its links closed) in `out`; the
+/// report.
+fn write_outputs(
+    out: &Path,
+    plant: &mut PlantEndpoint,
+) -> Result<murmur_common::report::SideReport, NodeError> {
     let report = plant.report(None);
     net::write_csv(&out.join("plant.csv"), plant.rows())?;
     net::write_json(&out.join("plant.json"), &report)?;
-    Ok(())
+    Ok(report)
 }

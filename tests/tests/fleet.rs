@@ -96,7 +96,11 @@ fn a_python_tap_counts_every_link_frame_of_the_fleet_as_the_summary_reports() {
         .spawn()
         .expect("start the Python tap");
     let mut lines = BufReader::new(tap.stdout.take().expect("piped stdout")).lines();
-    assert_eq!(lines.next().unwrap().unwrap(), "ready", "the tap subscribed");
+    assert_eq!(
+        lines.next().unwrap().unwrap(),
+        "ready",
+        "the tap subscribed"
+    );
     let out = run(&tmp, "processes", &["--connect", &tap_endpoint]);
     fs::write(&done, "").unwrap();
     let counts: serde_json::Value =
@@ -110,17 +114,28 @@ fn a_python_tap_counts_every_link_frame_of_the_fleet_as_the_summary_reports() {
         for link in ["sensor", "actuator"] {
             let c = &counts[format!("{k}/{link}")];
             assert_eq!(
-                c["messages"], f[format!("{link}_messages")],
+                c["messages"],
+                f[format!("{link}_messages")],
                 "vehicle {k}'s {link} frames: tap {counts}, summary {f}"
             );
-            assert_eq!(c["bytes"], f[format!("{link}_bytes")], "vehicle {k}'s {link} bytes");
+            assert_eq!(
+                c["bytes"],
+                f[format!("{link}_bytes")],
+                "vehicle {k}'s {link} bytes"
+            );
             total += c["messages"].as_u64().unwrap();
         }
         // The reports are the vehicle modem's offers; the packets, what it received.
         let modem = &s["channel"]["modems"][2 * k];
         assert_eq!(f["sensor_messages"], modem["offered"], "vehicle {k}");
-        assert_eq!(f["actuator_messages"], modem["heard"]["received"], "vehicle {k}");
+        assert_eq!(
+            f["actuator_messages"], modem["heard"]["received"],
+            "vehicle {k}"
+        );
     }
-    assert!(total >= 12, "at least a report and a packet per vehicle: {counts}");
+    assert!(
+        total >= 12,
+        "at least a report and a packet per vehicle: {counts}"
+    );
     assert!(counts.get("other").is_none(), "{counts}");
 }

@@ -101,6 +101,23 @@ impl Namespaces {
         .unwrap();
     }
 
+    /// Starts `exe args…` in namespace `i` (0: the plant's, 1: the controller's).
+    fn exec(&self, i: usize, exe: &Path, args: &[String], log: &Path) -> Proc {
+        let mut a = vec![
+            "netns".to_string(),
+            "exec".into(),
+            self.ns[i].clone(),
+            exe.display().to_string(),
+        ];
+        a.extend(args.iter().cloned());
+        Proc::spawn(
+            &format!("{} in {}", exe.display(), self.ns[i]),
+            Path::new("ip"),
+            &a,
+            log,
+        )
+    }
+
     /// Starts node `role` (`args` as [`NodeArgs::to_vec`]) in its namespace.
     fn spawn(&self, role: Role, node: &NodeArgs) -> Proc {
         let ns = &self.ns[usize::from(role == Role::Controller)];
@@ -271,5 +288,106 @@ fn a_3_s_outage_longer_than_the_peer_timeout_stops_both_nodes_with_exit_2() {
         assert_eq!(side["end"]["status"], "incomplete", "{role}.json: {side}");
         let rows = csv_rows(&pa.out.join(format!("{role}.csv")));
         assert!(rows > 0 && rows < 12_000, "{role}.csv: {rows} rows");
+    }
+}
+
+/// A fleet over two hosts (issue 19): the four plants of `fleet-4` (20 s) in one namespace,
+/// the station (`murmur station`: the medium and every controller) in the other, started
+/// by hand as the docs say; the fleet's folder equals the loopback in-process run byte for
+/// byte.
+#[test]
+fn a_fleet_with_its_vehicles_on_one_host_and_its_station_on_another_equals_the_loopback_run() {
+    let Some(ns) = namespaces(
+        "a_fleet_with_its_vehicles_on_one_host_and_its_station_on_another_equals_the_loopback_run",
+    ) else {
+        return;
+    };
+    let tmp = TempDir::new("netns-fleet");
+    let fleet = workspace_root()
+        .join("scenarios/fleet-4.toml")
+        .display()
+        .to_string();
+    let sets: Vec<String> = ["time.horizon_s=20.0", "time.steady_state_from_s=5.0"]
+        .iter()
+        .flat_map(|s| ["--set".to_string(), s.to_string()])
+        .collect();
+    let want = tmp.sub("in-process");
+    let mut a: Vec<String> = vec!["run".into(), fleet.clone(), "--in-process".into()];
+    a.extend(sets.iter().cloned());
+    a.extend(
+        ["--no-plot", "--no-mcap", "-o"]
+            .iter()
+            .map(|s| s.to_string()),
+    );
+    a.push(want.display().to_string());
+    let mut p = Proc::spawn(
+        "in-process",
+        &bin("murmur"),
+        &a,
+        &tmp.path().join("in-process.log"),
+    );
+    assert!(p.wait(RUN_TIMEOUT).success(), "{}", p.log_tail(30));
+
+    let id = run_id("netns-fleet");
+    let station_endpoint = format!("tcp/{CONTROLLER_ADDR}:7447");
+    let got = tmp.sub("station");
+    let mut sa: Vec<String> = vec![
+        "station".into(),
+        fleet.clone(),
+        "-l".into(),
+        station_endpoint.clone(),
+        "--run-id".into(),
+        id.clone(),
+        "--no-plot".into(),
+        "--no-mcap".into(),
+        "-o".into(),
+        got.display().to_string(),
+    ];
+    sa.extend(sets.iter().cloned());
+    let mut station = ns.exec(1, &bin("murmur"), &sa, &tmp.path().join("station.log"));
+    let mut plants: Vec<Proc> = (0..4)
+        .map(|k| {
+            let mut pa: Vec<String> = vec![
+                "-c".into(),
+                fleet.clone(),
+                "--fleet-vehicle".into(),
+                k.to_string(),
+                "-e".into(),
+                station_endpoint.clone(),
+                "--no-multicast-scouting".into(),
+                "--run-id".into(),
+                id.clone(),
+                "--out".into(),
+                tmp.sub(&format!("plant-{k}")).display().to_string(),
+            ];
+            pa.extend(sets.iter().cloned());
+            ns.exec(
+                0,
+                &node_bin(Role::Plant),
+                &pa,
+                &tmp.path().join(format!("plant-{k}.log")),
+            )
+        })
+        .collect();
+    let st = station.wait(RUN_TIMEOUT);
+    assert!(
+        st.success(),
+        "the station failed ({st}):\n{}",
+        station.log_tail(30)
+    );
+    for (k, p) in plants.iter_mut().enumerate() {
+        let st = p.wait(RUN_TIMEOUT);
+        assert!(st.success(), "plant {k} failed ({st}):\n{}", p.log_tail(30));
+    }
+    let mut files = vec!["summary.json".to_string(), "fleet-links.csv".to_string()];
+    files.extend((0..4).map(|k| format!("vehicle-{k}/trace.csv")));
+    for f in &files {
+        let a = std::fs::read(want.join(f)).unwrap();
+        assert!(!a.is_empty(), "{f}");
+        assert_eq!(
+            a,
+            std::fs::read(got.join(f)).unwrap(),
+            "{f} differs across the two hosts"
+        );
     }
 }

@@ -7,6 +7,7 @@
 mod acoustic;
 mod controller;
 pub mod fleet;
+pub mod fleet_layout;
 mod links;
 mod medium;
 mod overrides;

@@ -34,8 +34,11 @@ pub struct FleetStep {
     pub commands: u32,
     /// Stop the plant with this reason (the run was interrupted, its controller failed).
     pub abort: Option<String>,
-    /// Write the outputs and end (the last step).
+    /// Write the outputs and answer with a [`FleetFinished`]: the rows from `rows_from` on
+    /// (the last steps); the plant ends once an answer reaches its last row.
     pub finish: bool,
+    /// With `finish`: the first row wanted.
+    pub rows_from: u64,
 }
 
 /// Plant → station: the answer to a [`FleetStep`] (module docs).
@@ -56,8 +59,43 @@ pub struct FleetStepped {
     pub simulated_ns: u64,
 }
 
+/// Rows per [`FleetFinished`]: 200 rows of about 220 bytes stay inside one 64 KiB batch
+/// of Zenoh's low-latency transport, which does not fragment.
+pub const FLEET_ROWS_PER_ANSWER: usize = 200;
+
+/// Plant → station: the answer to a last step (`finish`): rows from `first_row` on and the
+/// plant's report, so that a station on another host assembles the vehicle's run without
+/// the plant's files (which the plant writes too).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FleetFinished {
+    /// The index of `rows[0]`.
+    pub first_row: u64,
+    /// Rows the plant recorded in all.
+    pub total_rows: u64,
+    /// At most [`FLEET_ROWS_PER_ANSWER`] rows, in sample order (postcard's floats: exact).
+    pub rows: Vec<crate::trace::PlantRow>,
+    /// Its end-of-run report ([`SideReport`](crate::report::SideReport)) as JSON.
+    pub report_json: String,
+}
+
 impl sealed::Sealed for FleetStep {}
 impl sealed::Sealed for FleetStepped {}
+impl sealed::Sealed for FleetFinished {}
+
+impl WireMessage for FleetFinished {
+    const NAME: &'static str = "FleetFinished";
+    /// At most [`FLEET_ROWS_PER_ANSWER`] rows, of any values (a diverged run's last rows
+    /// may hold NaN, as telemetry's).
+    fn check(&self) -> Result<(), WireError> {
+        if self.rows.len() > FLEET_ROWS_PER_ANSWER {
+            return Err(WireError::Invalid {
+                message: Self::NAME,
+                reason: "more than FLEET_ROWS_PER_ANSWER rows in one answer",
+            });
+        }
+        Ok(())
+    }
+}
 
 fn frames(message: &'static str, n: u32) -> Result<(), WireError> {
     if n > MAX_FLEET_FRAMES {
@@ -96,11 +134,12 @@ mod tests {
             commands: 1,
             abort: None,
             finish: false,
+            rows_from: 0,
         };
         let bytes = encode(&step).unwrap();
         assert_eq!(
             bytes,
-            [8, 205, 198, 197, 247, 3, 1, 0, 0],
+            [8, 205, 198, 197, 247, 3, 1, 0, 0, 0],
             "bumped the version? regenerate the golden vector"
         );
         assert_eq!(decode::<FleetStep>(&bytes).unwrap(), step);
@@ -129,6 +168,7 @@ mod tests {
             commands: MAX_FLEET_FRAMES + 1,
             abort: None,
             finish: false,
+            rows_from: 0,
         };
         assert!(encode(&big).is_err());
     }
