@@ -204,6 +204,13 @@ impl Keys {
         format!("{}/fleet/{vehicle}/step", self.prefix)
     }
 
+    /// `murmur/<id>/fleet/<vehicle>/controller`: the queryable of vehicle `vehicle`'s
+    /// controller in its own process, which the station asks each round
+    /// ([`FleetControl`](crate::wire::FleetControl)). Simulation machinery.
+    pub fn fleet_controller(&self, vehicle: usize) -> String {
+        format!("{}/fleet/{vehicle}/controller", self.prefix)
+    }
+
     /// `murmur/<id>/fleet/<vehicle>/link/sensor`: vehicle `vehicle`'s reports in a fleet,
     /// each at its offer to the vehicle's modem (the station's medium decides its fate).
     /// Acoustic link traffic, as [`sensor`](Self::sensor) is the pair's.

@@ -21,6 +21,7 @@
 
 pub mod compensated;
 pub mod endpoint;
+pub mod fleet_node;
 pub mod law;
 pub mod memo;
 pub mod networked;

@@ -47,6 +47,11 @@ pub struct ControllerArgs {
     /// Options shared with murmur-plant.
     #[command(flatten)]
     pub node: NodeArgs,
+    /// Run as vehicle K's controller of a fleet: the station (`murmur run` of a `[fleet]`
+    /// scenario with `--fleet-controllers processes`, or `murmur station`) steps it over
+    /// its medium (`-c` is the fleet's scenario or the vehicle's own).
+    #[arg(long, value_name = "K")]
+    pub fleet_vehicle: Option<usize>,
 }
 
 /// Why the controller node could not run at all (exit code 1).
@@ -71,6 +76,9 @@ pub enum NodeError {
 
 /// Runs the controller node to the end of the run and writes its outputs.
 pub fn run(args: &ControllerArgs) -> Result<Exit, NodeError> {
+    if let Some(k) = args.fleet_vehicle {
+        return crate::fleet_node::run(args, k);
+    }
     let loaded = net::load_scenario(&args.node)?;
     let out = args.node.out_dir(Role::Controller);
     std::fs::create_dir_all(&out).map_err(|source| NodeError::OutDir {

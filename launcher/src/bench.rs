@@ -448,6 +448,7 @@ fn time_fleet(
             &o.binaries,
             crate::fleet_net::DEFAULT_STEP_TIMEOUT,
             &[],
+            false,
         )
         .with_context(|| format!("{}: the run as separate processes", c.name))?;
         let dt = t0.elapsed();

@@ -15,17 +15,18 @@
 //! The station's session listens on a free loopback port without multicast scouting; the
 //! plants connect to it. Each plant's log is `vehicle-K/plant.log`.
 
-use crate::fleet_run::{FleetRun, PlantSide, Stepped};
+use crate::fleet_run::{Controlled, ControllerSide, FleetRun, PlantSide, Stepped};
 use crate::network::{free_port, Binaries};
 use anyhow::{bail, Context, Result};
 use murmur_common::config::Scenario;
 use murmur_common::cosim::{Delivery, Offer};
-use murmur_common::keys::Keys;
+use murmur_common::keys::{Keys, Role};
 use murmur_common::report::SideReport;
 use murmur_common::time::SimTime;
-use murmur_common::trace::PlantRow;
+use murmur_common::trace::{ControllerRow, PlantRow};
 use murmur_common::wire::{
-    self, Downlink, FleetFinished, FleetStep, FleetStepped, LinkPayload, Uplink,
+    self, Downlink, FleetControl, FleetControlled, FleetControllerFinished, FleetFinished,
+    FleetStep, FleetStepped, LinkPayload, Uplink,
 };
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -36,6 +37,84 @@ use zenoh::Wait;
 /// How long the station waits for a plant's answer to one step (and for a plant to come
 /// up), unless the options say otherwise.
 pub const DEFAULT_STEP_TIMEOUT: Duration = Duration::from_secs(30);
+
+/// The answers to one query.
+type Replies = zenoh::handlers::FifoChannelHandler<zenoh::query::Reply>;
+
+/// Sends `payload` (empty: a readiness probe) to the queryable `key`; the answers come on
+/// the handler.
+fn query(
+    session: &zenoh::Session,
+    key: &str,
+    payload: Vec<u8>,
+    timeout: Duration,
+) -> Result<Replies> {
+    session
+        .get(key)
+        .payload(payload)
+        .timeout(timeout)
+        .wait()
+        .map_err(|e| anyhow::anyhow!("asking {key}: {e}"))
+}
+
+/// The bytes of the first answer on `replies` (`None`: none within the timeout).
+fn answer(replies: &Replies, who: &str) -> Result<Option<Vec<u8>>> {
+    match replies.recv() {
+        Ok(reply) => match reply.result() {
+            Ok(sample) => Ok(Some(sample.payload().to_bytes().into_owned())),
+            Err(e) => bail!(
+                "{who} refused the step: {}",
+                e.payload().try_to_string().unwrap_or_default()
+            ),
+        },
+        Err(_) => Ok(None),
+    }
+}
+
+/// Probes `key` until it answers, `child` (if any) exits, or `deadline` passes.
+fn wait_ready(
+    session: &zenoh::Session,
+    key: &str,
+    child: &mut Option<Child>,
+    who: &str,
+    log: &Path,
+    deadline: Instant,
+) -> Result<()> {
+    loop {
+        let replies = query(session, key, Vec::new(), Duration::from_millis(250))?;
+        if answer(&replies, who)?.is_some() {
+            return Ok(());
+        }
+        if let Some(c) = child {
+            if let Ok(Some(status)) = c.try_wait() {
+                bail!(
+                    "{who} exited ({status}) before the run; its log: {}",
+                    log.display()
+                );
+            }
+        }
+        if Instant::now() > deadline {
+            bail!(
+                "{who} did not come up (started by murmur, its log is {}; started by hand, \
+                 give it the fleet's scenario, --fleet-vehicle, the station's endpoint and --run-id)",
+                log.display()
+            );
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// Waits for `child` to exit after its last answer (at most `timeout`), then reaps it.
+fn reap(child: Option<Child>, timeout: Duration) {
+    if let Some(mut c) = child {
+        let deadline = Instant::now() + timeout;
+        while c.try_wait().ok().flatten().is_none() && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        let _ = c.kill();
+        let _ = c.wait();
+    }
+}
 
 /// Vehicle K's plant in its own process.
 pub struct RemotePlant {
@@ -63,42 +142,18 @@ impl std::fmt::Debug for RemotePlant {
 }
 
 impl RemotePlant {
-    /// Sends `payload` (empty: a readiness probe); the answers come on the handler.
-    fn query(
-        &self,
-        payload: Vec<u8>,
-        timeout: Duration,
-    ) -> Result<zenoh::handlers::FifoChannelHandler<zenoh::query::Reply>> {
-        self.session
-            .get(self.key.as_str())
-            .payload(payload)
-            .timeout(timeout)
-            .wait()
-            .map_err(|e| anyhow::anyhow!("asking vehicle {}'s plant: {e}", self.vehicle))
+    fn who(&self) -> String {
+        format!("vehicle {}'s plant", self.vehicle)
+    }
+
+    fn query(&self, payload: Vec<u8>, timeout: Duration) -> Result<Replies> {
+        query(&self.session, &self.key, payload, timeout)
     }
 
     /// Sends `payload` and waits for the answer's bytes.
     fn ask_bytes(&self, payload: Vec<u8>, timeout: Duration) -> Result<Option<Vec<u8>>> {
         let replies = self.query(payload, timeout)?;
-        self.answer(&replies)
-    }
-
-    /// The bytes of the first answer on `replies` (`None`: none within the timeout).
-    fn answer(
-        &self,
-        replies: &zenoh::handlers::FifoChannelHandler<zenoh::query::Reply>,
-    ) -> Result<Option<Vec<u8>>> {
-        match replies.recv() {
-            Ok(reply) => match reply.result() {
-                Ok(sample) => Ok(Some(sample.payload().to_bytes().into_owned())),
-                Err(e) => bail!(
-                    "vehicle {}'s plant refused the step: {}",
-                    self.vehicle,
-                    e.payload().try_to_string().unwrap_or_default()
-                ),
-            },
-            Err(_) => Ok(None),
-        }
+        answer(&replies, &self.who())
     }
 
     fn ask(&mut self, step: &FleetStep) -> Result<FleetStepped> {
@@ -111,43 +166,11 @@ impl RemotePlant {
         match answer {
             Some(answer) => Ok(wire::decode(&answer)?),
             None => bail!(
-                "vehicle {}'s plant did not answer within {:.1} s (its log: {})",
-                self.vehicle,
+                "{} did not answer within {:.1} s (its log: {})",
+                self.who(),
                 self.timeout.as_secs_f64(),
                 self.dir.join("plant.log").display()
             ),
-        }
-    }
-
-    /// Waits until the plant answers a probe (its queryable is up and reached).
-    fn wait_ready(&mut self, deadline: Instant) -> Result<()> {
-        loop {
-            if self
-                .ask_bytes(Vec::new(), Duration::from_millis(250))?
-                .is_some()
-            {
-                return Ok(());
-            }
-            if let Some(c) = &mut self.child {
-                if let Ok(Some(status)) = c.try_wait() {
-                    bail!(
-                        "vehicle {}'s plant exited ({status}) before the run; its log: {}",
-                        self.vehicle,
-                        self.dir.join("plant.log").display()
-                    );
-                }
-            }
-            if Instant::now() > deadline {
-                bail!(
-                    "vehicle {}'s plant did not come up (started by murmur, its log is {}; \
-                     started by hand, start `murmur-plant -c FLEET.toml --fleet-vehicle {} -e \
-                     STATION_ENDPOINT --run-id ID`)",
-                    self.vehicle,
-                    self.dir.join("plant.log").display(),
-                    self.vehicle
-                );
-            }
-            std::thread::sleep(Duration::from_millis(50));
         }
     }
 }
@@ -176,7 +199,7 @@ impl PlantSide for RemotePlant {
         let Some(replies) = self.pending.take() else {
             bail!("no step was sent to vehicle {}'s plant", self.vehicle);
         };
-        let answer = self.answer(&replies)?;
+        let answer = answer(&replies, &self.who())?;
         let a = self.decoded(answer)?;
         let mut reports = Vec::with_capacity(a.reports as usize);
         for _ in 0..a.reports {
@@ -247,15 +270,155 @@ impl PlantSide for RemotePlant {
         };
         let report: SideReport = serde_json::from_str(&report_json)
             .with_context(|| format!("vehicle {}'s plant report", self.vehicle))?;
-        if let Some(mut c) = self.child.take() {
-            let deadline = Instant::now() + self.timeout;
-            while c.try_wait().ok().flatten().is_none() && Instant::now() < deadline {
-                std::thread::sleep(Duration::from_millis(5));
+        reap(self.child.take(), self.timeout);
+        Ok((rows, report))
+    }
+}
+
+/// Vehicle K's controller in its own process (`murmur-controller --fleet-vehicle K`).
+pub struct RemoteController {
+    vehicle: usize,
+    key: String,
+    session: Arc<zenoh::Session>,
+    timeout: Duration,
+    dir: PathBuf,
+    child: Option<Child>,
+    pending: Option<Replies>,
+    /// Reports delivered since the last step.
+    delivered: Vec<Delivery<Uplink>>,
+}
+
+impl std::fmt::Debug for RemoteController {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RemoteController")
+            .field("vehicle", &self.vehicle)
+            .field("key", &self.key)
+            .finish_non_exhaustive()
+    }
+}
+
+impl RemoteController {
+    fn who(&self) -> String {
+        format!("vehicle {}'s controller", self.vehicle)
+    }
+
+    /// The step with the reports delivered since the last one.
+    fn step(&mut self, known_before: SimTime) -> Result<FleetControl> {
+        let mut reports = Vec::with_capacity(self.delivered.len());
+        for d in self.delivered.drain(..) {
+            let mut buf = Vec::new();
+            Uplink::encode_frame(&d, &mut buf)?;
+            reports.push(buf);
+        }
+        Ok(FleetControl {
+            known_before_ns: known_before.as_nanos(),
+            reports,
+            after_plant: None,
+            abort: None,
+            finish: false,
+            rows_from: 0,
+        })
+    }
+
+    fn ask(&mut self, step: &FleetControl) -> Result<Vec<u8>> {
+        let replies = query(&self.session, &self.key, wire::encode(step)?, self.timeout)?;
+        answer(&replies, &self.who())?.with_context(|| {
+            format!(
+                "{} did not answer within {:.1} s (its log: {})",
+                self.who(),
+                self.timeout.as_secs_f64(),
+                self.dir.join("controller.log").display()
+            )
+        })
+    }
+}
+
+impl ControllerSide for RemoteController {
+    fn deliver(&mut self, d: Delivery<Uplink>) {
+        self.delivered.push(d);
+    }
+
+    fn send(&mut self, known_before: SimTime) -> Result<()> {
+        let step = self.step(known_before)?;
+        self.pending = Some(query(
+            &self.session,
+            &self.key,
+            wire::encode(&step)?,
+            self.timeout,
+        )?);
+        Ok(())
+    }
+
+    fn receive(&mut self, offers: &mut Vec<Offer<Downlink>>) -> Result<Controlled> {
+        let Some(replies) = self.pending.take() else {
+            bail!("no step was sent to {}", self.who());
+        };
+        let bytes = answer(&replies, &self.who())?.with_context(|| {
+            format!(
+                "{} did not answer within {:.1} s",
+                self.who(),
+                self.timeout.as_secs_f64()
+            )
+        })?;
+        let a: FleetControlled = wire::decode(&bytes)?;
+        for f in &a.packets {
+            offers.push(Offer::from_frame(Downlink::decode_frame(f)?));
+        }
+        Ok(Controlled {
+            offers_before: SimTime::from_nanos(a.offers_before_ns),
+            finished: a.stopped,
+            failed: a.failed,
+        })
+    }
+
+    fn finish_after_plant(&mut self, rows: u64) -> Result<()> {
+        let mut step = self.step(SimTime::ZERO)?;
+        step.after_plant = Some(rows);
+        self.ask(&step)?;
+        Ok(())
+    }
+
+    fn abort(&mut self, why: &str) -> Result<()> {
+        let mut step = self.step(SimTime::ZERO)?;
+        step.abort = Some(why.to_string());
+        self.ask(&step)?;
+        Ok(())
+    }
+
+    fn finish(mut self) -> Result<(Vec<ControllerRow>, SideReport)> {
+        let mut rows: Vec<ControllerRow> = Vec::new();
+        let report_json = loop {
+            let mut step = self.step(SimTime::ZERO)?;
+            step.finish = true;
+            step.rows_from = rows.len() as u64;
+            let f: FleetControllerFinished = wire::decode(&self.ask(&step)?)?;
+            if f.first_row != rows.len() as u64 {
+                bail!(
+                    "{} answered rows from {}, not {}",
+                    self.who(),
+                    f.first_row,
+                    rows.len()
+                );
             }
+            let got = f.rows.len();
+            rows.extend(f.rows);
+            if rows.len() as u64 >= f.total_rows || got == 0 {
+                break f.report_json;
+            }
+        };
+        let report: SideReport = serde_json::from_str(&report_json)
+            .with_context(|| format!("{}'s report", self.who()))?;
+        reap(self.child.take(), self.timeout);
+        Ok((rows, report))
+    }
+}
+
+impl Drop for RemoteController {
+    fn drop(&mut self) {
+        if let Some(mut c) = self.child.take() {
             let _ = c.kill();
             let _ = c.wait();
         }
-        Ok((rows, report))
     }
 }
 
@@ -278,6 +441,7 @@ pub fn run(
     binaries: &Binaries,
     timeout: Duration,
     connect: &[String],
+    controller_processes: bool,
 ) -> Result<FleetRun> {
     let port = free_port()?;
     station(
@@ -290,6 +454,7 @@ pub fn run(
             timeout,
             wait: timeout,
             spawn: Some(binaries.clone()),
+            controller_processes,
         },
     )
 }
@@ -311,6 +476,9 @@ pub struct Station {
     /// endpoint); `None`: they are started by hand (`murmur-plant -c FLEET.toml
     /// --fleet-vehicle K -e ENDPOINT --run-id ID`).
     pub spawn: Option<Binaries>,
+    /// Each controller in its own process (`murmur-controller --fleet-vehicle K`, started
+    /// with the plants, or by hand), not in the station's.
+    pub controller_processes: bool,
 }
 
 /// The station of the fleet of `s` (module docs), its plants started from `st.spawn` or by
@@ -332,7 +500,7 @@ pub fn station(s: &Scenario, out: &Path, st: &Station) -> Result<FleetRun> {
     for (k, m) in layout.members.iter().enumerate() {
         let dir = out.join(format!("vehicle-{k}"));
         let child = match &st.spawn {
-            Some(binaries) => Some(spawn_plant(binaries, m, &dir, k, st)?),
+            Some(binaries) => Some(spawn_node(binaries, Role::Plant, m, &dir, k, st)?),
             None => None,
         };
         let actuator = murmur_common::net::declare_publisher(&session, keys.fleet_actuator(k))?;
@@ -355,15 +523,45 @@ pub fn station(s: &Scenario, out: &Path, st: &Station) -> Result<FleetRun> {
     }
     let deadline = Instant::now() + st.wait;
     for p in &mut plants {
-        p.wait_ready(deadline)?;
+        let who = p.who();
+        let log = p.dir.join("plant.log");
+        wait_ready(&session, &p.key, &mut p.child, &who, &log, deadline)?;
     }
-    crate::fleet_run::drive(s, layout, plants)
+    if !st.controller_processes {
+        let controllers = crate::fleet_run::local_controllers(&layout)?;
+        return crate::fleet_run::drive(s, layout, plants, controllers);
+    }
+    let mut controllers = Vec::with_capacity(layout.members.len());
+    for (k, m) in layout.members.iter().enumerate() {
+        let dir = out.join(format!("vehicle-{k}"));
+        let child = match &st.spawn {
+            Some(binaries) => Some(spawn_node(binaries, Role::Controller, m, &dir, k, st)?),
+            None => None,
+        };
+        controllers.push(RemoteController {
+            vehicle: k,
+            key: keys.fleet_controller(k),
+            session: session.clone(),
+            timeout,
+            dir,
+            child,
+            pending: None,
+            delivered: Vec::new(),
+        });
+    }
+    for c in &mut controllers {
+        let who = c.who();
+        let log = c.dir.join("controller.log");
+        wait_ready(&session, &c.key, &mut c.child, &who, &log, deadline)?;
+    }
+    crate::fleet_run::drive(s, layout, plants, controllers)
 }
 
-/// Starts vehicle `k`'s plant (`m`, its own scenario, written into `dir`), connected to the
-/// station's first endpoint and to `st.connect`.
-fn spawn_plant(
+/// Starts vehicle `k`'s plant or controller (`m`, its own scenario, written into `dir`),
+/// connected to the station's first endpoint and to `st.connect`.
+fn spawn_node(
     binaries: &Binaries,
+    role: Role,
     m: &Scenario,
     dir: &Path,
     k: usize,
@@ -372,7 +570,7 @@ fn spawn_plant(
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let file = dir.join("scenario.toml");
     std::fs::write(&file, m.to_toml()).with_context(|| format!("writing {}", file.display()))?;
-    let log_path = dir.join("plant.log");
+    let log_path = dir.join(format!("{role}.log"));
     let log = std::fs::File::create(&log_path)
         .with_context(|| format!("creating {}", log_path.display()))?;
     let log2 = log.try_clone()?;
@@ -380,7 +578,8 @@ fn spawn_plant(
         .listen
         .first()
         .context("the station listens on no endpoint for its plants")?;
-    let mut cmd = Command::new(&binaries.plant);
+    let exe = binaries.of(role);
+    let mut cmd = Command::new(exe);
     cmd.arg("-c")
         .arg(&file)
         .arg("-e")
@@ -402,7 +601,7 @@ fn spawn_plant(
     std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
     let child = cmd
         .spawn()
-        .with_context(|| format!("starting {}", binaries.plant.display()))?;
+        .with_context(|| format!("starting {}", exe.display()))?;
     crate::signals::register_child(child.id());
     Ok(child)
 }

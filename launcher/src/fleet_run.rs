@@ -231,10 +231,100 @@ impl PlantSide for LocalPlant {
     }
 }
 
+/// What one step of a vehicle's controller gives the station.
+#[derive(Debug, Clone, Copy)]
+pub struct Controlled {
+    /// Every packet still to come is offered at or after this.
+    pub offers_before: SimTime,
+    /// It has stopped.
+    pub finished: bool,
+    /// It stopped because it failed.
+    pub failed: bool,
+}
+
+/// A vehicle's controller as the station drives it: in the station's process
+/// ([`LocalController`]) or in its own ([`crate::fleet_net`]). It holds no channel model:
+/// it is handed the reports the medium delivered to its modem and offers its packets.
+pub trait ControllerSide {
+    /// A report the medium delivered to the controller's modem.
+    fn deliver(&mut self, d: Delivery<Uplink>);
+    /// Every report still to come arrives at or after `known_before`: the controller
+    /// processes every sample before it; [`receive`](Self::receive) gives its packets.
+    fn send(&mut self, known_before: SimTime) -> Result<()>;
+    /// The packets it offered in the step last sent, into `offers`, and its progress.
+    fn receive(&mut self, offers: &mut Vec<Offer<Downlink>>) -> Result<Controlled>;
+    /// The plant stopped early after `rows` rows: finish those samples (their packets go
+    /// nowhere).
+    fn finish_after_plant(&mut self, rows: u64) -> Result<()>;
+    /// Stops the controller (the run was interrupted).
+    fn abort(&mut self, why: &str) -> Result<()>;
+    /// Ends the controller: its rows and its report.
+    fn finish(
+        self,
+    ) -> Result<(
+        Vec<murmur_common::trace::ControllerRow>,
+        murmur_common::report::SideReport,
+    )>;
+}
+
+/// A vehicle's controller endpoint in the station's process.
+#[derive(Debug)]
+pub struct LocalController(pub ControllerEndpoint, Option<SimTime>);
+
+impl LocalController {
+    /// `c`, with no step sent.
+    pub fn new(c: ControllerEndpoint) -> Self {
+        Self(c, None)
+    }
+}
+
+impl ControllerSide for LocalController {
+    fn deliver(&mut self, d: Delivery<Uplink>) {
+        self.0.deliver(d);
+    }
+
+    fn send(&mut self, known_before: SimTime) -> Result<()> {
+        self.1 = Some(known_before);
+        Ok(())
+    }
+
+    fn receive(&mut self, offers: &mut Vec<Offer<Downlink>>) -> Result<Controlled> {
+        let Some(known_before) = self.1.take() else {
+            bail!("no step was sent");
+        };
+        let cp = self.0.advance(known_before, offers);
+        Ok(Controlled {
+            offers_before: cp.offers_before,
+            finished: cp.finished,
+            failed: matches!(self.0.stop(), Some(ControllerStop::Failed(_))),
+        })
+    }
+
+    fn finish_after_plant(&mut self, rows: u64) -> Result<()> {
+        self.0.finish_after_plant(rows, &mut Vec::new());
+        Ok(())
+    }
+
+    fn abort(&mut self, why: &str) -> Result<()> {
+        self.0.abort(why);
+        Ok(())
+    }
+
+    fn finish(
+        self,
+    ) -> Result<(
+        Vec<murmur_common::trace::ControllerRow>,
+        murmur_common::report::SideReport,
+    )> {
+        let report = self.0.report(None);
+        Ok((self.0.rows().to_vec(), report))
+    }
+}
+
 /// One vehicle's loop: its plant, its controller, and what the station holds for them.
-struct Loop<P> {
+struct Loop<P, C> {
     plant: P,
-    ctl: ControllerEndpoint,
+    ctl: C,
     /// Reports and packets on the water, by sequence number.
     reports: BTreeMap<u64, Uplink>,
     packets: BTreeMap<u64, Downlink>,
@@ -261,12 +351,31 @@ pub fn run(s: &Scenario) -> Result<FleetRun> {
             PlantEndpoint::new_external(m).with_context(|| format!("vehicle {k}"))?,
         ));
     }
-    drive(s, l, plants)
+    let controllers = local_controllers(&l)?;
+    drive(s, l, plants, controllers)
 }
 
-/// The station's loop over `plants` (one per member of `layout`, in order): the fleet's
-/// run, wherever the plants are (module docs).
-pub fn drive<P: PlantSide>(s: &Scenario, layout: Layout, plants: Vec<P>) -> Result<FleetRun> {
+/// Every member's controller endpoint, in the station's process.
+pub fn local_controllers(l: &Layout) -> Result<Vec<LocalController>> {
+    l.members
+        .iter()
+        .enumerate()
+        .map(|(k, m)| {
+            Ok(LocalController::new(
+                ControllerEndpoint::new(m).with_context(|| format!("vehicle {k}"))?,
+            ))
+        })
+        .collect()
+}
+
+/// The station's loop over `plants` and `controllers` (one each per member of `layout`, in
+/// order): the fleet's run, wherever they are (module docs).
+pub fn drive<P: PlantSide, C: ControllerSide>(
+    s: &Scenario,
+    layout: Layout,
+    plants: Vec<P>,
+    controllers: Vec<C>,
+) -> Result<FleetRun> {
     let Layout {
         members,
         mut medium,
@@ -274,10 +383,17 @@ pub fn drive<P: PlantSide>(s: &Scenario, layout: Layout, plants: Vec<P>) -> Resu
     } = layout;
     let n = members.len();
     let mut loops = Vec::with_capacity(n);
-    for (k, (m, plant)) in members.iter().zip(plants).enumerate() {
+    if plants.len() != n || controllers.len() != n {
+        bail!(
+            "{n} vehicles, {} plants and {} controllers",
+            plants.len(),
+            controllers.len()
+        );
+    }
+    for (plant, ctl) in plants.into_iter().zip(controllers) {
         loops.push(Loop {
             plant,
-            ctl: ControllerEndpoint::new(m).with_context(|| format!("vehicle {k}"))?,
+            ctl,
             reports: BTreeMap::new(),
             packets: BTreeMap::new(),
             delivered: Vec::new(),
@@ -294,8 +410,14 @@ pub fn drive<P: PlantSide>(s: &Scenario, layout: Layout, plants: Vec<P>) -> Resu
     let mut offers = Vec::new();
     let mut failure: Option<String> = None;
     // The controllers' first Done, as in the pair's lockstep.
+    for l in loops.iter_mut() {
+        l.ctl.send(SimTime::ZERO)?;
+    }
     for (k, l) in loops.iter_mut().enumerate() {
-        let cp = l.ctl.advance(SimTime::ZERO, &mut offers);
+        let cp = l
+            .ctl
+            .receive(&mut offers)
+            .with_context(|| format!("vehicle {k}'s controller"))?;
         offer_packets(&mut medium, k, l, &mut offers, packet_bytes, &mut failure);
         promise[2 * k + 1] = cp.offers_before;
     }
@@ -305,7 +427,7 @@ pub fn drive<P: PlantSide>(s: &Scenario, layout: Layout, plants: Vec<P>) -> Resu
                 if !l.done {
                     l.plant.abort(&i.to_string())?;
                 }
-                l.ctl.abort(&i.to_string());
+                l.ctl.abort(&i.to_string())?;
             }
             break;
         }
@@ -338,8 +460,7 @@ pub fn drive<P: PlantSide>(s: &Scenario, layout: Layout, plants: Vec<P>) -> Resu
             l.simulated = st.simulated;
             if st.stopped && !st.at_horizon {
                 // Stopped early: the controller finishes the samples the plant measured.
-                l.ctl.finish_after_plant(st.rows_recorded, &mut offers);
-                offers.clear();
+                l.ctl.finish_after_plant(st.rows_recorded)?;
                 l.done = true;
                 promise[2 * k] = SimTime::MAX;
                 promise[2 * k + 1] = SimTime::MAX;
@@ -353,11 +474,21 @@ pub fn drive<P: PlantSide>(s: &Scenario, layout: Layout, plants: Vec<P>) -> Resu
             &mut failure,
         );
         for (k, l) in loops.iter_mut().enumerate() {
+            if !l.done {
+                l.ctl
+                    .send(medium.known_before(2 * k + 1))
+                    .with_context(|| format!("vehicle {k}'s controller"))?;
+            }
+        }
+        for (k, l) in loops.iter_mut().enumerate() {
             if l.done {
                 continue;
             }
-            let cp = l.ctl.advance(medium.known_before(2 * k + 1), &mut offers);
-            if let Some(ControllerStop::Failed(_)) = l.ctl.stop() {
+            let cp = l
+                .ctl
+                .receive(&mut offers)
+                .with_context(|| format!("vehicle {k}'s controller"))?;
+            if cp.failed {
                 offers.clear();
                 l.plant.abort("the controller failed")?;
                 l.done = true;
@@ -393,8 +524,10 @@ pub fn drive<P: PlantSide>(s: &Scenario, layout: Layout, plants: Vec<P>) -> Resu
         let (plant_rows, p) = plant
             .finish()
             .with_context(|| format!("vehicle {k}'s plant at the end"))?;
-        let c = ctl.report(None);
-        let run = crate::assemble::assemble(m, &plant_rows, ctl.rows(), &p, &c);
+        let (ctl_rows, c) = ctl
+            .finish()
+            .with_context(|| format!("vehicle {k}'s controller at the end"))?;
+        let run = crate::assemble::assemble(m, &plant_rows, &ctl_rows, &p, &c);
         let held = run.summary.status == murmur_common::trace::RunStatus::Complete
             && run.summary.funnel_held;
         results.push(VehicleResult {
@@ -503,10 +636,10 @@ fn frame_len(
 }
 
 /// Controller k's offers to its station modem.
-fn offer_packets<P>(
+fn offer_packets<P, C>(
     medium: &mut FleetMedium,
     k: usize,
-    l: &mut Loop<P>,
+    l: &mut Loop<P, C>,
     offers: &mut Vec<Offer<Downlink>>,
     packet_bytes: usize,
     failure: &mut Option<String>,
@@ -528,10 +661,10 @@ fn offer_packets<P>(
 
 /// Advances the medium to the earliest promise and routes what became final: a received
 /// report to its controller, a received packet to its vehicle.
-fn step_medium<P>(
+fn step_medium<P, C: ControllerSide>(
     medium: &mut FleetMedium,
     promise: &[SimTime],
-    loops: &mut [Loop<P>],
+    loops: &mut [Loop<P, C>],
     channel: &mut Vec<ChannelRow>,
     failure: &mut Option<String>,
 ) {

@@ -104,8 +104,14 @@ enum Command {
             conflicts_with = "in_process"
         )]
         connect: Vec<String>,
+        /// A fleet's run only: where its controllers run, all in the station's process
+        /// (`station`, the usual case at sea) or each in its own (`processes`:
+        /// `murmur-controller --fleet-vehicle K`). Either gives the same bytes.
+        #[arg(long, value_enum, default_value_t = FleetControllers::Station, conflicts_with = "in_process")]
+        fleet_controllers: FleetControllers,
     },
-    /// Time the paper scenario, bench-1km, pair-1km, bench-pair-1km, acoustic-1km and fleet-4 (in one process only), in-process and as two processes over
+    /// Time the paper scenario, bench-1km, pair-1km, bench-pair-1km, acoustic-1km and fleet-4
+    /// (with each plant in its own process), in-process and as two processes over
     /// Zenoh, and check that both give the same trace (use a release build).
     Bench {
         /// Timed runs per scenario and mode.
@@ -249,6 +255,11 @@ enum Command {
         /// Do not write run.mcap.
         #[arg(long)]
         no_mcap: bool,
+        /// Where the controllers run: in the station (`station`) or each in its own
+        /// process started by hand (`processes`: `murmur-controller -c FLEET.toml
+        /// --fleet-vehicle K -e ENDPOINT --run-id ID`).
+        #[arg(long, value_enum, default_value_t = FleetControllers::Station)]
+        fleet_controllers: FleetControllers,
     },
     /// How many vehicles one acoustic channel keeps inside their funnels, per triggering
     /// rule: fleets of 1 to 8 (--vehicles) on one water under TDMA, over seeds; a table,
@@ -261,6 +272,15 @@ enum Command {
     /// The scenario reference (`reference`: every field, its unit, default and range), or
     /// one scenario's effective values and where each came from (`explain FILE`).
     Scenario(scenario_cmd::ScenarioArgs),
+}
+
+/// Where a fleet's controllers run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum FleetControllers {
+    /// All in the station's process.
+    Station,
+    /// Each in its own process.
+    Processes,
 }
 
 /// Command-line overrides of a scenario's links and seed.
@@ -386,6 +406,7 @@ fn run() -> Result<()> {
             secure,
             controller,
             connect,
+            fleet_controllers,
         } => {
             positive("--realtime", realtime)?;
             if controller.as_deref().is_some_and(|c| c.trim().is_empty()) {
@@ -405,7 +426,11 @@ fn run() -> Result<()> {
                     &scenario,
                     &s,
                     &out,
-                    (!in_process).then_some((bin_dir.as_deref(), connect.as_slice())),
+                    (!in_process).then_some((
+                        bin_dir.as_deref(),
+                        connect.as_slice(),
+                        fleet_controllers == FleetControllers::Processes,
+                    )),
                     !no_plot,
                     !no_mcap && cfg!(feature = "foxglove"),
                     live.is_some() || realtime.is_some() || controller.is_some() || secure,
@@ -586,6 +611,7 @@ fn run() -> Result<()> {
             set,
             no_plot,
             no_mcap,
+            fleet_controllers,
         } => {
             positive("--wait", Some(wait))?;
             positive("--peer-timeout", Some(peer_timeout))?;
@@ -607,6 +633,7 @@ fn run() -> Result<()> {
                 timeout: Duration::from_secs_f64(peer_timeout.min(1e6)),
                 wait: Duration::from_secs_f64(wait.min(1e6)),
                 spawn: None,
+                controller_processes: fleet_controllers == FleetControllers::Processes,
             };
             eprintln!(
                 "station of {} vehicles listening on {}: start each plant with `murmur-plant -c {} --fleet-vehicle K -e ENDPOINT --run-id {}`",
@@ -783,7 +810,7 @@ fn run_fleet(
     file: &Path,
     s: &Scenario,
     out: &Path,
-    processes: Option<(Option<&Path>, &[String])>,
+    processes: Option<(Option<&Path>, &[String], bool)>,
     plot: bool,
     mcap: bool,
     unsupported: bool,
@@ -798,12 +825,13 @@ fn run_fleet(
     }
     let run = match processes {
         None => murmur_launcher::fleet_run::run(s),
-        Some((bin_dir, connect)) => murmur_launcher::fleet_net::run(
+        Some((bin_dir, connect, controller_processes)) => murmur_launcher::fleet_net::run(
             s,
             out,
             &Binaries::locate(bin_dir)?,
             murmur_launcher::fleet_net::DEFAULT_STEP_TIMEOUT,
             connect,
+            controller_processes,
         ),
     }
     .with_context(|| format!("running the fleet of {}", file.display()))?;

@@ -1,7 +1,8 @@
 //! A fleet with the real binaries (issue 19): `murmur run scenarios/fleet-4.toml` as five
-//! processes (four `murmur-plant --fleet-vehicle K` and the station in `murmur`) gives the
-//! bytes of the same run in one process: the fleet's summary, every message's fate on the
-//! water, and every vehicle's trace and summary.
+//! processes (four `murmur-plant --fleet-vehicle K` and the station in `murmur`), and as nine
+//! (each controller in its own `murmur-controller --fleet-vehicle K` too), gives the bytes of
+//! the same run in one process: the fleet's summary, every message's fate on the water, and
+//! every vehicle's trace and summary; a Python tap counts its link frames.
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // tests may panic
 
@@ -41,12 +42,14 @@ fn run(tmp: &TempDir, name: &str, extra: &[&str]) -> std::path::PathBuf {
 }
 
 #[test]
-fn fleet_4_as_five_processes_equals_one_process_byte_for_byte() {
+fn fleet_4_as_five_and_as_nine_processes_equals_one_process_byte_for_byte() {
     // The plants' binary must be current, as murmur's.
     let _ = node_bin(murmur_common::keys::Role::Plant);
     let tmp = TempDir::new("fleet");
     let one = run(&tmp, "in-process", &["--in-process"]);
     let five = run(&tmp, "processes", &[]);
+    // And with each controller in its own process too: nine processes.
+    let nine = run(&tmp, "nine", &["--fleet-controllers", "processes"]);
     let mut files = vec!["summary.json".to_string(), "fleet-links.csv".to_string()];
     for k in 0..4 {
         files.push(format!("vehicle-{k}/trace.csv"));
@@ -55,7 +58,13 @@ fn fleet_4_as_five_processes_equals_one_process_byte_for_byte() {
     for f in &files {
         let a = fs::read(one.join(f)).unwrap();
         assert!(!a.is_empty(), "{f}");
-        assert_eq!(a, fs::read(five.join(f)).unwrap(), "{f} differs");
+        assert_eq!(a, fs::read(five.join(f)).unwrap(), "{f} differs (five processes)");
+        assert_eq!(a, fs::read(nine.join(f)).unwrap(), "{f} differs (nine processes)");
+    }
+    for k in 0..4 {
+        let dir = nine.join(format!("vehicle-{k}"));
+        assert!(dir.join("controller.csv").is_file(), "vehicle {k}'s controller.csv");
+        assert!(!five.join(format!("vehicle-{k}/controller.csv")).exists());
     }
     // Each plant ran in its own process and wrote its own outputs there.
     for k in 0..4 {

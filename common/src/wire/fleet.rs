@@ -78,6 +78,90 @@ pub struct FleetFinished {
     pub report_json: String,
 }
 
+/// Station → a controller in its own process (`murmur-controller --fleet-vehicle K`), one
+/// query per round on [`Keys::fleet_controller`](crate::keys::Keys::fleet_controller): the
+/// reports the station's medium delivered to the controller's modem since the last step
+/// (their link frames, at their arrival) and the bound before which no other arrives.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct FleetControl {
+    /// Every report still to come arrives at or after this, ns.
+    pub known_before_ns: u64,
+    /// The sensor frames delivered since the last step, in arrival order.
+    pub reports: Vec<Vec<u8>>,
+    /// The plant stopped early after recording this many rows: finish those samples.
+    pub after_plant: Option<u64>,
+    /// Stop the controller with this reason.
+    pub abort: Option<String>,
+    /// Answer with a [`FleetControllerFinished`]: the rows from `rows_from` on (the last
+    /// steps); the controller ends once an answer reaches its last row.
+    pub finish: bool,
+    /// With `finish`: the first row wanted.
+    pub rows_from: u64,
+}
+
+/// A controller → the station: the answer to a [`FleetControl`].
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct FleetControlled {
+    /// Every packet still to come is offered at or after this, ns.
+    pub offers_before_ns: u64,
+    /// The actuator frames it offered in this step, in offer order.
+    pub packets: Vec<Vec<u8>>,
+    /// It has stopped.
+    pub stopped: bool,
+    /// It stopped because it failed.
+    pub failed: bool,
+}
+
+/// A controller → the station: the answer to a last [`FleetControl`] (`finish`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FleetControllerFinished {
+    /// The index of `rows[0]`.
+    pub first_row: u64,
+    /// Rows the controller recorded in all.
+    pub total_rows: u64,
+    /// At most [`FLEET_ROWS_PER_ANSWER`] rows, in sample order.
+    pub rows: Vec<crate::trace::ControllerRow>,
+    /// Its end-of-run report as JSON.
+    pub report_json: String,
+}
+
+impl sealed::Sealed for FleetControl {}
+impl sealed::Sealed for FleetControlled {}
+impl sealed::Sealed for FleetControllerFinished {}
+
+impl WireMessage for FleetControl {
+    const NAME: &'static str = "FleetControl";
+    fn check(&self) -> Result<(), WireError> {
+        frames(
+            Self::NAME,
+            u32::try_from(self.reports.len()).unwrap_or(u32::MAX),
+        )
+    }
+}
+
+impl WireMessage for FleetControlled {
+    const NAME: &'static str = "FleetControlled";
+    fn check(&self) -> Result<(), WireError> {
+        frames(
+            Self::NAME,
+            u32::try_from(self.packets.len()).unwrap_or(u32::MAX),
+        )
+    }
+}
+
+impl WireMessage for FleetControllerFinished {
+    const NAME: &'static str = "FleetControllerFinished";
+    fn check(&self) -> Result<(), WireError> {
+        if self.rows.len() > FLEET_ROWS_PER_ANSWER {
+            return Err(WireError::Invalid {
+                message: Self::NAME,
+                reason: "more than FLEET_ROWS_PER_ANSWER rows in one answer",
+            });
+        }
+        Ok(())
+    }
+}
+
 impl sealed::Sealed for FleetStep {}
 impl sealed::Sealed for FleetStepped {}
 impl sealed::Sealed for FleetFinished {}
@@ -157,11 +241,39 @@ mod tests {
     }
 
     #[test]
+    fn golden_bytes_of_a_controller_step() {
+        let step = FleetControl {
+            known_before_ns: 5_000_000,
+            reports: vec![vec![7, 7]],
+            after_plant: Some(3),
+            abort: None,
+            finish: false,
+            rows_from: 0,
+        };
+        let bytes = encode(&step).unwrap();
+        assert_eq!(bytes, [8, 192, 150, 177, 2, 1, 2, 7, 7, 1, 3, 0, 0, 0]);
+        assert_eq!(decode::<FleetControl>(&bytes).unwrap(), step);
+        let answer = FleetControlled {
+            offers_before_ns: 5_000_000,
+            packets: vec![],
+            stopped: false,
+            failed: false,
+        };
+        let bytes = encode(&answer).unwrap();
+        assert_eq!(bytes, [8, 192, 150, 177, 2, 0, 0, 0]);
+        assert_eq!(decode::<FleetControlled>(&bytes).unwrap(), answer);
+    }
+
+    #[test]
     fn untrusted_bytes_never_panic_and_too_many_frames_are_refused() {
         for n in 0..40u8 {
             let junk: Vec<u8> = (0..n).map(|i| i.wrapping_mul(37).wrapping_add(8)).collect();
             let _ = decode::<FleetStep>(&junk);
             let _ = decode::<FleetStepped>(&junk);
+            let _ = decode::<FleetControl>(&junk);
+            let _ = decode::<FleetControlled>(&junk);
+            let _ = decode::<FleetFinished>(&junk);
+            let _ = decode::<FleetControllerFinished>(&junk);
         }
         let big = FleetStep {
             known_before_ns: 0,

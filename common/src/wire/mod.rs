@@ -122,7 +122,10 @@ pub use acoustic::{
     AnchorMsg, Downlink, LinkPayload, PacketMsg, ReportMsg, Uplink, MAX_PACKET_COMMANDS,
 };
 pub use error::{RejectCounts, RejectKind, WireError};
-pub use fleet::{FleetFinished, FleetStep, FleetStepped, FLEET_ROWS_PER_ANSWER, MAX_FLEET_FRAMES};
+pub use fleet::{
+    FleetControl, FleetControlled, FleetControllerFinished, FleetFinished, FleetStep, FleetStepped,
+    FLEET_ROWS_PER_ANSWER, MAX_FLEET_FRAMES,
+};
 pub use frame::{ActuatorFrame, LinkFrame, LinkMessage, SensorFrame};
 pub use messages::{ActuatorCommand, SensorSample};
 pub use sync::{FinishReason, SyncMsg};
