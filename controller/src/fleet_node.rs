@@ -133,7 +133,8 @@ pub fn run(args: &ControllerArgs, vehicle: usize) -> Result<Exit, NodeError> {
                 .reply(key.as_str(), wire::encode(&answer).map_err(NetError::from)?)
                 .wait()
                 .map_err(zenoh_err("answering the station's last step"))?;
-            if to == rows.len() {
+            // `rows_from` past the rows is the station's goodbye: every part has arrived.
+            if step.rows_from >= rows.len() as u64 && step.rows_from == u64::MAX {
                 drop(query);
                 // Closing the session sends what its queues hold before the process ends.
                 let _ = session.close().wait();

@@ -81,7 +81,8 @@ fn wait_ready(
     deadline: Instant,
 ) -> Result<()> {
     loop {
-        let replies = query(session, key, Vec::new(), Duration::from_millis(250))?;
+        // A short probe, often: an unanswered one costs its whole timeout.
+        let replies = query(session, key, Vec::new(), Duration::from_millis(20))?;
         if answer(&replies, who)?.is_some() {
             return Ok(());
         }
@@ -100,19 +101,63 @@ fn wait_ready(
                 log.display()
             );
         }
-        std::thread::sleep(Duration::from_millis(50));
+        std::thread::sleep(Duration::from_millis(5));
     }
 }
 
-/// Waits for `child` to exit after its last answer (at most `timeout`), then reaps it.
+/// A node's rows fetched in parts of [`wire::FLEET_ROWS_PER_ANSWER`]: the first part
+/// (which says how many there are), then every other part asked at once and taken in
+/// order, then the goodbye (`rows_from = u64::MAX`). `ask(rows_from)` sends a last step and
+/// returns its answers; `part` decodes one into (first row, total rows, rows, report).
+fn fetch_rows<R>(
+    who: &str,
+    timeout: Duration,
+    ask: impl Fn(u64) -> Result<Replies>,
+    part: impl Fn(&[u8]) -> Result<(u64, u64, Vec<R>, String)>,
+) -> Result<(Vec<R>, String)> {
+    let take = |replies: &Replies| -> Result<(u64, u64, Vec<R>, String)> {
+        let bytes = answer(replies, who)?.with_context(|| {
+            format!(
+                "{who} did not answer its last step within {:.1} s",
+                timeout.as_secs_f64()
+            )
+        })?;
+        part(&bytes)
+    };
+    let (first, total, mut rows, report) = take(&ask(0)?)?;
+    if first != 0 {
+        bail!("{who} answered rows from {first}, not 0");
+    }
+    let n = wire::FLEET_ROWS_PER_ANSWER as u64;
+    let asked: Vec<(u64, Replies)> = (1..total.div_ceil(n))
+        .map(|i| Ok((i * n, ask(i * n)?)))
+        .collect::<Result<_>>()?;
+    for (from, replies) in asked {
+        let (first, _, part_rows, _) = take(&replies)?;
+        if first != from || rows.len() as u64 != from {
+            bail!("{who} answered rows from {first}, not {from}");
+        }
+        rows.extend(part_rows);
+    }
+    if rows.len() as u64 != total {
+        bail!("{who} sent {} of its {total} rows", rows.len());
+    }
+    take(&ask(u64::MAX)?)?;
+    Ok((rows, report))
+}
+
+/// Lets `child` exit after its last answer (closing its session takes it a moment), on a
+/// thread of its own that reaps it, killing it after `timeout`: the station goes on.
 fn reap(child: Option<Child>, timeout: Duration) {
     if let Some(mut c) = child {
-        let deadline = Instant::now() + timeout;
-        while c.try_wait().ok().flatten().is_none() && Instant::now() < deadline {
-            std::thread::sleep(Duration::from_millis(5));
-        }
-        let _ = c.kill();
-        let _ = c.wait();
+        std::thread::spawn(move || {
+            let deadline = Instant::now() + timeout;
+            while c.try_wait().ok().flatten().is_none() && Instant::now() < deadline {
+                std::thread::sleep(Duration::from_millis(5));
+            }
+            let _ = c.kill();
+            let _ = c.wait();
+        });
     }
 }
 
@@ -237,37 +282,24 @@ impl PlantSide for RemotePlant {
     }
 
     fn finish(mut self) -> Result<(Vec<PlantRow>, SideReport)> {
-        let mut rows: Vec<PlantRow> = Vec::new();
-        let report_json = loop {
-            let bytes = wire::encode(&FleetStep {
-                known_before_ns: 0,
-                commands: 0,
-                abort: None,
-                finish: true,
-                rows_from: rows.len() as u64,
-            })?;
-            let answer = self.ask_bytes(bytes, self.timeout)?.with_context(|| {
-                format!(
-                    "vehicle {}'s plant did not answer its last step within {:.1} s",
-                    self.vehicle,
-                    self.timeout.as_secs_f64()
-                )
-            })?;
-            let f: FleetFinished = wire::decode(&answer)?;
-            if f.first_row != rows.len() as u64 {
-                bail!(
-                    "vehicle {}'s plant answered rows from {}, not {}",
-                    self.vehicle,
-                    f.first_row,
-                    rows.len()
-                );
-            }
-            let got = f.rows.len();
-            rows.extend(f.rows);
-            if rows.len() as u64 >= f.total_rows || got == 0 {
-                break f.report_json;
-            }
-        };
+        let (rows, report_json) = fetch_rows(
+            &self.who(),
+            self.timeout,
+            |rows_from| {
+                let step = FleetStep {
+                    known_before_ns: 0,
+                    commands: 0,
+                    abort: None,
+                    finish: true,
+                    rows_from,
+                };
+                query(&self.session, &self.key, wire::encode(&step)?, self.timeout)
+            },
+            |bytes| {
+                let f: FleetFinished = wire::decode(bytes)?;
+                Ok((f.first_row, f.total_rows, f.rows, f.report_json))
+            },
+        )?;
         let report: SideReport = serde_json::from_str(&report_json)
             .with_context(|| format!("vehicle {}'s plant report", self.vehicle))?;
         reap(self.child.take(), self.timeout);
@@ -386,26 +418,30 @@ impl ControllerSide for RemoteController {
     }
 
     fn finish(mut self) -> Result<(Vec<ControllerRow>, SideReport)> {
-        let mut rows: Vec<ControllerRow> = Vec::new();
-        let report_json = loop {
-            let mut step = self.step(SimTime::ZERO)?;
-            step.finish = true;
-            step.rows_from = rows.len() as u64;
-            let f: FleetControllerFinished = wire::decode(&self.ask(&step)?)?;
-            if f.first_row != rows.len() as u64 {
-                bail!(
-                    "{} answered rows from {}, not {}",
-                    self.who(),
-                    f.first_row,
-                    rows.len()
-                );
-            }
-            let got = f.rows.len();
-            rows.extend(f.rows);
-            if rows.len() as u64 >= f.total_rows || got == 0 {
-                break f.report_json;
-            }
-        };
+        let mut base = self.step(SimTime::ZERO)?;
+        base.finish = true;
+        // The reports still undelivered go with the first part only.
+        let reports = std::mem::take(&mut base.reports);
+        let (rows, report_json) = fetch_rows(
+            &self.who(),
+            self.timeout,
+            |rows_from| {
+                let step = FleetControl {
+                    rows_from,
+                    reports: if rows_from == 0 {
+                        reports.clone()
+                    } else {
+                        Vec::new()
+                    },
+                    ..base.clone()
+                };
+                query(&self.session, &self.key, wire::encode(&step)?, self.timeout)
+            },
+            |bytes| {
+                let f: FleetControllerFinished = wire::decode(bytes)?;
+                Ok((f.first_row, f.total_rows, f.rows, f.report_json))
+            },
+        )?;
         let report: SideReport = serde_json::from_str(&report_json)
             .with_context(|| format!("{}'s report", self.who()))?;
         reap(self.child.take(), self.timeout);

@@ -58,12 +58,23 @@ fn fleet_4_as_five_and_as_nine_processes_equals_one_process_byte_for_byte() {
     for f in &files {
         let a = fs::read(one.join(f)).unwrap();
         assert!(!a.is_empty(), "{f}");
-        assert_eq!(a, fs::read(five.join(f)).unwrap(), "{f} differs (five processes)");
-        assert_eq!(a, fs::read(nine.join(f)).unwrap(), "{f} differs (nine processes)");
+        assert_eq!(
+            a,
+            fs::read(five.join(f)).unwrap(),
+            "{f} differs (five processes)"
+        );
+        assert_eq!(
+            a,
+            fs::read(nine.join(f)).unwrap(),
+            "{f} differs (nine processes)"
+        );
     }
     for k in 0..4 {
         let dir = nine.join(format!("vehicle-{k}"));
-        assert!(dir.join("controller.csv").is_file(), "vehicle {k}'s controller.csv");
+        assert!(
+            dir.join("controller.csv").is_file(),
+            "vehicle {k}'s controller.csv"
+        );
         assert!(!five.join(format!("vehicle-{k}/controller.csv")).exists());
     }
     // Each plant ran in its own process and wrote its own outputs there.

@@ -35,7 +35,8 @@ pub struct FleetStep {
     /// Stop the plant with this reason (the run was interrupted, its controller failed).
     pub abort: Option<String>,
     /// Write the outputs and answer with a [`FleetFinished`]: the rows from `rows_from` on
-    /// (the last steps); the plant ends once an answer reaches its last row.
+    /// (the last steps, which the station may send all at once); `rows_from = u64::MAX`
+    /// is the station's goodbye: the plant answers it and ends.
     pub finish: bool,
     /// With `finish`: the first row wanted.
     pub rows_from: u64,
@@ -93,7 +94,8 @@ pub struct FleetControl {
     /// Stop the controller with this reason.
     pub abort: Option<String>,
     /// Answer with a [`FleetControllerFinished`]: the rows from `rows_from` on (the last
-    /// steps); the controller ends once an answer reaches its last row.
+    /// steps, which the station may send all at once); `rows_from = u64::MAX` is the
+    /// station's goodbye: the controller answers it and ends.
     pub finish: bool,
     /// With `finish`: the first row wanted.
     pub rows_from: u64,
