@@ -96,7 +96,7 @@ enum Command {
         controller: Option<String>,
         /// A fleet's run only: also connect the station and every plant to this Zenoh
         /// endpoint (repeatable), e.g. a tap that counts the link frames on
-        /// murmur/<run>/fleet/*/link/* or a router on another host.
+        /// `murmur/<run>/fleet/*/link/*` or a router on another host.
         #[arg(
             short = 'e',
             long = "connect",
