@@ -161,3 +161,28 @@ fn bad_fleets_are_refused_naming_the_field() {
     let msgs = refused("vehicles = 1\nspacing = 3.0");
     assert!(msgs.iter().any(|m| m.contains("spacing")), "{msgs:?}");
 }
+
+#[test]
+fn a_member_started_on_its_own_takes_its_place_in_the_fleets_cycle() {
+    let fleet4 = Scenario::from_toml_str(include_str!("../../scenarios/fleet-4.toml")).unwrap();
+    let layout = fleet4.fleet_layout().unwrap();
+    for k in 0..4 {
+        let m = fleet4.fleet_member(k).unwrap();
+        assert_eq!(m.to_toml(), layout.members[k].to_toml(), "vehicle {k}");
+        let t = m.tdma().unwrap();
+        assert_eq!(
+            t.sensor_start().as_nanos(),
+            2 * k as u64 * layout.slot.as_nanos()
+        );
+    }
+    // A member's own scenario is taken as it is.
+    let m2 = &layout.members[2];
+    assert_eq!(m2.fleet_member(7).unwrap().to_toml(), m2.to_toml());
+    // No vehicle 4 in a fleet of four; no fleet without its station.
+    let e = fleet4.fleet_member(4).unwrap_err();
+    assert_eq!(e.field, "fleet.vehicles");
+    assert!(e.message.contains("0 to 3"), "{e}");
+    let mut no_station = fleet4.clone();
+    no_station.station = None;
+    assert_eq!(no_station.fleet_layout().unwrap_err().field, "station");
+}

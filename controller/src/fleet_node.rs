@@ -14,7 +14,7 @@ use crate::endpoint::{ControllerEndpoint, ControllerStop, EndpointError};
 use crate::node::{ControllerArgs, Exit, NodeError};
 use murmur_common::cosim::Offer;
 use murmur_common::keys::{Keys, Role};
-use murmur_common::net::{self, NetError};
+use murmur_common::net::{self, zenoh_err, NetError};
 use murmur_common::time::SimTime;
 use murmur_common::wire::{
     self, Downlink, FleetControl, FleetControlled, FleetControllerFinished, LinkPayload, Uplink,
@@ -22,13 +22,6 @@ use murmur_common::wire::{
 };
 use std::path::Path;
 use zenoh::Wait;
-
-fn zenoh_err(context: &str) -> impl FnOnce(zenoh::Error) -> NetError + '_ {
-    move |e| NetError::Zenoh {
-        context: context.to_string(),
-        reason: e.to_string(),
-    }
-}
 
 /// Runs vehicle `vehicle`'s controller to the station's last step and writes its outputs.
 pub fn run(args: &ControllerArgs, vehicle: usize) -> Result<Exit, NodeError> {
@@ -38,23 +31,10 @@ pub fn run(args: &ControllerArgs, vehicle: usize) -> Result<Exit, NodeError> {
         path: out.display().to_string(),
         source,
     })?;
-    let member = match loaded.scenario.vehicles() {
-        1 => loaded.scenario.clone(),
-        n => {
-            let mut layout = loaded
-                .scenario
-                .fleet_layout()
-                .map_err(|e| EndpointError::Scenario(e.to_string()))?;
-            if vehicle >= n {
-                return Err(EndpointError::Scenario(format!(
-                    "--fleet-vehicle {vehicle}: the fleet has {n} vehicles (0 to {})",
-                    n - 1
-                ))
-                .into());
-            }
-            layout.members.swap_remove(vehicle)
-        }
-    };
+    let member = loaded
+        .scenario
+        .fleet_member(vehicle)
+        .map_err(|e| EndpointError::Scenario(format!("--fleet-vehicle {vehicle}: {e}")))?;
     let mut ctl = ControllerEndpoint::new(&member)?;
     let keys = Keys::new(args.node.run_id.as_str()).map_err(NetError::from)?;
     let session = zenoh::open(net::zenoh_config(&args.node)?)

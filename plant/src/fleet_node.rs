@@ -16,7 +16,7 @@ use crate::endpoint::{EndpointError, PlantEndpoint, PlantStop};
 use crate::node::{Exit, NodeError, PlantArgs};
 use murmur_common::cosim::Offer;
 use murmur_common::keys::{Keys, Role};
-use murmur_common::net::{self, NetError};
+use murmur_common::net::{self, zenoh_err, NetError};
 use murmur_common::time::SimTime;
 use murmur_common::wire::{
     self, Downlink, FleetFinished, FleetStep, FleetStepped, LinkPayload, Uplink,
@@ -24,13 +24,6 @@ use murmur_common::wire::{
 };
 use std::path::Path;
 use zenoh::Wait;
-
-fn zenoh_err(context: &str) -> impl FnOnce(zenoh::Error) -> NetError + '_ {
-    move |e| NetError::Zenoh {
-        context: context.to_string(),
-        reason: e.to_string(),
-    }
-}
 
 /// Runs vehicle `vehicle`'s plant to the station's last step and writes its outputs.
 pub fn run(args: &PlantArgs, vehicle: usize) -> Result<Exit, NodeError> {
@@ -42,23 +35,10 @@ pub fn run(args: &PlantArgs, vehicle: usize) -> Result<Exit, NodeError> {
     })?;
     // The fleet's scenario (started by hand): this vehicle's own, with its place in the
     // cycle, as the station derives it; a member's own scenario is taken as it is.
-    let member = match loaded.scenario.vehicles() {
-        1 => loaded.scenario.clone(),
-        n => {
-            let mut layout = loaded
-                .scenario
-                .fleet_layout()
-                .map_err(|e| EndpointError::Scenario(e.to_string()))?;
-            if vehicle >= n {
-                return Err(EndpointError::Scenario(format!(
-                    "--fleet-vehicle {vehicle}: the fleet has {n} vehicles (0 to {})",
-                    n - 1
-                ))
-                .into());
-            }
-            layout.members.swap_remove(vehicle)
-        }
-    };
+    let member = loaded
+        .scenario
+        .fleet_member(vehicle)
+        .map_err(|e| EndpointError::Scenario(format!("--fleet-vehicle {vehicle}: {e}")))?;
     let mut plant = PlantEndpoint::new_external(&member)?;
     let keys = Keys::new(args.node.run_id.as_str()).map_err(NetError::from)?;
     let config = net::zenoh_config(&args.node)?;

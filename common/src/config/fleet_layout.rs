@@ -146,4 +146,26 @@ impl Scenario {
             slot,
         })
     }
+
+    /// Vehicle `vehicle`'s own scenario with its place in the fleet's cycle
+    /// ([`fleet_layout`](Self::fleet_layout)), what a plant or a controller started on its
+    /// own for that vehicle runs; a scenario of one vehicle is taken as it is (the member
+    /// file the station writes).
+    ///
+    /// # Errors
+    /// The layout's, or `vehicle` not a vehicle of the fleet (naming `fleet.vehicles`).
+    pub fn fleet_member(&self, vehicle: usize) -> Result<Scenario, FieldError> {
+        let n = self.vehicles();
+        if n == 1 {
+            return Ok(self.clone());
+        }
+        if vehicle >= n {
+            return Err(err(
+                "fleet.vehicles",
+                format!("is {n}: there is no vehicle {vehicle} (0 to {})", n - 1),
+            ));
+        }
+        let mut layout = self.fleet_layout()?;
+        Ok(layout.members.swap_remove(vehicle))
+    }
 }

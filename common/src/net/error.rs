@@ -104,7 +104,8 @@ pub enum NetError {
     },
 }
 
-pub(crate) fn zenoh_err(context: impl Into<String>) -> impl FnOnce(zenoh::Error) -> NetError {
+/// A Zenoh error as a [`NetError::Zenoh`], saying what was being done.
+pub fn zenoh_err(context: impl Into<String>) -> impl FnOnce(zenoh::Error) -> NetError {
     let context = context.into();
     move |e| NetError::Zenoh {
         context,

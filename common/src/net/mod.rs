@@ -34,7 +34,7 @@ pub mod session;
 pub mod zenoh_config;
 
 pub use args::{parse_secs, NodeArgs, DEFAULT_PEER_TIMEOUT_S};
-pub use error::{error_chain, NetError, PeerLost, Stop};
+pub use error::{error_chain, zenoh_err, NetError, PeerLost, Stop};
 pub use event_loop::{
     run, runtime, Driver, End, Exit, Io, Linger, Step, HELLO_PERIOD, QUEUED_IN_A_ROW,
 };
