@@ -14,11 +14,11 @@ use crate::endpoint::{ControllerEndpoint, ControllerStop, EndpointError};
 use crate::node::{ControllerArgs, Exit, NodeError};
 use murmur_common::cosim::Offer;
 use murmur_common::keys::{Keys, Role};
+use murmur_common::net::steps::{self, Answer, Served};
 use murmur_common::net::{self, zenoh_err, NetError};
 use murmur_common::time::SimTime;
 use murmur_common::wire::{
     self, Downlink, FleetControl, FleetControlled, FleetControllerFinished, LinkPayload, Uplink,
-    FLEET_ROWS_PER_ANSWER,
 };
 use std::path::Path;
 use zenoh::Wait;
@@ -41,43 +41,11 @@ pub fn run(args: &ControllerArgs, vehicle: usize) -> Result<Exit, NodeError> {
         .wait()
         .map_err(zenoh_err("opening the Zenoh session"))?;
     let key = keys.fleet_controller(vehicle);
-    let queryable = session
-        .declare_queryable(key.as_str())
-        .wait()
-        .map_err(zenoh_err("declaring the fleet controller queryable"))?;
     let timeout = args.node.peer_timeout();
-    let mut finished_report: Option<String> = None;
+    // The report, once the outputs are written (the last steps fetch the rows in parts).
+    let mut report_json: Option<String> = None;
     let mut offers: Vec<Offer<Downlink>> = Vec::new();
-    loop {
-        let query = match queryable.recv_timeout(timeout) {
-            Ok(Some(q)) => q,
-            Ok(None) | Err(_) => {
-                ctl.abort("the station did not step within --peer-timeout");
-                write_outputs(&out, &ctl)?;
-                return Ok(Exit::PeerLost(format!(
-                    "the station did not step within {} s",
-                    timeout.as_secs_f64()
-                )));
-            }
-        };
-        let bytes = query
-            .payload()
-            .map(|p| p.to_bytes().into_owned())
-            .unwrap_or_default();
-        if bytes.is_empty() {
-            query
-                .reply(key.as_str(), Vec::<u8>::new())
-                .wait()
-                .map_err(zenoh_err("answering the station's probe"))?;
-            continue;
-        }
-        let step: FleetControl = match wire::decode(&bytes) {
-            Ok(s) => s,
-            Err(e) => {
-                let _ = query.reply_err(e.to_string()).wait();
-                continue;
-            }
-        };
+    let served = steps::serve_steps(&session, &key, timeout, |step: FleetControl| {
         for f in &step.reports {
             match Uplink::decode_frame(f) {
                 Ok(d) => ctl.deliver(d),
@@ -90,37 +58,25 @@ pub fn run(args: &ControllerArgs, vehicle: usize) -> Result<Exit, NodeError> {
             ctl.abort(why);
         }
         if step.finish {
-            let report = match &finished_report {
-                Some(r) => r.clone(),
-                None => {
-                    let r = serde_json::to_string(&write_outputs(&out, &ctl)?).map_err(|e| {
-                        NetError::Protocol(format!("the controller's report as JSON: {e}"))
-                    })?;
-                    finished_report = Some(r.clone());
-                    r
-                }
-            };
-            let rows = ctl.rows();
-            let from = (step.rows_from as usize).min(rows.len());
-            let to = (from + FLEET_ROWS_PER_ANSWER).min(rows.len());
-            let answer = FleetControllerFinished {
-                first_row: from as u64,
-                total_rows: rows.len() as u64,
-                rows: rows[from..to].to_vec(),
-                report_json: report,
-            };
-            query
-                .reply(key.as_str(), wire::encode(&answer).map_err(NetError::from)?)
-                .wait()
-                .map_err(zenoh_err("answering the station's last step"))?;
-            // `rows_from` past the rows is the station's goodbye: every part has arrived.
-            if step.rows_from >= rows.len() as u64 && step.rows_from == u64::MAX {
-                drop(query);
-                // Closing the session sends what its queues hold before the process ends.
-                let _ = session.close().wait();
-                return Ok(Exit::Complete);
+            if report_json.is_none() {
+                let r = serde_json::to_string(&write_outputs(&out, &ctl)?).map_err(|e| {
+                    NetError::Protocol(format!("the controller's report as JSON: {e}"))
+                })?;
+                report_json = Some(r);
             }
-            continue;
+            let (first_row, total_rows, rows, bye) = steps::rows_part(ctl.rows(), step.rows_from);
+            let answer = FleetControllerFinished {
+                first_row,
+                total_rows,
+                rows,
+                report_json: report_json.clone().unwrap_or_default(),
+            };
+            let bytes = wire::encode(&answer).map_err(NetError::from)?;
+            return Ok(if bye {
+                Answer::Last(bytes)
+            } else {
+                Answer::Reply(bytes)
+            });
         }
         let offers_before = match step.after_plant {
             Some(rows) => {
@@ -145,10 +101,17 @@ pub fn run(args: &ControllerArgs, vehicle: usize) -> Result<Exit, NodeError> {
             stopped: ctl.stop().is_some(),
             failed: matches!(ctl.stop(), Some(ControllerStop::Failed(_))),
         };
-        query
-            .reply(key.as_str(), wire::encode(&answer).map_err(NetError::from)?)
-            .wait()
-            .map_err(zenoh_err("answering the station's step"))?;
+        Ok::<_, NodeError>(Answer::Reply(
+            wire::encode(&answer).map_err(NetError::from)?,
+        ))
+    })?;
+    match served {
+        Served::Complete => Ok(Exit::Complete),
+        Served::Lost(why) => {
+            ctl.abort(&why);
+            write_outputs(&out, &ctl)?;
+            Ok(Exit::PeerLost(why))
+        }
     }
 }
 

@@ -16,11 +16,11 @@ use crate::endpoint::{EndpointError, PlantEndpoint, PlantStop};
 use crate::node::{Exit, NodeError, PlantArgs};
 use murmur_common::cosim::Offer;
 use murmur_common::keys::{Keys, Role};
+use murmur_common::net::steps::{self, Answer, Served};
 use murmur_common::net::{self, zenoh_err, NetError};
 use murmur_common::time::SimTime;
 use murmur_common::wire::{
     self, Downlink, FleetFinished, FleetStep, FleetStepped, LinkPayload, Uplink,
-    FLEET_ROWS_PER_ANSWER,
 };
 use std::path::Path;
 use zenoh::Wait;
@@ -53,62 +53,21 @@ pub fn run(args: &PlantArgs, vehicle: usize) -> Result<Exit, NodeError> {
         .wait()
         .map_err(zenoh_err("subscribing to the vehicle's actuator key"))?;
     let sensor = net::declare_publisher(&session, keys.fleet_sensor(vehicle))?;
-    let queryable = session
-        .declare_queryable(key.as_str())
-        .wait()
-        .map_err(zenoh_err("declaring the fleet step queryable"))?;
     tracing::info!(vehicle, key = %key, "fleet plant ready");
     let timeout = args.node.peer_timeout();
     // The report, once the outputs are written (the last steps fetch the rows in parts).
-    let mut finished_report: Option<String> = None;
-    loop {
-        let query = match queryable.recv_timeout(timeout) {
-            Ok(Some(q)) => q,
-            Ok(None) | Err(_) => {
-                plant.abort("the station did not step within --peer-timeout");
-                write_outputs(&out, &mut plant)?;
-                return Ok(Exit::PeerLost(format!(
-                    "the station did not step within {} s",
-                    timeout.as_secs_f64()
-                )));
-            }
-        };
-        let bytes = query
-            .payload()
-            .map(|p| p.to_bytes().into_owned())
-            .unwrap_or_default();
-        if bytes.is_empty() {
-            // The station's probe before the run: the queryable is up.
-            query
-                .reply(key.as_str(), Vec::<u8>::new())
-                .wait()
-                .map_err(zenoh_err("answering the station's probe"))?;
-            continue;
-        }
-        let step: FleetStep = match wire::decode(&bytes) {
-            Ok(s) => s,
-            Err(e) => {
-                // An undecodable step is the station's bug or someone else's bytes: say
-                // so to the asker and wait for the next.
-                let _ = query.reply_err(e.to_string()).wait();
-                continue;
-            }
-        };
+    let mut report_json: Option<String> = None;
+    let served = steps::serve_steps(&session, &key, timeout, |step: FleetStep| {
         if let Some(why) = &step.abort {
             plant.abort(why);
         }
         for _ in 0..step.commands {
-            let sample = match commands.recv_timeout(timeout) {
-                Ok(Some(s)) => s,
-                _ => {
-                    plant.abort("the station's announced commands did not arrive");
-                    write_outputs(&out, &mut plant)?;
-                    return Ok(Exit::PeerLost(format!(
-                        "the station announced {} command frames that did not arrive within {} s",
-                        step.commands,
-                        timeout.as_secs_f64()
-                    )));
-                }
+            let Ok(Some(sample)) = commands.recv_timeout(timeout) else {
+                return Ok(Answer::Lost(format!(
+                    "the station announced {} command frames that did not arrive within {} s",
+                    step.commands,
+                    timeout.as_secs_f64()
+                )));
             };
             match Downlink::decode_frame(&sample.payload().to_bytes()) {
                 Ok(d) => plant.deliver_command(d),
@@ -118,43 +77,27 @@ pub fn run(args: &PlantArgs, vehicle: usize) -> Result<Exit, NodeError> {
             }
         }
         if step.finish {
-            let report = match &finished_report {
-                Some(r) => r.clone(),
-                None => {
-                    let r =
-                        serde_json::to_string(&write_outputs(&out, &mut plant)?).map_err(|e| {
-                            NetError::Protocol(format!("the plant's report as JSON: {e}"))
-                        })?;
-                    finished_report = Some(r.clone());
-                    r
-                }
-            };
-            let rows = plant.rows();
-            let from = (step.rows_from as usize).min(rows.len());
-            let to = (from + FLEET_ROWS_PER_ANSWER).min(rows.len());
-            let answer = FleetFinished {
-                first_row: from as u64,
-                total_rows: rows.len() as u64,
-                rows: rows[from..to].to_vec(),
-                report_json: report,
-            };
-            let payload = wire::encode(&answer).map_err(NetError::from)?;
-            query
-                .reply(key.as_str(), payload)
-                .wait()
-                .map_err(zenoh_err("answering the station's last step"))?;
-            // `rows_from` past the rows is the station's goodbye: every part has arrived.
-            if step.rows_from >= rows.len() as u64 && step.rows_from == u64::MAX {
-                drop(query);
-                // Closing the session sends what its queues hold before the process ends.
-                let _ = session.close().wait();
-                return Ok(Exit::Complete);
+            if report_json.is_none() {
+                let r = serde_json::to_string(&write_outputs(&out, &mut plant)?)
+                    .map_err(|e| NetError::Protocol(format!("the plant's report as JSON: {e}")))?;
+                report_json = Some(r);
             }
-            continue;
-        } else {
-            plant.set_commands_known_before(SimTime::from_nanos(step.known_before_ns));
-            plant.advance(&mut Vec::new());
+            let (first_row, total_rows, rows, bye) = steps::rows_part(plant.rows(), step.rows_from);
+            let answer = FleetFinished {
+                first_row,
+                total_rows,
+                rows,
+                report_json: report_json.clone().unwrap_or_default(),
+            };
+            let bytes = wire::encode(&answer).map_err(NetError::from)?;
+            return Ok(if bye {
+                Answer::Last(bytes)
+            } else {
+                Answer::Reply(bytes)
+            });
         }
+        plant.set_commands_known_before(SimTime::from_nanos(step.known_before_ns));
+        plant.advance(&mut Vec::new());
         let mut offers: Vec<Offer<Uplink>> = Vec::new();
         plant.take_offers(&mut offers);
         let (n, mut buf) = (offers.len(), Vec::new());
@@ -173,11 +116,17 @@ pub fn run(args: &PlantArgs, vehicle: usize) -> Result<Exit, NodeError> {
             rows_recorded: plant.rows_recorded(),
             simulated_ns: plant.simulated().as_nanos(),
         };
-        let payload = wire::encode(&answer).map_err(NetError::from)?;
-        query
-            .reply(key.as_str(), payload)
-            .wait()
-            .map_err(zenoh_err("answering the station's step"))?;
+        Ok::<_, NodeError>(Answer::Reply(
+            wire::encode(&answer).map_err(NetError::from)?,
+        ))
+    })?;
+    match served {
+        Served::Complete => Ok(Exit::Complete),
+        Served::Lost(why) => {
+            plant.abort(&why);
+            write_outputs(&out, &mut plant)?;
+            Ok(Exit::PeerLost(why))
+        }
     }
 }
 

@@ -31,6 +31,7 @@ mod inbox;
 pub mod interrupt;
 pub mod scenario;
 pub mod session;
+pub mod steps;
 pub mod zenoh_config;
 
 pub use args::{parse_secs, NodeArgs, DEFAULT_PEER_TIMEOUT_S};
