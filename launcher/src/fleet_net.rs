@@ -161,14 +161,67 @@ fn reap(child: Option<Child>, timeout: Duration) {
     }
 }
 
-/// Vehicle K's plant in its own process.
-pub struct RemotePlant {
+/// Vehicle K's plant or controller in its own process, as the station reaches it: its
+/// queryable and, if the station started it, its process (killed and reaped on drop).
+struct Peer {
     vehicle: usize,
+    role: Role,
     key: String,
     session: Arc<zenoh::Session>,
     timeout: Duration,
     dir: PathBuf,
     child: Option<Child>,
+}
+
+impl std::fmt::Debug for Peer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Peer")
+            .field("vehicle", &self.vehicle)
+            .field("key", &self.key)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Peer {
+    fn who(&self) -> String {
+        format!("vehicle {}'s {}", self.vehicle, self.role)
+    }
+
+    fn log(&self) -> PathBuf {
+        self.dir.join(format!("{}.log", self.role))
+    }
+
+    fn query(&self, payload: Vec<u8>, timeout: Duration) -> Result<Replies> {
+        query(&self.session, &self.key, payload, timeout)
+    }
+
+    /// Probes until it answers (module docs).
+    fn wait_ready(&mut self, deadline: Instant) -> Result<()> {
+        let (who, log) = (self.who(), self.log());
+        wait_ready(
+            &self.session,
+            &self.key,
+            &mut self.child,
+            &who,
+            &log,
+            deadline,
+        )
+    }
+}
+
+impl Drop for Peer {
+    fn drop(&mut self) {
+        if let Some(mut c) = self.child.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+/// Vehicle K's plant in its own process.
+#[derive(Debug)]
+pub struct RemotePlant {
+    peer: Peer,
     /// The answers to the step last sent.
     pending: Option<zenoh::handlers::FifoChannelHandler<zenoh::query::Reply>>,
     /// The vehicle's actuator key (the commands delivered) and its sensor key (its
@@ -177,22 +230,13 @@ pub struct RemotePlant {
     sensor: zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
 }
 
-impl std::fmt::Debug for RemotePlant {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("RemotePlant")
-            .field("vehicle", &self.vehicle)
-            .field("key", &self.key)
-            .finish_non_exhaustive()
-    }
-}
-
 impl RemotePlant {
     fn who(&self) -> String {
-        format!("vehicle {}'s plant", self.vehicle)
+        self.peer.who()
     }
 
     fn query(&self, payload: Vec<u8>, timeout: Duration) -> Result<Replies> {
-        query(&self.session, &self.key, payload, timeout)
+        self.peer.query(payload, timeout)
     }
 
     /// Sends `payload` and waits for the answer's bytes.
@@ -203,7 +247,7 @@ impl RemotePlant {
 
     fn ask(&mut self, step: &FleetStep) -> Result<FleetStepped> {
         let bytes = wire::encode(step)?;
-        let answer = self.ask_bytes(bytes, self.timeout)?;
+        let answer = self.ask_bytes(bytes, self.peer.timeout)?;
         self.decoded(answer)
     }
 
@@ -213,8 +257,8 @@ impl RemotePlant {
             None => bail!(
                 "{} did not answer within {:.1} s (its log: {})",
                 self.who(),
-                self.timeout.as_secs_f64(),
-                self.dir.join("plant.log").display()
+                self.peer.timeout.as_secs_f64(),
+                self.peer.log().display()
             ),
         }
     }
@@ -226,7 +270,7 @@ impl PlantSide for RemotePlant {
         for d in &commands {
             Downlink::encode_frame(d, &mut buf)?;
             self.actuator.put(buf.clone()).wait().map_err(|e| {
-                anyhow::anyhow!("publishing vehicle {}'s command: {e}", self.vehicle)
+                anyhow::anyhow!("publishing vehicle {}'s command: {e}", self.peer.vehicle)
             })?;
         }
         let bytes = wire::encode(&FleetStep {
@@ -236,25 +280,25 @@ impl PlantSide for RemotePlant {
             finish: false,
             rows_from: 0,
         })?;
-        self.pending = Some(self.query(bytes, self.timeout)?);
+        self.pending = Some(self.query(bytes, self.peer.timeout)?);
         Ok(())
     }
 
     fn receive(&mut self) -> Result<Stepped> {
         let Some(replies) = self.pending.take() else {
-            bail!("no step was sent to vehicle {}'s plant", self.vehicle);
+            bail!("no step was sent to vehicle {}'s plant", self.peer.vehicle);
         };
         let answer = answer(&replies, &self.who())?;
         let a = self.decoded(answer)?;
         let mut reports = Vec::with_capacity(a.reports as usize);
         for _ in 0..a.reports {
-            let sample = match self.sensor.recv_timeout(self.timeout) {
+            let sample = match self.sensor.recv_timeout(self.peer.timeout) {
                 Ok(Some(s)) => s,
                 _ => bail!(
                     "vehicle {}'s plant announced {} reports that did not arrive within {:.1} s",
-                    self.vehicle,
+                    self.peer.vehicle,
                     a.reports,
-                    self.timeout.as_secs_f64()
+                    self.peer.timeout.as_secs_f64()
                 ),
             };
             let bytes = sample.payload().to_bytes();
@@ -284,7 +328,7 @@ impl PlantSide for RemotePlant {
     fn finish(mut self) -> Result<(Vec<PlantRow>, SideReport)> {
         let (rows, report_json) = fetch_rows(
             &self.who(),
-            self.timeout,
+            self.peer.timeout,
             |rows_from| {
                 let step = FleetStep {
                     known_before_ns: 0,
@@ -293,7 +337,12 @@ impl PlantSide for RemotePlant {
                     finish: true,
                     rows_from,
                 };
-                query(&self.session, &self.key, wire::encode(&step)?, self.timeout)
+                query(
+                    &self.peer.session,
+                    &self.peer.key,
+                    wire::encode(&step)?,
+                    self.peer.timeout,
+                )
             },
             |bytes| {
                 let f: FleetFinished = wire::decode(bytes)?;
@@ -301,37 +350,24 @@ impl PlantSide for RemotePlant {
             },
         )?;
         let report: SideReport = serde_json::from_str(&report_json)
-            .with_context(|| format!("vehicle {}'s plant report", self.vehicle))?;
-        reap(self.child.take(), self.timeout);
+            .with_context(|| format!("vehicle {}'s plant report", self.peer.vehicle))?;
+        reap(self.peer.child.take(), self.peer.timeout);
         Ok((rows, report))
     }
 }
 
 /// Vehicle K's controller in its own process (`murmur-controller --fleet-vehicle K`).
+#[derive(Debug)]
 pub struct RemoteController {
-    vehicle: usize,
-    key: String,
-    session: Arc<zenoh::Session>,
-    timeout: Duration,
-    dir: PathBuf,
-    child: Option<Child>,
+    peer: Peer,
     pending: Option<Replies>,
     /// Reports delivered since the last step.
     delivered: Vec<Delivery<Uplink>>,
 }
 
-impl std::fmt::Debug for RemoteController {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("RemoteController")
-            .field("vehicle", &self.vehicle)
-            .field("key", &self.key)
-            .finish_non_exhaustive()
-    }
-}
-
 impl RemoteController {
     fn who(&self) -> String {
-        format!("vehicle {}'s controller", self.vehicle)
+        self.peer.who()
     }
 
     /// The step with the reports delivered since the last one.
@@ -353,13 +389,18 @@ impl RemoteController {
     }
 
     fn ask(&mut self, step: &FleetControl) -> Result<Vec<u8>> {
-        let replies = query(&self.session, &self.key, wire::encode(step)?, self.timeout)?;
+        let replies = query(
+            &self.peer.session,
+            &self.peer.key,
+            wire::encode(step)?,
+            self.peer.timeout,
+        )?;
         answer(&replies, &self.who())?.with_context(|| {
             format!(
                 "{} did not answer within {:.1} s (its log: {})",
                 self.who(),
-                self.timeout.as_secs_f64(),
-                self.dir.join("controller.log").display()
+                self.peer.timeout.as_secs_f64(),
+                self.peer.log().display()
             )
         })
     }
@@ -373,10 +414,10 @@ impl ControllerSide for RemoteController {
     fn send(&mut self, known_before: SimTime) -> Result<()> {
         let step = self.step(known_before)?;
         self.pending = Some(query(
-            &self.session,
-            &self.key,
+            &self.peer.session,
+            &self.peer.key,
             wire::encode(&step)?,
-            self.timeout,
+            self.peer.timeout,
         )?);
         Ok(())
     }
@@ -389,7 +430,7 @@ impl ControllerSide for RemoteController {
             format!(
                 "{} did not answer within {:.1} s",
                 self.who(),
-                self.timeout.as_secs_f64()
+                self.peer.timeout.as_secs_f64()
             )
         })?;
         let a: FleetControlled = wire::decode(&bytes)?;
@@ -424,7 +465,7 @@ impl ControllerSide for RemoteController {
         let reports = std::mem::take(&mut base.reports);
         let (rows, report_json) = fetch_rows(
             &self.who(),
-            self.timeout,
+            self.peer.timeout,
             |rows_from| {
                 let step = FleetControl {
                     rows_from,
@@ -435,7 +476,12 @@ impl ControllerSide for RemoteController {
                     },
                     ..base.clone()
                 };
-                query(&self.session, &self.key, wire::encode(&step)?, self.timeout)
+                query(
+                    &self.peer.session,
+                    &self.peer.key,
+                    wire::encode(&step)?,
+                    self.peer.timeout,
+                )
             },
             |bytes| {
                 let f: FleetControllerFinished = wire::decode(bytes)?;
@@ -444,26 +490,8 @@ impl ControllerSide for RemoteController {
         )?;
         let report: SideReport = serde_json::from_str(&report_json)
             .with_context(|| format!("{}'s report", self.who()))?;
-        reap(self.child.take(), self.timeout);
+        reap(self.peer.child.take(), self.peer.timeout);
         Ok((rows, report))
-    }
-}
-
-impl Drop for RemoteController {
-    fn drop(&mut self) {
-        if let Some(mut c) = self.child.take() {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
-    }
-}
-
-impl Drop for RemotePlant {
-    fn drop(&mut self) {
-        if let Some(mut c) = self.child.take() {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
     }
 }
 
@@ -546,22 +574,23 @@ pub fn station(s: &Scenario, out: &Path, st: &Station) -> Result<FleetRun> {
             .wait()
             .map_err(|e| anyhow::anyhow!("subscribing to vehicle {k}'s sensor key: {e}"))?;
         plants.push(RemotePlant {
+            peer: Peer {
+                vehicle: k,
+                role: Role::Plant,
+                key: keys.fleet_step(k),
+                session: session.clone(),
+                timeout,
+                dir,
+                child,
+            },
             actuator,
             sensor,
-            vehicle: k,
-            key: keys.fleet_step(k),
-            session: session.clone(),
-            timeout,
-            dir,
-            child,
             pending: None,
         });
     }
     let deadline = Instant::now() + st.wait;
     for p in &mut plants {
-        let who = p.who();
-        let log = p.dir.join("plant.log");
-        wait_ready(&session, &p.key, &mut p.child, &who, &log, deadline)?;
+        p.peer.wait_ready(deadline)?;
     }
     if !st.controller_processes {
         let controllers = crate::fleet_run::local_controllers(&layout)?;
@@ -575,20 +604,21 @@ pub fn station(s: &Scenario, out: &Path, st: &Station) -> Result<FleetRun> {
             None => None,
         };
         controllers.push(RemoteController {
-            vehicle: k,
-            key: keys.fleet_controller(k),
-            session: session.clone(),
-            timeout,
-            dir,
-            child,
+            peer: Peer {
+                vehicle: k,
+                role: Role::Controller,
+                key: keys.fleet_controller(k),
+                session: session.clone(),
+                timeout,
+                dir,
+                child,
+            },
             pending: None,
             delivered: Vec::new(),
         });
     }
     for c in &mut controllers {
-        let who = c.who();
-        let log = c.dir.join("controller.log");
-        wait_ready(&session, &c.key, &mut c.child, &who, &log, deadline)?;
+        c.peer.wait_ready(deadline)?;
     }
     crate::fleet_run::drive(s, layout, plants, controllers)
 }
