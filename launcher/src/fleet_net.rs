@@ -81,9 +81,10 @@ fn wait_ready(
     deadline: Instant,
 ) -> Result<()> {
     loop {
-        // A short probe, often: an unanswered one costs its whole timeout.
-        let replies = query(session, key, Vec::new(), Duration::from_millis(20))?;
-        if answer(&replies, who)?.is_some() {
+        // A short probe, often: an unanswered one costs its whole timeout. A probe that
+        // times out (Zenoh then answers with an error) only means: not up yet.
+        let replies = query(session, key, Vec::new(), Duration::from_millis(50))?;
+        if matches!(answer(&replies, who), Ok(Some(_))) {
             return Ok(());
         }
         if let Some(c) = child {
