@@ -203,12 +203,27 @@ fn a_pair_placed_in_a_longer_cycle_is_checked_naming_its_field() {
     let t = s.tdma().unwrap();
     assert_eq!(t.cycle().as_nanos(), 9_440_000_000);
     assert_eq!(t.actuator_start().as_nanos(), 3_540_000_000);
-    // The cycle must hold the offset and both slots.
+    // The cycle must hold both slots and be longer than the offset; the actuator slot may
+    // reach into the next cycle (a polled vehicle's).
     let f = fields(set(
         ACOUSTIC,
-        &["medium.mac.offset_s=2.36", "medium.mac.cycle_s=4.0"],
+        &["medium.mac.offset_s=0.0", "medium.mac.cycle_s=2.0"],
     ));
     assert!(f.iter().any(|f| f.contains("medium.mac.cycle_s")), "{f:?}");
+    let f = fields(set(
+        ACOUSTIC,
+        &["medium.mac.offset_s=9.44", "medium.mac.cycle_s=9.44"],
+    ));
+    assert!(f.iter().any(|f| f.contains("medium.mac.cycle_s")), "{f:?}");
+    let wraps = set(
+        ACOUSTIC,
+        &["medium.mac.offset_s=2.36", "medium.mac.cycle_s=3.0"],
+    )
+    .unwrap();
+    assert_eq!(
+        wraps.tdma().unwrap().actuator_start().as_nanos(),
+        3_540_000_000
+    );
     // With the predictor both are whole samples; a negative offset is refused.
     let f = fields(set(ACOUSTIC, &["medium.mac.offset_s=0.0012"]));
     assert!(f.iter().any(|f| f.contains("medium.mac.offset_s")), "{f:?}");

@@ -77,11 +77,14 @@ pub struct FleetPlan {
     pub unicast_airtime_s: f64,
     /// See `unicast_frames`.
     pub broadcast_airtime_s: f64,
-    /// What `murmur run` runs ([`crate::fleet_run::layout`]): TDMA over 2N modems, a
-    /// station modem per controller, its slot and cycle (`None` where it would not run,
-    /// with the reason in `run_refused`).
+    /// What `murmur run` runs ([`crate::fleet_run::layout`]): `fleet.mac`, `tdma` (over
+    /// 2N modems, a station modem per controller) or `polling` (over N + 1, one station
+    /// modem).
+    pub run_mac: &'static str,
+    /// Its TDMA slot (`None` under polling, or where it would not run, with the reason in
+    /// `run_refused`).
     pub run_slot_s: Option<f64>,
-    /// See `run_slot_s`.
+    /// Its TDMA cycle or polling round.
     pub run_cycle_s: Option<f64>,
     /// Why `murmur run` would refuse the fleet, if it would.
     pub run_refused: Option<String>,
@@ -183,11 +186,13 @@ pub fn plan(s: &Scenario) -> Result<FleetPlan> {
         broadcast_frames: saving.broadcast.frames,
         unicast_airtime_s: saving.unicast.airtime.as_secs_f64(),
         broadcast_airtime_s: saving.broadcast.airtime.as_secs_f64(),
-        run_slot_s: run.as_ref().ok().map(|l| l.slot.as_secs_f64()),
-        run_cycle_s: run
+        run_mac: s.fleet.as_ref().map(|f| f.mac).unwrap_or_default().as_str(),
+        run_slot_s: run
             .as_ref()
             .ok()
-            .map(|l| l.slot.as_secs_f64() * (2 * l.members.len()) as f64),
+            .and_then(|l| l.slot)
+            .map(|t| t.as_secs_f64()),
+        run_cycle_s: run.as_ref().ok().map(|l| l.cycle.as_secs_f64()),
         run_refused: run.as_ref().err().map(|e| format!("{e:#}")),
     })
 }
@@ -245,9 +250,16 @@ pub fn text(p: &FleetPlan) -> String {
     );
     out += &match (p.run_slot_s, p.run_cycle_s, &p.run_refused) {
         (Some(slot), Some(cycle), _) => format!(
-            "what `murmur run` runs: TDMA over {} modems, a station modem per controller: slot {slot:.3} s, \
-             cycle {cycle:.3} s: each vehicle reports and is sent to once per cycle\n",
+            "what `murmur run` runs (fleet.mac = \"tdma\"): TDMA over {} modems, a station modem per \
+             controller: slot {slot:.3} s, cycle {cycle:.3} s: each vehicle reports and is sent to once per cycle\n",
             2 * n
+        ),
+        (None, Some(round), _) => format!(
+            "what `murmur run` runs (fleet.mac = \"{}\"): one station modem shared by the {n} controllers \
+             over {} modems, round {round:.3} s: each vehicle replies with its report and is sent its \
+             commands in its next poll, once per round\n",
+            p.run_mac,
+            n + 1
         ),
         (_, _, Some(why)) => format!("`murmur run` would refuse this fleet: {why}\n"),
         _ => String::new(),

@@ -20,6 +20,7 @@ use anyhow::{bail, Context, Result};
 use murmur_common::channel::fleet::{
     Delivery as MediumDelivery, DeliveryFate, Destination, FleetMedium, Report,
 };
+use murmur_common::config::fleet_layout::FleetModems;
 use murmur_common::config::{LinkId, Scenario};
 use murmur_common::cosim::{Delivery, Offer};
 use murmur_common::time::SimTime;
@@ -110,9 +111,9 @@ pub struct FleetSummary {
     pub vehicles: usize,
     /// How many stayed in their funnels to the horizon.
     pub held: usize,
-    /// The TDMA slot and cycle, s.
-    pub slot_s: f64,
-    /// See `slot_s`.
+    /// The TDMA slot, s (none under polling).
+    pub slot_s: Option<f64>,
+    /// The TDMA cycle or the polling round, s.
     pub cycle_s: f64,
     /// Per vehicle.
     pub members: Vec<VehicleResult>,
@@ -379,7 +380,9 @@ pub fn drive<P: PlantSide, C: ControllerSide>(
     let Layout {
         members,
         mut medium,
+        modems,
         slot,
+        cycle,
     } = layout;
     let n = members.len();
     let mut loops = Vec::with_capacity(n);
@@ -405,7 +408,9 @@ pub fn drive<P: PlantSide, C: ControllerSide>(
     }
     let bytes = |id| members[0].payload_bytes(id);
     let (report_bytes, packet_bytes) = (bytes(LinkId::Sensor), bytes(LinkId::Actuator));
-    let mut promise = vec![SimTime::ZERO; 2 * n];
+    // Each side's promise: every offer still to come is at or after it.
+    let mut plant_promise = vec![SimTime::ZERO; n];
+    let mut ctl_promise = vec![SimTime::ZERO; n];
     let mut channel = Vec::new();
     let mut offers = Vec::new();
     let mut failure: Option<String> = None;
@@ -418,8 +423,16 @@ pub fn drive<P: PlantSide, C: ControllerSide>(
             .ctl
             .receive(&mut offers)
             .with_context(|| format!("vehicle {k}'s controller"))?;
-        offer_packets(&mut medium, k, l, &mut offers, packet_bytes, &mut failure);
-        promise[2 * k + 1] = cp.offers_before;
+        offer_packets(
+            &mut medium,
+            modems,
+            k,
+            l,
+            &mut offers,
+            packet_bytes,
+            &mut failure,
+        );
+        ctl_promise[k] = cp.offers_before;
     }
     while loops.iter().any(|l| !l.done) && failure.is_none() {
         if let Some(i) = crate::signals::interrupted() {
@@ -434,7 +447,10 @@ pub fn drive<P: PlantSide, C: ControllerSide>(
         for (k, l) in loops.iter_mut().enumerate() {
             if !l.done {
                 l.plant
-                    .send(medium.known_before(2 * k), std::mem::take(&mut l.delivered))
+                    .send(
+                        medium.known_before(modems.vehicle(k)),
+                        std::mem::take(&mut l.delivered),
+                    )
                     .with_context(|| format!("vehicle {k}'s plant"))?;
             }
         }
@@ -449,26 +465,27 @@ pub fn drive<P: PlantSide, C: ControllerSide>(
             for o in st.reports {
                 l.frames.sensor_messages += 1;
                 l.frames.sensor_bytes += frame_len(|b| Uplink::encode_frame(&o.as_frame(), b))?;
-                let to = Destination::Modem(2 * k + 1);
-                if let Err(e) = medium.offer(2 * k, o.at, o.seq, report_bytes, to) {
+                let to = Destination::Modem(modems.station(k));
+                if let Err(e) = medium.offer(modems.vehicle(k), o.at, o.seq, report_bytes, to) {
                     failure.get_or_insert(format!("vehicle {k}'s report {}: {e}", o.seq));
                 }
                 l.reports.insert(o.seq, o.msg);
             }
-            promise[2 * k] = st.offers_before;
+            plant_promise[k] = st.offers_before;
             l.plant_stopped = st.stopped;
             l.simulated = st.simulated;
             if st.stopped && !st.at_horizon {
                 // Stopped early: the controller finishes the samples the plant measured.
                 l.ctl.finish_after_plant(st.rows_recorded)?;
                 l.done = true;
-                promise[2 * k] = SimTime::MAX;
-                promise[2 * k + 1] = SimTime::MAX;
+                plant_promise[k] = SimTime::MAX;
+                ctl_promise[k] = SimTime::MAX;
             }
         }
         step_medium(
             &mut medium,
-            &promise,
+            modems,
+            &promises(modems, &plant_promise, &ctl_promise),
             &mut loops,
             &mut channel,
             &mut failure,
@@ -476,7 +493,7 @@ pub fn drive<P: PlantSide, C: ControllerSide>(
         for (k, l) in loops.iter_mut().enumerate() {
             if !l.done {
                 l.ctl
-                    .send(medium.known_before(2 * k + 1))
+                    .send(medium.known_before(modems.station(k)))
                     .with_context(|| format!("vehicle {k}'s controller"))?;
             }
         }
@@ -492,21 +509,30 @@ pub fn drive<P: PlantSide, C: ControllerSide>(
                 offers.clear();
                 l.plant.abort("the controller failed")?;
                 l.done = true;
-                promise[2 * k] = SimTime::MAX;
-                promise[2 * k + 1] = SimTime::MAX;
+                plant_promise[k] = SimTime::MAX;
+                ctl_promise[k] = SimTime::MAX;
                 continue;
             }
-            offer_packets(&mut medium, k, l, &mut offers, packet_bytes, &mut failure);
-            promise[2 * k + 1] = cp.offers_before;
+            offer_packets(
+                &mut medium,
+                modems,
+                k,
+                l,
+                &mut offers,
+                packet_bytes,
+                &mut failure,
+            );
+            ctl_promise[k] = cp.offers_before;
             if cp.finished && l.plant_stopped {
                 l.done = true;
-                promise[2 * k] = SimTime::MAX;
-                promise[2 * k + 1] = SimTime::MAX;
+                plant_promise[k] = SimTime::MAX;
+                ctl_promise[k] = SimTime::MAX;
             }
         }
         step_medium(
             &mut medium,
-            &promise,
+            modems,
+            &promises(modems, &plant_promise, &ctl_promise),
             &mut loops,
             &mut channel,
             &mut failure,
@@ -532,7 +558,7 @@ pub fn drive<P: PlantSide, C: ControllerSide>(
             && run.summary.funnel_held;
         results.push(VehicleResult {
             vehicle: k,
-            modems: [2 * k, 2 * k + 1],
+            modems: [modems.vehicle(k), modems.station(k)],
             link_frames: frames,
             held,
             summary: run.summary.clone(),
@@ -543,8 +569,8 @@ pub fn drive<P: PlantSide, C: ControllerSide>(
         name: s.name.clone(),
         vehicles: n,
         held: results.iter().filter(|r| r.held).count(),
-        slot_s: slot.as_secs_f64(),
-        cycle_s: (slot.as_secs_f64()) * (2 * n) as f64,
+        slot_s: slot.map(|s| s.as_secs_f64()),
+        cycle_s: cycle.as_secs_f64(),
         members: results,
         channel: medium.report(),
     };
@@ -593,8 +619,17 @@ pub fn write_folder(dir: &std::path::Path, s: &Scenario, run: &FleetRun, mcap: b
 /// The fleet's result as text: one line per vehicle, then the channel.
 pub fn text(f: &FleetSummary) -> String {
     let mut out = format!(
-        "fleet {} of {}: {} held their funnels (TDMA slot {:.3} s, cycle {:.3} s)\n{:>7}  {:<18} {:>10} {:>10} {:>10} {:>8}\n",
-        f.name, f.vehicles, f.held, f.slot_s, f.cycle_s, "vehicle", "status", "MSE x", "MSE y", "MSE z", "packets"
+        "fleet {} of {}: {} held their funnels ({})\n{:>7}  {:<18} {:>10} {:>10} {:>10} {:>8}\n",
+        f.name,
+        f.vehicles,
+        f.held,
+        share(f),
+        "vehicle",
+        "status",
+        "MSE x",
+        "MSE y",
+        "MSE z",
+        "packets"
     );
     for m in &f.members {
         let mse = |i: usize| m.summary.mse[i].map_or("-".to_string(), |v| format!("{v:.5}"));
@@ -626,6 +661,14 @@ pub fn text(f: &FleetSummary) -> String {
     out
 }
 
+/// How the fleet shared the water, in words.
+fn share(f: &FleetSummary) -> String {
+    match f.slot_s {
+        Some(slot) => format!("TDMA slot {slot:.3} s, cycle {:.3} s", f.cycle_s),
+        None => format!("{}, round {:.3} s", f.channel.mac, f.cycle_s),
+    }
+}
+
 /// The length of the frame `encode` writes.
 fn frame_len(
     encode: impl FnOnce(&mut Vec<u8>) -> Result<(), murmur_common::wire::WireError>,
@@ -635,9 +678,22 @@ fn frame_len(
     Ok(buf.len() as u64)
 }
 
+/// Each modem's promise: a vehicle modem's its plant's; a station modem's the earliest of
+/// its controllers' (one each under TDMA, all of them on polling's shared modem).
+fn promises(modems: FleetModems, plant: &[SimTime], ctl: &[SimTime]) -> Vec<SimTime> {
+    let mut p = vec![SimTime::MAX; modems.count()];
+    for (k, (&a, &b)) in plant.iter().zip(ctl).enumerate() {
+        p[modems.vehicle(k)] = a;
+        let st = &mut p[modems.station(k)];
+        *st = (*st).min(b);
+    }
+    p
+}
+
 /// Controller k's offers to its station modem.
 fn offer_packets<P, C>(
     medium: &mut FleetMedium,
+    modems: FleetModems,
     k: usize,
     l: &mut Loop<P, C>,
     offers: &mut Vec<Offer<Downlink>>,
@@ -646,11 +702,11 @@ fn offer_packets<P, C>(
 ) {
     for o in offers.drain(..) {
         let r = medium.offer(
-            2 * k + 1,
+            modems.station(k),
             o.at,
-            o.seq,
+            modems.packet_id(k, o.seq),
             packet_bytes,
-            Destination::Modem(2 * k),
+            Destination::Modem(modems.vehicle(k)),
         );
         if let Err(e) = r {
             failure.get_or_insert(format!("controller {k}'s packet {}: {e}", o.seq));
@@ -663,6 +719,7 @@ fn offer_packets<P, C>(
 /// report to its controller, a received packet to its vehicle.
 fn step_medium<P, C: ControllerSide>(
     medium: &mut FleetMedium,
+    modems: FleetModems,
     promise: &[SimTime],
     loops: &mut [Loop<P, C>],
     channel: &mut Vec<ChannelRow>,
@@ -692,9 +749,13 @@ fn step_medium<P, C: ControllerSide>(
         }
     };
     for d in out {
-        let k = d.from / 2;
-        let report = d.from % 2 == 0;
-        channel.push(row(&d, k, report));
+        // A report comes from its vehicle's modem, a packet goes to it.
+        let (k, report, seq) = match (modems.vehicle_at(d.from), modems.vehicle_at(d.to)) {
+            (Some(k), _) => (k, true, d.message_id),
+            (None, Some(k)) => (k, false, modems.packet_seq(d.message_id)),
+            (None, None) => continue,
+        };
+        channel.push(row(&d, k, report, seq));
         let Some(l) = loops.get_mut(k) else { continue };
         let received = d.fate == DeliveryFate::Received;
         if report {
@@ -707,11 +768,11 @@ fn step_medium<P, C: ControllerSide>(
                     });
                 }
             }
-        } else if let Some(msg) = l.packets.remove(&d.message_id) {
+        } else if let Some(msg) = l.packets.remove(&seq) {
             if received && !l.done {
                 let d = Delivery {
                     arrive: d.at,
-                    seq: d.message_id,
+                    seq,
                     msg,
                 };
                 match frame_len(|b| Downlink::encode_frame(&d, b)) {
@@ -729,11 +790,11 @@ fn step_medium<P, C: ControllerSide>(
     }
 }
 
-fn row(d: &MediumDelivery, vehicle: usize, report: bool) -> ChannelRow {
+fn row(d: &MediumDelivery, vehicle: usize, report: bool, seq: u64) -> ChannelRow {
     ChannelRow {
         vehicle,
         link: if report { "sensor" } else { "actuator" },
-        seq: d.message_id,
+        seq,
         from: d.from,
         to: d.to,
         bytes: d.bytes,

@@ -26,15 +26,18 @@ fn each_member_owns_two_slots_of_one_cycle() {
     let s = scenario("fleet-4.toml", &[]);
     let l = fleet_run::layout(&s).unwrap();
     assert_eq!(l.members.len(), 4);
+    let slot = l.slot.expect("a TDMA slot");
+    assert_eq!(l.cycle.as_nanos(), 8 * slot.as_nanos());
     for (k, m) in l.members.iter().enumerate() {
         let t = m.tdma().expect("a TDMA member");
-        assert_eq!(t.sensor_slot, l.slot);
-        assert_eq!(t.actuator_slot, l.slot);
+        assert_eq!(t.sensor_slot, slot);
+        assert_eq!(t.actuator_slot, slot);
+        assert_eq!(t.sensor_start().as_nanos(), 2 * k as u64 * slot.as_nanos());
+        assert_eq!(t.cycle(), l.cycle);
         assert_eq!(
-            t.sensor_start().as_nanos(),
-            2 * k as u64 * l.slot.as_nanos()
+            (l.modems.vehicle(k), l.modems.station(k)),
+            (2 * k, 2 * k + 1)
         );
-        assert_eq!(t.cycle().as_nanos(), 8 * l.slot.as_nanos());
     }
 }
 
@@ -42,7 +45,7 @@ fn each_member_owns_two_slots_of_one_cycle() {
 fn a_fleet_shares_its_cycle_without_a_loss_and_counts_every_message() {
     let s = scenario("fleet-4.toml", &[]);
     let f = fleet_run::run(&s).unwrap();
-    let slot = f.summary.slot_s;
+    let slot = f.summary.slot_s.unwrap();
     let cycle = f.summary.cycle_s;
     assert!((cycle - 8.0 * slot).abs() < 1e-9);
     assert!(!f.channel.is_empty());
@@ -91,6 +94,78 @@ fn a_fleet_shares_its_cycle_without_a_loss_and_counts_every_message() {
     for (a, b) in again.runs[3].trace.iter().zip(&f.runs[3].trace) {
         assert_eq!(format!("{a:?}"), format!("{b:?}"));
     }
+}
+
+#[test]
+fn a_polled_fleet_shares_one_station_modem_and_answers_each_report_in_the_next_poll() {
+    let s = scenario("fleet-4.toml", &["fleet.mac=\"polling\""]);
+    let l = fleet_run::layout(&s).unwrap();
+    assert_eq!(l.slot, None);
+    let round = l.cycle;
+    let mut sensor_starts = Vec::new();
+    for (k, m) in l.members.iter().enumerate() {
+        assert_eq!((l.modems.vehicle(k), l.modems.station(k)), (k + 1, 0));
+        let t = m.tdma().expect("a TDMA member");
+        assert_eq!(t.cycle(), round);
+        // Its sensor slot runs from its reply to the next poll, its actuator slot from
+        // there: the next vehicle's reply comes during it.
+        sensor_starts.push(t.sensor_start());
+        assert!(t.sensor_start() < round);
+        if k > 0 {
+            assert!(sensor_starts[k - 1] < t.sensor_start());
+            let prev = l.members[k - 1].tdma().unwrap();
+            assert!(prev.actuator_start() < t.sensor_start());
+        }
+    }
+    let f = fleet_run::run(&s).unwrap();
+    assert_eq!(f.summary.channel.mac, "polling");
+    assert_eq!(f.summary.channel.modems.len(), 5);
+    let mut rows = f.channel.clone();
+    rows.sort_by(|a, b| a.sent_start_s.partial_cmp(&b.sent_start_s).unwrap());
+    let mut last_report: Option<&fleet_run::ChannelRow> = None;
+    for r in &rows {
+        // Polling over the fleet's water: nothing collides, no modem is deaf.
+        assert_eq!(r.fate, "received", "{r:?}");
+        let start = r.sent_start_s.unwrap();
+        let k = r.vehicle;
+        if r.link == "sensor" {
+            // A report rides its vehicle's reply, to the one station modem.
+            assert_eq!((r.from, r.to), (k + 1, 0));
+            let phase = start - sensor_starts[k].as_secs_f64();
+            let cycles = phase / round.as_secs_f64();
+            assert!((cycles - cycles.round()).abs() < 1e-6, "{r:?}");
+            last_report = Some(r);
+        } else {
+            // A packet goes from the station's modem in the first poll after its vehicle's
+            // reply was heard: the last report on the water before it is its own.
+            assert_eq!((r.from, r.to), (0, k + 1));
+            let rep = last_report.expect("a report before every packet");
+            assert_eq!(rep.vehicle, k, "packet {r:?} after report {rep:?}");
+            assert!(start >= rep.at_s, "{r:?} before {rep:?} was heard");
+            assert!(start - rep.sent_start_s.unwrap() < 0.25 * round.as_secs_f64());
+        }
+    }
+    let c = &f.summary.channel;
+    let packets = f.channel.iter().filter(|r| r.link == "actuator").count() as u64;
+    assert_eq!(c.modems[0].messages_sent, packets);
+    // The station polls every exchange, with commands or without.
+    assert!(c.modems[0].frames > packets, "{:?}", c.modems[0]);
+    for (k, v) in f.summary.members.iter().enumerate() {
+        let mine = f
+            .channel
+            .iter()
+            .filter(|r| r.vehicle == k && r.link == "actuator")
+            .count() as u64;
+        assert_eq!(v.summary.events, mine, "vehicle {k}'s packets");
+        assert!(mine >= 1, "vehicle {k}");
+        assert_eq!(v.modems, [k + 1, 0]);
+    }
+    // The same scenario gives the same fleet.
+    let again = fleet_run::run(&s).unwrap();
+    assert_eq!(
+        serde_json::to_string(&again.summary).unwrap(),
+        serde_json::to_string(&f.summary).unwrap()
+    );
 }
 
 #[test]

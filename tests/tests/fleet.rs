@@ -2,7 +2,8 @@
 //! processes (four `murmur-plant --fleet-vehicle K` and the station in `murmur`), and as nine
 //! (each controller in its own `murmur-controller --fleet-vehicle K` too), gives the bytes of
 //! the same run in one process: the fleet's summary, every message's fate on the water, and
-//! every vehicle's trace and summary; a Python tap counts its link frames.
+//! every vehicle's trace and summary, under TDMA and under polling; a Python tap counts its
+//! link frames.
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // tests may panic
 
@@ -92,6 +93,35 @@ fn fleet_4_as_five_and_as_nine_processes_equals_one_process_byte_for_byte() {
         "{}",
         s["channel"]
     );
+}
+
+#[test]
+fn a_polled_fleet_as_five_processes_equals_one_process_byte_for_byte() {
+    // One station modem shared by the four controllers, each vehicle polled in turn.
+    let _ = node_bin(murmur_common::keys::Role::Plant);
+    let tmp = TempDir::new("fleet-polling");
+    let polling = ["--set", "fleet.mac=\"polling\""];
+    let one = run(
+        &tmp,
+        "in-process",
+        &[&polling[..], &["--in-process"]].concat(),
+    );
+    let five = run(&tmp, "processes", &polling);
+    let mut files = vec!["summary.json".to_string(), "fleet-links.csv".to_string()];
+    for k in 0..4 {
+        files.push(format!("vehicle-{k}/trace.csv"));
+        files.push(format!("vehicle-{k}/summary.json"));
+    }
+    for f in &files {
+        let a = fs::read(one.join(f)).unwrap();
+        assert!(!a.is_empty(), "{f}");
+        assert_eq!(a, fs::read(five.join(f)).unwrap(), "{f} differs");
+    }
+    let s: serde_json::Value =
+        serde_json::from_slice(&fs::read(five.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["channel"]["mac"], "polling");
+    assert_eq!(s["channel"]["modems"].as_array().unwrap().len(), 5);
+    assert!(s["channel"]["fates"]["received"].as_u64().unwrap() > 5);
 }
 
 #[test]

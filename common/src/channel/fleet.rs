@@ -32,7 +32,8 @@
 //!      and every exchange puts a poll (the station's frame, of the timing's poll airtime)
 //!      and a reply (the vehicle's, of its reply airtime) on the water, each carrying at
 //!      most one message, or none: the poll of vehicle `v` carries the station's oldest
-//!      message for `v` or for all, the reply of `v` the head of `v`'s queue. The station
+//!      message for `v` or for all (or, [`FleetMedium::with_polls_carrying_any`], else its
+//!      oldest for another), the reply of `v` the head of `v`'s queue. The station
 //!      polls the next vehicle when it has heard the reply (its fate at the station,
 //!      [`StationPolling::after`]), else at the timeout. A message larger than its frame is
 //!      refused at its offer, as is one of a vehicle that is not polled or for one.
@@ -429,6 +430,9 @@ struct Poll {
     slot: PollSlot,
     /// Whether its poll is on the water (its reply is then due).
     poll_sent: bool,
+    /// A poll with no message for its vehicle carries the station's oldest for another
+    /// ([`FleetMedium::with_polls_carrying_any`]).
+    carry_any: bool,
 }
 
 #[derive(Debug, Clone)]
@@ -578,6 +582,7 @@ impl FleetMedium {
                     i: 0,
                     slot,
                     poll_sent: false,
+                    carry_any: false,
                 }))
             }
         };
@@ -607,6 +612,19 @@ impl FleetMedium {
     /// (module docs; 0: send only what can start at once).
     pub fn with_queue_capacity(mut self, capacity: usize) -> Self {
         self.capacity = capacity;
+        self
+    }
+
+    /// Under polling, this medium with every poll that has no message for its own vehicle
+    /// (nor for all) carrying the station's oldest message for another: the frame polls
+    /// one vehicle and brings another its commands, as a station does that answers each
+    /// reply in the poll that follows it (the fleet's run, `config::fleet_layout`). Every
+    /// frame reaches every modem, so only the addressing changes; the fates are the
+    /// water's. Other MACs are unchanged.
+    pub fn with_polls_carrying_any(mut self) -> Self {
+        if let Mac::Polling(p) = &mut self.mac {
+            p.carry_any = true;
+        }
         self
     }
 
@@ -971,7 +989,8 @@ impl FleetMedium {
                 let v = p.slot.vehicle;
                 let pick = self.queues[m]
                     .iter()
-                    .position(|q| q.to == Destination::Modem(v) || q.to == Destination::Broadcast);
+                    .position(|q| q.to == Destination::Modem(v) || q.to == Destination::Broadcast)
+                    .or_else(|| (p.carry_any && !self.queues[m].is_empty()).then_some(0));
                 let q = pick.and_then(|i| self.queues[m].remove(i));
                 let air = p.polling.timing().poll_airtime;
                 let k = self.water.transmit(m, t, air)?;

@@ -119,7 +119,8 @@ pub enum MacConfig {
         #[serde(default, skip_serializing_if = "Option::is_none")]
         #[schemars(extend("x-range" = GUARD_RANGE))]
         offset_s: Option<f64>,
-        /// The cycle, s (default: the two slots): at least `offset_s` + both slots.
+        /// The cycle, s (default: the offset and the two slots): at least both slots, and
+        /// longer than `offset_s` (the actuator slot may reach into the next cycle).
         #[serde(default, skip_serializing_if = "Option::is_none")]
         #[schemars(extend("x-range" = SLOT_RANGE))]
         cycle_s: Option<f64>,
@@ -154,7 +155,9 @@ pub enum Direction {
 /// A TDMA cycle: the sensor slot `[O + k C, O + k C + S)` then the actuator slot
 /// `[O + k C + S, O + k C + S + A)`, with `C = S + A + I`: the pair's two slots start `O`
 /// into each cycle, and the cycle's other `I` belong to other modems (a pair of a fleet's
-/// TDMA; `O = I = 0` for a pair alone on its water).
+/// TDMA; `O = I = 0` for a pair alone on its water). The actuator slot may reach into the
+/// next cycle (`O + S + A > C`): a polled vehicle reports at `O`, and its commands come
+/// with the station's next poll, a round after the last.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct TdmaSchedule {
     /// Sensor slot length S.
@@ -179,12 +182,10 @@ impl TdmaSchedule {
     }
 
     /// The same slots, starting `offset` into cycles of `cycle`; `None` unless
-    /// `offset + S + A ≤ cycle`.
+    /// `S + A ≤ cycle` and `offset < cycle`.
     pub fn in_cycle(self, offset: SimTime, cycle: SimTime) -> Option<Self> {
-        let used = offset
-            .saturating_add(self.sensor_slot)
-            .saturating_add(self.actuator_slot);
-        (used <= cycle && used < SimTime::MAX).then(|| Self {
+        let used = self.sensor_slot.saturating_add(self.actuator_slot);
+        (used <= cycle && used < SimTime::MAX && offset < cycle).then(|| Self {
             offset,
             idle: cycle - self.sensor_slot - self.actuator_slot,
             ..self
@@ -359,13 +360,43 @@ mod tests {
             Some((ms(9000), ms(10000)))
         );
         assert_eq!(tdma.slot_of(Direction::Actuator, ms(10000)), None);
-        // The slots must fit the cycle after the offset.
+        // The slots must fit the cycle, and the offset must lie in it.
         assert!(TdmaSchedule::new(ms(1000), ms(1000))
-            .in_cycle(ms(4001), ms(6000))
+            .in_cycle(ms(6000), ms(6000))
+            .is_none());
+        assert!(TdmaSchedule::new(ms(4000), ms(2001))
+            .in_cycle(SimTime::ZERO, ms(6000))
             .is_none());
         assert_eq!(
             TdmaSchedule::new(ms(1000), ms(500)).in_cycle(SimTime::ZERO, ms(1500)),
             Some(TdmaSchedule::new(ms(1000), ms(500)))
+        );
+    }
+
+    #[test]
+    fn an_actuator_slot_may_reach_into_the_next_cycle() {
+        // A polled vehicle: it reports at 3 s of a 5 s round, and its commands come with the
+        // next poll at 5 + 1 s: sensor [3, 6), actuator [6, 8), then 5 s on.
+        let tdma = TdmaSchedule::new(ms(3000), ms(2000))
+            .in_cycle(ms(3000), ms(5000))
+            .unwrap();
+        assert_eq!(tdma.cycle(), ms(5000));
+        assert_eq!(tdma.actuator_start(), ms(6000));
+        let (s, a) = (tdma.sensor_gate(ms(300)), tdma.actuator_gate(ms(300)));
+        assert_eq!(s.next_start(ms(0), ms(500)), Some(ms(3000)));
+        assert_eq!(s.next_start(ms(5500), ms(500)), Some(ms(5500)));
+        assert_eq!(s.next_start(ms(5900), ms(500)), Some(ms(8000)));
+        // No actuator slot before the first at 6 s, then one every 5 s.
+        assert_eq!(a.next_start(ms(1000), ms(500)), Some(ms(6000)));
+        assert_eq!(a.next_start(ms(7500), ms(500)), Some(ms(11000)));
+        assert_eq!(tdma.slot_of(Direction::Actuator, ms(1000)), None);
+        assert_eq!(
+            tdma.slot_of(Direction::Actuator, ms(12000)),
+            Some((ms(11000), ms(13000)))
+        );
+        assert_eq!(
+            tdma.slot_of(Direction::Sensor, ms(10000)),
+            Some((ms(8000), ms(11000)))
         );
     }
 

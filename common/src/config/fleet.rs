@@ -42,8 +42,9 @@ pub const MIN_SEPARATION_M: f64 = 1.0;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct FleetConfig {
-    /// N, the number of vehicles (1 to 64). Vehicle k is modem k + 1 of the water (the
-    /// station is modem 0).
+    /// N, the number of vehicles (1 to 64). Under TDMA vehicle k is modem 2k of the water
+    /// and its controller's station modem 2k + 1; under polling the station's one modem is
+    /// modem 0 and vehicle k modem k + 1.
     #[schemars(extend("x-range" = VEHICLES_RANGE))]
     pub vehicles: usize,
     /// One NED translation per vehicle of its reference and its initial position, m (N
@@ -54,11 +55,46 @@ pub struct FleetConfig {
     #[schemars(extend("x-range" = OFFSET_RANGE))]
     #[schemars(extend("x-unit" = "m"))]
     pub offsets_m: Vec<[f64; 3]>,
+    /// How the fleet shares the water: `"tdma"` (a slot per modem, a station modem per
+    /// controller) or `"polling"` (one station modem, shared by every controller, polls
+    /// each vehicle in turn; its poll carries that vehicle's commands, its reply the
+    /// report). Either way each member's own `[medium]` stays a TDMA pair, given its place.
+    #[serde(default, skip_serializing_if = "FleetMacKind::is_tdma")]
+    #[schemars(extend("default" = "tdma"))]
+    pub mac: FleetMacKind,
     /// Changes to single vehicles, in `--set KEY=VALUE` form (its parameter set, its trigger
     /// rule, its initial state, ...), applied after its offset.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     #[schemars(extend("default" = Vec::<VehicleOverride>::new()))]
     pub overrides: Vec<VehicleOverride>,
+}
+
+/// `fleet.mac`: how the fleet shares the water.
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum FleetMacKind {
+    /// One slot per modem per cycle, in modem order; a station modem per controller.
+    #[default]
+    Tdma,
+    /// The station's one modem polls each vehicle in turn (`channel::polling`).
+    Polling,
+}
+
+impl FleetMacKind {
+    /// Whether it is TDMA (the default, left out when a scenario is written).
+    pub fn is_tdma(&self) -> bool {
+        *self == FleetMacKind::Tdma
+    }
+
+    /// Its name as written in a scenario.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            FleetMacKind::Tdma => "tdma",
+            FleetMacKind::Polling => "polling",
+        }
+    }
 }
 
 /// `[[fleet.overrides]]`: what one vehicle does differently.

@@ -1,22 +1,40 @@
-//! A fleet's layout on its one water (issue 19): where each modem is, the fleet's TDMA and
-//! each member's place in it ([`Scenario::fleet_layout`]). The station builds its medium
-//! from it; a plant started on its own (`murmur-plant --fleet-vehicle K` with the fleet's
-//! scenario) takes its own member from it, so both sides agree on every slot.
+//! A fleet's layout on its one water (issue 19): where each modem is, how the fleet shares
+//! the water and each member's place in it ([`Scenario::fleet_layout`]). The station builds
+//! its medium from it; a plant started on its own (`murmur-plant --fleet-vehicle K` with the
+//! fleet's scenario) takes its own member from it, so both sides agree on every slot.
 //!
-//! **The water.** Vehicle k's modem is modem 2k, at its start; the station has one modem per
-//! controller (modem 2k + 1 is controller k's), on one string under the scenario's
-//! `[station]`, [`STATION_SPACING_M`] apart in depth. Positions are fixed at the start. The
-//! water is capture-free: a frame is lost to an overlapping frame at its receiver
-//! (collision) or to the receiver's own transmission (deafness), not to its SNR.
+//! **The water.** Positions are fixed at the start. The water is capture-free: a frame is
+//! lost to an overlapping frame at its receiver (collision) or to the receiver's own
+//! transmission (deafness), not to its SNR. The station's modems hang on one string under
+//! the scenario's `[station]`, [`STATION_SPACING_M`] apart in depth.
 //!
-//! **TDMA.** One slot per modem per cycle, in modem order: vehicle 0's report, controller
-//! 0's packet, vehicle 1's report, … The slot is the longest that any member's own pair
-//! derives and that [`FleetTdma::derived`] needs over the fleet's water; each member is
-//! given its place in the cycle as its own `[medium.mac]` (`offset_s = 2k` slots,
-//! `cycle_s = 2N` slots).
+//! **TDMA** (`fleet.mac = "tdma"`, the default). Vehicle k's modem is modem 2k, at its
+//! start; the station has one modem per controller (modem 2k + 1 is controller k's). One
+//! slot per modem per cycle, in modem order: vehicle 0's report, controller 0's packet,
+//! vehicle 1's report, … The slot is the longest that any member's own pair derives and
+//! that [`FleetTdma::derived`] needs over the fleet's water; each member is given its place
+//! in the cycle as its own `[medium.mac]` (`offset_s = 2k` slots, `cycle_s = 2N` slots).
+//!
+//! **Polling** (`fleet.mac = "polling"`). The station has one modem, modem 0, shared by every
+//! controller; vehicle k is modem k + 1. The station polls the vehicles in order
+//! ([`StationPolling`]): vehicle k's reply starts at `R_k` and carries its report, and the
+//! station answers it in the poll that follows it (of vehicle k + 1, or of vehicle 0 in the
+//! next round), which carries controller k's packet
+//! ([`FleetMedium::with_polls_carrying_any`]): a vehicle's commands come one exchange after
+//! its report, not a round. The station polls next no earlier than its member's own pair's
+//! bound on a report's arrival (the sensor slot's need, airtime + propagation and jitter
+//! bound) after the reply starts, so that its controller plans on a bound that holds: the
+//! polling's guard is the scenario's TDMA guard or the largest shortfall over the
+//! vehicles, whichever is longer. Member k is given the exchange as its own TDMA pair: its
+//! sensor slot from `R_k` (`offset_s`) to the next poll, its actuator slot from there for
+//! the rest of the round (`cycle_s = round`), so its vehicle reports at its reply and its
+//! controller plans for the next poll. Nothing collides under polling (the station waits
+//! for each reply), so every round is the same length.
 
+use super::fleet::FleetMacKind;
 use super::{FieldError, LinkId, Scenario};
 use crate::channel::fleet::{FleetMac, FleetMedium, FrameTiming};
+use crate::channel::polling::{PollTiming, StationPolling, STATION};
 use crate::channel::schedule::FleetTdma;
 use crate::channel::water::Water;
 use crate::channel::{MacConfig, MediumConfig, DEFAULT_SOUND_SPEED_M_S};
@@ -36,8 +54,83 @@ pub struct FleetLayout {
     pub members: Vec<Scenario>,
     /// The medium, before the run.
     pub medium: FleetMedium,
-    /// The TDMA slot.
-    pub slot: SimTime,
+    /// Which modem is whose.
+    pub modems: FleetModems,
+    /// The TDMA slot (none under polling).
+    pub slot: Option<SimTime>,
+    /// The TDMA cycle, or the polling round: every member's loop repeats with it.
+    pub cycle: SimTime,
+}
+
+/// Which modem of a fleet's water is whose (module docs), and how a packet's message id
+/// on a shared station modem names its controller.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FleetModems {
+    vehicles: usize,
+    mac: FleetMacKind,
+}
+
+impl FleetModems {
+    /// The modems of a fleet of `vehicles` sharing the water by `mac`.
+    pub fn new(vehicles: usize, mac: FleetMacKind) -> Self {
+        Self { vehicles, mac }
+    }
+
+    /// How the fleet shares the water.
+    pub fn mac(&self) -> FleetMacKind {
+        self.mac
+    }
+
+    /// The number of modems on the water.
+    pub fn count(&self) -> usize {
+        match self.mac {
+            FleetMacKind::Tdma => 2 * self.vehicles,
+            FleetMacKind::Polling => self.vehicles + 1,
+        }
+    }
+
+    /// Vehicle k's modem.
+    pub fn vehicle(&self, k: usize) -> usize {
+        match self.mac {
+            FleetMacKind::Tdma => 2 * k,
+            FleetMacKind::Polling => k + 1,
+        }
+    }
+
+    /// The station modem controller k offers to and hears on.
+    pub fn station(&self, k: usize) -> usize {
+        match self.mac {
+            FleetMacKind::Tdma => 2 * k + 1,
+            FleetMacKind::Polling => STATION,
+        }
+    }
+
+    /// The vehicle whose modem is `modem` (none for a station modem).
+    pub fn vehicle_at(&self, modem: usize) -> Option<usize> {
+        match self.mac {
+            FleetMacKind::Tdma => (modem % 2 == 0 && modem < 2 * self.vehicles).then(|| modem / 2),
+            FleetMacKind::Polling => (1..=self.vehicles).contains(&modem).then(|| modem - 1),
+        }
+    }
+
+    /// The medium's id of controller k's packet `seq`: `seq` on a modem of its own; on the
+    /// shared modem `seq · N + k`, so that the controllers' packets stay distinct.
+    pub fn packet_id(&self, k: usize, seq: u64) -> u64 {
+        match self.mac {
+            FleetMacKind::Tdma => seq,
+            FleetMacKind::Polling => seq
+                .saturating_mul(self.vehicles as u64)
+                .saturating_add(k as u64),
+        }
+    }
+
+    /// The controller's own sequence number of the packet the medium calls `id`.
+    pub fn packet_seq(&self, id: u64) -> u64 {
+        match self.mac {
+            FleetMacKind::Tdma => id,
+            FleetMacKind::Polling => id / self.vehicles.max(1) as u64,
+        }
+    }
 }
 
 fn err(field: &str, message: impl Into<String>) -> FieldError {
@@ -47,8 +140,18 @@ fn err(field: &str, message: impl Into<String>) -> FieldError {
     }
 }
 
+/// What both MACs' layouts start from.
+struct Common<'a> {
+    station: [f64; 3],
+    guard_s: f64,
+    guard: SimTime,
+    members: Vec<Scenario>,
+    frame: FrameTiming,
+    scenario: &'a Scenario,
+}
+
 impl Scenario {
-    /// The layout of this validated fleet scenario under TDMA (module docs).
+    /// The layout of this validated fleet scenario (module docs).
     ///
     /// # Errors
     /// Naming the field: without `station`; a `medium` other than a TDMA pair; an
@@ -68,25 +171,16 @@ impl Scenario {
             _ => {
                 return Err(err(
                     "medium",
-                    "a fleet runs under TDMA so far: set [medium] kind = \"half-duplex-pair\" \
-                     with mac.kind = \"tdma\" (ALOHA and polling are built in the medium, not \
-                     yet in the fleet's run)",
+                    "each member of a fleet is a TDMA pair, given its place by fleet.mac: set \
+                     [medium] kind = \"half-duplex-pair\" with mac.kind = \"tdma\" (the \
+                     fleet's own MAC is fleet.mac, \"tdma\" or \"polling\"; ALOHA is built in \
+                     the medium, not yet in the fleet's run)",
                 ))
             }
         };
         let members = self
             .fleet_members()
             .map_err(|e| err("fleet", format!("expanding [fleet]: {e}")))?;
-        let n = members.len();
-        let mut positions = Vec::with_capacity(2 * n);
-        for (k, m) in members.iter().enumerate() {
-            positions.push(m.initial.eta_m);
-            let mut p = station.position_m;
-            p[2] += STATION_SPACING_M * k as f64;
-            positions.push(p);
-        }
-        let water = Water::new(&positions, DEFAULT_SOUND_SPEED_M_S)
-            .map_err(|e| err("fleet", format!("the fleet's water: {e}")))?;
         let link = self
             .links
             .actuator
@@ -94,57 +188,18 @@ impl Scenario {
             .map_err(|e| err("links.actuator", e.to_string()))?;
         let frame = FrameTiming::from_link(&link)
             .map_err(|e| err("links.actuator", format!("as the fleet's modem: {e}")))?;
-        let bytes = self
-            .payload_bytes(LinkId::Sensor)
-            .max(self.payload_bytes(LinkId::Actuator));
-        let guard = SimTime::from_secs_f64(guard_s).unwrap_or(SimTime::ZERO);
-        let sample = self.time.sample();
-        let mut slot = FleetTdma::derived(&water, frame.airtime(bytes), guard, sample).slot();
-        for m in &members {
-            if let Some(t) = m.tdma() {
-                slot = slot.max(t.sensor_slot).max(t.actuator_slot);
-            }
+        let c = Common {
+            station: station.position_m,
+            guard_s,
+            guard: SimTime::from_secs_f64(guard_s).unwrap_or(SimTime::ZERO),
+            members,
+            frame,
+            scenario: self,
+        };
+        match self.fleet.as_ref().map(|f| f.mac).unwrap_or_default() {
+            FleetMacKind::Tdma => c.tdma(),
+            FleetMacKind::Polling => c.polling(),
         }
-        let tdma = FleetTdma::given(
-            &water,
-            frame.airtime(bytes),
-            guard,
-            slot.as_secs_f64(),
-            "medium.mac",
-        )
-        .map_err(|e| err("medium.mac", format!("the fleet's TDMA: {e}")))?;
-        let slot_s = slot.as_secs_f64();
-        let mut placed = Vec::with_capacity(n);
-        for (k, mut m) in members.into_iter().enumerate() {
-            m.medium = MediumConfig::HalfDuplexPair {
-                mac: MacConfig::Tdma {
-                    guard_s,
-                    sensor_slot_s: Some(slot_s),
-                    actuator_slot_s: Some(slot_s),
-                    offset_s: Some(
-                        SimTime::from_nanos(2 * k as u64 * slot.as_nanos()).as_secs_f64(),
-                    ),
-                    cycle_s: Some(
-                        SimTime::from_nanos(2 * n as u64 * slot.as_nanos()).as_secs_f64(),
-                    ),
-                },
-            };
-            m.medium().map_err(|e| {
-                err(
-                    "medium.mac",
-                    format!("vehicle {k}'s place in the fleet's cycle: {e}"),
-                )
-            })?;
-            placed.push(m);
-        }
-        let seed = crate::math::splitmix64(self.seed ^ MEDIUM_SALT);
-        let medium = FleetMedium::new(water, FleetMac::Tdma(tdma), frame, seed)
-            .map_err(|e| err("fleet", format!("the fleet's medium: {e}")))?;
-        Ok(FleetLayout {
-            members: placed,
-            medium,
-            slot,
-        })
     }
 
     /// Vehicle `vehicle`'s own scenario with its place in the fleet's cycle
@@ -167,5 +222,137 @@ impl Scenario {
         }
         let mut layout = self.fleet_layout()?;
         Ok(layout.members.swap_remove(vehicle))
+    }
+}
+
+/// Member `m`'s medium: a TDMA pair with these slots, given its place in the cycle.
+fn place(
+    m: &mut Scenario,
+    k: usize,
+    guard_s: f64,
+    slots: [SimTime; 2],
+    offset: SimTime,
+    cycle: SimTime,
+) -> Result<(), FieldError> {
+    m.medium = MediumConfig::HalfDuplexPair {
+        mac: MacConfig::Tdma {
+            guard_s,
+            sensor_slot_s: Some(slots[0].as_secs_f64()),
+            actuator_slot_s: Some(slots[1].as_secs_f64()),
+            offset_s: Some(offset.as_secs_f64()),
+            cycle_s: Some(cycle.as_secs_f64()),
+        },
+    };
+    m.medium().map(|_| ()).map_err(|e| {
+        err(
+            "medium.mac",
+            format!("vehicle {k}'s place in the fleet's cycle: {e}"),
+        )
+    })
+}
+
+impl Common<'_> {
+    fn medium(&self, water: Water, mac: FleetMac) -> Result<FleetMedium, FieldError> {
+        let seed = crate::math::splitmix64(self.scenario.seed ^ MEDIUM_SALT);
+        FleetMedium::new(water, mac, self.frame.clone(), seed)
+            .map_err(|e| err("fleet", format!("the fleet's medium: {e}")))
+    }
+
+    fn water(positions: &[[f64; 3]]) -> Result<Water, FieldError> {
+        Water::new(positions, DEFAULT_SOUND_SPEED_M_S)
+            .map_err(|e| err("fleet", format!("the fleet's water: {e}")))
+    }
+
+    /// Station modem k, on the string under `[station]`.
+    fn station_at(&self, k: usize) -> [f64; 3] {
+        let mut p = self.station;
+        p[2] += STATION_SPACING_M * k as f64;
+        p
+    }
+
+    /// TDMA: a slot per modem, a station modem per controller (module docs).
+    fn tdma(self) -> Result<FleetLayout, FieldError> {
+        let n = self.members.len();
+        let mut positions = Vec::with_capacity(2 * n);
+        for (k, m) in self.members.iter().enumerate() {
+            positions.push(m.initial.eta_m);
+            positions.push(self.station_at(k));
+        }
+        let water = Self::water(&positions)?;
+        let s = self.scenario;
+        let bytes = s
+            .payload_bytes(LinkId::Sensor)
+            .max(s.payload_bytes(LinkId::Actuator));
+        let air = self.frame.airtime(bytes);
+        let mut slot = FleetTdma::derived(&water, air, self.guard, s.time.sample()).slot();
+        for m in &self.members {
+            if let Some(t) = m.tdma() {
+                slot = slot.max(t.sensor_slot).max(t.actuator_slot);
+            }
+        }
+        let tdma = FleetTdma::given(&water, air, self.guard, slot.as_secs_f64(), "medium.mac")
+            .map_err(|e| err("medium.mac", format!("the fleet's TDMA: {e}")))?;
+        let cycle = SimTime::from_nanos(2 * n as u64 * slot.as_nanos());
+        let medium = self.medium(water, FleetMac::Tdma(tdma))?;
+        let mut members = self.members;
+        for (k, m) in members.iter_mut().enumerate() {
+            let offset = SimTime::from_nanos(2 * k as u64 * slot.as_nanos());
+            place(m, k, self.guard_s, [slot, slot], offset, cycle)?;
+        }
+        Ok(FleetLayout {
+            members,
+            medium,
+            modems: FleetModems::new(n, FleetMacKind::Tdma),
+            slot: Some(slot),
+            cycle,
+        })
+    }
+
+    /// Polling: one station modem, each vehicle polled in turn (module docs).
+    fn polling(self) -> Result<FleetLayout, FieldError> {
+        let n = self.members.len();
+        let mut positions = Vec::with_capacity(n + 1);
+        positions.push(self.station_at(0));
+        positions.extend(self.members.iter().map(|m| m.initial.eta_m));
+        let water = Self::water(&positions)?;
+        let s = self.scenario;
+        let poll_airtime = self.frame.airtime(s.payload_bytes(LinkId::Actuator));
+        let reply_airtime = self.frame.airtime(s.payload_bytes(LinkId::Sensor));
+        // The guard: the scenario's, or the largest shortfall of a report's arrival against
+        // its member's own bound (module docs).
+        let mut guard = self.guard;
+        for (k, m) in self.members.iter().enumerate() {
+            let need = m.slot_need(LinkId::Sensor)?;
+            let heard = reply_airtime + water.delay(k + 1, STATION);
+            guard = guard.max(need.saturating_sub(heard));
+        }
+        let timing = PollTiming {
+            poll_airtime,
+            reply_airtime,
+            turnaround: SimTime::ZERO,
+            guard,
+            sample: s.time.sample(),
+        };
+        let vehicles: Vec<usize> = (1..=n).collect();
+        let polling = StationPolling::new(&water, &vehicles, &timing, None)
+            .map_err(|e| err("fleet.mac", format!("the fleet's polling: {e}")))?;
+        let round = polling.round();
+        let slots = polling.slots().to_vec();
+        let medium = self
+            .medium(water, FleetMac::Polling(polling))?
+            .with_polls_carrying_any();
+        let mut members = self.members;
+        for (m, (k, p)) in members.iter_mut().zip(slots.iter().enumerate()) {
+            let sensor = p.next_poll - p.reply_start;
+            let actuator = round.saturating_sub(sensor);
+            place(m, k, self.guard_s, [sensor, actuator], p.reply_start, round)?;
+        }
+        Ok(FleetLayout {
+            members,
+            medium,
+            modems: FleetModems::new(n, FleetMacKind::Polling),
+            slot: None,
+            cycle: round,
+        })
     }
 }

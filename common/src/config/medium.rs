@@ -107,6 +107,16 @@ impl Scenario {
         Ok((cfg, link))
     }
 
+    /// What a TDMA slot of direction `id` must hold: one message's airtime plus the link's
+    /// propagation and jitter bound (the least slot [`medium`](Self::medium) accepts).
+    ///
+    /// # Errors
+    /// The link's, naming `links.<id>`.
+    pub fn slot_need(&self, id: LinkId) -> Result<SimTime, FieldError> {
+        let (_, link) = self.bare_link(id)?;
+        Ok(link.airtime(self.payload_bytes(id)) + link.reception_tail())
+    }
+
     /// The scenario's medium with its TDMA slots, validated: a given slot must hold one
     /// message of its direction (airtime + propagation + jitter bound); a derived one is
     /// exactly that plus the guard. With `kind = "predictor"` a derived slot is rounded up
@@ -214,9 +224,8 @@ impl Scenario {
                 })
             }
         };
-        let used = offset + pair.cycle();
         let cycle = match cycle_s {
-            None => used,
+            None => offset + pair.cycle(),
             Some(x) => on_grid("medium.mac.cycle_s", secs("medium.mac.cycle_s", x)?, x)?,
         };
         pair.in_cycle(offset, cycle)
@@ -224,12 +233,12 @@ impl Scenario {
             .ok_or_else(|| FieldError {
                 field: "medium.mac.cycle_s".into(),
                 message: format!(
-                    "must hold the offset and both slots: at least {:.4} s + {:.4} s + {:.4} s \
-                     = {:.4} s, got {:.4} s",
-                    offset.as_secs_f64(),
+                    "must hold both slots, {:.4} s + {:.4} s = {:.4} s, and be longer than the \
+                     offset {:.4} s, got {:.4} s",
                     slots[0].as_secs_f64(),
                     slots[1].as_secs_f64(),
-                    used.as_secs_f64(),
+                    pair.cycle().as_secs_f64(),
+                    offset.as_secs_f64(),
                     cycle.as_secs_f64()
                 ),
             })

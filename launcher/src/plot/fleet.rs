@@ -74,13 +74,20 @@ pub fn plot_fleet(out: &Path, run: &FleetRun, st: &Style) -> Result<PathBuf> {
     let s = &run.summary;
     let fig = FleetFigure {
         title: format!(
-            "{}: {} of {} vehicles held; TDMA slot {:.2} s, cycle {:.2} s, utilisation {:.2}",
-            s.name, s.held, s.vehicles, s.slot_s, s.cycle_s, s.channel.utilisation
+            "{}: {} of {} vehicles held; {}, utilisation {:.2}",
+            s.name,
+            s.held,
+            s.vehicles,
+            match s.slot_s {
+                Some(slot) => format!("TDMA slot {slot:.2} s, cycle {:.2} s", s.cycle_s),
+                None => format!("{} round {:.2} s", s.channel.mac, s.cycle_s),
+            },
+            s.channel.utilisation
         ),
         paths,
         margins,
         tx,
-        modems: 2 * s.vehicles,
+        modems: s.channel.modems.len(),
         horizon_s,
     };
     let files = render(&fig, out, Format::Png, st)?;
