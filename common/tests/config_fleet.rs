@@ -160,6 +160,13 @@ fn bad_fleets_are_refused_naming_the_field() {
     // An unknown field in the table itself.
     let msgs = refused("vehicles = 1\nspacing = 3.0");
     assert!(msgs.iter().any(|m| m.contains("spacing")), "{msgs:?}");
+    // A MAC the fleet's run does not have.
+    let msgs = refused("vehicles = 1\nmac = \"aloha\"");
+    assert!(
+        msgs.iter()
+            .any(|m| m.contains("mac") && m.contains("polling")),
+        "{msgs:?}"
+    );
 }
 
 #[test]
@@ -172,9 +179,25 @@ fn a_member_started_on_its_own_takes_its_place_in_the_fleets_cycle() {
         let t = m.tdma().unwrap();
         assert_eq!(
             t.sensor_start().as_nanos(),
-            2 * k as u64 * layout.slot.as_nanos()
+            2 * k as u64 * layout.slot.unwrap().as_nanos()
         );
     }
+    // Under polling too, from the same function.
+    let polled = Scenario::from_toml_str(
+        &include_str!("../../scenarios/fleet-4.toml")
+            .replace("vehicles = 4", "vehicles = 4\nmac = \"polling\""),
+    )
+    .unwrap();
+    let layout = polled.fleet_layout().unwrap();
+    assert_eq!(layout.modems.count(), 5);
+    for k in 0..4 {
+        let m = polled.fleet_member(k).unwrap();
+        assert_eq!(m.to_toml(), layout.members[k].to_toml(), "vehicle {k}");
+        assert_eq!(m.tdma().unwrap().cycle(), layout.cycle);
+        assert_eq!(layout.modems.vehicle_at(k + 1), Some(k));
+        assert_eq!(layout.modems.packet_seq(layout.modems.packet_id(k, 41)), 41);
+    }
+    assert_eq!(layout.modems.vehicle_at(0), None);
     // A member's own scenario is taken as it is.
     let m2 = &layout.members[2];
     assert_eq!(m2.fleet_member(7).unwrap().to_toml(), m2.to_toml());

@@ -384,8 +384,8 @@ mod tests {
         assert_eq!(tdma.actuator_start(), ms(6000));
         let (s, a) = (tdma.sensor_gate(ms(300)), tdma.actuator_gate(ms(300)));
         assert_eq!(s.next_start(ms(0), ms(500)), Some(ms(3000)));
-        assert_eq!(s.next_start(ms(5500), ms(500)), Some(ms(5500)));
-        assert_eq!(s.next_start(ms(5900), ms(500)), Some(ms(8000)));
+        assert_eq!(s.next_start(ms(5000), ms(500)), Some(ms(5000)));
+        assert_eq!(s.next_start(ms(5500), ms(500)), Some(ms(8000)));
         // No actuator slot before the first at 6 s, then one every 5 s.
         assert_eq!(a.next_start(ms(1000), ms(500)), Some(ms(6000)));
         assert_eq!(a.next_start(ms(7500), ms(500)), Some(ms(11000)));

@@ -108,7 +108,9 @@ impl FleetModems {
     /// The vehicle whose modem is `modem` (none for a station modem).
     pub fn vehicle_at(&self, modem: usize) -> Option<usize> {
         match self.mac {
-            FleetMacKind::Tdma => (modem % 2 == 0 && modem < 2 * self.vehicles).then(|| modem / 2),
+            FleetMacKind::Tdma => {
+                (modem.is_multiple_of(2) && modem < 2 * self.vehicles).then_some(modem / 2)
+            }
             FleetMacKind::Polling => (1..=self.vehicles).contains(&modem).then(|| modem - 1),
         }
     }
