@@ -1,17 +1,18 @@
 //! `murmur capacity`: how many vehicles one acoustic channel keeps inside their funnels,
-//! per triggering rule (issue 19).
+//! per triggering rule and MAC (issue 19).
 //!
-//! For each fleet size N, rule and seed, the scenario's fleet is set to N vehicles in a line
-//! (vehicle k offset k times the step between the scenario's first two offsets, or
+//! For each fleet size N, rule, MAC and seed, the scenario's fleet is set to N vehicles in a
+//! line (vehicle k offset k times the step between the scenario's first two offsets, or
 //! [`DEFAULT_STEP_M`] north without them) and run on one water
-//! ([`crate::fleet_run::run`], TDMA, one station modem per controller; a fleet of one runs
-//! the same way, so that every size is measured alike). Each cell reports the share of
+//! ([`crate::fleet_run::run`]: TDMA with a station modem per controller, or station polling
+//! with one; a fleet of one runs the same way, so that every size is measured alike). Each cell reports the share of
 //! vehicle-runs that held their funnel, the channel's utilisation and the transmit energy
 //! per vehicle; the largest fleet held is the largest N up to which every N' ≤ N had every
 //! vehicle hold in at least [`HELD_SHARE`] of its runs.
 
 use crate::experiments::pool::run_jobs;
 use anyhow::{bail, Context, Result};
+use murmur_common::config::fleet::FleetMacKind;
 use murmur_common::config::{Scenario, Setting};
 use serde::Serialize;
 
@@ -54,6 +55,28 @@ impl Rule {
     }
 }
 
+/// Parse `--macs`: a comma-separated list of `tdma` and `polling`.
+pub fn parse_macs(text: &str) -> Result<Vec<FleetMacKind>> {
+    let mut out = Vec::new();
+    for m in text.split(',').map(str::trim).filter(|m| !m.is_empty()) {
+        let mac = match m {
+            "tdma" => FleetMacKind::Tdma,
+            "polling" => FleetMacKind::Polling,
+            _ => bail!(
+                "--macs: {m:?} is not a MAC of the fleet's run: `tdma` or `polling` (ALOHA is \
+                 built in the medium, not yet in the fleet's run: the predictor plans on slots)"
+            ),
+        };
+        if !out.contains(&mac) {
+            out.push(mac);
+        }
+    }
+    if out.is_empty() {
+        bail!("--macs: give at least one MAC, `tdma` or `polling`");
+    }
+    Ok(out)
+}
+
 /// Parse `--vehicles`: `A:B` (A ≤ B, both 1 to 64) or one number.
 pub fn parse_sizes(text: &str) -> Result<Vec<usize>> {
     let bad = || anyhow::anyhow!("--vehicles: must be N or A:B with 1 ≤ A ≤ B ≤ 64, got {text:?}");
@@ -80,6 +103,8 @@ pub struct Cell {
     pub vehicles: usize,
     /// The rule's name.
     pub rule: String,
+    /// The MAC, `tdma` or `polling`.
+    pub mac: &'static str,
     /// Fleet runs (seeds).
     pub runs: usize,
     /// Vehicle-runs that held their funnel, over N × runs.
@@ -105,17 +130,46 @@ struct Outcome {
     energy_j: Option<f64>,
 }
 
+/// The largest fleet held by one rule under one MAC.
+#[derive(Debug, Clone, Serialize)]
+pub struct Largest {
+    /// The rule's name.
+    pub rule: String,
+    /// The MAC.
+    pub mac: &'static str,
+    /// The largest N held (module docs; 0 if not even one).
+    pub vehicles: usize,
+}
+
 /// The experiment's result.
 #[derive(Debug, Clone, Serialize)]
 pub struct Capacity {
-    /// The cells, by rule then size.
+    /// The cells, by rule, then MAC, then size.
     pub cells: Vec<Cell>,
-    /// Per rule, the largest fleet held (module docs; 0 if not even one).
-    pub largest_held: Vec<(String, usize)>,
+    /// Per rule and MAC, the largest fleet held.
+    pub largest_held: Vec<Largest>,
 }
 
-/// The scenario of a fleet of `n` in a line, with `rule` and `seed`.
-pub fn fleet_of(s: &Scenario, n: usize, rule: &Rule, seed: u64) -> Result<Scenario> {
+impl Capacity {
+    /// The name of the line of `rule` under `mac` in a table or figure: the rule's alone
+    /// when the experiment ran one MAC.
+    pub fn line_name(&self, rule: &str, mac: &str) -> String {
+        if self.cells.iter().all(|c| c.mac == mac) {
+            rule.to_string()
+        } else {
+            format!("{rule}, {mac}")
+        }
+    }
+}
+
+/// The scenario of a fleet of `n` in a line, with `rule`, `mac` and `seed`.
+pub fn fleet_of(
+    s: &Scenario,
+    n: usize,
+    rule: &Rule,
+    mac: FleetMacKind,
+    seed: u64,
+) -> Result<Scenario> {
     let step = s
         .fleet
         .as_ref()
@@ -132,8 +186,9 @@ pub fn fleet_of(s: &Scenario, n: usize, rule: &Rule, seed: u64) -> Result<Scenar
         .collect();
     let settings = [
         format!(
-            "fleet={{ vehicles = {n}, offsets_m = [{}] }}",
-            offsets.join(", ")
+            "fleet={{ vehicles = {n}, offsets_m = [{}], mac = \"{}\" }}",
+            offsets.join(", "),
+            mac.as_str()
         ),
         format!("trigger.rule={}", rule.value),
         format!("seed={seed}"),
@@ -142,8 +197,13 @@ pub fn fleet_of(s: &Scenario, n: usize, rule: &Rule, seed: u64) -> Result<Scenar
         .iter()
         .map(|t| t.parse().map_err(|e| anyhow::anyhow!("{e}")))
         .collect::<Result<_>>()?;
-    s.with_settings(&settings)
-        .with_context(|| format!("the fleet of {n} with rule {}", rule.name))
+    s.with_settings(&settings).with_context(|| {
+        format!(
+            "the fleet of {n} with rule {} under {}",
+            rule.name,
+            mac.as_str()
+        )
+    })
 }
 
 /// Runs the experiment on `jobs` threads, calling `progress(done, total)` as runs end.
@@ -151,6 +211,7 @@ pub fn run(
     s: &Scenario,
     sizes: &[usize],
     rules: &[Rule],
+    macs: &[FleetMacKind],
     seeds: u64,
     jobs: usize,
     mut progress: impl FnMut(usize, usize),
@@ -160,9 +221,11 @@ pub fn run(
     }
     let mut scenarios = Vec::new();
     for rule in rules {
-        for &n in sizes {
-            for i in 0..seeds {
-                scenarios.push(fleet_of(s, n, rule, s.seed + i)?);
+        for &mac in macs {
+            for &n in sizes {
+                for i in 0..seeds {
+                    scenarios.push(fleet_of(s, n, rule, mac, s.seed + i)?);
+                }
             }
         }
     }
@@ -202,39 +265,28 @@ pub fn run(
     let mut largest_held = Vec::new();
     let mut j = 0;
     for rule in rules {
-        let mut largest = 0;
-        let mut unbroken = true;
-        for &n in sizes {
-            let runs: Vec<Outcome> = (0..seeds as usize)
-                .filter_map(|i| outcomes[j + i].clone())
-                .collect();
-            j += seeds as usize;
-            let r = runs.len().max(1) as f64;
-            let held: usize = runs.iter().map(|o| o.held).sum();
-            let share = held as f64 / (n as f64 * r);
-            let cell = Cell {
-                vehicles: n,
-                rule: rule.name.clone(),
-                runs: runs.len(),
-                held_share: share,
-                min_held: runs.iter().map(|o| o.held).min().unwrap_or(0),
-                utilisation: runs.iter().map(|o| o.utilisation).sum::<f64>() / r,
-                packets_per_vehicle: runs.iter().map(|o| o.packets as f64).sum::<f64>()
-                    / (n as f64 * r),
-                tx_energy_per_vehicle_j: runs
-                    .iter()
-                    .map(|o| o.energy_j)
-                    .sum::<Option<f64>>()
-                    .map(|e| e / (n as f64 * r)),
-            };
-            if unbroken && share >= HELD_SHARE {
-                largest = n;
-            } else {
-                unbroken = false;
+        for &mac in macs {
+            let mut largest = 0;
+            let mut unbroken = true;
+            for &n in sizes {
+                let runs: Vec<Outcome> = (0..seeds as usize)
+                    .filter_map(|i| outcomes[j + i].clone())
+                    .collect();
+                j += seeds as usize;
+                let cell = cell(n, rule, mac, &runs);
+                if unbroken && cell.held_share >= HELD_SHARE {
+                    largest = n;
+                } else {
+                    unbroken = false;
+                }
+                cells.push(cell);
             }
-            cells.push(cell);
+            largest_held.push(Largest {
+                rule: rule.name.clone(),
+                mac: mac.as_str(),
+                vehicles: largest,
+            });
         }
-        largest_held.push((rule.name.clone(), largest));
     }
     Ok(Capacity {
         cells,
@@ -242,16 +294,46 @@ pub fn run(
     })
 }
 
+/// The cell of fleets of `n` with `rule` under `mac`, from its `runs`.
+fn cell(n: usize, rule: &Rule, mac: FleetMacKind, runs: &[Outcome]) -> Cell {
+    let r = runs.len().max(1) as f64;
+    let held: usize = runs.iter().map(|o| o.held).sum();
+    Cell {
+        vehicles: n,
+        rule: rule.name.clone(),
+        mac: mac.as_str(),
+        runs: runs.len(),
+        held_share: held as f64 / (n as f64 * r),
+        min_held: runs.iter().map(|o| o.held).min().unwrap_or(0),
+        utilisation: runs.iter().map(|o| o.utilisation).sum::<f64>() / r,
+        packets_per_vehicle: runs.iter().map(|o| o.packets as f64).sum::<f64>() / (n as f64 * r),
+        tx_energy_per_vehicle_j: runs
+            .iter()
+            .map(|o| o.energy_j)
+            .sum::<Option<f64>>()
+            .map(|e| e / (n as f64 * r)),
+    }
+}
+
 /// The result as a text table.
 pub fn text(c: &Capacity) -> String {
     let mut out = format!(
-        "{:<18} {:>8} {:>5} {:>7} {:>9} {:>12} {:>10} {:>12}\n",
-        "rule", "vehicles", "runs", "held", "min held", "utilisation", "packets/v", "tx J/vehicle"
+        "{:<18} {:<8} {:>8} {:>5} {:>7} {:>9} {:>12} {:>10} {:>12}\n",
+        "rule",
+        "mac",
+        "vehicles",
+        "runs",
+        "held",
+        "min held",
+        "utilisation",
+        "packets/v",
+        "tx J/vehicle"
     );
     for c in &c.cells {
         out += &format!(
-            "{:<18} {:>8} {:>5} {:>6.0}% {:>9} {:>12.3} {:>10.1} {:>12}\n",
+            "{:<18} {:<8} {:>8} {:>5} {:>6.0}% {:>9} {:>12.3} {:>10.1} {:>12}\n",
             c.rule,
+            c.mac,
             c.vehicles,
             c.runs,
             c.held_share * 100.0,
@@ -262,10 +344,12 @@ pub fn text(c: &Capacity) -> String {
                 .map_or("-".into(), |e| format!("{e:.1}"))
         );
     }
-    for (rule, n) in &c.largest_held {
+    for l in &c.largest_held {
         out += &format!(
-            "largest fleet held ({}% of vehicle-runs at every size up to it), {rule}: {n}\n",
-            HELD_SHARE * 100.0
+            "largest fleet held ({}% of vehicle-runs at every size up to it), {}: {}\n",
+            HELD_SHARE * 100.0,
+            c.line_name(&l.rule, l.mac),
+            l.vehicles
         );
     }
     out
@@ -284,6 +368,11 @@ pub struct CapacityArgs {
     /// slot) or NAME={ kind = "...", ... } (a `trigger.rule` table).
     #[arg(long, default_value = "paper,time-triggered")]
     pub rules: String,
+    /// MACs, comma-separated: `tdma` (a slot per modem, a station modem per controller)
+    /// and `polling` (one station modem polls each vehicle in turn); default: the
+    /// scenario's `fleet.mac`.
+    #[arg(long)]
+    pub macs: Option<String>,
     /// Runs per size and rule; seed i is the scenario's seed + i.
     #[arg(long, default_value_t = 3)]
     pub seeds: u64,
@@ -334,12 +423,16 @@ pub fn cmd(a: &CapacityArgs) -> Result<()> {
     if rules.is_empty() {
         bail!("--rules: give at least one rule");
     }
+    let macs = match &a.macs {
+        Some(m) => parse_macs(m)?,
+        None => vec![s.fleet.as_ref().map(|f| f.mac).unwrap_or_default()],
+    };
     let bar = indicatif::ProgressBar::new(0);
     bar.set_style(
         indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} fleet runs, {eta} left")
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
-    let c = run(&s, &sizes, &rules, a.seeds, a.jobs, |done, total| {
+    let c = run(&s, &sizes, &rules, &macs, a.seeds, a.jobs, |done, total| {
         bar.set_length(total as u64);
         bar.set_position(done as u64);
     })?;
@@ -389,15 +482,27 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("--rules"));
+        assert_eq!(
+            parse_macs("polling, tdma,polling").unwrap(),
+            vec![FleetMacKind::Polling, FleetMacKind::Tdma]
+        );
+        for bad in ["aloha", "", "tdma,csma"] {
+            let e = parse_macs(bad).unwrap_err().to_string();
+            assert!(e.contains("--macs"), "{bad}: {e}");
+        }
     }
 
     #[test]
     fn a_fleet_of_n_is_a_line_of_the_scenarios_step_with_its_rule_and_seed() {
         let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/fleet-4.toml");
         let s = Scenario::from_file(path).unwrap();
-        let f = fleet_of(&s, 6, &Rule::parse("time-triggered").unwrap(), 9).unwrap();
+        let rule = Rule::parse("time-triggered").unwrap();
+        let f = fleet_of(&s, 6, &rule, FleetMacKind::Tdma, 9).unwrap();
         let fleet = f.fleet.as_ref().unwrap();
         assert_eq!(fleet.vehicles, 6);
+        assert_eq!(fleet.mac, FleetMacKind::Tdma);
+        let p = fleet_of(&s, 2, &rule, FleetMacKind::Polling, 9).unwrap();
+        assert_eq!(p.fleet.as_ref().unwrap().mac, FleetMacKind::Polling);
         assert_eq!(fleet.offsets_m[5], [250.0, 0.0, 0.0]);
         assert_eq!(f.seed, 9);
         assert!(f.to_toml().contains("time-triggered"));

@@ -25,7 +25,8 @@
 //! bound on a report's arrival (the sensor slot's need, airtime + propagation and jitter
 //! bound) after the reply starts, so that its controller plans on a bound that holds: the
 //! polling's guard is the scenario's TDMA guard or the largest shortfall over the
-//! vehicles, whichever is longer. Member k is given the exchange as its own TDMA pair: its
+//! vehicles, whichever is longer (and a vehicle alone, polled again at once, replies no
+//! earlier than its own bound on a packet's arrival). Member k is given the exchange as its own TDMA pair: its
 //! sensor slot from `R_k` (`offset_s`) to the next poll, its actuator slot from there for
 //! the rest of the round (`cycle_s = round`), so its vehicle reports at its reply and its
 //! controller plans for the next poll. Nothing collides under polling (the station waits
@@ -328,10 +329,19 @@ impl Common<'_> {
             let heard = reply_airtime + water.delay(k + 1, STATION);
             guard = guard.max(need.saturating_sub(heard));
         }
+        // A vehicle alone is polled again right after its reply: its actuator slot is then
+        // its poll's start to its reply's, which must hold its own bound on a packet's
+        // arrival too (the turnaround; from two vehicles on, other exchanges lie between).
+        let mut turnaround = SimTime::ZERO;
+        if n == 1 {
+            let need = self.members[0].slot_need(LinkId::Actuator)?;
+            let heard = poll_airtime + water.delay(STATION, 1);
+            turnaround = need.saturating_sub(heard);
+        }
         let timing = PollTiming {
             poll_airtime,
             reply_airtime,
-            turnaround: SimTime::ZERO,
+            turnaround,
             guard,
             sample: s.time.sample(),
         };

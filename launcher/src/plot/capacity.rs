@@ -1,11 +1,11 @@
 //! `capacity.png` of `murmur capacity` ([`crate::capacity`]): two panels side by side,
 //! 2100 × 850 px.
 //!
-//! - (a) vehicles held (the mean over the seeds) against fleet size, one line per rule,
+//! - (a) vehicles held (the mean over the seeds) against fleet size, one line per rule and MAC,
 //!   with the dashed diagonal where every vehicle holds (lines that coincide stay visible:
 //!   each is drawn wider than the next);
 //! - (b) transmit energy per vehicle (its modem and its controller's) against fleet size,
-//!   one line per rule (absent without a modem power).
+//!   one line per rule and MAC (absent without a modem power).
 
 use super::panel::{Mark, Panel, Series};
 use super::style::{Style, CYCLE, GREY};
@@ -33,10 +33,11 @@ struct CapacityFigure {
 pub fn plot_capacity(out: &Path, c: &Capacity, scenario: &str, st: &Style) -> Result<PathBuf> {
     let mut lines: Vec<RuleLine> = Vec::new();
     for cell in &c.cells {
-        let k = match lines.iter().position(|l| l.0 == cell.rule) {
+        let name = c.line_name(&cell.rule, cell.mac);
+        let k = match lines.iter().position(|l| l.0 == name) {
             Some(k) => k,
             None => {
-                lines.push((cell.rule.clone(), Vec::new(), Vec::new()));
+                lines.push((name, Vec::new(), Vec::new()));
                 lines.len() - 1
             }
         };
@@ -47,16 +48,15 @@ pub fn plot_capacity(out: &Path, c: &Capacity, scenario: &str, st: &Style) -> Re
         }
     }
     let largest = c.cells.iter().map(|c| c.vehicles).max().unwrap_or(1) as f64;
-    let held: Vec<String> = c
-        .largest_held
-        .iter()
-        .map(|(r, n)| format!("{r} {n}"))
-        .collect();
+    // Each line's name carries its largest fleet held (the title would not hold them all).
+    for l in &c.largest_held {
+        let name = c.line_name(&l.rule, l.mac);
+        if let Some(line) = lines.iter_mut().find(|x| x.0 == name) {
+            line.0 = format!("{name} (largest held {})", l.vehicles);
+        }
+    }
     let fig = CapacityFigure {
-        title: format!(
-            "How many vehicles one channel carries: {scenario}; largest fleet held: {}",
-            held.join(", ")
-        ),
+        title: format!("How many vehicles one channel carries: {scenario}"),
         lines,
         largest,
     };

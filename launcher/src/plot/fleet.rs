@@ -4,7 +4,7 @@
 //!   reference dashed in the same colour;
 //! - (b) each vehicle's funnel margin over time: the smallest distance from its error s to
 //!   a bound of its funnel, over the three axes, m (below 0 it has left);
-//! - (c) the channel's timeline: one lane per modem (vehicle k's and its controller's), a
+//! - (c) the channel's timeline: one lane per modem (each vehicle's and the station's), a
 //!   bar over each transmission's airtime, green if its addressee received it, vermillion
 //!   if not.
 
@@ -35,8 +35,30 @@ struct FleetFigure {
     margins: Vec<Line>,
     /// Transmissions: (modem, start, end, received), s.
     tx: Vec<(usize, f64, f64, bool)>,
-    modems: usize,
+    /// Per modem, its lane's name.
+    lanes: Vec<String>,
     horizon_s: f64,
+}
+
+/// Each modem's lane name: `vehicle K`, and `station K` for controller K's own modem or
+/// `station` for one shared by all (polling).
+fn lane_names(s: &crate::fleet_run::FleetSummary) -> Vec<String> {
+    let mut names = vec![String::new(); s.channel.modems.len()];
+    for m in &s.members {
+        let [v, st] = m.modems;
+        let shared = s.members.iter().filter(|o| o.modems[1] == st).count() > 1;
+        if let Some(n) = names.get_mut(v) {
+            *n = format!("vehicle {}", m.vehicle);
+        }
+        if let Some(n) = names.get_mut(st) {
+            *n = if shared {
+                "station".into()
+            } else {
+                format!("station {}", m.vehicle)
+            };
+        }
+    }
+    names
 }
 
 /// Draw `run` into `out/fleet.png`; returns the file written.
@@ -87,7 +109,7 @@ pub fn plot_fleet(out: &Path, run: &FleetRun, st: &Style) -> Result<PathBuf> {
         paths,
         margins,
         tx,
-        modems: s.channel.modems.len(),
+        lanes: lane_names(s),
         horizon_s,
     };
     let files = render(&fig, out, Format::Png, st)?;
@@ -132,14 +154,14 @@ impl FleetFigure {
     where
         DB::ErrorType: 'static,
     {
-        let lanes = self.modems.max(1) as f64;
+        let lanes = self.lanes.len().max(1) as f64;
         let mut chart = ChartBuilder::on(area)
             .margin(st.px(12.0))
             .margin_top(st.px(44.0))
             .x_label_area_size(st.px(62.0))
             .y_label_area_size(st.px(200.0))
             .build_cartesian_2d(0.0..self.horizon_s.max(1e-9), -0.6..lanes - 0.4)?;
-        let modems = self.modems;
+        let modems = self.lanes.len();
         chart
             .configure_mesh()
             .disable_y_mesh()
@@ -152,11 +174,7 @@ impl FleetFigure {
                     return String::new();
                 }
                 // Modem 0 on the top lane.
-                let m = modems - 1 - m as usize;
-                match m % 2 {
-                    0 => format!("vehicle {}", m / 2),
-                    _ => format!("station {}", m / 2),
-                }
+                self.lanes[modems - 1 - m as usize].clone()
             })
             .label_style(st.tick_font())
             .axis_desc_style(st.label_font())
@@ -164,11 +182,16 @@ impl FleetFigure {
             .light_line_style(TRANSPARENT)
             .draw()?;
         let h = 0.32;
-        chart.draw_series(self.tx.iter().map(|&(m, a, b, ok)| {
-            let y = (modems - 1 - m) as f64;
-            let c = if ok { GREEN } else { VERMILLION };
-            Rectangle::new([(a, y - h), (b, y + h)], c.filled())
-        }))?;
+        chart.draw_series(
+            self.tx
+                .iter()
+                .filter(|t| t.0 < modems)
+                .map(|&(m, a, b, ok)| {
+                    let y = (modems - 1 - m) as f64;
+                    let c = if ok { GREEN } else { VERMILLION };
+                    Rectangle::new([(a, y - h), (b, y + h)], c.filled())
+                }),
+        )?;
         area.draw(&Text::new(
             "(c)",
             (st.pxi(8.0), st.pxi(8.0)),
