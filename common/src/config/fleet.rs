@@ -57,8 +57,8 @@ pub struct FleetConfig {
     pub offsets_m: Vec<[f64; 3]>,
     /// How the fleet shares the water: `"tdma"` (a slot per modem, a station modem per
     /// controller) or `"polling"` (one station modem, shared by every controller, polls
-    /// each vehicle in turn; its poll carries that vehicle's commands, its reply the
-    /// report). Either way each member's own `[medium]` stays a TDMA pair, given its place.
+    /// each vehicle in turn; a vehicle's reply carries its report, and the poll after it
+    /// that vehicle's commands). Either way each member's own `[medium]` stays a TDMA pair, given its place.
     #[serde(default, skip_serializing_if = "FleetMacKind::is_tdma")]
     #[schemars(extend("default" = "tdma"))]
     pub mac: FleetMacKind,
