@@ -4,7 +4,7 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // tests may panic
 
-use murmur_common::config::{ConfigError, Scenario};
+use murmur_common::config::{ConfigError, Scenario, Setting};
 use murmur_common::reference::Reference;
 
 const ACOUSTIC: &str = include_str!("../../scenarios/acoustic-1km.toml");
@@ -208,4 +208,52 @@ fn a_member_started_on_its_own_takes_its_place_in_the_fleets_cycle() {
     let mut no_station = fleet4.clone();
     no_station.station = None;
     assert_eq!(no_station.fleet_layout().unwrap_err().field, "station");
+}
+
+#[test]
+fn a_given_tdma_slot_is_the_fleets_or_refused_naming_its_field() {
+    let fleet4 = include_str!("../../scenarios/fleet-4.toml");
+    let with = |extra: &[&str]| {
+        let set: Vec<Setting> = extra.iter().map(|s| s.parse().unwrap()).collect();
+        Scenario::from_toml_str(fleet4)
+            .unwrap()
+            .with_settings(&set)
+            .unwrap()
+    };
+    // Derived: the longest the fleet's water and the members' pairs need.
+    let derived = with(&[]).fleet_layout().unwrap().slot.unwrap();
+    // Given: used as it is, for every modem.
+    let l = with(&[
+        "medium.mac.sensor_slot_s=1.5",
+        "medium.mac.actuator_slot_s=1.5",
+    ])
+    .fleet_layout()
+    .unwrap();
+    assert_eq!(l.slot.unwrap().as_nanos(), 1_500_000_000);
+    assert_eq!(l.cycle.as_nanos(), 12_000_000_000);
+    assert_eq!(
+        l.members[3].tdma().unwrap().sensor_slot.as_nanos(),
+        1_500_000_000
+    );
+    // Shorter than the water needs (the derived slot before rounding): refused, naming it.
+    let short = format!(
+        "medium.mac.sensor_slot_s={:.3}",
+        derived.as_secs_f64() - 0.03
+    );
+    let e = with(&[&short]).fleet_layout().unwrap_err();
+    assert_eq!(e.field, "medium.mac.sensor_slot_s");
+    assert!(e.message.contains("no frame collides"), "{e}");
+    // Two different slots, or a slot under polling.
+    let e = with(&[
+        "medium.mac.sensor_slot_s=1.5",
+        "medium.mac.actuator_slot_s=2.0",
+    ])
+    .fleet_layout()
+    .unwrap_err();
+    assert_eq!(e.field, "medium.mac.actuator_slot_s");
+    let e = with(&["medium.mac.actuator_slot_s=1.5", "fleet.mac=\"polling\""])
+        .fleet_layout()
+        .unwrap_err();
+    assert_eq!(e.field, "medium.mac.actuator_slot_s");
+    assert!(e.message.contains("polling"), "{e}");
 }

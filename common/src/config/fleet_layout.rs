@@ -13,7 +13,10 @@
 //! slot per modem per cycle, in modem order: vehicle 0's report, controller 0's packet,
 //! vehicle 1's report, … The slot is the longest that any member's own pair derives and
 //! that [`FleetTdma::derived`] needs over the fleet's water; each member is given its place
-//! in the cycle as its own `[medium.mac]` (`offset_s = 2k` slots, `cycle_s = 2N` slots).
+//! in the cycle as its own `[medium.mac]` (`offset_s = 2k` slots, `cycle_s = 2N` slots). A
+//! slot the scenario gives (`medium.mac.sensor_slot_s` or `actuator_slot_s`, equal if both)
+//! is used as it is for every modem, and refused, naming the field, if the fleet's water
+//! needs a longer one (its airtime + the longest delay between two modems + the guard).
 //!
 //! **Polling** (`fleet.mac = "polling"`). The station has one modem, modem 0, shared by every
 //! controller; vehicle k is modem k + 1. The station polls the vehicles in order
@@ -228,6 +231,35 @@ impl Scenario {
     }
 }
 
+/// The fleet's TDMA slot as the scenario gives it (`medium.mac.sensor_slot_s` or
+/// `actuator_slot_s`, the field named), or `None` to derive it. One slot serves every modem,
+/// so two given slots must be equal.
+fn given_slot(s: &Scenario) -> Result<Option<(&'static str, f64)>, FieldError> {
+    let MediumConfig::HalfDuplexPair {
+        mac:
+            MacConfig::Tdma {
+                sensor_slot_s,
+                actuator_slot_s,
+                ..
+            },
+    } = &s.medium
+    else {
+        return Ok(None);
+    };
+    match (*sensor_slot_s, *actuator_slot_s) {
+        (Some(a), Some(b)) if a != b => Err(err(
+            "medium.mac.actuator_slot_s",
+            format!(
+                "a fleet's TDMA has one slot for every modem: give sensor_slot_s and \
+                 actuator_slot_s equal, or only one (got {a} s and {b} s)"
+            ),
+        )),
+        (Some(a), _) => Ok(Some(("medium.mac.sensor_slot_s", a))),
+        (None, Some(b)) => Ok(Some(("medium.mac.actuator_slot_s", b))),
+        (None, None) => Ok(None),
+    }
+}
+
 /// Member `m`'s medium: a TDMA pair with these slots, given its place in the cycle.
 fn place(
     m: &mut Scenario,
@@ -287,14 +319,28 @@ impl Common<'_> {
             .payload_bytes(LinkId::Sensor)
             .max(s.payload_bytes(LinkId::Actuator));
         let air = self.frame.airtime(bytes);
-        let mut slot = FleetTdma::derived(&water, air, self.guard, s.time.sample()).slot();
-        for m in &self.members {
-            if let Some(t) = m.tdma() {
-                slot = slot.max(t.sensor_slot).max(t.actuator_slot);
+        let tdma = match given_slot(s)? {
+            // Given: one slot for every modem, refused if the fleet's water needs more.
+            Some((field, slot_s)) => FleetTdma::given(&water, air, self.guard, slot_s, field)
+                .map_err(|e| match e {
+                    crate::channel::ChannelError::InvalidField { expected, got, .. } => err(
+                        field,
+                        format!("as the fleet's TDMA slot {expected}, got {got} s"),
+                    ),
+                    e => err(field, format!("as the fleet's TDMA slot: {e}")),
+                })?,
+            None => {
+                let mut slot = FleetTdma::derived(&water, air, self.guard, s.time.sample()).slot();
+                for m in &self.members {
+                    if let Some(t) = m.tdma() {
+                        slot = slot.max(t.sensor_slot).max(t.actuator_slot);
+                    }
+                }
+                FleetTdma::given(&water, air, self.guard, slot.as_secs_f64(), "medium.mac")
+                    .map_err(|e| err("medium.mac", format!("the fleet's TDMA: {e}")))?
             }
-        }
-        let tdma = FleetTdma::given(&water, air, self.guard, slot.as_secs_f64(), "medium.mac")
-            .map_err(|e| err("medium.mac", format!("the fleet's TDMA: {e}")))?;
+        };
+        let slot = tdma.slot();
         let cycle = SimTime::from_nanos(2 * n as u64 * slot.as_nanos());
         let medium = self.medium(water, FleetMac::Tdma(tdma))?;
         let mut members = self.members;
@@ -313,6 +359,13 @@ impl Common<'_> {
 
     /// Polling: one station modem, each vehicle polled in turn (module docs).
     fn polling(self) -> Result<FleetLayout, FieldError> {
+        if let Some((field, _)) = given_slot(self.scenario)? {
+            return Err(err(
+                field,
+                "under fleet.mac = \"polling\" each vehicle's exchange is derived from the \
+                 water: a given TDMA slot would not be used, leave it out",
+            ));
+        }
         let n = self.members.len();
         let mut positions = Vec::with_capacity(n + 1);
         positions.push(self.station_at(0));
