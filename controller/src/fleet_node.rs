@@ -37,7 +37,7 @@ pub fn run(args: &ControllerArgs, vehicle: usize) -> Result<Exit, NodeError> {
         .map_err(|e| EndpointError::Scenario(format!("--fleet-vehicle {vehicle}: {e}")))?;
     let mut ctl = ControllerEndpoint::new(&member)?;
     let keys = Keys::new(args.node.run_id.as_str()).map_err(NetError::from)?;
-    let session = zenoh::open(net::zenoh_config(&args.node)?)
+    let session = zenoh::open(net::fleet_zenoh_config(&args.node)?)
         .wait()
         .map_err(zenoh_err("opening the Zenoh session"))?;
     let key = keys.fleet_controller(vehicle);

@@ -557,7 +557,7 @@ pub fn station(s: &Scenario, out: &Path, st: &Station) -> Result<FleetRun> {
     args.connect = connect.to_vec();
     args.no_multicast_scouting = true;
     let session = Arc::new(
-        zenoh::open(murmur_common::net::zenoh_config(&args)?)
+        zenoh::open(murmur_common::net::fleet_zenoh_config(&args)?)
             .wait()
             .map_err(|e| anyhow::anyhow!("opening the station's Zenoh session: {e}"))?,
     );
@@ -589,9 +589,15 @@ pub fn station(s: &Scenario, out: &Path, st: &Station) -> Result<FleetRun> {
             pending: None,
         });
     }
-    let deadline = Instant::now() + st.wait;
+    let started = Instant::now();
+    let deadline = started + st.wait;
     for p in &mut plants {
         p.peer.wait_ready(deadline)?;
+        tracing::debug!(
+            vehicle = p.peer.vehicle,
+            since_spawn_ms = started.elapsed().as_secs_f64() * 1e3,
+            "plant ready"
+        );
     }
     if !st.controller_processes {
         let controllers = crate::fleet_run::local_controllers(&layout)?;

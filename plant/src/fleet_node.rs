@@ -41,7 +41,7 @@ pub fn run(args: &PlantArgs, vehicle: usize) -> Result<Exit, NodeError> {
         .map_err(|e| EndpointError::Scenario(format!("--fleet-vehicle {vehicle}: {e}")))?;
     let mut plant = PlantEndpoint::new_external(&member)?;
     let keys = Keys::new(args.node.run_id.as_str()).map_err(NetError::from)?;
-    let config = net::zenoh_config(&args.node)?;
+    let config = net::fleet_zenoh_config(&args.node)?;
     let session = zenoh::open(config)
         .wait()
         .map_err(zenoh_err("opening the Zenoh session"))?;

@@ -43,7 +43,7 @@ pub use files::{write_atomic, write_csv, write_json, NodeFiles};
 pub use interrupt::{Interrupt, Watch};
 pub use scenario::{load_scenario, LoadedScenario};
 pub use session::{declare_publisher, rejects_by_name, Event, Node};
-pub use zenoh_config::{murmur_settings, zenoh_config};
+pub use zenoh_config::{fleet_zenoh_config, murmur_settings, zenoh_config};
 
 #[cfg(test)]
 #[allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]

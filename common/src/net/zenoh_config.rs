@@ -74,10 +74,40 @@ pub fn zenoh_config(args: &NodeArgs) -> Result<zenoh::Config, NetError> {
     Ok(cfg)
 }
 
+/// The Zenoh configuration of a node of a fleet ([`zenoh_config`], with Zenoh's gossip
+/// scouting off). A fleet is a star: every plant and controller connects to the station
+/// (and to `--connect`'s endpoints), and none needs to learn of the others. With gossip on,
+/// each plant learnt of the others from the station and tried to reach them, and in 4 runs
+/// out of 5 the station's first probe of the last plant waited 0.5 s for its queryable
+/// (`murmur bench --case fleet-4`).
+pub fn fleet_zenoh_config(args: &NodeArgs) -> Result<zenoh::Config, NetError> {
+    let mut cfg = zenoh_config(args)?;
+    cfg.insert_json5("scouting/gossip/enabled", "false")
+        .map_err(zenoh_err(
+            "setting scouting/gossip/enabled = false in the Zenoh configuration",
+        ))?;
+    Ok(cfg)
+}
+
 #[cfg(test)]
 #[allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_fleet_node_learns_no_peers_by_gossip() {
+        let mut a = NodeArgs::new("s.toml");
+        a.connect = vec!["tcp/127.0.0.1:7447".into()];
+        let on = zenoh_config(&a).unwrap();
+        let off = fleet_zenoh_config(&a).unwrap();
+        // Unset is Zenoh's default: gossip on.
+        assert_ne!(on.get_json("scouting/gossip/enabled").unwrap(), "false");
+        assert_eq!(off.get_json("scouting/gossip/enabled").unwrap(), "false");
+        assert_eq!(
+            on.get_json("connect/endpoints").unwrap(),
+            off.get_json("connect/endpoints").unwrap()
+        );
+    }
 
     #[test]
     fn config_has_endpoints_scouting_and_transport() {
