@@ -194,7 +194,7 @@ pub struct LinkEvent {
     /// `delivered`, `lost`, `dropped` (by the queue) or `unsent` (still queued at the end).
     pub fate: String,
     /// Why it was lost or dropped: `bernoulli`, `good_state`, `bad_state`, `deaf`, `snr`,
-    /// `overflow`, `replaced`.
+    /// `overflow`, `replaced`; on a fleet's water also `collision`.
     pub cause: Option<String>,
     /// When it reached the receiver's modem, s.
     pub arrive_s: Option<f64>,

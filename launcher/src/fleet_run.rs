@@ -24,7 +24,7 @@ use murmur_common::config::fleet_layout::FleetModems;
 use murmur_common::config::{LinkId, Scenario};
 use murmur_common::cosim::{Delivery, Offer};
 use murmur_common::time::SimTime;
-use murmur_common::trace::Summary;
+use murmur_common::trace::{LinkEvent, Summary};
 use murmur_common::wire::{Downlink, LinkPayload, Uplink};
 use murmur_controller::endpoint::{ControllerEndpoint, ControllerStop};
 use murmur_plant::endpoint::{PlantEndpoint, PlantStop};
@@ -336,6 +336,8 @@ struct Loop<P, C> {
     /// The simulated time its plant covered, as of its last step.
     simulated: SimTime,
     frames: LinkFrames,
+    /// Its messages' fates, as its `links.csv` (and its recording's link channels).
+    links: Vec<LinkEvent>,
     done: bool,
 }
 
@@ -403,6 +405,7 @@ pub fn drive<P: PlantSide, C: ControllerSide>(
             plant_stopped: false,
             simulated: SimTime::ZERO,
             frames: LinkFrames::default(),
+            links: Vec::new(),
             done: false,
         });
     }
@@ -545,7 +548,11 @@ pub fn drive<P: PlantSide, C: ControllerSide>(
     let mut results = Vec::with_capacity(n);
     for (k, (m, l)) in members.iter().zip(loops).enumerate() {
         let Loop {
-            plant, ctl, frames, ..
+            plant,
+            ctl,
+            frames,
+            mut links,
+            ..
         } = l;
         let (plant_rows, p) = plant
             .finish()
@@ -553,7 +560,9 @@ pub fn drive<P: PlantSide, C: ControllerSide>(
         let (ctl_rows, c) = ctl
             .finish()
             .with_context(|| format!("vehicle {k}'s controller at the end"))?;
-        let run = crate::assemble::assemble(m, &plant_rows, &ctl_rows, &p, &c);
+        let mut run = crate::assemble::assemble(m, &plant_rows, &ctl_rows, &p, &c);
+        links.sort_by(murmur_common::trace::link_order);
+        run.links = links;
         let held = run.summary.status == murmur_common::trace::RunStatus::Complete
             && run.summary.funnel_held;
         results.push(VehicleResult {
@@ -755,8 +764,10 @@ fn step_medium<P, C: ControllerSide>(
             (None, Some(k)) => (k, false, modems.packet_seq(d.message_id)),
             (None, None) => continue,
         };
-        channel.push(row(&d, k, report, seq));
+        let r = row(&d, k, report, seq);
         let Some(l) = loops.get_mut(k) else { continue };
+        l.links.push(link_event(medium, &r));
+        channel.push(r);
         let received = d.fate == DeliveryFate::Received;
         if report {
             if let Some(msg) = l.reports.remove(&d.message_id) {
@@ -787,6 +798,45 @@ fn step_medium<P, C: ControllerSide>(
                 l.delivered.push(d);
             }
         }
+    }
+}
+
+/// A message's row in its vehicle's `links.csv`: the pair's columns, with the fates of the
+/// fleet's water (a collision is `lost` with cause `collision`, a frame lost to its SINR
+/// `snr`, a receiver that was transmitting `deaf`, a full queue `dropped` with `overflow`),
+/// its bits on the air (the frame that carried it) and the range between its modems.
+fn link_event(medium: &FleetMedium, r: &ChannelRow) -> LinkEvent {
+    let (fate, cause) = match r.fate {
+        "received" => ("delivered", None),
+        "collision" => ("lost", Some("collision")),
+        "deaf" => ("lost", Some("deaf")),
+        "lost" => ("lost", Some("snr")),
+        _ => ("dropped", Some("overflow")),
+    };
+    let arrive_s = (fate == "delivered").then_some(r.at_s);
+    let air_bits = match (r.sent_start_s, r.sent_end_s) {
+        (Some(a), Some(b)) => ((b - a) * medium.frame().bitrate_bps()).round() as u64,
+        _ => 0,
+    };
+    let range_m = medium.water().delay(r.from, r.to).as_secs_f64()
+        * murmur_common::channel::DEFAULT_SOUND_SPEED_M_S;
+    LinkEvent {
+        link: r.link.to_string(),
+        id: r.seq,
+        offered_s: r.offered_s,
+        tx_start_s: r.sent_start_s,
+        tx_end_s: r.sent_end_s,
+        fate: fate.to_string(),
+        cause: cause.map(str::to_string),
+        arrive_s,
+        latency_s: arrive_s.map(|a| a - r.offered_s),
+        payload_bytes: r.bytes as u64,
+        air_bits,
+        range_m: Some(range_m),
+        rl_db: None,
+        noise_db: None,
+        sinr_db: None,
+        per: None,
     }
 }
 

@@ -198,10 +198,14 @@ fn the_recording_holds_every_vehicle_under_its_own_topics_and_frame() {
     // Read back with the mcap crate.
     let bytes = std::fs::read(dir.path().join("run.mcap")).unwrap();
     let mut poses = std::collections::BTreeMap::<String, usize>::new();
+    let mut links = std::collections::BTreeMap::<String, usize>::new();
     let mut frames = std::collections::BTreeSet::new();
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let m = m.unwrap();
         let topic = m.channel.topic.clone();
+        if topic.contains("/links/") {
+            *links.entry(topic.clone()).or_default() += 1;
+        }
         if topic.ends_with("/vehicle/pose") {
             *poses.entry(topic.clone()).or_default() += 1;
         }
@@ -216,5 +220,21 @@ fn the_recording_holds_every_vehicle_under_its_own_topics_and_frame() {
         let n = poses[&format!("/vehicle-{k}/vehicle/pose")];
         assert_eq!(n, f.runs[k].trace.len(), "vehicle {k}'s poses");
         assert!(frames.contains(&format!("vehicle-{k}")), "{frames:?}");
+        // Every message of its loop on its link channels, as in its links.csv.
+        for link in ["sensor", "actuator"] {
+            let rows = f
+                .channel
+                .iter()
+                .filter(|r| r.vehicle == k && r.link == link)
+                .count();
+            let got = links
+                .get(&format!("/vehicle-{k}/links/{link}"))
+                .copied()
+                .unwrap_or(0);
+            assert_eq!(got, rows, "vehicle {k}'s {link} messages in {links:?}");
+            let events = f.runs[k].links.iter().filter(|e| e.link == link).count();
+            assert_eq!(events, rows, "vehicle {k}'s {link} links.csv");
+        }
     }
+    assert!(links.values().sum::<usize>() > 0, "{links:?}");
 }

@@ -42,6 +42,18 @@ fn run(tmp: &TempDir, name: &str, extra: &[&str]) -> std::path::PathBuf {
     out
 }
 
+/// What two runs of `fleet-4` must have byte for byte: the fleet's summary, every
+/// message's fate on the water, and every vehicle's trace, summary and links.
+fn compared_files() -> Vec<String> {
+    let mut files = vec!["summary.json".to_string(), "fleet-links.csv".to_string()];
+    for k in 0..4 {
+        for f in ["trace.csv", "summary.json", "links.csv"] {
+            files.push(format!("vehicle-{k}/{f}"));
+        }
+    }
+    files
+}
+
 #[test]
 fn fleet_4_as_five_and_as_nine_processes_equals_one_process_byte_for_byte() {
     // The plants' binary must be current, as murmur's.
@@ -51,11 +63,7 @@ fn fleet_4_as_five_and_as_nine_processes_equals_one_process_byte_for_byte() {
     let five = run(&tmp, "processes", &[]);
     // And with each controller in its own process too: nine processes.
     let nine = run(&tmp, "nine", &["--fleet-controllers", "processes"]);
-    let mut files = vec!["summary.json".to_string(), "fleet-links.csv".to_string()];
-    for k in 0..4 {
-        files.push(format!("vehicle-{k}/trace.csv"));
-        files.push(format!("vehicle-{k}/summary.json"));
-    }
+    let files = compared_files();
     for f in &files {
         let a = fs::read(one.join(f)).unwrap();
         assert!(!a.is_empty(), "{f}");
@@ -107,11 +115,7 @@ fn a_polled_fleet_as_five_processes_equals_one_process_byte_for_byte() {
         &[&polling[..], &["--in-process"]].concat(),
     );
     let five = run(&tmp, "processes", &polling);
-    let mut files = vec!["summary.json".to_string(), "fleet-links.csv".to_string()];
-    for k in 0..4 {
-        files.push(format!("vehicle-{k}/trace.csv"));
-        files.push(format!("vehicle-{k}/summary.json"));
-    }
+    let files = compared_files();
     for f in &files {
         let a = fs::read(one.join(f)).unwrap();
         assert!(!a.is_empty(), "{f}");

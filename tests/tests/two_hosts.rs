@@ -380,7 +380,10 @@ fn a_fleet_with_its_vehicles_on_one_host_and_its_station_on_another_equals_the_l
         assert!(st.success(), "plant {k} failed ({st}):\n{}", p.log_tail(30));
     }
     let mut files = vec!["summary.json".to_string(), "fleet-links.csv".to_string()];
-    files.extend((0..4).map(|k| format!("vehicle-{k}/trace.csv")));
+    for k in 0..4 {
+        files.push(format!("vehicle-{k}/trace.csv"));
+        files.push(format!("vehicle-{k}/links.csv"));
+    }
     for f in &files {
         let a = std::fs::read(want.join(f)).unwrap();
         assert!(!a.is_empty(), "{f}");
