@@ -256,8 +256,8 @@ pub fn text(p: &FleetPlan) -> String {
         ),
         (None, Some(round), _) => format!(
             "what `murmur run` runs (fleet.mac = \"{}\"): one station modem shared by the {n} controllers \
-             over {} modems, round {round:.3} s: each vehicle replies with its report and is sent its \
-             commands in its next poll, once per round\n",
+             over {} modems, round {round:.3} s (no turnaround, the guard its members' bounds need): each \
+             vehicle's reply carries its report and the poll after it that vehicle's commands, once per round\n",
             p.run_mac,
             n + 1
         ),

@@ -421,6 +421,13 @@ fn run() -> Result<()> {
                 );
             }
             let s = load_with_overrides(&scenario, overrides)?;
+            if s.vehicles() == 1 && s.fleet.as_ref().is_some_and(|f| !f.mac.is_tdma()) {
+                tracing::warn!(
+                    scenario = %s.name,
+                    mac = s.fleet.as_ref().map_or("tdma", |f| f.mac.as_str()),
+                    "fleet.mac is not used: a fleet of one vehicle runs as its own pair (its [medium])"
+                );
+            }
             if s.vehicles() > 1 {
                 return run_fleet(
                     &scenario,
