@@ -1,7 +1,8 @@
 //! `capacity.png` of `murmur capacity` ([`crate::capacity`]): two panels side by side,
 //! 2100 × 850 px.
 //!
-//! - (a) vehicles held (the mean over the seeds) against fleet size, one line per rule and MAC,
+//! - (a) vehicles held (the mean over the seeds) against fleet size, one line per rule and MAC
+//!   (a colour per rule; the first MAC solid with points, the others dashed),
 //!   with the dashed diagonal where every vehicle holds (lines that coincide stay visible:
 //!   each is drawn wider than the next);
 //! - (b) transmit energy per vehicle (its modem and its controller's) against fleet size,
@@ -19,8 +20,9 @@ use std::path::{Path, PathBuf};
 /// The figure's file name without extension.
 pub const STEM: &str = "capacity";
 
-/// One rule's line: its name, (N, vehicles held) and (N, J per vehicle).
-type RuleLine = (String, Vec<(f64, f64)>, Vec<(f64, f64)>);
+/// One line: its name, (N, vehicles held), (N, J per vehicle), its rule's colour index and
+/// whether it is dashed (a MAC after the first).
+type RuleLine = (String, Vec<(f64, f64)>, Vec<(f64, f64)>, usize, bool);
 
 #[derive(Debug, Clone)]
 struct CapacityFigure {
@@ -29,15 +31,29 @@ struct CapacityFigure {
     largest: f64,
 }
 
+/// The index of `x` in `seen`, appended if new.
+fn index_of<'a>(seen: &mut Vec<&'a str>, x: &'a str) -> usize {
+    match seen.iter().position(|s| *s == x) {
+        Some(i) => i,
+        None => {
+            seen.push(x);
+            seen.len() - 1
+        }
+    }
+}
+
 /// Draw `c` into `out/capacity.png`; returns the file written.
 pub fn plot_capacity(out: &Path, c: &Capacity, scenario: &str, st: &Style) -> Result<PathBuf> {
     let mut lines: Vec<RuleLine> = Vec::new();
+    let (mut rules, mut macs) = (Vec::new(), Vec::new());
     for cell in &c.cells {
         let name = c.line_name(&cell.rule, cell.mac);
         let k = match lines.iter().position(|l| l.0 == name) {
             Some(k) => k,
             None => {
-                lines.push((name, Vec::new(), Vec::new()));
+                let colour = index_of(&mut rules, cell.rule.as_str());
+                let dashed = index_of(&mut macs, cell.mac) > 0;
+                lines.push((name, Vec::new(), Vec::new(), colour, dashed));
                 lines.len() - 1
             }
         };
@@ -77,12 +93,16 @@ impl CapacityFigure {
         )
         .label("every vehicle held")];
         let mut energy = Vec::new();
-        for (i, (rule, h, e)) in self.lines.iter().enumerate() {
-            let c = CYCLE[i % CYCLE.len()];
-            held.push(Series::new(h.clone(), st.line(c), Mark::LinePoints).label(rule.clone()));
+        for (rule, h, e, colour, dashed) in &self.lines {
+            let c = CYCLE[colour % CYCLE.len()];
+            let mark = if *dashed {
+                Mark::Dashed
+            } else {
+                Mark::LinePoints
+            };
+            held.push(Series::new(h.clone(), st.line(c), mark).label(rule.clone()));
             if !e.is_empty() {
-                energy
-                    .push(Series::new(e.clone(), st.line(c), Mark::LinePoints).label(rule.clone()));
+                energy.push(Series::new(e.clone(), st.line(c), mark).label(rule.clone()));
             }
         }
         let mut a = Panel::new("(a)", "vehicles in the fleet", "vehicles held (mean)", held)
