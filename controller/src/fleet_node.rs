@@ -10,36 +10,27 @@
 //! before the run. No step within `--peer-timeout` ends it with its outputs written and
 //! exit code 2.
 
-use crate::endpoint::{ControllerEndpoint, ControllerStop, EndpointError};
+use crate::endpoint::{ControllerEndpoint, ControllerStop};
 use crate::node::{ControllerArgs, Exit, NodeError};
 use murmur_common::cosim::Offer;
-use murmur_common::keys::{Keys, Role};
+use murmur_common::keys::Role;
 use murmur_common::net::steps::{self, Answer, Served};
-use murmur_common::net::{self, zenoh_err, NetError};
+use murmur_common::net::{self, NetError};
 use murmur_common::time::SimTime;
 use murmur_common::wire::{
     self, Downlink, FleetControl, FleetControlled, FleetControllerFinished, LinkPayload, Uplink,
 };
 use std::path::Path;
-use zenoh::Wait;
 
 /// Runs vehicle `vehicle`'s controller to the station's last step and writes its outputs.
 pub fn run(args: &ControllerArgs, vehicle: usize) -> Result<Exit, NodeError> {
-    let loaded = net::load_scenario(&args.node)?;
-    let out = args.node.out_dir(Role::Controller);
-    std::fs::create_dir_all(&out).map_err(|source| NodeError::OutDir {
-        path: out.display().to_string(),
-        source,
-    })?;
-    let member = loaded
-        .scenario
-        .fleet_member(vehicle)
-        .map_err(|e| EndpointError::Scenario(format!("--fleet-vehicle {vehicle}: {e}")))?;
+    let steps::FleetNode {
+        member,
+        out,
+        keys,
+        session,
+    } = steps::open_fleet_node(&args.node, Role::Controller, vehicle)?;
     let mut ctl = ControllerEndpoint::new(&member)?;
-    let keys = Keys::new(args.node.run_id.as_str()).map_err(NetError::from)?;
-    let session = zenoh::open(net::fleet_zenoh_config(&args.node)?)
-        .wait()
-        .map_err(zenoh_err("opening the Zenoh session"))?;
     let key = keys.fleet_controller(vehicle);
     let timeout = args.node.peer_timeout();
     // The report, once the outputs are written (the last steps fetch the rows in parts).
@@ -64,19 +55,17 @@ pub fn run(args: &ControllerArgs, vehicle: usize) -> Result<Exit, NodeError> {
                 })?;
                 report_json = Some(r);
             }
-            let (first_row, total_rows, rows, bye) = steps::rows_part(ctl.rows(), step.rows_from);
-            let answer = FleetControllerFinished {
-                first_row,
-                total_rows,
-                rows,
-                report_json: report_json.clone().unwrap_or_default(),
-            };
-            let bytes = wire::encode(&answer).map_err(NetError::from)?;
-            return Ok(if bye {
-                Answer::Last(bytes)
-            } else {
-                Answer::Reply(bytes)
-            });
+            let report_json = report_json.clone().unwrap_or_default();
+            return Ok(steps::rows_answer(
+                ctl.rows(),
+                step.rows_from,
+                |first_row, total_rows, rows| FleetControllerFinished {
+                    first_row,
+                    total_rows,
+                    rows,
+                    report_json,
+                },
+            )?);
         }
         let offers_before = match step.after_plant {
             Some(rows) => {

@@ -196,6 +196,26 @@ impl Peer {
         query(&self.session, &self.key, payload, timeout)
     }
 
+    /// Its last steps: its rows in parts ([`fetch_rows`], `step(rows_from)` the encoded
+    /// last step, `part` decoding an answer), its report, and its process let go.
+    fn finish<R>(
+        &mut self,
+        step: impl Fn(u64) -> Result<Vec<u8>, wire::WireError>,
+        part: impl Fn(&[u8]) -> Result<(u64, u64, Vec<R>, String)>,
+    ) -> Result<(Vec<R>, SideReport)> {
+        let who = self.who();
+        let (rows, report_json) = fetch_rows(
+            &who,
+            self.timeout,
+            |rows_from| self.query(step(rows_from)?, self.timeout),
+            part,
+        )?;
+        let report: SideReport =
+            serde_json::from_str(&report_json).with_context(|| format!("{who}'s report"))?;
+        reap(self.child.take(), self.timeout);
+        Ok((rows, report))
+    }
+
     /// Probes until it answers (module docs).
     fn wait_ready(&mut self, deadline: Instant) -> Result<()> {
         let (who, log) = (self.who(), self.log());
@@ -327,33 +347,21 @@ impl PlantSide for RemotePlant {
     }
 
     fn finish(mut self) -> Result<(Vec<PlantRow>, SideReport)> {
-        let (rows, report_json) = fetch_rows(
-            &self.who(),
-            self.peer.timeout,
+        self.peer.finish(
             |rows_from| {
-                let step = FleetStep {
+                wire::encode(&FleetStep {
                     known_before_ns: 0,
                     commands: 0,
                     abort: None,
                     finish: true,
                     rows_from,
-                };
-                query(
-                    &self.peer.session,
-                    &self.peer.key,
-                    wire::encode(&step)?,
-                    self.peer.timeout,
-                )
+                })
             },
             |bytes| {
                 let f: FleetFinished = wire::decode(bytes)?;
                 Ok((f.first_row, f.total_rows, f.rows, f.report_json))
             },
-        )?;
-        let report: SideReport = serde_json::from_str(&report_json)
-            .with_context(|| format!("vehicle {}'s plant report", self.peer.vehicle))?;
-        reap(self.peer.child.take(), self.peer.timeout);
-        Ok((rows, report))
+        )
     }
 }
 
@@ -464,11 +472,9 @@ impl ControllerSide for RemoteController {
         base.finish = true;
         // The reports still undelivered go with the first part only.
         let reports = std::mem::take(&mut base.reports);
-        let (rows, report_json) = fetch_rows(
-            &self.who(),
-            self.peer.timeout,
+        self.peer.finish(
             |rows_from| {
-                let step = FleetControl {
+                wire::encode(&FleetControl {
                     rows_from,
                     reports: if rows_from == 0 {
                         reports.clone()
@@ -476,23 +482,13 @@ impl ControllerSide for RemoteController {
                         Vec::new()
                     },
                     ..base.clone()
-                };
-                query(
-                    &self.peer.session,
-                    &self.peer.key,
-                    wire::encode(&step)?,
-                    self.peer.timeout,
-                )
+                })
             },
             |bytes| {
                 let f: FleetControllerFinished = wire::decode(bytes)?;
                 Ok((f.first_row, f.total_rows, f.rows, f.report_json))
             },
-        )?;
-        let report: SideReport = serde_json::from_str(&report_json)
-            .with_context(|| format!("{}'s report", self.who()))?;
-        reap(self.peer.child.take(), self.peer.timeout);
-        Ok((rows, report))
+        )
     }
 }
 

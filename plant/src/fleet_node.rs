@@ -12,10 +12,10 @@
 //! answered with an empty reply. No step within `--peer-timeout` ends it with its outputs
 //! written and exit code 2.
 
-use crate::endpoint::{EndpointError, PlantEndpoint, PlantStop};
+use crate::endpoint::{PlantEndpoint, PlantStop};
 use crate::node::{Exit, NodeError, PlantArgs};
 use murmur_common::cosim::Offer;
-use murmur_common::keys::{Keys, Role};
+use murmur_common::keys::Role;
 use murmur_common::net::steps::{self, Answer, Served};
 use murmur_common::net::{self, zenoh_err, NetError};
 use murmur_common::time::SimTime;
@@ -27,24 +27,13 @@ use zenoh::Wait;
 
 /// Runs vehicle `vehicle`'s plant to the station's last step and writes its outputs.
 pub fn run(args: &PlantArgs, vehicle: usize) -> Result<Exit, NodeError> {
-    let loaded = net::load_scenario(&args.node)?;
-    let out = args.node.out_dir(Role::Plant);
-    std::fs::create_dir_all(&out).map_err(|source| NodeError::OutDir {
-        path: out.display().to_string(),
-        source,
-    })?;
-    // The fleet's scenario (started by hand): this vehicle's own, with its place in the
-    // cycle, as the station derives it; a member's own scenario is taken as it is.
-    let member = loaded
-        .scenario
-        .fleet_member(vehicle)
-        .map_err(|e| EndpointError::Scenario(format!("--fleet-vehicle {vehicle}: {e}")))?;
+    let steps::FleetNode {
+        member,
+        out,
+        keys,
+        session,
+    } = steps::open_fleet_node(&args.node, Role::Plant, vehicle)?;
     let mut plant = PlantEndpoint::new_external(&member)?;
-    let keys = Keys::new(args.node.run_id.as_str()).map_err(NetError::from)?;
-    let config = net::fleet_zenoh_config(&args.node)?;
-    let session = zenoh::open(config)
-        .wait()
-        .map_err(zenoh_err("opening the Zenoh session"))?;
     let key = keys.fleet_step(vehicle);
     // Room for every command of a round (a packet a slot: a few a round).
     let commands = session
@@ -82,19 +71,17 @@ pub fn run(args: &PlantArgs, vehicle: usize) -> Result<Exit, NodeError> {
                     .map_err(|e| NetError::Protocol(format!("the plant's report as JSON: {e}")))?;
                 report_json = Some(r);
             }
-            let (first_row, total_rows, rows, bye) = steps::rows_part(plant.rows(), step.rows_from);
-            let answer = FleetFinished {
-                first_row,
-                total_rows,
-                rows,
-                report_json: report_json.clone().unwrap_or_default(),
-            };
-            let bytes = wire::encode(&answer).map_err(NetError::from)?;
-            return Ok(if bye {
-                Answer::Last(bytes)
-            } else {
-                Answer::Reply(bytes)
-            });
+            let report_json = report_json.clone().unwrap_or_default();
+            return Ok(steps::rows_answer(
+                plant.rows(),
+                step.rows_from,
+                |first_row, total_rows, rows| FleetFinished {
+                    first_row,
+                    total_rows,
+                    rows,
+                    report_json,
+                },
+            )?);
         }
         plant.set_commands_known_before(SimTime::from_nanos(step.known_before_ns));
         plant.advance(&mut Vec::new());

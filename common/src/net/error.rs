@@ -25,6 +25,14 @@ pub enum NetError {
         #[source]
         source: Box<ConfigError>,
     },
+    /// `--fleet-vehicle` names no vehicle of the fleet, or the fleet has no layout.
+    #[error("--fleet-vehicle {vehicle}: {reason}")]
+    FleetMember {
+        /// The vehicle given.
+        vehicle: usize,
+        /// Why it has no scenario of its own.
+        reason: String,
+    },
     /// The run id is not a valid key chunk.
     #[error("--run-id: {0}")]
     RunId(#[from] KeyError),

@@ -8,10 +8,62 @@
 //! last answer it closes the session, which sends what its queues hold (the last answers
 //! carry the node's rows) before the process ends.
 
+use super::args::NodeArgs;
 use super::error::{zenoh_err, NetError};
+use crate::config::Scenario;
+use crate::keys::{Keys, Role};
 use crate::wire::{self, WireMessage};
+use std::path::PathBuf;
 use std::time::Duration;
 use zenoh::Wait;
+
+/// What a fleet node (`murmur-plant` or `murmur-controller` with `--fleet-vehicle K`)
+/// starts from.
+pub struct FleetNode {
+    /// Vehicle K's own scenario, with its place in the cycle
+    /// ([`Scenario::fleet_member`] of the fleet's).
+    pub member: Scenario,
+    /// Its output folder, created.
+    pub out: PathBuf,
+    /// The run's keys.
+    pub keys: Keys,
+    /// Its Zenoh session ([`fleet_zenoh_config`](super::fleet_zenoh_config)).
+    pub session: zenoh::Session,
+}
+
+/// Loads the scenario of `args`, takes vehicle `vehicle`'s member of it, creates the
+/// output folder of `role` and opens the session: every fleet node's first steps.
+///
+/// # Errors
+/// Loading the scenario, a vehicle that is not the fleet's
+/// ([`NetError::FleetMember`]), the folder, the run id, or Zenoh.
+pub fn open_fleet_node(args: &NodeArgs, role: Role, vehicle: usize) -> Result<FleetNode, NetError> {
+    let loaded = super::load_scenario(args)?;
+    let out = args.out_dir(role);
+    std::fs::create_dir_all(&out).map_err(|source| NetError::Io {
+        path: format!("creating the output folder {}", out.display()),
+        source,
+    })?;
+    // The fleet's scenario (started by hand): this vehicle's own, as the station derives
+    // it; a member's own scenario is taken as it is.
+    let member = loaded
+        .scenario
+        .fleet_member(vehicle)
+        .map_err(|e| NetError::FleetMember {
+            vehicle,
+            reason: e.to_string(),
+        })?;
+    let keys = Keys::new(args.run_id.as_str())?;
+    let session = zenoh::open(super::fleet_zenoh_config(args)?)
+        .wait()
+        .map_err(zenoh_err("opening the Zenoh session"))?;
+    Ok(FleetNode {
+        member,
+        out,
+        keys,
+        session,
+    })
+}
 
 /// What a node answers to one step.
 #[derive(Debug)]
@@ -104,6 +156,22 @@ pub fn rows_part<R: Clone>(rows: &[R], rows_from: u64) -> (u64, u64, Vec<R>, boo
         rows[from..to].to_vec(),
         rows_from == u64::MAX,
     )
+}
+
+/// The answer to a last step from row `rows_from` on ([`rows_part`]): `part(first row,
+/// total rows, rows)` encoded, the node's last answer if the step is the goodbye.
+pub fn rows_answer<R: Clone, M: WireMessage>(
+    rows: &[R],
+    rows_from: u64,
+    part: impl FnOnce(u64, u64, Vec<R>) -> M,
+) -> Result<Answer, NetError> {
+    let (first_row, total_rows, rows, bye) = rows_part(rows, rows_from);
+    let bytes = wire::encode(&part(first_row, total_rows, rows))?;
+    Ok(if bye {
+        Answer::Last(bytes)
+    } else {
+        Answer::Reply(bytes)
+    })
 }
 
 #[cfg(test)]
