@@ -1,7 +1,7 @@
 //! `murmur-controller --fleet-vehicle K`: vehicle K's controller of a fleet in its own
 //! process (see [`murmur_common::wire::FleetControl`]).
 //!
-//! The node declares the queryable [`Keys::fleet_controller`] and answers each step of the
+//! The node declares the queryable [`murmur_common::keys::Keys::fleet_controller`] and answers each step of the
 //! station, which holds the fleet's medium: it hands the reports the medium delivered to
 //! its [`ControllerEndpoint`] (which holds no channel model), processes every sample before
 //! the station's bound and answers with the packets it offered and its own bound. The last

@@ -1,12 +1,12 @@
 //! `murmur-plant --fleet-vehicle K`: vehicle K of a fleet in its own process, its modem on
 //! the station's medium (see [`murmur_common::wire::FleetStep`]).
 //!
-//! The node declares the queryable [`Keys::fleet_step`] and answers each step of the
+//! The node declares the queryable [`murmur_common::keys::Keys::fleet_step`] and answers each step of the
 //! station: it takes the commands the station announced from its actuator key
-//! ([`Keys::fleet_actuator`]) and hands them to its [`PlantEndpoint`] (built with
+//! ([`murmur_common::keys::Keys::fleet_actuator`]) and hands them to its [`PlantEndpoint`] (built with
 //! [`PlantEndpoint::new_external`]: it holds no channel model), advances it as far as the
 //! station's bound allows, publishes the reports it offered on its sensor key
-//! ([`Keys::fleet_sensor`]) and answers with their number and its own bound. The
+//! ([`murmur_common::keys::Keys::fleet_sensor`]) and answers with their number and its own bound. The
 //! last step (`finish`) makes it write `plant.csv` (its rows) and `plant.json` (its report)
 //! into `--out`, and end. A query without a payload is the station's probe before the run,
 //! answered with an empty reply. No step within `--peer-timeout` ends it with its outputs
