@@ -197,6 +197,9 @@ pub struct SensorReport {
     /// The vehicle's onboard estimate d̂ = [X, Y, Z, K, M, N] of the body force its nominal
     /// model misses, N and N m, at `t_sample` (`[sensor.estimator]`; all 0 without one).
     pub force_estimate: [f64; 6],
+    /// The vehicle's measurement of the current v̂_c, NED, m/s, at `t_sample`
+    /// (`[sensor.estimator.water_track]`; all 0 without one).
+    pub current_estimate: [f64; 3],
     /// The command [τX, τM, τN] the vehicle plays when no packet plays: its trim command
     /// after `[initial.trim]`, else the scenario's default command.
     pub default_command: [f64; 3],
@@ -287,6 +290,7 @@ mod tests {
             received_mask: 0b1011,
             newest_received: Some(7),
             force_estimate: [0.0; 6],
+            current_estimate: [0.0; 3],
             default_command: [0.0; 3],
             corrections: None,
             positions: [0.0; 3],

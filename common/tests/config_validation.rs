@@ -457,6 +457,7 @@ fn issue_17_an_onboard_estimate_that_does_not_fit_the_report_frame_is_refused() 
     s.sensor.estimator = OnboardEstimator::Force {
         time_constant_s: 1.0,
         axes: vec![murmur_common::config::ForceAxis::Z],
+        water_track: None,
     };
     let msgs = match s.validate() {
         Ok(()) => panic!("accepted a report larger than its frame"),
@@ -470,6 +471,44 @@ fn issue_17_an_onboard_estimate_that_does_not_fit_the_report_frame_is_refused() 
             .any(|m| m.contains("sensor.estimator.kind") && m.contains("150-byte")),
         "{msgs:?}"
     );
+}
+
+/// The vehicle's water track: its bad values are refused naming the field, and the measured
+/// current it sends (12 modelled bytes) counts against the sensor frame.
+#[test]
+fn issue_17_a_water_track_is_checked_and_its_current_counts_in_the_report() {
+    use murmur_common::config::{LinkId, Setting};
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/acoustic-1km.toml");
+    let load = |sets: &[&str]| {
+        let settings: Vec<Setting> = sets.iter().map(|s| s.parse().unwrap()).collect();
+        Scenario::from_file_with(&path, &settings)
+    };
+    let plain = load(&["sensor.estimator={ kind = \"force\" }"]).unwrap();
+    let tracked = load(&["sensor.estimator={ kind = \"force\", water_track = {} }"]).unwrap();
+    assert_eq!(
+        tracked.payload_bytes(LinkId::Sensor),
+        plain.payload_bytes(LinkId::Sensor) + 12
+    );
+    for (value, field) in [
+        (
+            "noise_m_s = -0.01",
+            "sensor.estimator.water_track.noise_m_s",
+        ),
+        ("bias_m_s = -1.0", "sensor.estimator.water_track.bias_m_s"),
+        (
+            "time_constant_s = 0.001",
+            "sensor.estimator.water_track.time_constant_s",
+        ),
+    ] {
+        let set = format!("sensor.estimator={{ kind = \"force\", water_track = {{ {value} }} }}");
+        match load(&[set.as_str()]) {
+            Ok(_) => panic!("accepted {value}"),
+            Err(e) => assert!(e.to_string().contains(field), "{value}: {e}"),
+        }
+    }
+    let unknown = load(&["sensor.estimator={ kind = \"force\", water_track = { sigma = 1.0 } }"]);
+    assert!(unknown.is_err(), "an unknown water_track key is refused");
 }
 
 /// Issue 18's bad inputs: each is refused with its field named.

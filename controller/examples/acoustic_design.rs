@@ -432,6 +432,7 @@ fn run(a: &Args) -> Result<Outcome, String> {
             newest_received: None,
             positions: [0.0; 3],
             force_estimate: [0.0; 6],
+            current_estimate: [0.0; 3],
             default_command: default.as_vector().into(),
             corrections: None,
         };
@@ -485,6 +486,7 @@ fn run(a: &Args) -> Result<Outcome, String> {
                 newest_received: playback.newest_received(),
                 positions: [p.delta_s_rad, p.delta_r_rad, p.n_rad_s],
                 force_estimate: [0.0; 6],
+                current_estimate: [0.0; 3],
                 default_command: default.as_vector().into(),
                 corrections: None,
             };

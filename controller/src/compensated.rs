@@ -290,7 +290,13 @@ impl PredictiveController {
         // phase): the mirror of its playback plays the same.
         self.default = Actuation::from_vector(&report.default_command.into());
         let previous = self.last.replace(report);
-        if previous.is_none() {
+        // With the vehicle's water track the current is the vehicle's measurement.
+        let measured_current = self.predictor.external_current();
+        if measured_current {
+            let mut estimate = *self.predictor.estimate();
+            estimate.current_ned = report.current_estimate.into();
+            self.predictor.set_estimate(estimate);
+        } else if previous.is_none() {
             self.predictor.guess_current(&report.state);
         }
         if let Some(prev) = previous {
@@ -319,9 +325,13 @@ impl PredictiveController {
         let external = self.predictor.external_force_axes();
         if external.contains(&true) {
             let current = self.predictor.estimate().current_ned;
-            let lumped = self
-                .predictor
-                .lumped_current_force(&state_of(&report), &current);
+            // d̂ made in the vehicle's own measured current holds no current to take out.
+            let lumped = if measured_current {
+                Vector6::zeros()
+            } else {
+                self.predictor
+                    .lumped_current_force(&state_of(&report), &current)
+            };
             let onboard = Vector6::from(report.force_estimate) - lumped;
             let mut estimate = *self.predictor.estimate();
             for (k, take) in external.iter().enumerate() {
@@ -734,6 +744,9 @@ mod tests {
         /// Send every n-th packet planned (0 or 1: all); the others are held back as the
         /// networked side holds them, their trail kept.
         send_every: u64,
+        /// The vehicle's water track: the north current it reports (the truth, or not), which
+        /// the predictor then takes as v̂_c.
+        water_track: Option<f64>,
     }
 
     /// [`closed_loop`] with the controller's replan period, command grid and sending.
@@ -765,7 +778,9 @@ mod tests {
         )
         .unwrap();
         let law = ControlLaw::new(&s.controller, &s.reference, &p, ts).unwrap();
-        let pred = Predictor::new(&p, act, ts, h, ObserverConfig::default()).unwrap();
+        let pred = Predictor::new(&p, act, ts, h, ObserverConfig::default())
+            .unwrap()
+            .with_external_current(replan.water_track.is_some());
         let spacing = SimTime::from_millis(320);
         let planner = PacketPlanner::new(19, spacing, ts, true).unwrap();
         let cycle = SimTime::from_millis(2400);
@@ -797,6 +812,7 @@ mod tests {
                         newest_received: pb.newest_received(),
                         positions: q.reported(),
                         force_estimate: [0.0; 6],
+                        current_estimate: [replan.water_track.unwrap_or(0.0), 0.0, 0.0],
                         default_command: [0.0; 3],
                         corrections: None,
                     },
@@ -863,6 +879,31 @@ mod tests {
 
     fn packets(c: &PredictiveController) -> Vec<CommandPacket> {
         c.sent().iter().map(|(p, _)| p.clone()).collect()
+    }
+
+    #[test]
+    fn a_water_tracked_current_makes_the_prediction_exact_from_the_first_report() {
+        let track = |north| Replan {
+            water_track: Some(north),
+            ..Replan::default()
+        };
+        let (residuals, ctl) = closed_loop_with(6, &[], 0.2, track(0.2));
+        let e = ctl.predictor().estimate();
+        assert_eq!(
+            e.current_ned,
+            Vector3::new(0.2, 0.0, 0.0),
+            "the reported current"
+        );
+        assert!(residuals.len() >= 4);
+        // Every prediction is exact to rounding: the matched model in the measured current.
+        assert!(residuals.iter().all(|r| *r < 1e-6), "{residuals:?}");
+        // A water track 5 cm/s off is taken as it is (the observer fits no current then):
+        // the first prediction misses by what that error drifts over a cycle, and the force
+        // the observer fits for it afterwards leaves every later one off too.
+        let (off, ctl) = closed_loop_with(6, &[], 0.2, track(0.15));
+        assert_eq!(ctl.predictor().estimate().current_ned[0], 0.15);
+        assert!(off[0] > 0.1, "{off:?}");
+        assert!(off.iter().all(|r| *r > 1e-3), "{off:?}");
     }
 
     #[test]

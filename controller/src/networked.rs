@@ -99,7 +99,10 @@ impl PredictiveSide {
             s.model_step(),
             comp.observer.clone(),
         )
-        .map(|p| p.with_external_force_axes(s.sensor.estimator.axes_mask()))
+        .map(|p| {
+            p.with_external_force_axes(s.sensor.estimator.axes_mask())
+                .with_external_current(s.sensor.estimator.water_track().is_some())
+        })
         .map_err(|e| bad(&e))?;
         let spacing = comp.spacing(sample, tdma.cycle().as_secs_f64());
         let planner = PacketPlanner::new(comp.commands, spacing, sample, comp.clip_to_authority)

@@ -174,6 +174,8 @@ pub struct Predictor {
     /// Force components [X, Y, Z, K, M, N] set from outside (the vehicle's onboard
     /// estimate), which the observer leaves alone.
     external_force: [bool; 6],
+    /// The current comes from outside ([`Self::with_external_current`]).
+    external_current: bool,
 }
 
 /// A residual Jacobian (12 × active components) and its prior weights.
@@ -242,6 +244,7 @@ impl Predictor {
             coarse: false,
             memo: Some(StepMemo::default()),
             external_force: [false; 6],
+            external_current: false,
         })
     }
 
@@ -263,6 +266,18 @@ impl Predictor {
     /// The force components set from outside ([`Self::with_external_force_axes`]).
     pub fn external_force_axes(&self) -> [bool; 6] {
         self.external_force
+    }
+
+    /// The current comes from outside (the vehicle's water track, [`Self::set_estimate`]):
+    /// the observer fits only the force components.
+    pub fn with_external_current(mut self, on: bool) -> Self {
+        self.external_current = on;
+        self
+    }
+
+    /// True if the current is set from outside ([`Self::with_external_current`]).
+    pub fn external_current(&self) -> bool {
+        self.external_current
     }
 
     /// θ̂, the observer's current estimate.
@@ -401,7 +416,13 @@ impl Predictor {
         };
         let o = &self.observer;
         let active: Vec<usize> = (0..9)
-            .filter(|&k| k < 3 || !self.external_force[k - 3])
+            .filter(|&k| {
+                if k < 3 {
+                    !self.external_current
+                } else {
+                    !self.external_force[k - 3]
+                }
+            })
             .filter(|&k| match k {
                 0 | 1 => o.estimate_current,
                 2 => o.estimate_current && o.vertical_current,

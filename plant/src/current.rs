@@ -94,7 +94,7 @@ impl CurrentModel {
 }
 
 /// One N(0, 1) draw by the Box–Muller transform.
-fn standard_normal(rng: &mut ChaCha8Rng) -> f64 {
+pub(crate) fn standard_normal(rng: &mut ChaCha8Rng) -> f64 {
     // u1 in (0, 1] so ln(u1) is finite.
     let u1 = 1.0 - rng.random::<f64>();
     let u2 = rng.random::<f64>();

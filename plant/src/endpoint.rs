@@ -30,7 +30,7 @@
 
 use crate::actuators::ActuatorModel;
 use crate::current::CurrentModel;
-use crate::onboard::ForceObserver;
+use crate::onboard::{CurrentMeter, ForceObserver};
 use crate::playback::Playback;
 use crate::sensor::SensorGate;
 use crate::tracking::Tracker;
@@ -38,7 +38,7 @@ use crate::trim::Autopilot;
 use crate::vehicle::VehicleSim;
 use crate::{Dynamics, PlantError};
 use murmur_common::channel::{ChannelError, Outcome, TrackPoint};
-use murmur_common::config::{Encoding, LinkId, OnboardEstimator, Scenario};
+use murmur_common::config::{Encoding, LinkId, OnboardEstimator, Scenario, WaterTrack};
 use murmur_common::cosim::{known_before, Delivery, Inbox, LinkEnd, Offer};
 use murmur_common::environment::CurrentConfig;
 use murmur_common::funnel::{Funnel, Side};
@@ -295,16 +295,27 @@ impl PlantEndpoint {
             OnboardEstimator::Force {
                 time_constant_s,
                 axes,
+                water_track,
             } => {
                 let (nominal, act) = nominal_model(s)?;
-                Some(ForceObserver::new(
+                let obs = ForceObserver::new(
                     &nominal,
                     act,
                     s.time.sample(),
                     s.time.plant_step(),
                     *time_constant_s,
                     murmur_common::config::ForceAxis::mask(axes),
-                )?)
+                )?;
+                Some(match water_track {
+                    Some(w) => obs.with_current_meter(CurrentMeter::new(
+                        w.noise_m_s,
+                        w.bias_m_s,
+                        w.time_constant_s,
+                        s.time.sample_s,
+                        WaterTrack::seed(s.seed),
+                    )?),
+                    None => obs,
+                })
             }
         };
         let (default_command, trim_samples) = match &s.initial.trim {
@@ -624,6 +635,10 @@ impl PlantEndpoint {
             self.stop = Some(PlantStop::Funnel { t, axis, side });
             return;
         }
+        // The water track measures at the sample instant, before this sample's report.
+        if let Some(o) = &mut self.estimator {
+            o.measure_current(&self.sim.current_ned());
+        }
         let (lo, hi) = (self.funnel.lower(t_s), self.funnel.upper(t_s));
         self.rows.push(PlantRow {
             t_s,
@@ -689,6 +704,9 @@ impl PlantEndpoint {
                             .estimator
                             .as_ref()
                             .map_or([0.0; 6], |o| (*o.estimate()).into()),
+                        current_estimate: (self.estimator.as_ref())
+                            .and_then(ForceObserver::current)
+                            .map_or([0.0; 3], Into::into),
                         default_command: self.default_command.as_vector().into(),
                         corrections,
                     }))
@@ -997,6 +1015,9 @@ fn fly_trim(
 ) -> Result<(), PlantError> {
     for k in 0..ap.samples() {
         let before = *sim.state();
+        if let Some(o) = estimator.as_deref_mut() {
+            o.measure_current(&sim.current_ned());
+        }
         let tau = ap.command(&before);
         let rep = sim.advance_sample(SimTime::from_nanos((k + 1) * sample.as_nanos()), &tau)?;
         if let Some(o) = estimator.as_deref_mut() {

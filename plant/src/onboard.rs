@@ -24,6 +24,13 @@
 //! With the nominal model equal to the plant in still water the residual is exactly zero, so
 //! d̂ stays exactly 0 and the controller's prediction stays exact to the bit.
 //!
+//! **With a water track** (`[sensor.estimator.water_track]`, [`CurrentMeter`]) the vehicle
+//! measures the current itself, and step 1 predicts the sample in that measured current
+//! v̂_c instead of still water: d̂ then holds the model error alone, and the report carries
+//! v̂_c beside it. The meter's measurement is the true current plus a bias drawn once and
+//! white noise per sample (what a DVL water track gives), averaged with time constant T_c:
+//! ĉ_{k+1} = ĉ_k + (T_s / T_c)(v_c + b + n_k − ĉ_k), ĉ_0 = v_c + b + n_0.
+//!
 //! ```
 //! use murmur_common::actuators::ActuatorConfig;
 //! use murmur_common::params::VehicleParams;
@@ -54,6 +61,7 @@
 //! ```
 
 use crate::actuators::{ActuatorModel, ActuatorState};
+use crate::current::standard_normal;
 use crate::dynamics::Dynamics;
 use crate::error::PlantError;
 use crate::integrator::{rk4_steps, steps_per_sample};
@@ -62,6 +70,82 @@ use murmur_common::params::VehicleParams;
 use murmur_common::state::VehicleState;
 use murmur_common::time::SimTime;
 use nalgebra::{Vector3, Vector6};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+/// The vehicle's measurement of the current (module docs, "With a water track").
+#[derive(Debug, Clone)]
+pub struct CurrentMeter {
+    bias: Vector3<f64>,
+    noise_m_s: f64,
+    /// T_s / T_c.
+    gain: f64,
+    rng: ChaCha8Rng,
+    estimate: Option<Vector3<f64>>,
+}
+
+impl CurrentMeter {
+    /// A meter with white noise σ `noise_m_s` per sample and per axis, a bias drawn now with
+    /// σ `bias_m_s` per axis, averaged over `time_constant_s` at samples of `sample_s`, its
+    /// draws from `seed`.
+    ///
+    /// # Errors
+    /// [`PlantError::Estimator`] for a negative or non-finite σ, or a time constant below
+    /// the sample.
+    pub fn new(
+        noise_m_s: f64,
+        bias_m_s: f64,
+        time_constant_s: f64,
+        sample_s: f64,
+        seed: u64,
+    ) -> Result<Self, PlantError> {
+        let bad = |what: &str, v: f64| PlantError::Estimator {
+            message: format!("water_track.{what} must be finite and ≥ 0, got {v}"),
+        };
+        if !(noise_m_s.is_finite() && noise_m_s >= 0.0) {
+            return Err(bad("noise_m_s", noise_m_s));
+        }
+        if !(bias_m_s.is_finite() && bias_m_s >= 0.0) {
+            return Err(bad("bias_m_s", bias_m_s));
+        }
+        if !(time_constant_s.is_finite() && time_constant_s >= sample_s && sample_s > 0.0) {
+            return Err(PlantError::Estimator {
+                message: format!(
+                    "water_track.time_constant_s must be ≥ the sample {sample_s} s, got {time_constant_s}"
+                ),
+            });
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let bias = Vector3::from_fn(|_, _| bias_m_s * standard_normal(&mut rng));
+        Ok(Self {
+            bias,
+            noise_m_s,
+            gain: sample_s / time_constant_s,
+            rng,
+            estimate: None,
+        })
+    }
+
+    /// One measurement of the water `current_ned` (the truth, which only this meter sees),
+    /// folded into the average; returns the average ĉ.
+    pub fn measure(&mut self, current_ned: &Vector3<f64>) -> Vector3<f64> {
+        let noise = self.noise_m_s;
+        let rng = &mut self.rng;
+        let n = Vector3::from_fn(|_, _| noise * standard_normal(rng));
+        let m = current_ned + self.bias + n;
+        let c = match self.estimate {
+            None => m,
+            Some(c) => c + (m - c) * self.gain,
+        };
+        self.estimate = Some(c);
+        c
+    }
+
+    /// ĉ, the averaged measurement (0 before the first).
+    pub fn estimate(&self) -> Vector3<f64> {
+        self.estimate.unwrap_or_else(Vector3::zeros)
+    }
+}
 
 /// The onboard force observer (module docs).
 #[derive(Debug, Clone)]
@@ -75,6 +159,8 @@ pub struct ForceObserver {
     /// 1 for the axes estimated, 0 for the others.
     mask: Vector6<f64>,
     estimate: Vector6<f64>,
+    /// The water track, if the vehicle measures the current.
+    meter: Option<CurrentMeter>,
 }
 
 impl ForceObserver {
@@ -115,7 +201,20 @@ impl ForceObserver {
             inv_time_constant: 1.0 / time_constant_s,
             mask,
             estimate: Vector6::zeros(),
+            meter: None,
         })
+    }
+
+    /// With a water track: d̂ is estimated in the current the meter measures, and
+    /// [`Self::current`] reports it.
+    pub fn with_current_meter(mut self, meter: CurrentMeter) -> Self {
+        self.meter = Some(meter);
+        self
+    }
+
+    /// ĉ, the measured current, NED, m/s (`None` without a water track).
+    pub fn current(&self) -> Option<Vector3<f64>> {
+        self.meter.as_ref().map(CurrentMeter::estimate)
     }
 
     /// d̂ = [X, Y, Z, K, M, N] in body axes, N and N m.
@@ -123,20 +222,30 @@ impl ForceObserver {
         &self.estimate
     }
 
+    /// The water track's measurement of the water `current_ned` at a sample instant (the
+    /// truth, which only the meter sees, through its noise and bias): call it at each sample
+    /// before the report of that sample is built. A no-op without a water track.
+    pub fn measure_current(&mut self, current_ned: &Vector3<f64>) {
+        if let Some(m) = &mut self.meter {
+            m.measure(current_ned);
+        }
+    }
+
     /// Steps 1–3 of the module docs for the sample from `before` to `after`, over which the
-    /// vehicle held `positions`. A non-finite residual (a diverging vehicle) leaves d̂ as it
-    /// was.
+    /// vehicle held `positions`, predicted in the water track's current (still water
+    /// without one). A non-finite residual (a diverging vehicle) leaves d̂ as it was.
     pub fn update(
         &mut self,
         before: &VehicleState,
         positions: &ActuatorState,
         after: &VehicleState,
     ) {
+        let water = self.current().unwrap_or_else(Vector3::zeros);
         let field = VehicleField {
             dynamics: &self.dynamics,
             actuators: &self.actuators,
             positions: *positions,
-            current_ned: Vector3::zeros(),
+            current_ned: water,
             extra_force: self.estimate,
         };
         let x = rk4_steps(&field, before, self.step_s, self.steps_per_sample);
@@ -168,6 +277,15 @@ mod tests {
         current: CurrentModel,
         samples: u64,
     ) -> (ForceObserver, VehicleSim) {
+        run_with(plant_params, current, samples, None)
+    }
+
+    fn run_with(
+        plant_params: &VehicleParams,
+        current: CurrentModel,
+        samples: u64,
+        meter: Option<CurrentMeter>,
+    ) -> (ForceObserver, VehicleSim) {
         let nominal = VehicleParams::prestero();
         let act = ActuatorModel::new(&ActuatorConfig::remus100()).unwrap();
         let (ts, h) = (SimTime::from_millis(5), SimTime::from_millis(1));
@@ -176,6 +294,9 @@ mod tests {
         let mut plant =
             VehicleSim::new(Dynamics::new(plant_params).unwrap(), x0, h, act, current).unwrap();
         let mut obs = ForceObserver::new(&nominal, act, ts, h, 0.5, ALL_BUT_ROLL).unwrap();
+        if let Some(m) = meter {
+            obs = obs.with_current_meter(m);
+        }
         let tau = Actuation {
             tau_x_n: 2.3,
             tau_m_nm: 0.2,
@@ -183,6 +304,7 @@ mod tests {
         };
         for k in 0..samples {
             let before = *plant.state();
+            obs.measure_current(&plant.current_ned());
             plant
                 .advance_sample(SimTime::from_millis(5 * (k + 1)), &tau)
                 .unwrap();
@@ -249,6 +371,61 @@ mod tests {
         let (obs, _) = run(&VehicleParams::prestero(), current, 400);
         assert!(obs.estimate().norm() > 1.0, "d̂ = {:?}", obs.estimate());
         assert!(obs.estimate().iter().all(|v| v.is_finite()));
+    }
+
+    fn east_current() -> CurrentModel {
+        let cfg = murmur_common::environment::CurrentConfig {
+            velocity_ned_m_s: [0.0, 0.2, 0.0],
+            gauss_markov: None,
+        };
+        CurrentModel::new(&cfg, 0)
+    }
+
+    #[test]
+    fn an_exact_water_track_takes_the_current_out_of_the_estimate() {
+        // The same current as above, measured without noise or bias: what is left of d̂
+        // is the plant's 1 ms integration against the observer's, not the current.
+        let meter = CurrentMeter::new(0.0, 0.0, 1.0, 0.005, 7).unwrap();
+        let (obs, _) = run_with(&VehicleParams::prestero(), east_current(), 400, Some(meter));
+        let (lumped, _) = run(&VehicleParams::prestero(), east_current(), 400);
+        assert_eq!(obs.current(), Some(Vector3::new(0.0, 0.2, 0.0)));
+        assert!(obs.estimate().norm() < 1e-6, "d̂ = {:?}", obs.estimate());
+        assert!(
+            lumped.estimate().norm() > 1.0,
+            "d̂ = {:?}",
+            lumped.estimate()
+        );
+    }
+
+    #[test]
+    fn a_noisy_water_track_averages_to_the_current_plus_its_bias_and_is_seeded() {
+        let truth = Vector3::new(0.2, -0.1, 0.0);
+        let measure = |seed| {
+            let mut m = CurrentMeter::new(0.05, 0.01, 5.0, 0.005, seed).unwrap();
+            assert_eq!(m.estimate(), Vector3::zeros(), "nothing measured yet");
+            // 60 s: twelve time constants.
+            for _ in 0..12_000 {
+                m.measure(&truth);
+            }
+            (m.estimate(), m.bias)
+        };
+        let (c, bias) = measure(3);
+        // σ of the average: 0.05 √(T_s / 2T_c) ≈ 1.1 mm/s per axis; 5σ.
+        assert!(
+            (c - truth - bias).amax() < 0.0056,
+            "ĉ − v_c − b = {:?}",
+            c - truth - bias
+        );
+        assert!(bias.amax() > 0.0 && bias.amax() < 0.05, "bias {bias:?}");
+        assert_eq!(measure(3), (c, bias), "the same seed gives the same draws");
+        assert_ne!(measure(4).1, bias, "another seed another bias");
+    }
+
+    #[test]
+    fn bad_water_tracks_are_refused() {
+        assert!(CurrentMeter::new(-0.1, 0.0, 1.0, 0.005, 0).is_err());
+        assert!(CurrentMeter::new(0.0, f64::NAN, 1.0, 0.005, 0).is_err());
+        assert!(CurrentMeter::new(0.0, 0.0, 0.001, 0.005, 0).is_err());
     }
 
     #[test]

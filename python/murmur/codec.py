@@ -1,4 +1,4 @@
-"""The murmur wire format (``WIRE_VERSION`` 8), byte for byte as ``common/src/wire/``.
+"""The murmur wire format (``WIRE_VERSION`` 9), byte for byte as ``common/src/wire/``.
 
 Every encoded message is ``[WIRE_VERSION][postcard bytes of the message]``. postcard
 writes unsigned integers as LEB128 varints (7 bits a byte, low group first), f64 as 8
@@ -12,7 +12,7 @@ The messages a controller reads and writes:
 message                 key                 bytes
 ======================  ==================  =============================================
 ``Frame[Sample]``       ``link/sensor``     121 (version, t_ns u64 LE, the sample)
-``Frame[Report]``       ``link/sensor``     437 (predictor regime)
+``Frame[Report]``       ``link/sensor``     461 (predictor regime)
 ``Frame[Command]``      ``link/actuator``   49
 ``Frame[Packet]``       ``link/actuator``   43 + 24 H (H < 128 commands), + 80 anchored
 ``Hello`` ... ``Finish``  ``sync/to_*``     varints (or the attachment of a link frame)
@@ -86,7 +86,7 @@ __all__ = [
 ]
 
 #: The wire-format version, the first byte of every encoded message.
-WIRE_VERSION: int = 8
+WIRE_VERSION: int = 9
 
 #: ``u64::MAX``: "never" for a bound, "none" in a report's sequence fields.
 U64_MAX: int = (1 << 64) - 1
@@ -96,8 +96,9 @@ MAX_PACKET_COMMANDS: int = 4096
 
 #: Bytes of a sensor frame: version 1 + arrival 8 + seq 8 + t 8 + 12 f64.
 SENSOR_FRAME_LEN: int = 1 + 8 + 8 + 8 + 12 * 8
-#: Bytes of a report frame (predictor regime).
-REPORT_FRAME_LEN: int = 1 + 8 + 112 + 8 + 8 + 4 + 24 + 48 + 24 + 8 + 192
+#: Bytes of a report frame (predictor regime): version 1 + arrival 8 + sample 112 + 8 + 8
+#: + 4 + positions 24 + force 48 + current 24 + default 24 + corrections 8 + 192 = 461.
+REPORT_FRAME_LEN: int = 1 + 8 + 112 + 8 + 8 + 4 + 24 + 48 + 24 + 24 + 8 + 192
 #: Windows of the plan tracker's corrections in a report.
 CORRECTION_WINDOWS: int = 8
 #: Bytes of an actuator (command) frame.
@@ -261,7 +262,13 @@ class Report:
     estimate [X, Y, Z, K, M, N] (zeros without one); ``default_command`` the command
     [tau_x, tau_m, tau_n] the vehicle plays when no packet plays; ``corrections`` the plan
     tracker's mean correction [tau_x, tau_m, tau_n] over each of 8 windows since report
-    ``corrections_since`` (``None`` and zeros without the tracker).
+    ``corrections_since`` (``None`` and zeros without the tracker); ``current_estimate``
+    the vehicle's water-track measurement of the current [north, east, down] m/s (zeros
+    without ``[sensor.estimator.water_track]``).
+
+    ``current_estimate`` is the last field so that it can default to zeros, but on the wire
+    it comes right after ``force_estimate``: positions, force_estimate, current_estimate,
+    default_command.
     """
 
     sample: Sample
@@ -273,6 +280,7 @@ class Report:
     default_command: tuple[float, float, float]
     corrections_since: int | None = None
     corrections: tuple[tuple[float, float, float], ...] = ((0.0, 0.0, 0.0),) * 8
+    current_estimate: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def __post_init__(self) -> None:
         if len(self.corrections) != CORRECTION_WINDOWS:
@@ -285,6 +293,9 @@ class Report:
         object.__setattr__(self, "positions", _floats("positions", self.positions, 3))
         object.__setattr__(
             self, "force_estimate", _floats("force_estimate", self.force_estimate, 6)
+        )
+        object.__setattr__(
+            self, "current_estimate", _floats("current_estimate", self.current_estimate, 3)
         )
         object.__setattr__(
             self, "default_command", _floats("default_command", self.default_command, 3)
@@ -630,7 +641,7 @@ def _check_report(r: Report, name: str) -> None:
     _check_int(name, "received_mask", r.received_mask, _U32_MAX)
     if r.corrections_since is not None:
         _check_int(name, "corrections_since", r.corrections_since, U64_MAX - 1)
-    for group in ("positions", "force_estimate", "default_command"):
+    for group in ("positions", "force_estimate", "current_estimate", "default_command"):
         if not all(math.isfinite(v) for v in getattr(r, group)):
             raise WireError.non_finite(name, group)
     if not all(math.isfinite(v) for c in r.corrections for v in c):
@@ -700,7 +711,9 @@ def _put_report(out: bytearray, rep: Report) -> None:
     out += _U64.pack(U64_MAX if rep.applied_packet is None else rep.applied_packet)
     out += _U64.pack(U64_MAX if rep.newest_received is None else rep.newest_received)
     out += _U32.pack(rep.received_mask)
-    out += struct.pack("<12d", *rep.positions, *rep.force_estimate, *rep.default_command)
+    out += struct.pack(
+        "<15d", *rep.positions, *rep.force_estimate, *rep.current_estimate, *rep.default_command
+    )
     out += _U64.pack(U64_MAX if rep.corrections_since is None else rep.corrections_since)
     out += struct.pack("<24d", *(v for c in rep.corrections for v in c))
 
@@ -710,7 +723,7 @@ def _get_report(r: _Reader) -> Report:
     applied = r.u64()
     newest = r.u64()
     mask = r.u32()
-    v = r.f64s(12)
+    v = r.f64s(15)
     since = r.u64()
     c = r.f64s(24)
     return Report(
@@ -720,9 +733,10 @@ def _get_report(r: _Reader) -> Report:
         mask,
         v[0:3],  # type: ignore[arg-type]
         v[3:9],  # type: ignore[arg-type]
-        v[9:12],  # type: ignore[arg-type]
+        v[12:15],  # type: ignore[arg-type]
         None if since == U64_MAX else since,
         tuple(c[3 * i : 3 * i + 3] for i in range(CORRECTION_WINDOWS)),  # type: ignore[arg-type]
+        current_estimate=v[9:12],  # type: ignore[arg-type]
     )
 
 

@@ -4,7 +4,7 @@
 :meth:`~ControllerCore.sync`) and answers each with the :class:`Actions` to take: the
 actuator frames to publish, then the sync message to send (as the attachment of the last
 frame when there is one), and whether the run has ended. It mirrors the Rust
-``ControllerDriver`` (``controller/src/node.rs``) over wire version 8:
+``ControllerDriver`` (``controller/src/node.rs``) over wire version 9:
 
 1. :meth:`~ControllerCore.start`, right after the handshake, processes nothing and answers
    ``Done(until_ns = 0, actuator_published = 0)``.

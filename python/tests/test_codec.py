@@ -53,6 +53,7 @@ GOLDEN_REPORT = Report(
     default_command=(2.0, 0.25, -0.5),
     corrections_since=41,
     corrections=((0.5, -0.25, 2.0),) + ((0.0, 0.0, 0.0),) * 6 + ((-1.0, 0.0, 0.125),),
+    current_estimate=(0.125, -0.25, 0.0),
 )
 GOLDEN_ANCHOR = codec.Anchor(240, (0.25, -0.125, 0.0), (0.0, 0.0, -7.0, 0.0, 0.5, -0.25))
 
@@ -169,6 +170,16 @@ class GoldenVectors(unittest.TestCase):
         b = self.page["packet-frame"]
         self.assertEqual(len(b), codec.packet_frame_len(2))
         self.assertEqual(b[41], 2)  # H as a varint
+        b = self.page["report-tail"]
+        self.assertEqual(codec.SENSOR_FRAME_LEN + len(b), codec.REPORT_FRAME_LEN)
+        self.assertEqual(codec.REPORT_FRAME_LEN, 461)
+        self.assertEqual(struct.unpack_from("<QQI", b, 0), (5, U64_MAX, 0b1011))
+        v = struct.unpack_from("<15d", b, 20)
+        self.assertEqual(v[0:3], (0.25, -0.5, 2.0))  # positions
+        self.assertEqual(v[3:9], (0.0, 0.0, -7.0, 0.0, 0.5, -0.25))  # force_estimate
+        self.assertEqual(v[9:12], (0.125, -0.25, 0.0))  # current_estimate
+        self.assertEqual(v[12:15], (2.0, 0.25, -0.5))  # default_command
+        self.assertEqual(struct.unpack_from("<Q", b, 20 + 15 * 8), (41,))  # corrections_since
 
 
 class RoundTrips(unittest.TestCase):
@@ -213,6 +224,7 @@ class RoundTrips(unittest.TestCase):
                 self.rng_floats(rng, 3),  # type: ignore[arg-type]
                 self.rng_floats(rng, 6),  # type: ignore[arg-type]
                 self.rng_floats(rng, 3),  # type: ignore[arg-type]
+                current_estimate=self.rng_floats(rng, 3),  # type: ignore[arg-type]
             )
             self.assertEqual(codec.decode_report(codec.encode_report(r)), r)
             rb = codec.encode_frame(u, r)
@@ -226,6 +238,28 @@ class RoundTrips(unittest.TestCase):
             ]
             for sm in syncs:
                 self.assertEqual(codec.decode_sync(codec.encode_sync(sm)), sm)
+
+    def test_a_report_without_a_current_sends_zeros_before_the_default_command(self) -> None:
+        r = dataclasses.replace(GOLDEN_REPORT, current_estimate=(0.0, 0.0, 0.0))
+        old_style = Report(
+            GOLDEN_SAMPLE,
+            5,
+            None,
+            0b1011,
+            (0.25, -0.5, 2.0),
+            (0.0, 0.0, -7.0, 0.0, 0.5, -0.25),
+            (2.0, 0.25, -0.5),
+            41,
+            GOLDEN_REPORT.corrections,
+        )
+        self.assertEqual(old_style, r)
+        b = codec.encode_frame(1, r)
+        self.assertEqual(len(b), codec.REPORT_FRAME_LEN)
+        at = codec.SENSOR_FRAME_LEN + 20 + 9 * 8
+        self.assertEqual(struct.unpack_from("<6d", b, at), (0.0, 0.0, 0.0, 2.0, 0.25, -0.5))
+        with self.assertRaises(ValueError):
+            Report(GOLDEN_SAMPLE, None, None, 0, (0.0,) * 3, (0.0,) * 6, (0.0,) * 3,
+                   current_estimate=(0.0, 0.0))  # type: ignore[arg-type]
 
     def test_negative_zero_and_extreme_floats_keep_their_bits(self) -> None:
         c = Command(-0.0, 5e-324, -1.7976931348623157e308)
@@ -350,6 +384,16 @@ class Rejections(unittest.TestCase):
         struct.pack_into("<d", rep, 121 + 20 + 8 * 4, math.inf)  # force_estimate[1]
         e = self.assert_reject("non_finite", codec.decode_uplink_frame, bytes(rep))
         self.assertEqual(str(e), "non-finite value in ReportFrame.force_estimate")
+        for bad in (math.nan, math.inf, -math.inf):
+            rep = bytearray(codec.encode_frame(1, GOLDEN_REPORT))
+            struct.pack_into("<d", rep, 121 + 20 + 8 * 10, bad)  # current_estimate[1]
+            e = self.assert_reject("non_finite", codec.decode_uplink_frame, bytes(rep))
+            self.assertEqual(str(e), "non-finite value in ReportFrame.current_estimate")
+        with self.assertRaises(WireError) as cm:
+            codec.encode_frame(
+                1, dataclasses.replace(GOLDEN_REPORT, current_estimate=(0.0, math.nan, 0.0))
+            )
+        self.assertEqual(str(cm.exception), "non-finite value in ReportFrame.current_estimate")
         pk = bytearray(codec.encode_frame(1, GOLDEN_PACKET))
         struct.pack_into("<d", pk, 42 + 8 * 5, math.nan)
         e = self.assert_reject("non_finite", codec.decode_downlink_frame, bytes(pk))

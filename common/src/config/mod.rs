@@ -29,7 +29,7 @@ pub use links::{LinkId, LinkSpec, LinksConfig};
 pub use medium::Medium;
 pub use overrides::{Setting, SettingError};
 pub use range::{End, Range};
-pub use sensor::{Encoding, ForceAxis, OnboardEstimator, SensorConfig, SensorTrigger};
+pub use sensor::{Encoding, ForceAxis, OnboardEstimator, SensorConfig, SensorTrigger, WaterTrack};
 pub use time::TimeConfig;
 pub use trigger::{TriggerConfig, TriggerRule};
 pub use vehicle::{InitialConfig, TrimConfig, VehicleConfig, VelocityFrame};
@@ -455,8 +455,31 @@ impl Scenario {
         if let OnboardEstimator::Force {
             time_constant_s,
             axes,
+            water_track,
         } = &self.sensor.estimator
         {
+            if let Some(w) = water_track {
+                let prefix = "sensor.estimator.water_track";
+                v.range(
+                    &format!("{prefix}.noise_m_s"),
+                    w.noise_m_s,
+                    &Range::NON_NEGATIVE,
+                );
+                v.range(
+                    &format!("{prefix}.bias_m_s"),
+                    w.bias_m_s,
+                    &Range::NON_NEGATIVE,
+                );
+                if !(w.time_constant_s.is_finite() && w.time_constant_s >= self.time.sample_s) {
+                    v.err(
+                        format!("{prefix}.time_constant_s"),
+                        format!(
+                            "must be finite and ≥ time.sample_s = {} s, got {}",
+                            self.time.sample_s, w.time_constant_s
+                        ),
+                    );
+                }
+            }
             let time_constant_s = *time_constant_s;
             if axes.is_empty() {
                 v.err(

@@ -70,7 +70,68 @@ pub enum OnboardEstimator {
         /// the controller's observer, which models the current, keeps them).
         #[serde(default = "default_axes")]
         axes: Vec<ForceAxis>,
+        /// `[sensor.estimator.water_track]`: the vehicle measures the current itself (its
+        /// DVL's water track against its velocity over ground), estimates d̂ in that
+        /// current instead of still water, and sends the current in every report (3 × f32
+        /// = 12 bytes modelled); the controller's predictor then takes v̂_c from the report
+        /// and the `axes` of d̂ as they are. Absent by default.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        water_track: Option<WaterTrack>,
     },
+}
+
+/// `[sensor.estimator.water_track]`: the vehicle's measurement of the current, NED. A
+/// REMUS 100 carries a DVL/ADCP whose water track gives its velocity through the water; with
+/// its velocity over ground that is the current. Modelled as the true current plus a bias
+/// drawn once per run and white noise per sample, averaged on board by a first-order filter
+/// (`murmur_plant::onboard::CurrentMeter`). The draws come from the scenario seed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct WaterTrack {
+    /// σ of the white noise of one measurement per sample, per NED axis, m/s (≥ 0; default
+    /// 0.05).
+    #[serde(default = "default_water_track_noise")]
+    #[schemars(extend("x-range" = Range::NON_NEGATIVE))]
+    pub noise_m_s: f64,
+    /// σ of the bias, drawn once per run per NED axis, m/s (≥ 0; default 0.01: a water track
+    /// measures the water a metre or two from the hull).
+    #[serde(default = "default_water_track_bias")]
+    #[schemars(extend("x-range" = Range::NON_NEGATIVE))]
+    pub bias_m_s: f64,
+    /// T_c, the onboard average's time constant, s (≥ time.sample_s; default 5 s).
+    #[serde(default = "default_water_track_time_constant_s")]
+    #[schemars(extend("x-range" = Range::POSITIVE))]
+    pub time_constant_s: f64,
+}
+
+impl WaterTrack {
+    /// The seed of the water track's draws, derived from the scenario seed by SplitMix64
+    /// with a salt of its own (independent of the links' and the current's streams).
+    pub fn seed(scenario_seed: u64) -> u64 {
+        crate::math::splitmix64(scenario_seed ^ 0xc0de_c0de_0000_0017u64)
+    }
+}
+
+impl Default for WaterTrack {
+    fn default() -> Self {
+        Self {
+            noise_m_s: default_water_track_noise(),
+            bias_m_s: default_water_track_bias(),
+            time_constant_s: default_water_track_time_constant_s(),
+        }
+    }
+}
+
+fn default_water_track_noise() -> f64 {
+    0.05
+}
+
+fn default_water_track_bias() -> f64 {
+    0.01
+}
+
+fn default_water_track_time_constant_s() -> f64 {
+    5.0
 }
 
 fn default_time_constant_s() -> f64 {
@@ -133,6 +194,8 @@ impl Default for OnboardEstimator {
 impl OnboardEstimator {
     /// Modelled bytes a report gains: d̂ as six f32 values.
     pub const FORCE_BYTES: usize = 6 * 4;
+    /// Modelled bytes a report gains with a water track: v̂_c as three f32 values.
+    pub const CURRENT_BYTES: usize = 3 * 4;
 
     /// True for `"none"`.
     pub fn is_none(&self) -> bool {
@@ -143,7 +206,17 @@ impl OnboardEstimator {
     pub fn extra_bytes(&self) -> usize {
         match self {
             OnboardEstimator::None {} => 0,
-            OnboardEstimator::Force { .. } => Self::FORCE_BYTES,
+            OnboardEstimator::Force { water_track, .. } => {
+                Self::FORCE_BYTES + water_track.as_ref().map_or(0, |_| Self::CURRENT_BYTES)
+            }
+        }
+    }
+
+    /// The water track, if the vehicle measures the current.
+    pub fn water_track(&self) -> Option<&WaterTrack> {
+        match self {
+            OnboardEstimator::None {} => None,
+            OnboardEstimator::Force { water_track, .. } => water_track.as_ref(),
         }
     }
 

@@ -5,7 +5,7 @@
 //! The paper's messages keep their bytes: an [`Uplink::Sample`] frame is exactly a
 //! [`SensorFrame`](super::SensorFrame) (121 bytes) and a [`Downlink::Command`] frame an
 //! [`ActuatorFrame`](super::ActuatorFrame) (49 bytes). A frame's **length** names its kind:
-//! a report frame is [`ReportMsg::FRAME_LEN`] = 437 bytes, and a packet frame is
+//! a report frame is [`ReportMsg::FRAME_LEN`] = 461 bytes, and a packet frame is
 //! 1 + 8 + 32 + 1 + 24 H + 1 ≥ 67 bytes (a 2-byte count from 128 commands on, 80 more
 //! with an anchor), never 49
 //! (golden-bytes tests pin all four).
@@ -47,6 +47,8 @@ pub struct ReportMsg {
     pub positions: [f64; 3],
     /// The onboard force estimate d̂ [X, Y, Z, K, M, N], N and N m (0 without one).
     pub force_estimate: [f64; 6],
+    /// The vehicle's measured current v̂_c, NED, m/s (0 without a water track).
+    pub current_estimate: [f64; 3],
     /// The command [τX, τM, τN] the vehicle plays when no packet plays.
     pub default_command: [f64; 3],
     /// The report the plan tracker's corrections run from (`u64::MAX`: no corrections).
@@ -58,8 +60,8 @@ pub struct ReportMsg {
 
 impl ReportMsg {
     /// Bytes of a report frame on the wire: version 1 + arrival 8 + sample 112 + 8 + 8 + 4
-    /// + 24 + 48 + 24 + corrections 8 + 192 = 437.
-    pub const FRAME_LEN: usize = 1 + 8 + 112 + 8 + 8 + 4 + 24 + 48 + 24 + 8 + 192;
+    /// + 24 + 48 + current 24 + 24 + corrections 8 + 192 = 461.
+    pub const FRAME_LEN: usize = 1 + 8 + 112 + 8 + 8 + 4 + 24 + 48 + 24 + 24 + 8 + 192;
 
     /// The wire form of `r`.
     pub fn from_report(r: &SensorReport) -> Self {
@@ -70,6 +72,7 @@ impl ReportMsg {
             received_mask: r.received_mask,
             positions: r.positions,
             force_estimate: r.force_estimate,
+            current_estimate: r.current_estimate,
             default_command: r.default_command,
             corrections_since: r.corrections.map_or(NO_SEQ, |c| c.since),
             corrections: r
@@ -90,6 +93,7 @@ impl ReportMsg {
             newest_received: opt(self.newest_received),
             positions: self.positions,
             force_estimate: self.force_estimate,
+            current_estimate: self.current_estimate,
             default_command: self.default_command,
             corrections: opt(self.corrections_since).map(|since| Corrections {
                 since,
@@ -107,9 +111,10 @@ impl WireMessage for ReportMsg {
     /// Every float finite.
     fn check(&self) -> Result<(), WireError> {
         self.sample.check().map_err(|e| rename(e, Self::NAME))?;
-        let groups: [(&'static str, &[f64]); 4] = [
+        let groups: [(&'static str, &[f64]); 5] = [
             ("positions", &self.positions),
             ("force_estimate", &self.force_estimate),
+            ("current_estimate", &self.current_estimate),
             ("default_command", &self.default_command),
             ("corrections", self.corrections.as_flattened()),
         ];
@@ -311,7 +316,7 @@ impl<M: super::LinkMessage> LinkPayload for M {
 }
 
 /// What the sensor link carries: the paper's sample, or a predictor's report.
-// A report (with the tracker's corrections, 428 bytes) is four times a sample; they travel
+// A report (with the tracker's corrections, 452 bytes) is four times a sample; they travel
 // one per TDMA cycle, so boxing would cost an allocation each and save nothing.
 #[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy, PartialEq)]

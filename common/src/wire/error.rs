@@ -164,7 +164,7 @@ impl fmt::Display for RejectKind {
 /// ```
 /// use murmur_common::wire::{decode_sensor, RejectCounts, RejectKind};
 /// let mut rejects = RejectCounts::default();
-/// for bytes in [&[][..], &[][..], &[9u8][..]] {
+/// for bytes in [&[][..], &[][..], &[7u8][..]] {
 ///     if let Err(e) = decode_sensor(bytes) {
 ///         if rejects.record(&e) {
 ///             eprintln!("first {} reject: {e}", e.kind()); // once per kind

@@ -225,7 +225,7 @@ mod tests {
         let bytes = encode(&step).unwrap();
         assert_eq!(
             bytes,
-            [8, 205, 198, 197, 247, 3, 1, 0, 0, 0],
+            [9, 205, 198, 197, 247, 3, 1, 0, 0, 0],
             "bumped the version? regenerate the golden vector"
         );
         assert_eq!(decode::<FleetStep>(&bytes).unwrap(), step);
@@ -238,7 +238,7 @@ mod tests {
             simulated_ns: 5_000_000,
         };
         let bytes = encode(&stepped).unwrap();
-        assert_eq!(bytes, [8, 192, 150, 177, 2, 1, 1, 0, 2, 192, 150, 177, 2]);
+        assert_eq!(bytes, [9, 192, 150, 177, 2, 1, 1, 0, 2, 192, 150, 177, 2]);
         assert_eq!(decode::<FleetStepped>(&bytes).unwrap(), stepped);
     }
 
@@ -253,7 +253,7 @@ mod tests {
             rows_from: 0,
         };
         let bytes = encode(&step).unwrap();
-        assert_eq!(bytes, [8, 192, 150, 177, 2, 1, 2, 7, 7, 1, 3, 0, 0, 0]);
+        assert_eq!(bytes, [9, 192, 150, 177, 2, 1, 2, 7, 7, 1, 3, 0, 0, 0]);
         assert_eq!(decode::<FleetControl>(&bytes).unwrap(), step);
         let answer = FleetControlled {
             offers_before_ns: 5_000_000,
@@ -262,7 +262,7 @@ mod tests {
             failed: false,
         };
         let bytes = encode(&answer).unwrap();
-        assert_eq!(bytes, [8, 192, 150, 177, 2, 0, 0, 0]);
+        assert_eq!(bytes, [9, 192, 150, 177, 2, 0, 0, 0]);
         assert_eq!(decode::<FleetControlled>(&bytes).unwrap(), answer);
     }
 

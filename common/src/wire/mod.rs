@@ -12,7 +12,7 @@
 //! | --- | --- | --- |
 //! | [`SensorFrame`] (a delivered [`SensorSample`]) | `link/sensor` | [`SensorFrame::ENCODED_LEN`] = 121, always |
 //! | [`ActuatorFrame`] (an offered [`ActuatorCommand`]) | `link/actuator` | [`ActuatorFrame::ENCODED_LEN`] = 49, always |
-//! | a delivered [`ReportMsg`] (`controller.compensation.kind = "predictor"`) | `link/sensor` | [`ReportMsg::FRAME_LEN`] = 437, always |
+//! | a delivered [`ReportMsg`] (`controller.compensation.kind = "predictor"`) | `link/sensor` | [`ReportMsg::FRAME_LEN`] = 461, always |
 //! | an offered [`PacketMsg`] of H commands (predictor) | `link/actuator` | [`PacketMsg::frame_len`]`(H)` = 43 + 24 H (H < 128), + 80 with an anchor |
 //! | [`SyncMsg`] | `sync/to_*`, or the Zenoh attachment of a link frame (below) | 4 to 32 (postcard varints; never link traffic) |
 //! | [`PlantTelemetry`], [`ControllerTelemetry`] | `telemetry/*` | any (batches of trace rows and link events, only with `--telemetry`; never link traffic) |
@@ -153,8 +153,10 @@ use serde::Serialize;
 /// arrival); `Grant.tx`, `Grant.track` and `Done.tx` are gone, and `Done.until_ns` bounds
 /// the offers still to come. 8: the vehicle's plan tracker: a [`PacketMsg`] may carry
 /// an [`AnchorMsg`] (an option, 1 byte without), and every [`ReportMsg`] the tracker's
-/// corrections (`corrections_since`, `corrections`, 200 bytes; 437-byte report frames).
-pub const WIRE_VERSION: u8 = 8;
+/// corrections (`corrections_since`, `corrections`, 200 bytes; 437-byte report frames). 9:
+/// every [`ReportMsg`] the vehicle's measured current (`current_estimate`, 24 bytes;
+/// 461-byte report frames).
+pub const WIRE_VERSION: u8 = 9;
 
 mod sealed {
     /// Only the messages of this module go on the wire.

@@ -22,6 +22,7 @@ fn golden_report() -> ReportMsg {
         received_mask: 0b1011,
         positions: [0.25, -0.5, 2.0],
         force_estimate: [0.0, 0.0, -7.0, 0.0, 0.5, -0.25],
+        current_estimate: [0.125, -0.25, 0.0],
         default_command: [2.0, 0.25, -0.5],
         corrections_since: 41,
         corrections: [
@@ -39,7 +40,7 @@ fn golden_report() -> ReportMsg {
 
 /// After the 121 bytes of the sample's frame (version, arrival, sample).
 #[rustfmt::skip]
-const GOLDEN_REPORT_TAIL: [u8; 316] = [
+const GOLDEN_REPORT_TAIL: [u8; 340] = [
     0x05, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // applied_packet = 5, u64 LE
     0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff, // newest_received = none (u64::MAX)
     0x0b, 0x00, 0x00, 0x00,                         // received_mask = 0b1011, u32 LE
@@ -52,6 +53,9 @@ const GOLDEN_REPORT_TAIL: [u8; 316] = [
     0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // force_estimate[3] = 0.0 N m
     0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xe0, 0x3f, // force_estimate[4] = 0.5 N m
     0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xd0, 0xbf, // force_estimate[5] = -0.25 N m
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xc0, 0x3f, // current_estimate[0] = 0.125 m/s (north)
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xd0, 0xbf, // current_estimate[1] = -0.25 m/s (east)
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // current_estimate[2] = 0.0 m/s (down)
     0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x40, // default_command[0] = 2.0 N
     0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xd0, 0x3f, // default_command[1] = 0.25 N m
     0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xe0, 0xbf, // default_command[2] = -0.5 N m
@@ -121,7 +125,7 @@ const GOLDEN_ANCHOR: [u8; 80] = [
 
 #[rustfmt::skip]
 const GOLDEN_PACKET_FRAME: [u8; 91] = [
-    0x08, // WIRE_VERSION
+    0x09, // WIRE_VERSION
     0x00, 0x8c, 0x86, 0x47, 0x00, 0x00, 0x00, 0x00, // t_ns = 1_200_000_000 (offered)
     0x03, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // seq = 3
     0x00, 0x8c, 0x86, 0x47, 0x00, 0x00, 0x00, 0x00, // t_sent_ns = 1_200_000_000
@@ -154,6 +158,7 @@ fn a_report_frame_is_the_sample_frame_plus_its_tail() {
     };
     let bytes = encode_payload(&d);
     assert_eq!(bytes.len(), ReportMsg::FRAME_LEN);
+    assert_eq!(ReportMsg::FRAME_LEN, 461);
     let sample = Delivery {
         arrive: d.arrive,
         seq: 42,
@@ -174,7 +179,29 @@ fn a_report_frame_is_the_sample_frame_plus_its_tail() {
     assert_eq!(r.applied_packet, Some(5));
     assert_eq!(r.newest_received, None);
     assert_eq!(r.corrections.map(|c| c.since), Some(41));
+    assert_eq!(r.current_estimate, [0.125, -0.25, 0.0]);
     assert_eq!(ReportMsg::from_report(&r), golden_report());
+    // A non-finite current is refused, naming it.
+    let mut nan = golden_report();
+    nan.current_estimate[1] = f64::NAN;
+    let mut buf = Vec::new();
+    let err = Uplink::encode_frame(
+        &Delivery {
+            msg: Uplink::Report(nan),
+            ..d
+        },
+        &mut buf,
+    );
+    assert!(
+        matches!(
+            err,
+            Err(WireError::NonFinite {
+                field: "current_estimate",
+                ..
+            })
+        ),
+        "{err:?}"
+    );
 }
 
 #[test]
@@ -310,7 +337,7 @@ fn bad_packets_are_rejected_not_sent() {
     }
 }
 
-/// `docs/protocol.md` shows the packet frame's golden vector.
+/// `docs/protocol.md` shows the packet frame's and the report tail's golden vectors.
 #[test]
 fn the_protocol_page_shows_the_packet_frame() {
     let page = super::tests::protocol_page_vectors();
@@ -319,4 +346,5 @@ fn the_protocol_page_shows_the_packet_frame() {
         Some(&GOLDEN_PACKET_FRAME.to_vec())
     );
     assert_eq!(page.get("packet-anchor"), Some(&GOLDEN_ANCHOR.to_vec()));
+    assert_eq!(page.get("report-tail"), Some(&GOLDEN_REPORT_TAIL.to_vec()));
 }

@@ -173,6 +173,7 @@ fn setups() -> Vec<(PathBuf, Vec<Setting>)> {
         "initial.trim={ duration_s = 20.0, speed_gains = [20.0, 2.0], depth_gains = [0.2, 0.01], \
          pitch_gains = [6.0, 8.0, 1.5], heading_gains = [3.0, 15.0, 0.3] }",
         "sensor.estimator={ kind = \"force\" }",
+        "sensor.estimator={ kind = \"force\", water_track = { noise_m_s = 0.05, bias_m_s = 0.01, time_constant_s = 5.0 } }",
         "controller.compensation.tracking={ surge = [2.0, 20.0], pitch = [2.0, 15.0, 15.0], \
          yaw = [2.0, 15.0, 15.0], integral_time_s = 2.0, max_correction = [2.0, 5.0, 5.0] }",
         "controller.compensation.uncertainty={ velocity_m_s = 0.0, acceleration_m_s2 = 0.0 }",
