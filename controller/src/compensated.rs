@@ -290,7 +290,8 @@ impl PredictiveController {
         // phase): the mirror of its playback plays the same.
         self.default = Actuation::from_vector(&report.default_command.into());
         let previous = self.last.replace(report);
-        // With the vehicle's water track the current is the vehicle's measurement.
+        // With the vehicle's water track the current is its measurement, at every report;
+        // without, the observer starts from the first report's sideslip.
         let measured_current = self.predictor.external_current();
         if measured_current {
             let mut estimate = *self.predictor.estimate();

@@ -29,7 +29,8 @@
 //! v̂_c instead of still water: d̂ then holds the model error alone, and the report carries
 //! v̂_c beside it. The meter's measurement is the true current plus a bias drawn once and
 //! white noise per sample (what a DVL water track gives), averaged with time constant T_c:
-//! ĉ_{k+1} = ĉ_k + (T_s / T_c)(v_c + b + n_k − ĉ_k), ĉ_0 = v_c + b + n_0.
+//! ĉ_{k+1} = ĉ_k + (T_s / T_c)(v_c + b + n_k − ĉ_k), ĉ_0 = v_c + b + n_0, in the horizontal
+//! plane (the down component of ĉ is 0).
 //!
 //! ```
 //! use murmur_common::actuators::ActuatorConfig;
@@ -117,6 +118,7 @@ impl CurrentMeter {
         }
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let bias = Vector3::from_fn(|_, _| bias_m_s * standard_normal(&mut rng));
+        let bias = Vector3::new(bias[0], bias[1], 0.0);
         Ok(Self {
             bias,
             noise_m_s,
@@ -127,12 +129,15 @@ impl CurrentMeter {
     }
 
     /// One measurement of the water `current_ned` (the truth, which only this meter sees),
-    /// folded into the average; returns the average ĉ.
+    /// folded into the average; returns the average ĉ. Only the horizontal current is
+    /// measured: ĉ's down component is 0 (an ocean current is horizontal, and a vehicle that
+    /// took its water track's vertical bias for a current would climb or sink on it).
     pub fn measure(&mut self, current_ned: &Vector3<f64>) -> Vector3<f64> {
         let noise = self.noise_m_s;
         let rng = &mut self.rng;
         let n = Vector3::from_fn(|_, _| noise * standard_normal(rng));
-        let m = current_ned + self.bias + n;
+        let mut m = current_ned + self.bias + n;
+        m[2] = 0.0;
         let c = match self.estimate {
             None => m,
             Some(c) => c + (m - c) * self.gain,
@@ -410,6 +415,7 @@ mod tests {
             (m.estimate(), m.bias)
         };
         let (c, bias) = measure(3);
+        assert_eq!((c[2], bias[2]), (0.0, 0.0), "the horizontal current only");
         // σ of the average: 0.05 √(T_s / 2T_c) ≈ 1.1 mm/s per axis; 5σ.
         assert!(
             (c - truth - bias).amax() < 0.0056,

@@ -80,7 +80,7 @@ pub enum OnboardEstimator {
     },
 }
 
-/// `[sensor.estimator.water_track]`: the vehicle's measurement of the current, NED. A
+/// `[sensor.estimator.water_track]`: the vehicle's measurement of the horizontal current. A
 /// REMUS 100 carries a DVL/ADCP whose water track gives its velocity through the water; with
 /// its velocity over ground that is the current. Modelled as the true current plus a bias
 /// drawn once per run and white noise per sample, averaged on board by a first-order filter
@@ -88,13 +88,13 @@ pub enum OnboardEstimator {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct WaterTrack {
-    /// σ of the white noise of one measurement per sample, per NED axis, m/s (≥ 0; default
+    /// σ of the white noise of one measurement per sample, north and east, m/s (≥ 0; default
     /// 0.05).
     #[serde(default = "default_water_track_noise")]
     #[schemars(extend("x-range" = Range::NON_NEGATIVE))]
     pub noise_m_s: f64,
-    /// σ of the bias, drawn once per run per NED axis, m/s (≥ 0; default 0.01: a water track
-    /// measures the water a metre or two from the hull).
+    /// σ of the bias, drawn once per run, north and east, m/s (≥ 0; default 0.01: a water
+    /// track measures the water a metre or two from the hull).
     #[serde(default = "default_water_track_bias")]
     #[schemars(extend("x-range" = Range::NON_NEGATIVE))]
     pub bias_m_s: f64,
