@@ -511,6 +511,39 @@ fn issue_17_a_water_track_is_checked_and_its_current_counts_in_the_report() {
     assert!(unknown.is_err(), "an unknown water_track key is refused");
 }
 
+/// A link set to the ideal preset over a scenario whose link has a geometry keeps that
+/// geometry: it is warned of, and a whole ideal link is not.
+#[test]
+fn a_preset_ideal_that_keeps_its_geometry_is_warned_of() {
+    use murmur_common::config::Setting;
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/acoustic-1km.toml");
+    // The paper's loop on the links (the robustness map's reference, docs/acoustic.md).
+    let paper_loop = [
+        "medium={ kind = \"independent\" }",
+        "sensor.trigger={ kind = \"every\" }",
+        "controller.compensation.kind=\"none\"",
+    ];
+    let load = |sets: &[&str]| {
+        let settings: Vec<Setting> = (paper_loop.iter().chain(sets))
+            .map(|s| s.parse().unwrap())
+            .collect();
+        Scenario::from_file_with(&path, &settings).unwrap()
+    };
+    assert!(load(&[]).link_warnings().is_empty());
+    let kept = load(&["links.sensor.preset=\"ideal\""]).link_warnings();
+    assert_eq!(kept.len(), 1, "{kept:?}");
+    assert!(
+        kept[0].starts_with("links.sensor:") && kept[0].contains("propagation and phy"),
+        "{kept:?}"
+    );
+    let whole = load(&[
+        "links.sensor={ preset = \"ideal\" }",
+        "links.actuator={ preset = \"ideal\" }",
+    ]);
+    assert!(whole.link_warnings().is_empty());
+}
+
 /// Issue 18's bad inputs: each is refused with its field named.
 #[test]
 fn the_water_and_the_station_reject_bad_values_naming_the_field() {

@@ -376,6 +376,9 @@ fn warn_infeasible(s: &murmur_common::config::Scenario) {
     for w in s.geometry_warnings() {
         tracing::warn!(scenario = %s.name, warning = %w, "the vehicle leaves the range the TDMA slots were sized for");
     }
+    for w in s.link_warnings() {
+        tracing::warn!(scenario = %s.name, warning = %w, "a link named ideal is not ideal");
+    }
 }
 
 fn run() -> Result<()> {

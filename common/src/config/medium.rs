@@ -281,6 +281,37 @@ impl Scenario {
         })
     }
 
+    /// Links named `preset = "ideal"` that are not ideal: their own `propagation` or `phy`
+    /// (kept when only the preset is replaced, e.g. `--set links.sensor.preset='"ideal"'` on a
+    /// scenario whose link has a geometry) still gives them a delay or a loss. One message
+    /// per such link, naming it and the way to an ideal link.
+    pub fn link_warnings(&self) -> Vec<String> {
+        let mut out = Vec::new();
+        for (name, spec) in [
+            ("links.sensor", &self.links.sensor),
+            ("links.actuator", &self.links.actuator),
+        ] {
+            if spec.preset.as_deref() != Some("ideal") {
+                continue;
+            }
+            let own: Vec<&str> = [
+                spec.propagation.is_some().then_some("propagation"),
+                spec.phy.is_some().then_some("phy"),
+            ]
+            .into_iter()
+            .flatten()
+            .collect();
+            if !own.is_empty() {
+                out.push(format!(
+                    "{name}: preset \"ideal\" with its own {} is not an ideal link (its delay or loss come from {}); write {name} = {{ preset = \"ideal\" }} for one",
+                    own.join(" and "),
+                    if own.len() > 1 { "them" } else { "it" },
+                ));
+            }
+        }
+        out
+    }
+
     /// Where the reference path takes the vehicle farther from the station than a link's
     /// TDMA slot was sized for: a message per link whose delay comes from the geometry,
     /// naming the farthest range on the path (sampled every 0.5 s) and the largest range
