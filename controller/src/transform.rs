@@ -53,6 +53,8 @@ pub struct ErrorSurface {
     pub n: Matrix3<f64>,
     /// The reference term R1⁻¹ A (η̇_d + μ̇ μ⁻¹ s) of (7) and (10).
     pub feedforward: Vector3<f64>,
+    /// ρ̇ = [ϱ̇, 0, 0] when ϱ moves ([`ErrorSurface::with_moving_rho`]; 0 in the paper).
+    pub rho_dot: Vector3<f64>,
 }
 
 /// Which axis left the funnel, if the transform cannot be evaluated.
@@ -73,6 +75,22 @@ impl ErrorSurface {
         eta_d: &Vector3<f64>,
         eta_d_dot: &Vector3<f64>,
         varrho: f64,
+    ) -> Result<Self, OutsideFunnel> {
+        Self::with_moving_rho(funnel, t_s, eta, zeta, eta_d, eta_d_dot, varrho, 0.0)
+    }
+
+    /// [`Self::new`] with ϱ moving at `varrho_dot` m/s (`controller.varrho_schedule`):
+    /// Γ1 = R1⁻¹Φ − ρ(t) gains −ρ̇ in (7), which the virtual control (10) adds back.
+    #[allow(clippy::too_many_arguments)]
+    pub fn with_moving_rho(
+        funnel: &Funnel,
+        t_s: f64,
+        eta: &Vector3<f64>,
+        zeta: &Vector3<f64>,
+        eta_d: &Vector3<f64>,
+        eta_d_dot: &Vector3<f64>,
+        varrho: f64,
+        varrho_dot: f64,
     ) -> Result<Self, OutsideFunnel> {
         let s = eta - eta_d;
         let mu = funnel.mu(t_s);
@@ -102,26 +120,33 @@ impl ErrorSurface {
             h,
             n,
             feedforward,
+            rho_dot: Vector3::new(varrho_dot, 0.0, 0.0),
         })
     }
 
-    /// Eq. (10): α = N⁻¹(−γ1 Γ1 − H [0, v, w]ᵀ + R1⁻¹ A (η̇_d + μ̇ μ⁻¹ s)). `None` if N is
-    /// singular (H11 = 0 or ϱ = 0, since det N = H11 ϱ²).
+    /// Eq. (10): α = N⁻¹(−γ1 Γ1 − H [0, v, w]ᵀ + R1⁻¹ A (η̇_d + μ̇ μ⁻¹ s)), plus ρ̇ inside
+    /// the bracket when ϱ moves. `None` if N is singular (H11 = 0 or ϱ = 0, since
+    /// det N = H11 ϱ²).
     pub fn virtual_control(
         &self,
         gamma_1: &Vector3<f64>,
         v: &Vector3<f64>,
     ) -> Option<Vector3<f64>> {
-        let rhs = -gamma_1.component_mul(&self.gamma_1) - self.h * lateral(v) + self.feedforward;
+        let mut rhs =
+            -gamma_1.component_mul(&self.gamma_1) - self.h * lateral(v) + self.feedforward;
+        // The paper's constant ρ adds nothing (kept off so its bits stay as they were).
+        if self.rho_dot != Vector3::zeros() {
+            rhs += self.rho_dot;
+        }
         self.n.lu().solve(&rhs)
     }
 
     /// Eq. (7): Γ̇1 = −K Γ1 + N [u, q, r]ᵀ + H [0, v, w]ᵀ − R1⁻¹ A (η̇_d + μ̇ μ⁻¹ s), with
-    /// K = S(ω) (eq. 6).
+    /// K = S(ω) (eq. 6), minus ρ̇ when ϱ moves.
     pub fn gamma_1_dot(&self, v: &Vector3<f64>, omega: &Vector3<f64>) -> Vector3<f64> {
         let k = murmur_common::math::skew(omega);
         let uqr = Vector3::new(v[0], omega[1], omega[2]);
-        -k * self.gamma_1 + self.n * uqr + self.h * lateral(v) - self.feedforward
+        -k * self.gamma_1 + self.n * uqr + self.h * lateral(v) - self.feedforward - self.rho_dot
     }
 }
 
@@ -150,7 +175,7 @@ pub fn n_matrix(h: &Matrix3<f64>, varrho: f64) -> Matrix3<f64> {
 mod tests {
     use super::*;
     use approx::assert_relative_eq;
-    use murmur_common::config::PerformanceConfig;
+    use murmur_common::config::{PerformanceConfig, VarrhoSchedule};
     use murmur_common::math::r2;
     use murmur_common::reference::Reference;
     use proptest::prelude::*;
@@ -236,9 +261,18 @@ mod tests {
     /// the kinematics (1) with time-varying v and ω.
     #[test]
     fn gamma_1_dot_matches_finite_difference() {
+        check_gamma_1_dot(VarrhoSchedule::Constant);
+    }
+
+    /// The same with ϱ moving with the funnel (`varrho_schedule = "funnel"`): (7) gains −ρ̇.
+    #[test]
+    fn gamma_1_dot_with_a_moving_rho_matches_finite_difference() {
+        check_gamma_1_dot(VarrhoSchedule::Funnel);
+    }
+
+    fn check_gamma_1_dot(schedule: VarrhoSchedule) {
         let f = funnel();
         let reference = Reference::default();
-        let varrho = -0.1;
         let v_of = |t: f64| {
             Vector3::new(
                 1.5 + 0.3 * (3.0 * t).sin(),
@@ -262,7 +296,18 @@ mod tests {
         let h = 1e-4;
         let surface_at = |t: f64, eta: &Vector3<f64>, zeta: &Vector3<f64>| {
             let p = reference.at(t);
-            ErrorSurface::new(&f, t, eta, zeta, &p.eta_d, &p.eta_d_dot, varrho).expect("inside")
+            let (varrho, varrho_dot) = crate::law::varrho_at(&f, t, -0.1, schedule);
+            ErrorSurface::with_moving_rho(
+                &f,
+                t,
+                eta,
+                zeta,
+                &p.eta_d,
+                &p.eta_d_dot,
+                varrho,
+                varrho_dot,
+            )
+            .expect("inside")
         };
         let mut t = 0.0;
         let mut prev = surface_at(t, &eta, &zeta).gamma_1;

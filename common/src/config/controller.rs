@@ -135,6 +135,34 @@ pub enum BetaInit {
     Zero,
 }
 
+/// How ϱ of ρ = [ϱ, 0, 0] in (3) moves with the funnel.
+///
+/// At Γ1 = 0 the law holds R1⁻¹Φ = ρ: the vehicle settles on the error whose transform is ϱ
+/// along its heading, s ≈ ϱ μ / (1/δ1 + 1/δ2), an along-track lag proportional to the funnel's
+/// width. While the funnel shrinks at rate g the vehicle must close that lag at about g times
+/// it, on top of the reference's speed: at start-up, with μ five times μ∞, the law first brakes
+/// to fall behind and then has to catch up.
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema, Default,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum VarrhoSchedule {
+    /// `"constant"` (the paper, default): ϱ(t) = `varrho_m`.
+    #[default]
+    Constant,
+    /// `"funnel"`: ϱ(t) = `varrho_m` · m(t), m(t) = ½ (μ∞,1/μ1(t) + μ∞,2/μ2(t)), so that the
+    /// lag stays at its final size while the funnel shrinks; ϱ̇ enters the virtual control (10)
+    /// so that (11) still holds. At μ = μ∞ the law is the paper's.
+    Funnel,
+}
+
+impl VarrhoSchedule {
+    /// True for the paper's constant ϱ.
+    pub fn is_constant(&self) -> bool {
+        *self == VarrhoSchedule::Constant
+    }
+}
+
 /// How the controller's own states (ᾱ, β, Ŵ, ε̂) advance (NOTES.md, "Controller time").
 #[derive(
     Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema, Default,
@@ -162,6 +190,9 @@ pub struct ControllerConfig {
     /// ϱ, radius of the error surface in (3), m; non-zero (det N = H11 ϱ²).
     #[schemars(extend("x-range" = Range::NONZERO))]
     pub varrho_m: f64,
+    /// How ϱ moves with the funnel (default `"constant"`, the paper).
+    #[serde(default, skip_serializing_if = "VarrhoSchedule::is_constant")]
+    pub varrho_schedule: VarrhoSchedule,
     /// ϑ of the tanh terms, > 0.
     #[schemars(extend("x-range" = Range::POSITIVE))]
     pub vartheta: f64,

@@ -22,7 +22,7 @@ mod vehicle;
 pub use crate::channel::MediumConfig;
 pub use controller::{
     AdaptationConfig, BetaInit, ControllerConfig, ControllerUpdate, PerformanceConfig, RbfConfig,
-    RbfInput,
+    RbfInput, VarrhoSchedule,
 };
 pub use fleet::{FleetConfig, VehicleOverride};
 pub use links::{LinkId, LinkSpec, LinksConfig};
