@@ -120,7 +120,7 @@ fn the_predictor_holds_as_two_processes_equal_to_one() {
     assert_eq!(
         (reports, packets),
         (count("sensor", "delivered"), count("actuator", "offered")),
-        "a tap on link/** sees one 237-byte report frame per delivery and one 498-byte packet frame per packet offered"
+        "a tap on link/** sees one 461-byte report frame per delivery and one 498-byte packet frame per packet offered"
     );
     let got = assemble_node_outputs(&s, &out);
     assert_same_run("two processes, predictor on a 1 km pair", &got, &want);
@@ -235,6 +235,28 @@ fn issue_17_the_onboard_options_run_as_two_processes_equal_to_one() {
         assert!(
             first.starts_with("0.0,") && !first.starts_with("0.0,30.6,0.3,20.2,"),
             "{first}"
+        );
+    });
+}
+
+/// Issue 17's water track (the vehicle measures the current, seeded, and reports it; the
+/// controller predicts in it) and the law's ϱ moving with the funnel keep the co-simulation
+/// exact: on the mismatched plant in a current, two processes give the in-process run byte
+/// for byte. The controller's current is the vehicle's reported one, near the true 0.2 m/s.
+#[test]
+fn issue_17_the_water_track_and_the_moving_lag_run_as_two_processes_equal_to_one() {
+    let options = [
+        "sensor.estimator={ kind = \"force\", water_track = {} }",
+        "controller.varrho_schedule=\"funnel\"",
+    ];
+    mismatch_case_as_two_processes_equals_one("water-track", &options, |_, want| {
+        let c = &want.summary["compensation"]["current_estimate_ned_m_s"];
+        let north = c[0].as_f64().unwrap();
+        assert!((north - 0.2).abs() < 0.05, "{c}");
+        assert_eq!(
+            c[2].as_f64().unwrap(),
+            0.0,
+            "the horizontal current only: {c}"
         );
     });
 }
