@@ -192,6 +192,7 @@ pub struct ControllerConfig {
     pub varrho_m: f64,
     /// How ϱ moves with the funnel (default `"constant"`, the paper).
     #[serde(default, skip_serializing_if = "VarrhoSchedule::is_constant")]
+    #[schemars(extend("default" = VarrhoSchedule::default()))]
     pub varrho_schedule: VarrhoSchedule,
     /// ϑ of the tanh terms, > 0.
     #[schemars(extend("x-range" = Range::POSITIVE))]
