@@ -17,7 +17,7 @@
 
 use crate::rbf::{Networks, RbfBasis};
 use crate::transform::ErrorSurface;
-use murmur_common::config::{BetaInit, ControllerConfig, VarrhoSchedule};
+use murmur_common::config::{BetaInit, ControllerConfig};
 use murmur_common::funnel::Funnel;
 use murmur_common::params::VehicleParams;
 use murmur_common::reference::Reference;
@@ -192,16 +192,15 @@ impl ControlLaw {
         let t_s = t.as_secs_f64();
         let c = &self.cfg;
         let r = self.reference.at(t_s);
-        let (varrho, varrho_dot) = varrho_at(&self.funnel, t_s, c.varrho_m, c.varrho_schedule);
-        let surf = ErrorSurface::with_moving_rho(
+        let surf = ErrorSurface::with_schedule(
             &self.funnel,
             t_s,
             &x.eta,
             &x.zeta,
             &r.eta_d,
             &r.eta_d_dot,
-            varrho,
-            varrho_dot,
+            c.varrho_m,
+            c.varrho_schedule,
         )
         .map_err(|e| ControlError::OutsideFunnel { axis: e.axis, t })?;
         let v = x.v();
@@ -309,22 +308,6 @@ impl ControlLaw {
     }
 }
 
-/// ϱ(t) and ϱ̇(t) of `controller.varrho_schedule` ([`VarrhoSchedule`]): the paper's constant
-/// `varrho_m`, or `varrho_m` · m(t) with m = ½ (μ∞,1/μ1 + μ∞,2/μ2), which is 1 once the funnel
-/// has closed, and ṁ = −½ (μ∞,1 μ̇1/μ1² + μ∞,2 μ̇2/μ2²).
-pub fn varrho_at(funnel: &Funnel, t_s: f64, varrho_m: f64, schedule: VarrhoSchedule) -> (f64, f64) {
-    match schedule {
-        VarrhoSchedule::Constant => (varrho_m, 0.0),
-        VarrhoSchedule::Funnel => {
-            let (mu, mu_dot, inf) = (funnel.mu(t_s), funnel.mu_dot(t_s), funnel.mu_inf);
-            let m = 0.5 * (inf[0] / mu[0] + inf[1] / mu[1]);
-            let m_dot = -0.5
-                * (inf[0] * mu_dot[0] / (mu[0] * mu[0]) + inf[1] * mu_dot[1] / (mu[1] * mu[1]));
-            (varrho_m * m, varrho_m * m_dot)
-        }
-    }
-}
-
 /// Eq. (8): ξ dᾱ/dt + ᾱ = α, so dᾱ/dt = (α − ᾱ)/ξ.
 pub fn dsc_filter_rate(alpha: &Vector3<f64>, alpha_bar: &Vector3<f64>, xi_s: f64) -> Vector3<f64> {
     (alpha - alpha_bar) / xi_s
@@ -379,39 +362,6 @@ pub fn control_law(
 mod tests {
     use super::*;
     use approx::assert_relative_eq;
-
-    #[test]
-    fn a_funnel_schedule_of_varrho_starts_small_ends_at_varrho_and_has_its_derivative() {
-        let p = murmur_common::config::PerformanceConfig {
-            delta_1: [0.75, 0.7, 0.7],
-            delta_2: [1.0, 0.7, 0.7],
-            g: [0.05, 0.05, 0.05],
-            mu_0: [10.0, 5.0, 5.0],
-            mu_inf: [2.0, 1.0, 1.0],
-        };
-        let f = Funnel::new(&p);
-        assert_eq!(
-            varrho_at(&f, 3.0, -1.0, VarrhoSchedule::Constant),
-            (-1.0, 0.0)
-        );
-        // At t = 0: m = ½ (2/10 + 1/5) = 0.2.
-        let (r0, _) = varrho_at(&f, 0.0, -1.0, VarrhoSchedule::Funnel);
-        assert_relative_eq!(r0, -0.2, epsilon = 1e-12);
-        // Long after, the paper's ϱ.
-        let (r_end, rd_end) = varrho_at(&f, 400.0, -1.0, VarrhoSchedule::Funnel);
-        assert_relative_eq!(r_end, -1.0, epsilon = 1e-6);
-        assert!(rd_end.abs() < 1e-6);
-        // ϱ̇ against a central difference.
-        for t in [0.5, 5.0, 20.0, 60.0] {
-            let h = 1e-5;
-            let fd = (varrho_at(&f, t + h, -1.0, VarrhoSchedule::Funnel).0
-                - varrho_at(&f, t - h, -1.0, VarrhoSchedule::Funnel).0)
-                / (2.0 * h);
-            let (_, rd) = varrho_at(&f, t, -1.0, VarrhoSchedule::Funnel);
-            assert_relative_eq!(rd, fd, max_relative = 1e-6);
-            assert!(rd < 0.0, "|ϱ| grows toward its final value");
-        }
-    }
 
     #[test]
     fn filter_single_step() {

@@ -1,6 +1,7 @@
 //! Step 1 of the design: the prescribed-performance error transform and the virtual
 //! control, eqs. (3)-(11).
 
+use murmur_common::config::VarrhoSchedule;
 use murmur_common::funnel::Funnel;
 use murmur_common::math::r1;
 use nalgebra::{Matrix3, Vector3};
@@ -53,7 +54,7 @@ pub struct ErrorSurface {
     pub n: Matrix3<f64>,
     /// The reference term R1⁻¹ A (η̇_d + μ̇ μ⁻¹ s) of (7) and (10).
     pub feedforward: Vector3<f64>,
-    /// ρ̇ = [ϱ̇, 0, 0] when ϱ moves ([`ErrorSurface::with_moving_rho`]; 0 in the paper).
+    /// ρ̇ = [ϱ̇, 0, 0] when ϱ moves ([`ErrorSurface::with_schedule`]; 0 in the paper).
     pub rho_dot: Vector3<f64>,
 }
 
@@ -76,25 +77,28 @@ impl ErrorSurface {
         eta_d_dot: &Vector3<f64>,
         varrho: f64,
     ) -> Result<Self, OutsideFunnel> {
-        Self::with_moving_rho(funnel, t_s, eta, zeta, eta_d, eta_d_dot, varrho, 0.0)
+        let constant = VarrhoSchedule::Constant;
+        Self::with_schedule(funnel, t_s, eta, zeta, eta_d, eta_d_dot, varrho, constant)
     }
 
-    /// [`Self::new`] with ϱ moving at `varrho_dot` m/s (`controller.varrho_schedule`):
-    /// Γ1 = R1⁻¹Φ − ρ(t) gains −ρ̇ in (7), which the virtual control (10) adds back.
+    /// [`Self::new`] with ϱ moving as `schedule` says ([`varrho_at`],
+    /// `controller.varrho_schedule`): Γ1 = R1⁻¹Φ − ρ(t) gains −ρ̇ in (7), which the virtual
+    /// control (10) adds back.
     #[allow(clippy::too_many_arguments)]
-    pub fn with_moving_rho(
+    pub fn with_schedule(
         funnel: &Funnel,
         t_s: f64,
         eta: &Vector3<f64>,
         zeta: &Vector3<f64>,
         eta_d: &Vector3<f64>,
         eta_d_dot: &Vector3<f64>,
-        varrho: f64,
-        varrho_dot: f64,
+        varrho_m: f64,
+        schedule: VarrhoSchedule,
     ) -> Result<Self, OutsideFunnel> {
         let s = eta - eta_d;
         let mu = funnel.mu(t_s);
         let mu_dot = funnel.mu_dot(t_s);
+        let (varrho, varrho_dot) = varrho_at(&mu, &mu_dot, &funnel.mu_inf, varrho_m, schedule);
         let mut phi_v = Vector3::zeros();
         let mut a = Vector3::zeros();
         for i in 0..3 {
@@ -150,6 +154,29 @@ impl ErrorSurface {
     }
 }
 
+/// ϱ(t) and ϱ̇(t) of `controller.varrho_schedule` ([`VarrhoSchedule`]) from the funnel's μ, μ̇
+/// and μ∞ at t: the paper's constant `varrho_m`, or `varrho_m` · m with
+/// m = ½ (μ∞,1/μ1 + μ∞,2/μ2), which is 1 once the funnel has closed, and
+/// ṁ = −½ (μ∞,1 μ̇1/μ1² + μ∞,2 μ̇2/μ2²).
+pub fn varrho_at(
+    mu: &Vector3<f64>,
+    mu_dot: &Vector3<f64>,
+    mu_inf: &Vector3<f64>,
+    varrho_m: f64,
+    schedule: VarrhoSchedule,
+) -> (f64, f64) {
+    match schedule {
+        VarrhoSchedule::Constant => (varrho_m, 0.0),
+        VarrhoSchedule::Funnel => {
+            let m = 0.5 * (mu_inf[0] / mu[0] + mu_inf[1] / mu[1]);
+            let m_dot = -0.5
+                * (mu_inf[0] * mu_dot[0] / (mu[0] * mu[0])
+                    + mu_inf[1] * mu_dot[1] / (mu[1] * mu[1]));
+            (varrho_m * m, varrho_m * m_dot)
+        }
+    }
+}
+
 /// [0, v, w]ᵀ from v = [u, v, w].
 fn lateral(v: &Vector3<f64>) -> Vector3<f64> {
     Vector3::new(0.0, v[1], v[2])
@@ -175,7 +202,7 @@ pub fn n_matrix(h: &Matrix3<f64>, varrho: f64) -> Matrix3<f64> {
 mod tests {
     use super::*;
     use approx::assert_relative_eq;
-    use murmur_common::config::{PerformanceConfig, VarrhoSchedule};
+    use murmur_common::config::PerformanceConfig;
     use murmur_common::math::r2;
     use murmur_common::reference::Reference;
     use proptest::prelude::*;
@@ -257,6 +284,36 @@ mod tests {
         assert!(surf.h.symmetric_eigenvalues().iter().all(|&l| l > 0.0));
     }
 
+    #[test]
+    fn a_funnel_schedule_of_varrho_starts_small_ends_at_varrho_and_has_its_derivative() {
+        let p = murmur_common::config::PerformanceConfig {
+            delta_1: [0.75, 0.7, 0.7],
+            delta_2: [1.0, 0.7, 0.7],
+            g: [0.05, 0.05, 0.05],
+            mu_0: [10.0, 5.0, 5.0],
+            mu_inf: [2.0, 1.0, 1.0],
+        };
+        let f = Funnel::new(&p);
+        let at = |t: f64, schedule| varrho_at(&f.mu(t), &f.mu_dot(t), &f.mu_inf, -1.0, schedule);
+        assert_eq!(at(3.0, VarrhoSchedule::Constant), (-1.0, 0.0));
+        // At t = 0: m = ½ (2/10 + 1/5) = 0.2.
+        let (r0, _) = at(0.0, VarrhoSchedule::Funnel);
+        assert_relative_eq!(r0, -0.2, epsilon = 1e-12);
+        // Long after, the paper's ϱ.
+        let (r_end, rd_end) = at(400.0, VarrhoSchedule::Funnel);
+        assert_relative_eq!(r_end, -1.0, epsilon = 1e-6);
+        assert!(rd_end.abs() < 1e-6);
+        // ϱ̇ against a central difference.
+        for t in [0.5, 5.0, 20.0, 60.0] {
+            let h = 1e-5;
+            let fd = (at(t + h, VarrhoSchedule::Funnel).0 - at(t - h, VarrhoSchedule::Funnel).0)
+                / (2.0 * h);
+            let (_, rd) = at(t, VarrhoSchedule::Funnel);
+            assert_relative_eq!(rd, fd, max_relative = 1e-6);
+            assert!(rd < 0.0, "|ϱ| grows toward its final value");
+        }
+    }
+
     /// The analytic Γ̇1 of (7) matches a central difference of (3) along a trajectory of
     /// the kinematics (1) with time-varying v and ω.
     #[test]
@@ -296,18 +353,8 @@ mod tests {
         let h = 1e-4;
         let surface_at = |t: f64, eta: &Vector3<f64>, zeta: &Vector3<f64>| {
             let p = reference.at(t);
-            let (varrho, varrho_dot) = crate::law::varrho_at(&f, t, -0.1, schedule);
-            ErrorSurface::with_moving_rho(
-                &f,
-                t,
-                eta,
-                zeta,
-                &p.eta_d,
-                &p.eta_d_dot,
-                varrho,
-                varrho_dot,
-            )
-            .expect("inside")
+            ErrorSurface::with_schedule(&f, t, eta, zeta, &p.eta_d, &p.eta_d_dot, -0.1, schedule)
+                .expect("inside")
         };
         let mut t = 0.0;
         let mut prev = surface_at(t, &eta, &zeta).gamma_1;

@@ -117,8 +117,7 @@ impl CurrentMeter {
             });
         }
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let bias = Vector3::from_fn(|_, _| bias_m_s * standard_normal(&mut rng));
-        let bias = Vector3::new(bias[0], bias[1], 0.0);
+        let bias = horizontal_normal(&mut rng, bias_m_s);
         Ok(Self {
             bias,
             noise_m_s,
@@ -133,11 +132,8 @@ impl CurrentMeter {
     /// measured: ĉ's down component is 0 (an ocean current is horizontal, and a vehicle that
     /// took its water track's vertical bias for a current would climb or sink on it).
     pub fn measure(&mut self, current_ned: &Vector3<f64>) -> Vector3<f64> {
-        let noise = self.noise_m_s;
-        let rng = &mut self.rng;
-        let n = Vector3::from_fn(|_, _| noise * standard_normal(rng));
-        let mut m = current_ned + self.bias + n;
-        m[2] = 0.0;
+        let n = horizontal_normal(&mut self.rng, self.noise_m_s);
+        let m = Vector3::new(current_ned[0], current_ned[1], 0.0) + self.bias + n;
         let c = match self.estimate {
             None => m,
             Some(c) => c + (m - c) * self.gain,
@@ -150,6 +146,12 @@ impl CurrentMeter {
     pub fn estimate(&self) -> Vector3<f64> {
         self.estimate.unwrap_or_else(Vector3::zeros)
     }
+}
+
+/// σ times a N(0, 1) draw north and east (two draws), 0 down.
+fn horizontal_normal(rng: &mut ChaCha8Rng, sigma: f64) -> Vector3<f64> {
+    let north = sigma * standard_normal(rng);
+    Vector3::new(north, sigma * standard_normal(rng), 0.0)
 }
 
 /// The onboard force observer (module docs).

@@ -451,6 +451,19 @@ impl Scenario {
         }
     }
 
+    /// A time constant of an onboard filter: finite and no shorter than a sample.
+    fn at_least_a_sample(&self, v: &mut Validator, field: &str, seconds: f64) {
+        if !(seconds.is_finite() && seconds >= self.time.sample_s) {
+            v.err(
+                field,
+                format!(
+                    "must be finite and ≥ time.sample_s = {} s, got {seconds}",
+                    self.time.sample_s
+                ),
+            );
+        }
+    }
+
     fn validate_sensor(&self, v: &mut Validator) {
         if let OnboardEstimator::Force {
             time_constant_s,
@@ -470,32 +483,15 @@ impl Scenario {
                     w.bias_m_s,
                     &Range::NON_NEGATIVE,
                 );
-                if !(w.time_constant_s.is_finite() && w.time_constant_s >= self.time.sample_s) {
-                    v.err(
-                        format!("{prefix}.time_constant_s"),
-                        format!(
-                            "must be finite and ≥ time.sample_s = {} s, got {}",
-                            self.time.sample_s, w.time_constant_s
-                        ),
-                    );
-                }
+                self.at_least_a_sample(v, &format!("{prefix}.time_constant_s"), w.time_constant_s);
             }
-            let time_constant_s = *time_constant_s;
             if axes.is_empty() {
                 v.err(
                     "sensor.estimator.axes",
                     "must name at least one of \"X\", \"Y\", \"Z\", \"K\", \"M\", \"N\"",
                 );
             }
-            if !(time_constant_s.is_finite() && time_constant_s >= self.time.sample_s) {
-                v.err(
-                    "sensor.estimator.time_constant_s",
-                    format!(
-                        "must be finite and ≥ time.sample_s = {} s, got {time_constant_s}",
-                        self.time.sample_s
-                    ),
-                );
-            }
+            self.at_least_a_sample(v, "sensor.estimator.time_constant_s", *time_constant_s);
             if !self.is_predictive() {
                 v.err(
                     "sensor.estimator.kind",
