@@ -232,6 +232,46 @@ impl VehicleParams {
         select(&self.mass_matrix(), [1, 2, 3], [1, 2, 3])
     }
 
+    /// The names of every coefficient (the fields, as the TOML tables spell them).
+    pub fn names() -> Vec<String> {
+        match toml::Value::try_from(Self::prestero()) {
+            Ok(toml::Value::Table(t)) => t.keys().cloned().collect(),
+            _ => Vec::new(),
+        }
+    }
+
+    /// The value of coefficient `name`, or `None` if there is no such field.
+    pub fn get(&self, name: &str) -> Option<f64> {
+        match toml::Value::try_from(self) {
+            Ok(toml::Value::Table(t)) => t.get(name).and_then(toml::Value::as_float),
+            _ => None,
+        }
+    }
+
+    /// This table with each `(name, value)` of `values` put in.
+    ///
+    /// # Errors
+    /// [`ParamError::UnknownName`] naming the first name that is not a field.
+    pub fn with_values<'a>(
+        &self,
+        values: impl IntoIterator<Item = (&'a str, f64)>,
+    ) -> Result<Self, ParamError> {
+        let mut table = match toml::Value::try_from(self) {
+            Ok(toml::Value::Table(t)) => t,
+            Ok(_) => return Err(ParamError::Table("not a table".into())),
+            Err(e) => return Err(ParamError::Table(e.to_string())),
+        };
+        for (k, v) in values {
+            if !table.contains_key(k) {
+                return Err(ParamError::UnknownName(k.to_string()));
+            }
+            table.insert(k.to_string(), toml::Value::Float(v));
+        }
+        toml::Value::Table(table)
+            .try_into()
+            .map_err(|e: toml::de::Error| ParamError::Table(e.to_string()))
+    }
+
     /// Names of every non-finite field, for validation.
     pub fn non_finite_fields(&self) -> Vec<String> {
         // Serialising to a TOML table gives the field names without a hand-kept list.
@@ -247,6 +287,17 @@ impl VehicleParams {
         }
         bad
     }
+}
+
+/// Why a parameter table could not be changed ([`VehicleParams::with_values`]).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ParamError {
+    /// The name is not a coefficient of [`VehicleParams`].
+    #[error("unknown vehicle parameter `{0}` (see VehicleParams for the names)")]
+    UnknownName(String),
+    /// The table did not convert (internal).
+    #[error("internal: the parameter table did not convert: {0}")]
+    Table(String),
 }
 
 /// Submatrix of `m` with the given rows and columns.
@@ -287,6 +338,23 @@ mod tests {
         assert_eq!(a.buoyancy_n, 306.0);
         assert_eq!(a.y_vv, -131.0);
         assert_eq!(a.x_uu, p.x_uu);
+    }
+
+    #[test]
+    fn coefficients_are_read_and_set_by_name() {
+        let p = VehicleParams::prestero();
+        assert_eq!(p.get("y_vv"), Some(-1310.0));
+        assert_eq!(p.get("nope"), None);
+        assert!(VehicleParams::names().contains(&"k_pdot".to_string()));
+        assert_eq!(VehicleParams::names().len(), 51);
+        let q = p
+            .with_values([("y_vv", -131.0), ("buoyancy_n", 306.0)])
+            .unwrap();
+        assert_eq!((q.y_vv, q.buoyancy_n, q.k_pp), (-131.0, 306.0, p.k_pp));
+        assert_eq!(
+            p.with_values([("nope", 1.0)]),
+            Err(ParamError::UnknownName("nope".into()))
+        );
     }
 
     #[test]

@@ -2,7 +2,7 @@
 
 use super::{End, FieldError, Range};
 use crate::actuators::ActuatorConfig;
-use crate::params::{ParamSet, VehicleParams};
+use crate::params::{ParamError, ParamSet, VehicleParams};
 use crate::state::VehicleState;
 use nalgebra::{Vector3, Vector6};
 use serde::{Deserialize, Serialize};
@@ -50,10 +50,7 @@ impl VehicleConfig {
     /// The names `overrides` accepts: the fields of [`VehicleParams`], as [`Self::params`]
     /// checks them.
     pub fn override_names() -> Vec<String> {
-        match toml::Value::try_from(VehicleParams::prestero()) {
-            Ok(toml::Value::Table(t)) => t.keys().cloned().collect(),
-            _ => Vec::new(),
-        }
+        VehicleParams::names()
     }
 
     /// The parameters with the overrides applied. An unknown name is an error naming it.
@@ -62,29 +59,18 @@ impl VehicleConfig {
         if self.overrides.is_empty() {
             return Ok(base);
         }
-        let mut table = match toml::Value::try_from(&base) {
-            Ok(toml::Value::Table(t)) => t,
-            _ => {
-                return Err(FieldError {
-                    field: "vehicle".into(),
-                    message: "internal: parameters do not serialise to a table".into(),
-                })
-            }
-        };
-        for (k, v) in &self.overrides {
-            if !table.contains_key(k) {
-                return Err(FieldError {
-                    field: format!("vehicle.overrides.{k}"),
-                    message: "unknown vehicle parameter (see VehicleParams for the names)".into(),
-                });
-            }
-            table.insert(k.clone(), toml::Value::Float(*v));
-        }
-        toml::Value::Table(table)
-            .try_into()
+        base.with_values(self.overrides.iter().map(|(k, v)| (k.as_str(), *v)))
             .map_err(|e| FieldError {
-                field: "vehicle.overrides".into(),
-                message: format!("{e}"),
+                field: match &e {
+                    ParamError::UnknownName(k) => format!("vehicle.overrides.{k}"),
+                    ParamError::Table(_) => "vehicle.overrides".into(),
+                },
+                message: match e {
+                    ParamError::UnknownName(_) => {
+                        "unknown vehicle parameter (see VehicleParams for the names)".into()
+                    }
+                    other => other.to_string(),
+                },
             })
     }
 }
