@@ -129,6 +129,31 @@ pub enum CommandGrid {
     Arrival,
 }
 
+/// What each of a packet's H commands is taken from (`command_sampling`).
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema, Default,
+)]
+pub enum CommandSampling {
+    /// `"instant"`: the law's τ̌ at the command's instant, held over its Δ, the prediction
+    /// flown on the held commands (the law is then a controller sampled every Δ).
+    #[default]
+    #[serde(rename = "instant")]
+    Instant,
+    /// `"interval-mean"`: the law is flown on the model at every sample, as on an ideal
+    /// link, and each command is the mean of its τ̌ over the command's Δ: the packet carries
+    /// the law's own continuous command, averaged, rather than a sample of it that the
+    /// law's fast terms (the dynamic surface filters) make jump from command to command.
+    #[serde(rename = "interval-mean")]
+    IntervalMean,
+}
+
+impl CommandSampling {
+    /// True for the default.
+    pub fn is_default(&self) -> bool {
+        *self == Self::default()
+    }
+}
+
 impl CommandGrid {
     /// The first instant at or after `t` (a sample) on which a packet's first command may
     /// fall, for spacing Δ = `spacing`.
@@ -171,6 +196,12 @@ pub struct CompensationConfig {
     /// from each packet's latest arrival ([`CommandGrid`]).
     #[serde(default)]
     pub command_grid: CommandGrid,
+    /// What each command is taken from: `"instant"` (default) the law's τ̌ at its instant,
+    /// or `"interval-mean"` the mean of τ̌ over its Δ with the law flown at every sample
+    /// ([`CommandSampling`]).
+    #[serde(default, skip_serializing_if = "CommandSampling::is_default")]
+    #[schemars(extend("default" = CommandSampling::default()))]
+    pub command_sampling: CommandSampling,
     /// Clip each planned τ to what the actuators can produce at the predicted speed (the
     /// plant would saturate it anyway; clipping keeps the packet honest).
     #[serde(default = "yes")]
@@ -366,6 +397,7 @@ impl Default for CompensationConfig {
             spacing_s: 0.0,
             coverage_cycles: default_coverage(),
             command_grid: CommandGrid::default(),
+            command_sampling: CommandSampling::default(),
             clip_to_authority: true,
             observer: ObserverConfig::default(),
             default_thrust_n: None,
@@ -450,6 +482,78 @@ pub struct ObserverConfig {
     #[schemars(extend("default" = 1))]
     #[schemars(extend("x-range" = ObserverConfig::JACOBIAN_STRIDE))]
     pub jacobian_stride: usize,
+    /// Coefficients of the controller's model the observer also estimates, by their field
+    /// names in `VehicleParams` (e.g. `["y_vv"]`, the sway cross-flow drag Y_v|v|; at most
+    /// [`ObserverConfig::MAX_COEFFICIENTS`], each nonzero in the model; default none). Each is
+    /// a correction Δ to its nominal value, fitted with θ: the model's forces then follow
+    /// the state (a drag error grows with v|v|), which a constant d̂ cannot.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    #[schemars(extend("default" = Vec::<String>::new()))]
+    #[schemars(extend("x-keys" = crate::params::VehicleParams::names()))]
+    pub coefficients: Vec<String>,
+    /// The prior scale of one step of each coefficient's Δ, as a fraction of its nominal
+    /// |value| (default 0.3).
+    #[serde(
+        default = "default_coefficient_prior",
+        skip_serializing_if = "is_default_coefficient_prior"
+    )]
+    #[schemars(extend("default" = default_coefficient_prior()))]
+    #[schemars(extend("x-range" = Range::POSITIVE))]
+    pub coefficient_prior: f64,
+    /// |Δ| ≤ b · |nominal| (default 0.95: a damping keeps its sign).
+    #[serde(
+        default = "default_coefficient_bound",
+        skip_serializing_if = "is_default_coefficient_bound"
+    )]
+    #[schemars(extend("default" = default_coefficient_bound()))]
+    #[schemars(extend("x-range" = Range::FRACTION))]
+    pub coefficient_bound: f64,
+    /// At the first report, take the components of d̂ on these axes (of `"X"`, `"Y"`, `"Z"`,
+    /// `"K"`, `"M"`, `"N"`) as the force that makes the reported state an equilibrium of
+    /// the model under the command the vehicle plays: d̂ = −M̂ ν̇(x; v̂_c, d̂ = 0). Meant for
+    /// a start after `[initial.trim]`, when the vehicle is steady on its trim command and
+    /// that command is what holds it against what the model misses (default none).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    #[schemars(extend("default" = Vec::<crate::config::ForceAxis>::new()))]
+    pub initial_force_from_trim: Vec<crate::config::ForceAxis>,
+    /// θ as a random walk, with this standard deviation per report of the current (m/s)
+    /// and of the force (N; the moments N m): the fit then carries its covariance from
+    /// report to report, an iterated extended Kalman filter on θ (`prior` is then the
+    /// initial standard deviation). Absent (default): every report's fit starts afresh
+    /// from `prior`, a damped Gauss–Newton step with no memory of the reports before.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schemars(extend("x-range" = Range::POSITIVE))]
+    #[schemars(extend("x-unit" = "m/s, N"))]
+    pub process_noise: Option<[f64; 2]>,
+    /// With `process_noise`: the random walk of each coefficient's Δ per report, as a
+    /// fraction of its nominal |value| (default 0.02).
+    #[serde(
+        default = "default_coefficient_process_noise",
+        skip_serializing_if = "is_default_coefficient_process_noise"
+    )]
+    #[schemars(extend("default" = default_coefficient_process_noise()))]
+    #[schemars(extend("x-range" = Range::POSITIVE))]
+    pub coefficient_process_noise: f64,
+}
+
+fn default_coefficient_process_noise() -> f64 {
+    0.02
+}
+fn is_default_coefficient_process_noise(x: &f64) -> bool {
+    *x == default_coefficient_process_noise()
+}
+
+fn default_coefficient_prior() -> f64 {
+    0.3
+}
+fn is_default_coefficient_prior(x: &f64) -> bool {
+    *x == default_coefficient_prior()
+}
+fn default_coefficient_bound() -> f64 {
+    0.95
+}
+fn is_default_coefficient_bound(x: &f64) -> bool {
+    *x == default_coefficient_bound()
 }
 
 fn one() -> usize {
@@ -506,6 +610,41 @@ impl ObserverConfig {
     pub const ITERATIONS: Range = Range::closed(1.0, 20.0);
     /// The allowed samples per RK4 step of the Jacobian.
     pub const JACOBIAN_STRIDE: Range = Range::closed(1.0, 200.0);
+    /// The most model coefficients the observer estimates.
+    pub const MAX_COEFFICIENTS: usize = 4;
+
+    /// Problems with `coefficients`, naming the field: unknown or repeated names, too many,
+    /// or one that is zero in the model `model` (its Δ is scaled by the nominal value).
+    pub fn validate_coefficients(&self, model: &VehicleParams) -> Vec<FieldError> {
+        let field = "controller.compensation.observer.coefficients";
+        let mut errs = Vec::new();
+        if self.coefficients.len() > Self::MAX_COEFFICIENTS {
+            errs.push(FieldError {
+                field: field.into(),
+                message: format!(
+                    "at most {} coefficients, got {}",
+                    Self::MAX_COEFFICIENTS,
+                    self.coefficients.len()
+                ),
+            });
+        }
+        for (i, name) in self.coefficients.iter().enumerate() {
+            let f = format!("{field}[{i}]");
+            let message = match model.get(name) {
+                _ if self.coefficients[..i].contains(name) => format!("`{name}` is listed twice"),
+                None => format!(
+                    "unknown vehicle parameter `{name}`: one of {}",
+                    VehicleParams::names().join(", ")
+                ),
+                Some(x) if x == 0.0 || !x.is_finite() => format!(
+                    "`{name}` is {x} in the controller's model: its correction is scaled by the nominal value, which must be nonzero"
+                ),
+                Some(_) => continue,
+            };
+            errs.push(FieldError { field: f, message });
+        }
+        errs
+    }
 }
 
 impl Default for ObserverConfig {
@@ -525,6 +664,12 @@ impl Default for ObserverConfig {
             jacobian: JacobianStep::default(),
             relinearise: true,
             jacobian_stride: 1,
+            coefficients: Vec::new(),
+            coefficient_prior: default_coefficient_prior(),
+            coefficient_bound: default_coefficient_bound(),
+            initial_force_from_trim: Vec::new(),
+            process_noise: None,
+            coefficient_process_noise: default_coefficient_process_noise(),
         }
     }
 }
@@ -584,6 +729,30 @@ impl CompensationConfig {
         for (k, s) in o.bounds.iter().enumerate() {
             check(&format!("observer.bounds[{k}]"), *s, &Range::POSITIVE);
         }
+        check(
+            "observer.coefficient_prior",
+            o.coefficient_prior,
+            &Range::POSITIVE,
+        );
+        check(
+            "observer.coefficient_bound",
+            o.coefficient_bound,
+            &Range::FRACTION,
+        );
+        if let Some(q) = o.process_noise {
+            for (k, s) in q.iter().enumerate() {
+                check(
+                    &format!("observer.process_noise[{k}]"),
+                    *s,
+                    &Range::POSITIVE,
+                );
+            }
+        }
+        check(
+            "observer.coefficient_process_noise",
+            o.coefficient_process_noise,
+            &Range::POSITIVE,
+        );
         if let Some(t) = &self.tracking {
             errs.extend(t.validate());
         }

@@ -158,4 +158,20 @@ pub struct CompensationSummary {
     pub law_resyncs: u64,
     /// The observer's final estimate: current [north, east, down] m/s.
     pub current_estimate_ned_m_s: [f64; 3],
+    /// The observer's final estimate of each model coefficient it estimates (none unless
+    /// `controller.compensation.observer.coefficients` lists some).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub coefficient_estimates: Vec<CoefficientEstimate>,
+}
+
+/// One model coefficient the observer estimated (`summary.json`
+/// `compensation.coefficient_estimates`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CoefficientEstimate {
+    /// The field name in `VehicleParams`, e.g. `y_vv`.
+    pub name: String,
+    /// Its value in the controller's nominal model.
+    pub nominal: f64,
+    /// The observer's final value, nominal + Δ.
+    pub estimate: f64,
 }

@@ -636,3 +636,86 @@ fn issue_17_the_plan_tracker_names_its_fields_and_its_frame() {
         "{msgs:?}"
     );
 }
+
+/// Issue 17's robust observer: each bad value names its field; the tracker's anchor cannot
+/// carry estimated coefficients; `acoustic-1km-mismatch.toml` itself is valid.
+#[test]
+fn issue_17_the_robust_observer_settings_are_checked() {
+    use murmur_common::config::Setting;
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios");
+    let load = |file: &str, sets: &[&str]| {
+        let settings: Vec<Setting> = sets.iter().map(|s| s.parse().unwrap()).collect();
+        Scenario::from_file_with(dir.join(file), &settings)
+    };
+    let robust = load("acoustic-1km-mismatch.toml", &[]).unwrap();
+    let o = &robust.controller.compensation.observer;
+    assert_eq!(o.coefficients, vec!["y_vv".to_string()]);
+    assert_eq!(o.process_noise, Some([0.02, 0.3]));
+    let obs = "controller.compensation.observer";
+    for (set, field, says) in [
+        (
+            format!("{obs}.coefficients=[\"nope\"]"),
+            format!("{obs}.coefficients[0]"),
+            "unknown vehicle parameter",
+        ),
+        (
+            format!("{obs}.coefficients=[\"y_vv\",\"y_vv\"]"),
+            format!("{obs}.coefficients[1]"),
+            "listed twice",
+        ),
+        (
+            format!("{obs}.coefficients=[\"x_g\"]"),
+            format!("{obs}.coefficients[0]"),
+            "must be nonzero",
+        ),
+        (
+            format!("{obs}.coefficients=[\"y_vv\",\"n_vv\",\"k_pp\",\"m_qq\",\"n_rr\"]"),
+            format!("{obs}.coefficients"),
+            "at most 4",
+        ),
+        (
+            format!("{obs}.coefficient_prior=0.0"),
+            format!("{obs}.coefficient_prior"),
+            "",
+        ),
+        (
+            format!("{obs}.coefficient_bound=1.5"),
+            format!("{obs}.coefficient_bound"),
+            "",
+        ),
+        (
+            format!("{obs}.process_noise=[0.02,-0.1]"),
+            format!("{obs}.process_noise[1]"),
+            "",
+        ),
+        (
+            format!("{obs}.coefficient_process_noise=-1.0"),
+            format!("{obs}.coefficient_process_noise"),
+            "",
+        ),
+        (
+            "controller.compensation.tracking={}".to_string(),
+            format!("{obs}.coefficients"),
+            "anchor",
+        ),
+        (
+            format!("{obs}.initial_force_from_trim=[\"W\"]"),
+            format!("{obs}.initial_force_from_trim"),
+            "",
+        ),
+    ] {
+        match load("acoustic-1km-mismatch.toml", &[set.as_str()]) {
+            Ok(_) => panic!("accepted {set}"),
+            Err(e) => {
+                let e = e.to_string();
+                assert!(e.contains(&field) && e.contains(says), "{set}: {e}");
+            }
+        }
+    }
+    // A trim phase longer than the mission is refused, naming the field.
+    let long = load("acoustic-1km-mismatch.toml", &["time.horizon_s=10.0"]).unwrap_err();
+    assert!(
+        long.to_string().contains("initial.trim.duration_s"),
+        "{long}"
+    );
+}

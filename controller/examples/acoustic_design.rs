@@ -378,6 +378,7 @@ fn run(a: &Args) -> Result<Outcome, String> {
         coverage_cycles: a.coverage,
         // The study times each packet's first command from its own arrival.
         command_grid: CommandGrid::Arrival,
+        command_sampling: Default::default(),
         clip_to_authority: true,
         observer,
         default_thrust_n: None,

@@ -300,6 +300,9 @@ impl PredictiveController {
         } else if previous.is_none() {
             self.predictor.guess_current(&report.state);
         }
+        if previous.is_none() {
+            self.predictor.guess_force_from_trim(&state_of(&report));
+        }
         if let Some(prev) = previous {
             let mut taus = self.mirror(prev.t_sample, report.t_sample);
             // With the vehicle's plan tracker the vehicle applied the packets' commands

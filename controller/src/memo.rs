@@ -32,8 +32,10 @@ use std::sync::{Arc, Mutex};
 /// (a packet's prediction and plan), and a repeat looks up to about one cycle back.
 pub const GENERATION: usize = 4096;
 
-/// Words of a key: state (12), positions (6), command (3), θ̂ (9).
-const WORDS: usize = 30;
+/// Words of a key: state (12), positions (6), command (3), θ̂ (9 + the coefficients).
+const WORDS: usize = 30 + crate::predictor::MAX_COEFFICIENTS;
+// The key below writes the four coefficient words out.
+const _: () = assert!(crate::predictor::MAX_COEFFICIENTS == 4);
 
 /// The bits of (x, q, τ, θ̂) of one sample step.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -53,7 +55,7 @@ impl StepKey {
     pub fn new(s: &PredictedState, tau: &Actuation, d: &Disturbance) -> Self {
         let (q, x) = (&s.positions, &s.x);
         let (e, z, w) = (&x.eta, &x.zeta, &x.varpi);
-        let (c, f) = (&d.current_ned, &d.force);
+        let (c, f, k) = (&d.current_ned, &d.force, &d.coefficients);
         // Written out: an iterator chain over the nalgebra vectors cost ten times as much.
         let v = [
             e[0],
@@ -86,6 +88,10 @@ impl StepKey {
             f[3],
             f[4],
             f[5],
+            k[0],
+            k[1],
+            k[2],
+            k[3],
         ];
         Self(v.map(f64::to_bits))
     }

@@ -31,7 +31,7 @@ use murmur_common::config::Scenario;
 use murmur_common::controller_model::CommandGrid;
 use murmur_common::cosim::{Delivery, Inbox};
 use murmur_common::packet::{CommandPacket, SensorReport};
-use murmur_common::report::CompensationSummary;
+use murmur_common::report::{CoefficientEstimate, CompensationSummary};
 use murmur_common::state::Actuation;
 use murmur_common::time::SimTime;
 use murmur_plant::actuators::ActuatorModel;
@@ -106,7 +106,8 @@ impl PredictiveSide {
         .map_err(|e| bad(&e))?;
         let spacing = comp.spacing(sample, tdma.cycle().as_secs_f64());
         let planner = PacketPlanner::new(comp.commands, spacing, sample, comp.clip_to_authority)
-            .map_err(|e| bad(&e))?;
+            .map_err(|e| bad(&e))?
+            .with_sampling(comp.command_sampling);
         let law =
             ControlLaw::new(&s.controller, &s.reference, &params, sample).map_err(|e| bad(&e))?;
         let default = s.default_command();
@@ -265,6 +266,13 @@ impl PredictiveSide {
                 .then(|| self.residual_sum_m / self.reports_used as f64),
             law_resyncs: self.pc.law_resyncs(),
             current_estimate_ned_m_s: [v[0], v[1], v[2]],
+            coefficient_estimates: (self.pc.predictor().coefficient_estimates().into_iter())
+                .map(|(name, nominal, delta)| CoefficientEstimate {
+                    name,
+                    nominal,
+                    estimate: nominal + delta,
+                })
+                .collect(),
         }
     }
 }

@@ -24,6 +24,7 @@
 
 use crate::law::{ControlError, ControlLaw};
 use crate::predictor::{PredictError, PredictedState, Predictor};
+use murmur_common::controller_model::CommandSampling;
 use murmur_common::state::Actuation;
 use murmur_common::time::SimTime;
 
@@ -94,6 +95,7 @@ pub struct PacketPlanner {
     sample: SimTime,
     clip: bool,
     freeze_when_saturated: bool,
+    sampling: CommandSampling,
 }
 
 impl PacketPlanner {
@@ -125,7 +127,16 @@ impl PacketPlanner {
             sample,
             clip,
             freeze_when_saturated: false,
+            sampling: CommandSampling::Instant,
         })
+    }
+
+    /// What each command is taken from ([`CommandSampling`]): with `"interval-mean"` the
+    /// law flies the model at every sample (step 3 with τ̌ itself, not the held command)
+    /// and command j is the mean of τ̌ over [t₀ + jΔ, t₀ + (j+1)Δ).
+    pub fn with_sampling(mut self, sampling: CommandSampling) -> Self {
+        self.sampling = sampling;
+        self
     }
 
     /// Anti-windup: hold the law's adaptive laws (19)-(20) on every sample that follows a
@@ -208,6 +219,8 @@ impl PacketPlanner {
         }
         let mut s = plan.end;
         let mut held = plan.taus.last().copied().unwrap_or_default();
+        let mean = self.sampling == CommandSampling::IntervalMean;
+        let mut sum = nalgebra::Vector3::zeros();
         for k in done..samples {
             if snapshot_at(s.t) {
                 plan.snapshots.push((s.t, law.clone()));
@@ -216,7 +229,7 @@ impl PacketPlanner {
                 plan.ahead.push((s.t, law.clone()));
             }
             let out = law.step(s.t, &s.x)?;
-            if k % per_command == 0 {
+            if mean || k % per_command == 0 {
                 let mut tau = out.tau_check;
                 if self.clip {
                     let (nu_r, _) = murmur_plant::current::relative_velocity(
@@ -229,8 +242,19 @@ impl PacketPlanner {
                     }
                 }
                 held = Actuation::from_vector(&tau);
-                plan.taus.push(held);
-                plan.states.push(s);
+                if k % per_command == 0 {
+                    plan.states.push(s);
+                    sum = nalgebra::Vector3::zeros();
+                }
+                if mean {
+                    sum += tau;
+                    if (k + 1) % per_command == 0 {
+                        plan.taus
+                            .push(Actuation::from_vector(&(sum / per_command as f64)));
+                    }
+                } else {
+                    plan.taus.push(held);
+                }
             }
             let (next, act) = predictor.step_sample(&s, &held)?;
             let sat = act.saturated.as_array();
@@ -349,5 +373,54 @@ mod tests {
         assert!(plan.saturated_samples[1] > 0);
         assert!(PacketPlanner::new(5, SimTime::from_millis(7), ts, true).is_err());
         assert!(PacketPlanner::new(0, ts, ts, true).is_err());
+    }
+
+    /// With `"interval-mean"` the law flies the model at every sample: its trajectory is
+    /// the one of a packet spaced by T_s, and each command is the mean of ten of those.
+    #[test]
+    fn an_interval_mean_command_is_the_mean_of_the_law_flown_at_every_sample() {
+        let s = paper();
+        let p = s.vehicle.params().unwrap();
+        let ts = s.time.sample();
+        let act =
+            ActuatorModel::new(&murmur_common::actuators::ActuatorConfig::remus100()).unwrap();
+        let pred =
+            Predictor::new(&p, act, ts, s.time.plant_step(), ObserverConfig::default()).unwrap();
+        let mut x0 = s.initial.state();
+        x0.varpi[0] = 1.5;
+        let start = PredictedState {
+            t: SimTime::ZERO,
+            x: x0,
+            positions: Default::default(),
+        };
+        let law = ControlLaw::new(&s.controller, &s.reference, &p, ts).unwrap();
+        let every = PacketPlanner::new(60, ts, ts, true).unwrap();
+        let fine = every
+            .plan(&mut law.clone(), &pred, &start, &|_| false)
+            .unwrap();
+        let mean = PacketPlanner::new(6, SimTime::from_millis(50), ts, true)
+            .unwrap()
+            .with_sampling(CommandSampling::IntervalMean);
+        let coarse = mean
+            .plan(&mut law.clone(), &pred, &start, &|_| false)
+            .unwrap();
+        assert_eq!(coarse.end.x, fine.end.x, "the same trajectory");
+        assert_eq!(coarse.taus.len(), 6);
+        for (j, tau) in coarse.taus.iter().enumerate() {
+            let ten = &fine.taus[10 * j..10 * (j + 1)];
+            let m = ten
+                .iter()
+                .map(|t| t.as_vector())
+                .sum::<nalgebra::Vector3<f64>>()
+                / 10.0;
+            assert!((tau.as_vector() - m).norm() < 1e-12, "command {j}");
+            assert_eq!(coarse.states[j].x, fine.states[10 * j].x);
+        }
+        // The commands are not the instants' own (the law moves within a Δ).
+        let instant = PacketPlanner::new(6, SimTime::from_millis(50), ts, true).unwrap();
+        let held = instant
+            .plan(&mut law.clone(), &pred, &start, &|_| false)
+            .unwrap();
+        assert_ne!(held.taus, coarse.taus);
     }
 }

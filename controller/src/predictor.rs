@@ -84,6 +84,7 @@ use murmur_plant::dynamics::VectorField;
 use murmur_plant::vehicle::{ModelStep, VehicleField};
 use murmur_plant::{steps_per_sample, Dynamics, PlantError};
 use nalgebra::{DMatrix, DVector, Vector3, Vector6};
+use std::borrow::Cow;
 
 /// Why a prediction failed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -105,7 +106,13 @@ pub enum PredictError {
         /// When.
         t: SimTime,
     },
+    /// A model coefficient the observer was asked to estimate cannot be.
+    #[error("observer coefficient: {0}")]
+    Coefficient(String),
 }
+
+/// The most model coefficients θ holds ([`ObserverConfig::MAX_COEFFICIENTS`]).
+pub const MAX_COEFFICIENTS: usize = ObserverConfig::MAX_COEFFICIENTS;
 
 /// θ: what the model misses (module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -114,22 +121,25 @@ pub struct Disturbance {
     pub current_ned: Vector3<f64>,
     /// d̂, a generalised force [X, Y, Z, K, M, N] in body axes, N and N m.
     pub force: Vector6<f64>,
+    /// Δĉ: corrections to the model coefficients of [`ObserverConfig::coefficients`], in
+    /// their order and units (zero past the last one listed).
+    pub coefficients: [f64; MAX_COEFFICIENTS],
 }
 
 impl Disturbance {
     fn get(&self, k: usize) -> f64 {
-        if k < 3 {
-            self.current_ned[k]
-        } else {
-            self.force[k - 3]
+        match k {
+            0..3 => self.current_ned[k],
+            3..9 => self.force[k - 3],
+            _ => self.coefficients[k - 9],
         }
     }
 
     fn set(&mut self, k: usize, v: f64) {
-        if k < 3 {
-            self.current_ned[k] = v;
-        } else {
-            self.force[k - 3] = v;
+        match k {
+            0..3 => self.current_ned[k] = v,
+            3..9 => self.force[k - 3] = v,
+            _ => self.coefficients[k - 9] = v,
         }
     }
 }
@@ -174,12 +184,41 @@ pub struct Predictor {
     /// Force components [X, Y, Z, K, M, N] set from outside (the vehicle's onboard
     /// estimate), which the observer leaves alone.
     external_force: [bool; 6],
+    /// The model's parameters before any coefficient correction.
+    nominal: VehicleParams,
+    /// The estimated coefficients ([`ObserverConfig::coefficients`]) and their nominal
+    /// values.
+    coefficients: Vec<(String, f64)>,
+    /// The corrections `dynamics` was built with (θ̂'s `coefficients`).
+    built_for: [f64; MAX_COEFFICIENTS],
+    /// With [`ObserverConfig::process_noise`]: the covariance of θ̂ after the last report,
+    /// over the components it was fitted in (their indices in θ).
+    covariance: Option<(Vec<usize>, DMatrix<f64>)>,
     /// The current comes from outside ([`Self::with_external_current`]).
     external_current: bool,
 }
 
 /// A residual Jacobian (12 × active components) and its prior weights.
 type Jacobian = (DMatrix<f64>, DVector<f64>);
+
+/// What one report's fit is made on: the previous measurement, the commands applied since,
+/// and the new measurement ([`Predictor::observe`]).
+#[derive(Clone, Copy)]
+struct Window<'a> {
+    from: &'a PredictedState,
+    taus: &'a [Actuation],
+    measured: &'a VehicleState,
+}
+
+/// One report's fit with a random walk for θ ([`ObserverConfig::process_noise`]).
+struct Fit {
+    /// P⁻⁻¹, the prior's information.
+    information: DMatrix<f64>,
+    /// θ̂⁻, the estimate before the report, over the fitted components.
+    anchor: DVector<f64>,
+    /// JᵀJ + P⁻⁻¹ at the last linearisation.
+    last_normal: Option<DMatrix<f64>>,
+}
 
 /// The strided predictions of the observer's Jacobian ([`Predictor::strided`]): per
 /// stride, the command at its start and the stride's length, s.
@@ -198,9 +237,10 @@ impl Strided {
         d: &Disturbance,
     ) -> Result<VehicleState, PredictError> {
         let (mut x, mut positions, mut t) = (from.x, from.positions, from.t);
+        let dynamics = p.dynamics_for(d)?;
         for (tau, h_s) in &self.strides {
             let model = ModelStep {
-                dynamics: &p.dynamics,
+                dynamics: &dynamics,
                 actuators: &p.actuators,
                 sample_s: *h_s,
                 rk4: (*h_s, 1),
@@ -222,7 +262,8 @@ impl Predictor {
     ///
     /// # Errors
     /// [`PredictError::Model`] for bad parameters, [`PredictError::Step`] if `sample` is
-    /// not a positive multiple of `step`.
+    /// not a positive multiple of `step`, [`PredictError::Coefficient`] for a coefficient
+    /// of `observer` that is not a nonzero parameter of `params` (or one too many).
     pub fn new(
         params: &VehicleParams,
         actuators: ActuatorModel,
@@ -233,6 +274,12 @@ impl Predictor {
         let Some(steps_per_sample) = steps_per_sample(sample, step) else {
             return Err(PredictError::Step { sample, step });
         };
+        if let Some(e) = observer.validate_coefficients(params).into_iter().next() {
+            return Err(PredictError::Coefficient(e.to_string()));
+        }
+        let coefficients = (observer.coefficients.iter())
+            .filter_map(|n| params.get(n).map(|x| (n.clone(), x)))
+            .collect();
         Ok(Self {
             dynamics: Dynamics::new(params)?,
             actuators,
@@ -245,7 +292,52 @@ impl Predictor {
             memo: Some(StepMemo::default()),
             external_force: [false; 6],
             external_current: false,
+            nominal: params.clone(),
+            coefficients,
+            built_for: [0.0; MAX_COEFFICIENTS],
+            covariance: None,
         })
+    }
+
+    /// The model under θ's coefficient corrections `d.coefficients`: the one kept for θ̂,
+    /// or one built for `d` (the observer's perturbed θ).
+    fn dynamics_for(&self, d: &Disturbance) -> Result<Cow<'_, Dynamics>, PredictError> {
+        if d.coefficients == self.built_for {
+            return Ok(Cow::Borrowed(&self.dynamics));
+        }
+        Ok(Cow::Owned(self.build(&d.coefficients)?))
+    }
+
+    /// The nominal model with coefficient corrections `delta`.
+    fn build(&self, delta: &[f64; MAX_COEFFICIENTS]) -> Result<Dynamics, PredictError> {
+        let values = (self.coefficients.iter().zip(delta))
+            .map(|((name, nominal), d)| (name.as_str(), nominal + d));
+        let params = (self.nominal.with_values(values))
+            .map_err(|e| PredictError::Coefficient(e.to_string()))?;
+        Ok(Dynamics::new(&params)?)
+    }
+
+    /// Rebuild the model for θ̂'s coefficients if they moved; a model that cannot be built
+    /// (a non-finite correction) keeps the last one and its corrections.
+    fn sync_model(&mut self) {
+        if self.estimate.coefficients == self.built_for {
+            return;
+        }
+        match self.build(&self.estimate.coefficients) {
+            Ok(d) => {
+                self.dynamics = d;
+                self.built_for = self.estimate.coefficients;
+            }
+            Err(_) => self.estimate.coefficients = self.built_for,
+        }
+    }
+
+    /// The estimated coefficients of the model, each with its nominal value and θ̂'s
+    /// correction: `(name, nominal, Δ)`.
+    pub fn coefficient_estimates(&self) -> Vec<(String, f64, f64)> {
+        (self.coefficients.iter().zip(self.estimate.coefficients))
+            .map(|((n, x), d)| (n.clone(), *x, d))
+            .collect()
     }
 
     /// With (`true`, the default) or without the memo of sample steps ([`crate::memo`]);
@@ -285,9 +377,10 @@ impl Predictor {
         &self.estimate
     }
 
-    /// Replace θ̂.
+    /// Replace θ̂ (the model follows its coefficient corrections).
     pub fn set_estimate(&mut self, d: Disturbance) {
         self.estimate = d;
+        self.sync_model();
     }
 
     /// The controller's actuator model.
@@ -309,11 +402,13 @@ impl Predictor {
         s: &PredictedState,
         tau: &Actuation,
     ) -> Result<(PredictedState, ActuatorOutput), PredictError> {
-        self.step_with(s, tau, &self.estimate)
+        self.step_with(&self.dynamics, s, tau, &self.estimate)
     }
 
+    /// One sample under `d` with the model `dynamics` (the one of `d`'s coefficients).
     fn step_with(
         &self,
+        dynamics: &Dynamics,
         s: &PredictedState,
         tau: &Actuation,
         d: &Disturbance,
@@ -335,7 +430,7 @@ impl Predictor {
         }
         let sample_s = self.sample.as_secs_f64();
         let model = ModelStep {
-            dynamics: &self.dynamics,
+            dynamics,
             actuators: &self.actuators,
             sample_s,
             rk4: match self.coarse {
@@ -390,8 +485,9 @@ impl Predictor {
         d: &Disturbance,
     ) -> Result<PredictedState, PredictError> {
         let mut s = *start;
+        let dynamics = self.dynamics_for(d)?;
         for tau in taus {
-            s = self.step_with(&s, tau, d)?.0;
+            s = self.step_with(&dynamics, &s, tau, d)?.0;
         }
         Ok(s)
     }
@@ -415,19 +511,18 @@ impl Predictor {
             estimate: self.estimate,
         };
         let o = &self.observer;
-        let active: Vec<usize> = (0..9)
-            .filter(|&k| {
-                if k < 3 {
-                    !self.external_current
-                } else {
-                    !self.external_force[k - 3]
-                }
+        let active: Vec<usize> = (0..9 + self.coefficients.len())
+            .filter(|&k| match k {
+                0..3 => !self.external_current,
+                3..9 => !self.external_force[k - 3],
+                _ => true,
             })
             .filter(|&k| match k {
                 0 | 1 => o.estimate_current,
                 2 => o.estimate_current && o.vertical_current,
                 6 => o.estimate_force && o.roll_moment,
-                _ => o.estimate_force,
+                3..9 => o.estimate_force,
+                _ => true,
             })
             .collect();
         if !o.enabled || active.is_empty() || taus.is_empty() {
@@ -435,15 +530,39 @@ impl Predictor {
         }
         let mut base = base;
         let iterations = o.iterations.max(1);
+        // With a random walk for θ, the fit's prior is the last covariance grown by a
+        // report's process noise, centred on the estimate before this report.
+        let mut fit = o.process_noise.map(|q| Fit {
+            information: self.predicted_information(&active, q),
+            anchor: DVector::from_iterator(
+                active.len(),
+                active.iter().map(|&k| self.estimate.get(k)),
+            ),
+            last_normal: None,
+        });
         // With `relinearise = false`, the first iteration's Jacobian serves them all.
         let mut chord = None;
         for i in 0..iterations {
-            if !self.gauss_newton_step(from, taus, measured, &base, &active, &mut chord)? {
+            let window = Window {
+                from,
+                taus,
+                measured,
+            };
+            let stepped =
+                self.gauss_newton_step(&window, &base, &active, &mut chord, fit.as_mut())?;
+            if !stepped {
                 break;
             }
             // The prediction at the new θ̂ is only needed by a next iteration.
             if i + 1 < iterations {
                 base = self.predict_with(from, taus, &self.estimate)?;
+            }
+        }
+        if let Some(fit) = fit {
+            // P⁺ = (JᵀJ + P⁻⁻¹)⁻¹ at the last linearisation (P⁻ if nothing was learnt).
+            let normal = fit.last_normal.unwrap_or(fit.information);
+            if let Some(p) = normal.cholesky().map(|c| c.inverse()) {
+                self.covariance = Some((active, p));
             }
         }
         Ok(ObserverReport {
@@ -452,18 +571,45 @@ impl Predictor {
         })
     }
 
+    /// P⁻⁻¹: the inverse of the last covariance (or the prior's, at the first report or if
+    /// the components changed) plus a report's random walk `q` (current, force) and
+    /// [`ObserverConfig::coefficient_process_noise`].
+    fn predicted_information(&self, active: &[usize], q: [f64; 2]) -> DMatrix<f64> {
+        let walk = |k: usize| match k {
+            0..3 => q[0],
+            3..9 => q[1],
+            _ => self.observer.coefficient_process_noise * self.coefficients[k - 9].1.abs(),
+        };
+        let mut p = match &self.covariance {
+            Some((kept, p)) if kept == active => p.clone(),
+            _ => DMatrix::from_diagonal(&DVector::from_iterator(
+                active.len(),
+                active.iter().map(|&k| self.perturbation(k).1.powi(2)),
+            )),
+        };
+        for (i, &k) in active.iter().enumerate() {
+            p[(i, i)] += walk(k).powi(2);
+        }
+        let fallback = DMatrix::from_diagonal(&p.diagonal().map(|v| 1.0 / v));
+        p.cholesky().map_or(fallback, |c| c.inverse())
+    }
+
     /// One damped Gauss–Newton step of θ̂ about the prediction `base`; false (θ̂ unchanged)
     /// if the residual is zero or the normal equations could not be solved. `chord` keeps
     /// the first Jacobian for later steps when the observer does not re-linearise.
     fn gauss_newton_step(
         &mut self,
-        from: &PredictedState,
-        taus: &[Actuation],
-        measured: &VehicleState,
+        window: &Window<'_>,
         base: &PredictedState,
         active: &[usize],
         chord: &mut Option<Jacobian>,
+        fit: Option<&mut Fit>,
     ) -> Result<bool, PredictError> {
+        let Window {
+            from,
+            taus,
+            measured,
+        } = *window;
         let r = self.weighted_residual(measured, &base.x);
         // A zero residual gives a zero step (b = Jᵀ r = 0): skip the Jacobian.
         if r.iter().all(|v| *v == 0.0) {
@@ -474,8 +620,21 @@ impl Predictor {
             None => self.jacobian(from, taus, base, active)?,
         };
         let jt = j.transpose();
-        let a = &jt * &j + DMatrix::from_diagonal(&lambda);
-        let b = &jt * r;
+        // Without memory the prior only damps the step; with it, it pulls θ back to the
+        // estimate before the report: b = Jᵀr − P⁻⁻¹(θ̂ᵢ − θ̂⁻).
+        let (a, b) = match fit {
+            None => (&jt * &j + DMatrix::from_diagonal(&lambda), &jt * r),
+            Some(fit) => {
+                let now = DVector::from_iterator(
+                    active.len(),
+                    active.iter().map(|&k| self.estimate.get(k)),
+                );
+                let a = &jt * &j + &fit.information;
+                let b = &jt * r - &fit.information * (now - &fit.anchor);
+                fit.last_normal = Some(a.clone());
+                (a, b)
+            }
+        };
         if !self.observer.relinearise {
             *chord = Some((j, lambda));
         }
@@ -484,12 +643,17 @@ impl Predictor {
         };
         let (gain, bounds) = (self.observer.gain, self.observer.bounds);
         for (col, &k) in active.iter().enumerate() {
-            let bound = if k < 3 { bounds[0] } else { bounds[1] };
+            let bound = match k {
+                0..3 => bounds[0],
+                3..9 => bounds[1],
+                _ => self.observer.coefficient_bound * self.coefficients[k - 9].1.abs(),
+            };
             let v = self.estimate.get(k) + gain * step[col];
             if v.is_finite() {
                 self.estimate.set(k, v.clamp(-bound, bound));
             }
         }
+        self.sync_model();
         Ok(true)
     }
 
@@ -531,12 +695,17 @@ impl Predictor {
         Ok((j, lambda))
     }
 
-    /// The finite-difference step of θ's component `k` and its prior scale.
+    /// The finite-difference step of θ's component `k` and its prior scale (a coefficient's
+    /// both relative to its nominal value).
     fn perturbation(&self, k: usize) -> (f64, f64) {
         let prior = self.observer.prior;
-        match k < 3 {
-            true => (0.01, prior[0]),
-            false => (0.1, prior[1]),
+        match k {
+            0..3 => (0.01, prior[0]),
+            3..9 => (0.1, prior[1]),
+            _ => {
+                let nominal = self.coefficients[k - 9].1.abs();
+                (0.01 * nominal, self.observer.coefficient_prior * nominal)
+            }
         }
     }
 
@@ -572,6 +741,32 @@ impl Predictor {
         let still = field(Vector3::zeros()).derivative(&s.x, &Actuation::default());
         let moving = field(*current_ned).derivative(&s.x, &Actuation::default());
         self.dynamics.mass_matrix() * (moving.varpi_dot - still.varpi_dot)
+    }
+
+    /// The observer's first guess of the force from one measurement of a vehicle steady on
+    /// its command ([`ObserverConfig::initial_force_from_trim`]): on those axes,
+    /// d̂ = −M̂ ν̇(x; v̂_c, d̂ = 0) at `s` with its held actuator positions, so that `s` is an
+    /// equilibrium of the model. A no-op for no axes.
+    pub fn guess_force_from_trim(&mut self, s: &PredictedState) {
+        let axes = murmur_common::config::ForceAxis::mask(&self.observer.initial_force_from_trim);
+        if !(self.observer.enabled && axes.contains(&true)) {
+            return;
+        }
+        let field = VehicleField {
+            dynamics: &self.dynamics,
+            actuators: &self.actuators,
+            positions: s.positions,
+            current_ned: self.estimate.current_ned,
+            extra_force: Vector6::zeros(),
+        };
+        let nu_dot = field.derivative(&s.x, &Actuation::default()).varpi_dot;
+        let force = -(self.dynamics.mass_matrix() * nu_dot);
+        let bound = self.observer.bounds[1];
+        for (k, take) in axes.iter().enumerate() {
+            if *take && force[k].is_finite() {
+                self.estimate.force[k] = force[k].clamp(-bound, bound);
+            }
+        }
     }
 
     /// The observer's first guess of the current from one measurement: the horizontal part
@@ -950,5 +1145,159 @@ mod tests {
             "{with:?} vs {without:?}"
         );
         assert!(est.force[2] < -3.0 && est.force[2] > -10.0, "{est:?}");
+    }
+
+    /// The sway drag of `prestero-alternative`'s direction (Y_v|v| = −425.75, λ = 0.75)
+    /// against the model's −1310, learnt over `reports` reports of 2.4 s of turning.
+    fn learn_sway_drag(observer: ObserverConfig, reports: usize) -> (Predictor, Vec<f64>) {
+        let truth = VehicleParams {
+            y_vv: -425.75,
+            ..VehicleParams::prestero()
+        };
+        let mut sim = plant(&truth, CurrentConfig::default());
+        // The model at one RK4 step per sample, as the acoustic scenarios run it.
+        let mut pred = observing(observer, TS);
+        let mut residuals = Vec::new();
+        for m in 0..reports {
+            let start = measured(&sim);
+            let taus = commands(480, 480 * m);
+            run(&mut sim, &taus);
+            let r = pred.observe(&start, &taus, sim.state()).unwrap();
+            residuals.push(r.position_residual_m);
+        }
+        (pred, residuals)
+    }
+
+    fn sway_drag_observer() -> ObserverConfig {
+        ObserverConfig {
+            coefficients: vec!["y_vv".into()],
+            process_noise: Some([0.02, 0.3]),
+            jacobian_stride: 10,
+            ..ObserverConfig::default()
+        }
+    }
+
+    #[test]
+    fn the_observer_learns_a_sway_drag_and_the_model_follows_its_estimate() {
+        let (pred, residuals) = learn_sway_drag(sway_drag_observer(), 12);
+        let estimates = pred.coefficient_estimates();
+        let [(name, nominal, delta)] = &estimates[..] else {
+            panic!("one coefficient: {estimates:?}");
+        };
+        let (nominal, delta) = (*nominal, *delta);
+        assert_eq!((name.as_str(), nominal), ("y_vv", -1310.0));
+        // More than half way from −1310 to −425.75 (−867.9), and not past the truth by much.
+        let y_vv = nominal + delta;
+        assert!(y_vv > -867.9 && y_vv < -300.0, "{y_vv}");
+        let tail = residuals[8..].iter().sum::<f64>() / 4.0;
+        assert_eq!(pred.dynamics.params().y_vv, y_vv);
+        // Without the coefficient the same force-and-current observer is left further off.
+        let (plain, plain_residuals) = learn_sway_drag(
+            ObserverConfig {
+                coefficients: Vec::new(),
+                ..sway_drag_observer()
+            },
+            12,
+        );
+        assert!(plain.coefficient_estimates().is_empty());
+        let plain_tail = plain_residuals[8..].iter().sum::<f64>() / 4.0;
+        assert!(tail < plain_tail, "{tail} vs {plain_tail}");
+    }
+
+    #[test]
+    fn a_coefficient_estimate_is_bounded_and_names_are_checked() {
+        let bound = ObserverConfig {
+            coefficient_bound: 0.1,
+            ..sway_drag_observer()
+        };
+        let (pred, _) = learn_sway_drag(bound, 6);
+        let (_, nominal, delta) = pred.coefficient_estimates()[0].clone();
+        assert!(delta.abs() <= 0.1 * nominal.abs() + 1e-9, "{delta}");
+        let act = ActuatorModel::new(&ActuatorConfig::remus100()).unwrap();
+        let p = VehicleParams::prestero();
+        for names in [vec!["nope"], vec!["x_g"], vec!["y_vv", "y_vv"]] {
+            let o = ObserverConfig {
+                coefficients: names.iter().map(|n| n.to_string()).collect(),
+                ..ObserverConfig::default()
+            };
+            let err = Predictor::new(&p, act, TS, H, o).unwrap_err();
+            assert!(
+                matches!(err, PredictError::Coefficient(_)),
+                "{names:?}: {err}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_random_walk_observer_remembers_and_its_covariance_shrinks() {
+        // A constant current: with memory the estimate is as good as without, and the
+        // covariance of the current after eight reports is below its prior.
+        let kalman = ObserverConfig {
+            process_noise: Some([0.02, 0.3]),
+            ..ObserverConfig::default()
+        };
+        let (_, est) = learn_current(observing(kalman.clone(), H));
+        assert!((est.current_ned[1] - 0.2).abs() < 0.01, "{est:?}");
+        assert!(est.current_ned[0].abs() < 0.01, "{est:?}");
+        let mut pred = observing(kalman, H);
+        let mut sim = plant(
+            &VehicleParams::prestero(),
+            CurrentConfig::constant(0.2, std::f64::consts::FRAC_PI_2),
+        );
+        let mut variances = Vec::new();
+        for m in 0..6 {
+            let start = measured(&sim);
+            let taus = commands(480, 480 * m);
+            run(&mut sim, &taus);
+            pred.observe(&start, &taus, sim.state()).unwrap();
+            let (active, p) = pred.covariance.clone().unwrap();
+            assert_eq!(active, vec![0, 1, 3, 4, 5, 7, 8]);
+            variances.push(p[(1, 1)]);
+        }
+        let prior = pred.observer.prior[0].powi(2);
+        assert!(variances[5] < 0.05 * prior, "{variances:?}");
+        assert!(variances[5] <= variances[0], "{variances:?}");
+    }
+
+    #[test]
+    fn the_first_force_from_a_trim_makes_the_reported_state_an_equilibrium() {
+        // A vehicle held level by a pitch moment against an unknown one: the model, with
+        // d̂ from the trim on Z and M, has no heave or pitch acceleration there.
+        let o = ObserverConfig {
+            initial_force_from_trim: vec![
+                murmur_common::config::ForceAxis::Z,
+                murmur_common::config::ForceAxis::M,
+            ],
+            ..ObserverConfig::default()
+        };
+        let mut pred = observing(o, H);
+        let mut s = PredictedState {
+            t: SimTime::ZERO,
+            x: cruising(),
+            positions: ActuatorState::default(),
+        };
+        s.x.zeta[1] = 0.1;
+        s.x.varpi[2] = 0.05;
+        let before = pred.lumped_current_force(&s, &Vector3::zeros());
+        assert_eq!(before, Vector6::zeros());
+        pred.guess_force_from_trim(&s);
+        let d = pred.estimate().force;
+        assert!(d[2] != 0.0 && d[4] != 0.0, "{d}");
+        assert_eq!([d[0], d[1], d[3], d[5]], [0.0; 4]);
+        let field = VehicleField {
+            dynamics: &pred.dynamics,
+            actuators: &pred.actuators,
+            positions: s.positions,
+            current_ned: Vector3::zeros(),
+            extra_force: d,
+        };
+        let nu_dot = field.derivative(&s.x, &Actuation::default()).varpi_dot;
+        // Z and M balanced; the coupled mass matrix leaves the others near, not at, zero.
+        let f = pred.dynamics.mass_matrix() * nu_dot;
+        assert!(f[2].abs() < 1e-9 && f[4].abs() < 1e-9, "{f}");
+        // Without axes it does nothing.
+        let mut none = observing(ObserverConfig::default(), H);
+        none.guess_force_from_trim(&s);
+        assert_eq!(none.estimate().force, Vector6::zeros());
     }
 }

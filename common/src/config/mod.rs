@@ -415,6 +415,15 @@ impl Scenario {
             }
             return;
         }
+        if let Ok(model) = self.controller.model.params(&self.vehicle) {
+            v.0.extend(comp.observer.validate_coefficients(&model));
+        }
+        if comp.tracking.is_some() && !comp.observer.coefficients.is_empty() {
+            v.err(
+                "controller.compensation.observer.coefficients",
+                "the plan tracker's anchor carries the current and the force of θ̂, not corrected model coefficients: estimate coefficients without [controller.compensation.tracking]",
+            );
+        }
         if links_ok && !tdma {
             v.err(
                 "controller.compensation.kind",
