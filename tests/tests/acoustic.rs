@@ -177,7 +177,13 @@ fn mismatch_case_as_two_processes_equals_one(
         Scenario::from_file(workspace_root().join("scenarios/acoustic-1km-mismatch.toml")),
         "scenarios/acoustic-1km-mismatch.toml",
     );
-    let settings: Vec<Setting> = ["time.horizon_s=9.0", "time.steady_state_from_s=4.0"]
+    // The file's 20 s trim is longer than this 9 s mission: a 5 s one.
+    let short = [
+        "time.horizon_s=9.0",
+        "time.steady_state_from_s=4.0",
+        "initial.trim.duration_s=5.0",
+    ];
+    let settings: Vec<Setting> = short
         .iter()
         .chain(extra)
         .map(|s| s.parse().unwrap())
@@ -266,9 +272,11 @@ fn issue_17_the_water_track_and_the_moving_lag_run_as_two_processes_equal_to_one
 /// the mismatched plant in a current, two processes give the in-process run byte for byte.
 #[test]
 fn issue_17_the_plan_tracker_runs_as_two_processes_equal_to_one() {
+    // The tracker's anchor carries no model coefficients: the file's estimated Y_v|v| off.
     let tracker = [
         "controller.compensation.commands=16",
         "controller.compensation.tracking={}",
+        "controller.compensation.observer.coefficients=[]",
     ];
     mismatch_case_as_two_processes_equals_one("tracker", &tracker, |s, want| {
         // The tracker acted: without it the same packets' vehicle flies otherwise.
@@ -288,5 +296,21 @@ fn issue_17_the_plan_tracker_runs_as_two_processes_equal_to_one() {
         let mean = t["mean_abs_correction"].as_array().unwrap();
         assert!(mean.iter().all(|m| m.as_f64().unwrap() > 0.0), "{t}");
         assert!(without.summary["actuators"].get("tracking").is_none());
+    });
+}
+
+/// Issue 17's robust observer, as `acoustic-1km-mismatch.toml` sets it (Y_v|v| estimated
+/// with θ, θ a random walk fitted over every report, the first d̂ on Z and M from the trim)
+/// keeps the co-simulation exact: two processes give the in-process run byte for byte.
+/// Within 9 s the estimated sway drag has moved more than half way from the nominal
+/// −1310 toward the plant's −131 (`prestero-alternative`).
+#[test]
+fn issue_17_the_estimated_sway_drag_runs_as_two_processes_equal_to_one() {
+    mismatch_case_as_two_processes_equals_one("sway-drag", &[], |_, want| {
+        let k = &want.summary["compensation"]["coefficient_estimates"];
+        assert_eq!(k[0]["name"], "y_vv", "{k}");
+        assert_eq!(k[0]["nominal"].as_f64(), Some(-1310.0), "{k}");
+        let y_vv = k[0]["estimate"].as_f64().unwrap();
+        assert!(y_vv > -720.0 && y_vv < 0.0, "{k}");
     });
 }
