@@ -296,6 +296,30 @@ mod tests {
         Scenario::from_toml_str(&text).unwrap()
     }
 
+    /// The REMUS 100's actuators, a matched predictor with them, and the paper's start at
+    /// 1.5 m/s.
+    fn remus_at_1_5_m_s(s: &Scenario) -> (ActuatorModel, Predictor, PredictedState) {
+        let p = s.vehicle.params().unwrap();
+        let act =
+            ActuatorModel::new(&murmur_common::actuators::ActuatorConfig::remus100()).unwrap();
+        let pred = Predictor::new(
+            &p,
+            act,
+            s.time.sample(),
+            s.time.plant_step(),
+            ObserverConfig::default(),
+        )
+        .unwrap();
+        let mut x0 = s.initial.state();
+        x0.varpi[0] = 1.5;
+        let start = PredictedState {
+            t: SimTime::ZERO,
+            x: x0,
+            positions: Default::default(),
+        };
+        (act, pred, start)
+    }
+
     /// With a matched model and a zero delay, a packet of H commands spaced by T_s is the
     /// law run against the plant itself: the plan's commands are exactly the closed loop's.
     #[test]
@@ -350,18 +374,8 @@ mod tests {
         let p = s.vehicle.params().unwrap();
         let ts = s.time.sample();
         let mut law = ControlLaw::new(&s.controller, &s.reference, &p, ts).unwrap();
-        let act =
-            ActuatorModel::new(&murmur_common::actuators::ActuatorConfig::remus100()).unwrap();
-        let pred =
-            Predictor::new(&p, act, ts, s.time.plant_step(), ObserverConfig::default()).unwrap();
+        let (act, pred, start) = remus_at_1_5_m_s(&s);
         let planner = PacketPlanner::new(5, SimTime::from_millis(50), ts, true).unwrap();
-        let mut x0 = s.initial.state();
-        x0.varpi[0] = 1.5;
-        let start = PredictedState {
-            t: SimTime::ZERO,
-            x: x0,
-            positions: Default::default(),
-        };
         let plan = planner.plan(&mut law, &pred, &start, &|_| false).unwrap();
         assert_eq!(plan.taus.len(), 5);
         assert_eq!(plan.end.t, SimTime::from_millis(250));
@@ -382,17 +396,7 @@ mod tests {
         let s = paper();
         let p = s.vehicle.params().unwrap();
         let ts = s.time.sample();
-        let act =
-            ActuatorModel::new(&murmur_common::actuators::ActuatorConfig::remus100()).unwrap();
-        let pred =
-            Predictor::new(&p, act, ts, s.time.plant_step(), ObserverConfig::default()).unwrap();
-        let mut x0 = s.initial.state();
-        x0.varpi[0] = 1.5;
-        let start = PredictedState {
-            t: SimTime::ZERO,
-            x: x0,
-            positions: Default::default(),
-        };
+        let (_, pred, start) = remus_at_1_5_m_s(&s);
         let law = ControlLaw::new(&s.controller, &s.reference, &p, ts).unwrap();
         let every = PacketPlanner::new(60, ts, ts, true).unwrap();
         let fine = every
