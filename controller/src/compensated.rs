@@ -297,10 +297,13 @@ impl PredictiveController {
             let mut estimate = *self.predictor.estimate();
             estimate.current_ned = report.current_estimate.into();
             self.predictor.set_estimate(estimate);
-        } else if previous.is_none() {
-            self.predictor.guess_current(&report.state);
         }
+        // The first report starts the estimate: the current from its sideslip (unless
+        // measured) and, after a trim, the force that holds its state.
         if previous.is_none() {
+            if !measured_current {
+                self.predictor.guess_current(&report.state);
+            }
             self.predictor.guess_force_from_trim(&state_of(&report));
         }
         if let Some(prev) = previous {

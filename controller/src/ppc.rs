@@ -171,6 +171,25 @@ impl PacketPlanner {
         SimTime::from_nanos(self.spacing.as_nanos() * self.commands as u64)
     }
 
+    /// τ̌ clipped (if configured) to what the actuators produce at the predicted surge speed
+    /// through the water at `s`.
+    fn clipped(
+        &self,
+        mut tau: nalgebra::Vector3<f64>,
+        s: &PredictedState,
+        predictor: &Predictor,
+    ) -> nalgebra::Vector3<f64> {
+        if self.clip {
+            let (nu_r, _) =
+                murmur_plant::current::relative_velocity(&s.x, &predictor.estimate().current_ned);
+            let max = predictor.actuators().authority(nu_r[0]);
+            for i in 0..3 {
+                tau[i] = tau[i].clamp(-max[i], max[i]);
+            }
+        }
+        tau
+    }
+
     /// Roll `law` forward from `start` (at t₀ = `start.t`) for HΔ (steps 1–3 of the module
     /// docs); the law is left at t₀ + HΔ. `snapshot_at(t)` says at which samples to copy
     /// the law's states out (before the law steps at t, i.e. the states at t).
@@ -229,31 +248,24 @@ impl PacketPlanner {
                 plan.ahead.push((s.t, law.clone()));
             }
             let out = law.step(s.t, &s.x)?;
-            if mean || k % per_command == 0 {
-                let mut tau = out.tau_check;
-                if self.clip {
-                    let (nu_r, _) = murmur_plant::current::relative_velocity(
-                        &s.x,
-                        &predictor.estimate().current_ned,
-                    );
-                    let max = predictor.actuators().authority(nu_r[0]);
-                    for i in 0..3 {
-                        tau[i] = tau[i].clamp(-max[i], max[i]);
-                    }
-                }
+            let at_command = k % per_command == 0;
+            if at_command {
+                plan.states.push(s);
+                sum = nalgebra::Vector3::zeros();
+            }
+            // "instant": τ̌ at the command instant, held; "interval-mean": τ̌ flown at every
+            // sample, the command its mean once the interval is complete.
+            if at_command || mean {
+                let tau = self.clipped(out.tau_check, &s, predictor);
                 held = Actuation::from_vector(&tau);
-                if k % per_command == 0 {
-                    plan.states.push(s);
-                    sum = nalgebra::Vector3::zeros();
-                }
-                if mean {
+                if !mean {
+                    plan.taus.push(held);
+                } else {
                     sum += tau;
                     if (k + 1) % per_command == 0 {
                         plan.taus
                             .push(Actuation::from_vector(&(sum / per_command as f64)));
                     }
-                } else {
-                    plan.taus.push(held);
                 }
             }
             let (next, act) = predictor.step_sample(&s, &held)?;

@@ -540,14 +540,14 @@ impl Predictor {
             ),
             last_normal: None,
         });
+        let window = Window {
+            from,
+            taus,
+            measured,
+        };
         // With `relinearise = false`, the first iteration's Jacobian serves them all.
         let mut chord = None;
         for i in 0..iterations {
-            let window = Window {
-                from,
-                taus,
-                measured,
-            };
             let stepped =
                 self.gauss_newton_step(&window, &base, &active, &mut chord, fit.as_mut())?;
             if !stepped {
@@ -590,8 +590,11 @@ impl Predictor {
         for (i, &k) in active.iter().enumerate() {
             p[(i, i)] += walk(k).powi(2);
         }
-        let fallback = DMatrix::from_diagonal(&p.diagonal().map(|v| 1.0 / v));
-        p.cholesky().map_or(fallback, |c| c.inverse())
+        let diagonal = p.diagonal();
+        p.cholesky().map_or_else(
+            || DMatrix::from_diagonal(&diagonal.map(|v| 1.0 / v)),
+            |c| c.inverse(),
+        )
     }
 
     /// One damped Gauss–Newton step of θ̂ about the prediction `base`; false (θ̂ unchanged)
@@ -731,16 +734,22 @@ impl Predictor {
         s: &PredictedState,
         current_ned: &Vector3<f64>,
     ) -> Vector6<f64> {
-        let field = |c: Vector3<f64>| VehicleField {
+        let still = self.model_acceleration(s, &Vector3::zeros());
+        let moving = self.model_acceleration(s, current_ned);
+        self.dynamics.mass_matrix() * (moving - still)
+    }
+
+    /// ν̇(x; v_c, d̂ = 0): the model's acceleration at `s` with its held actuator positions
+    /// in the current `current_ned` and no estimated force.
+    fn model_acceleration(&self, s: &PredictedState, current_ned: &Vector3<f64>) -> Vector6<f64> {
+        let field = VehicleField {
             dynamics: &self.dynamics,
             actuators: &self.actuators,
             positions: s.positions,
-            current_ned: c,
+            current_ned: *current_ned,
             extra_force: Vector6::zeros(),
         };
-        let still = field(Vector3::zeros()).derivative(&s.x, &Actuation::default());
-        let moving = field(*current_ned).derivative(&s.x, &Actuation::default());
-        self.dynamics.mass_matrix() * (moving.varpi_dot - still.varpi_dot)
+        field.derivative(&s.x, &Actuation::default()).varpi_dot
     }
 
     /// The observer's first guess of the force from one measurement of a vehicle steady on
@@ -752,14 +761,7 @@ impl Predictor {
         if !(self.observer.enabled && axes.contains(&true)) {
             return;
         }
-        let field = VehicleField {
-            dynamics: &self.dynamics,
-            actuators: &self.actuators,
-            positions: s.positions,
-            current_ned: self.estimate.current_ned,
-            extra_force: Vector6::zeros(),
-        };
-        let nu_dot = field.derivative(&s.x, &Actuation::default()).varpi_dot;
+        let nu_dot = self.model_acceleration(s, &self.estimate.current_ned);
         let force = -(self.dynamics.mass_matrix() * nu_dot);
         let bound = self.observer.bounds[1];
         for (k, take) in axes.iter().enumerate() {
