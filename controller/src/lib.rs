@@ -13,8 +13,8 @@
 //!   vehicle with a residual observer, packetised predictive control, and the
 //!   delay-compensated controller that feeds the law a predicted state and sends timed
 //!   packets of commands (design study: `examples/acoustic_design.rs`,
-//!   `docs/acoustic-design.md`); [`memo`], the predictor's exact memo of the sample steps
-//!   it repeats.
+//!   `docs/acoustic-design.md`); [`memo`], an exact memo of the sample steps the predictor
+//!   repeats (off by default: it costs more than it saves).
 //!
 //! [`EventTriggeredController`] composes the law and the trigger. It knows the inertia M of
 //! the vehicle and nothing else about the plant (Assumption 1).

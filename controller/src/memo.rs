@@ -131,8 +131,11 @@ impl StepMemo {
             return;
         };
         if g.current.len() >= GENERATION {
-            let fresh = Map::with_capacity_and_hasher(GENERATION, Default::default());
-            g.previous = std::mem::replace(&mut g.current, fresh);
+            // The oldest generation's table is reused for the newest: its pages stay
+            // mapped (a fresh table of this size is a fresh mmap, faulted in anew).
+            let Generations { current, previous } = &mut *g;
+            std::mem::swap(current, previous);
+            current.clear();
         }
         g.current.insert(key, value);
     }

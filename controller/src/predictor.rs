@@ -44,10 +44,13 @@
 //! mismatch. Why not the adaptive networks' own estimate Ŵᵀ Ω: they learn the law's lumped
 //! F along the *predicted* trajectory, i.e. the controller's model, not the plant.
 //!
-//! **Memo.** Every sample step under θ̂ is remembered by the exact bits of its inputs
-//! ([`crate::memo`]), so a sample predicted again (the observer's prediction retracing a
-//! packet's, a matched model's next packet retracing the last one) costs a look-up and
-//! gives the same bits ([`Predictor::with_memo`] turns it off).
+//! **Memo** (off by default; [`Predictor::with_memo`]). Every sample step under θ̂ can be
+//! remembered by the exact bits of its inputs ([`crate::memo`]), so a sample predicted
+//! again (the observer's prediction retracing a packet's) costs a look-up and gives the
+//! same bits. Since the command grid and the replay of the last plan, only about one step
+//! in five repeats, and a look-up plus an insert into a table larger than the cache cost
+//! more wall time than the steps they save: the runs were 6–23 % faster without it
+//! (`docs/speed.md`), so it is off.
 //!
 //! ```
 //! use murmur_common::actuators::ActuatorConfig;
@@ -289,7 +292,7 @@ impl Predictor {
             observer,
             estimate: Disturbance::default(),
             coarse: false,
-            memo: Some(StepMemo::default()),
+            memo: None,
             external_force: [false; 6],
             external_current: false,
             nominal: params.clone(),
@@ -340,8 +343,8 @@ impl Predictor {
             .collect()
     }
 
-    /// With (`true`, the default) or without the memo of sample steps ([`crate::memo`]);
-    /// results are the same bits either way, only the time differs.
+    /// With (`true`) or without (`false`, the default) the memo of sample steps
+    /// ([`crate::memo`]); results are the same bits either way, only the time differs.
     pub fn with_memo(mut self, on: bool) -> Self {
         self.memo = on.then(StepMemo::default);
         self
@@ -911,8 +914,8 @@ mod tests {
         };
         let current = CurrentConfig::constant(0.2, std::f64::consts::FRAC_PI_2);
         let mut sim = plant(&p, current);
-        let mut with = predictor(&VehicleParams::prestero());
-        let mut without = predictor(&VehicleParams::prestero()).with_memo(false);
+        let mut with = predictor(&VehicleParams::prestero()).with_memo(true);
+        let mut without = predictor(&VehicleParams::prestero());
         for m in 0..4 {
             let start = measured(&sim);
             let taus = commands(480, 480 * m);

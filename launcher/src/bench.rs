@@ -10,6 +10,12 @@
 //! and the nodes' output files included; the launcher's assembling afterwards is not).
 //! Figures are only meaningful from a release build.
 //!
+//! The in-process runs go round the cases (run 1 of every case, then run 2 of every case,
+//! …) before any two-process run, so a machine whose speed drifts during the bench (this
+//! project's moved 1.7× within an hour) slows every case alike, and the ratios the
+//! targets are stated in (the predictor against the paper, the fleet against one vehicle)
+//! measure the code rather than the hour.
+//!
 //! For each ideal-link case (the paper), the bench also times the Zenoh floor
 //! ([`crate::floor`]): a bare two-process ping-pong of one round trip per sample
 //! (the round trips the lockstep needs there) with the nodes' own transport, alternating
@@ -279,24 +285,18 @@ pub fn run(o: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<CaseR
         let names: Vec<&str> = CASES.iter().map(|c| c.name).collect();
         bail!("no bench case {bad:?}; the cases are {}", names.join(", "));
     }
-    let mut results = Vec::new();
-    for c in CASES
+    let cases: Vec<Case> = CASES
         .into_iter()
         .filter(|c| o.cases.is_empty() || o.cases.iter().any(|n| n == c.name))
-    {
-        let s = load(o, &c)?;
-        let dir = o.out.join(c.name);
-        if c.fleet {
-            results.push(time_fleet(o, &c, &s, &dir, &mut progress)?);
-            continue;
-        }
-        let mut in_process = Timing::default();
-        let mut reference = None;
-        for k in 0..o.runs {
-            let t0 = Instant::now();
-            let run = inprocess::run(&s).with_context(|| format!("{}: in-process run", c.name))?;
-            let dt = t0.elapsed();
-            in_process.runs.push(dt);
+        .collect();
+    let scenarios = (cases.iter().map(|c| load(o, c))).collect::<Result<Vec<_>>>()?;
+    // The in-process runs go round the cases (paper, acoustic-1km, paper, …), so that a
+    // machine whose speed drifts during the bench slows every case alike and the ratios
+    // between them (the targets of the predictor and the fleet) measure the code.
+    let mut timed: Vec<InProcess> = cases.iter().map(|_| InProcess::default()).collect();
+    for k in 0..o.runs {
+        for ((c, s), t) in cases.iter().zip(&scenarios).zip(&mut timed) {
+            let dt = t.time_one(c, s, &o.out.join(c.name))?;
             progress(&format!(
                 "{} in-process {}/{}: {:.4} s",
                 c.name,
@@ -304,22 +304,32 @@ pub fn run(o: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<CaseR
                 o.runs,
                 dt.as_secs_f64()
             ));
-            if reference.is_none() {
-                let d = dir.join("in-process");
-                output::write_run(&d, &s, &run)
-                    .with_context(|| format!("writing {}", d.display()))?;
-                let trace = fs::read(d.join("trace.csv")).context("reading trace.csv")?;
-                reference = Some((trace, run.summary.simulated_s));
-            }
         }
-        let (ref_trace, simulated_s) = reference.context("no in-process run")?;
+    }
+    let mut results = Vec::new();
+    for ((c, s), t) in cases.into_iter().zip(&scenarios).zip(timed) {
+        let dir = o.out.join(c.name);
+        let (in_process, simulated_s) = (t.timing, t.simulated_s);
+        if c.fleet {
+            results.push(time_fleet(
+                o,
+                &c,
+                s,
+                &dir,
+                in_process,
+                simulated_s,
+                &mut progress,
+            )?);
+            continue;
+        }
+        let ref_trace = t.reference.context("no in-process run")?;
         let mut two_process = Timing::default();
         let mut identical_traces = 0;
         let d = dir.join("two-process");
         let mut outside = o.controller.as_ref().map(|_| Timing::default());
         let mut floor = match (&o.floor_exe, c.ideal_links) {
             (Some(exe), true) => Some(Floor {
-                plan: floor_plan(&s, exe.clone(), o.floor_echo)?,
+                plan: floor_plan(s, exe.clone(), o.floor_echo)?,
                 timing: Timing::default(),
             }),
             _ => None,
@@ -338,7 +348,7 @@ pub fn run(o: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<CaseR
                     f.plan.rounds
                 ));
             }
-            let net = network::run(&s, &d, &NetOptions::new(o.binaries.clone()))
+            let net = network::run(s, &d, &NetOptions::new(o.binaries.clone()))
                 .with_context(|| format!("{}: two-process run", c.name))?;
             let problems = net.problems();
             let collected = match (&net.collected, problems.is_empty()) {
@@ -369,7 +379,7 @@ pub fn run(o: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<CaseR
                 let mut no = NetOptions::new(o.binaries.clone());
                 no.controller_cmd = Some(cmd.clone());
                 let d = dir.join("controller-cmd");
-                let net = network::run(&s, &d, &no)
+                let net = network::run(s, &d, &no)
                     .with_context(|| format!("{}: two-process run with --controller", c.name))?;
                 let problems = net.problems();
                 if !problems.is_empty() || net.collected.is_err() {
@@ -403,39 +413,56 @@ pub fn run(o: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<CaseR
     Ok(results)
 }
 
-/// A fleet case: its in-process runs only (module docs), the first one written.
+/// A case's in-process runs: their times, and the first run's outputs to compare the
+/// other modes with.
+#[derive(Debug, Default)]
+struct InProcess {
+    timing: Timing,
+    simulated_s: f64,
+    /// The first run's `trace.csv` (not for a fleet: its folder is read back instead).
+    reference: Option<Vec<u8>>,
+}
+
+impl InProcess {
+    /// Time one in-process run of `c`, writing the first one into `dir/in-process`.
+    fn time_one(&mut self, c: &Case, s: &Scenario, dir: &Path) -> Result<Duration> {
+        let first = self.timing.runs.is_empty();
+        let d = dir.join("in-process");
+        let t0 = Instant::now();
+        if c.fleet {
+            let run =
+                crate::fleet_run::run(s).with_context(|| format!("{}: in-process run", c.name))?;
+            let dt = t0.elapsed();
+            if first {
+                crate::fleet_run::write_folder(&d, s, &run, false)?;
+                self.simulated_s =
+                    (run.summary.members.first()).map_or(0.0, |m| m.summary.simulated_s);
+            }
+            self.timing.runs.push(dt);
+            return Ok(dt);
+        }
+        let run = inprocess::run(s).with_context(|| format!("{}: in-process run", c.name))?;
+        let dt = t0.elapsed();
+        if first {
+            output::write_run(&d, s, &run).with_context(|| format!("writing {}", d.display()))?;
+            self.reference = Some(fs::read(d.join("trace.csv")).context("reading trace.csv")?);
+            self.simulated_s = run.summary.simulated_s;
+        }
+        self.timing.runs.push(dt);
+        Ok(dt)
+    }
+}
+
+/// A fleet case after its in-process runs: its runs as separate processes (module docs).
 fn time_fleet(
     o: &BenchOptions,
     c: &Case,
     s: &Scenario,
     dir: &Path,
+    in_process: Timing,
+    simulated_s: f64,
     progress: &mut impl FnMut(&str),
 ) -> Result<CaseResult> {
-    let mut in_process = Timing::default();
-    let mut simulated_s = 0.0;
-    for k in 0..o.runs {
-        let t0 = Instant::now();
-        let run =
-            crate::fleet_run::run(s).with_context(|| format!("{}: in-process run", c.name))?;
-        let dt = t0.elapsed();
-        in_process.runs.push(dt);
-        progress(&format!(
-            "{} in-process {}/{}: {:.4} s",
-            c.name,
-            k + 1,
-            o.runs,
-            dt.as_secs_f64()
-        ));
-        if k == 0 {
-            let d = dir.join("in-process");
-            crate::fleet_run::write_folder(&d, s, &run, false)?;
-            simulated_s = run
-                .summary
-                .members
-                .first()
-                .map_or(0.0, |m| m.summary.simulated_s);
-        }
-    }
     let reference = fleet_bytes(&dir.join("in-process"), s.vehicles())?;
     let mut processes = Timing::default();
     let mut identical = 0;
