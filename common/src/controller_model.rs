@@ -512,7 +512,8 @@ pub struct ObserverConfig {
     /// `"K"`, `"M"`, `"N"`) as the force that makes the reported state an equilibrium of
     /// the model under the command the vehicle plays: d̂ = −M̂ ν̇(x; v̂_c, d̂ = 0). Meant for
     /// a start after `[initial.trim]`, when the vehicle is steady on its trim command and
-    /// that command is what holds it against what the model misses (default none).
+    /// that command is what holds it against what the model misses; refused without
+    /// `[initial.trim]` (default none).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     #[schemars(extend("default" = Vec::<crate::config::ForceAxis>::new()))]
     pub initial_force_from_trim: Vec<crate::config::ForceAxis>,

@@ -712,6 +712,18 @@ fn issue_17_the_robust_observer_settings_are_checked() {
             }
         }
     }
+    // The first force from a trim without a trim phase is refused, naming the field.
+    let untrimmed = load(
+        "acoustic-1km.toml",
+        &[format!("{obs}.initial_force_from_trim=[\"Z\",\"M\"]").as_str()],
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        untrimmed.contains(&format!("{obs}.initial_force_from_trim"))
+            && untrimmed.contains("[initial.trim]"),
+        "{untrimmed}"
+    );
     // A trim phase longer than the mission is refused, naming the field.
     let long = load("acoustic-1km-mismatch.toml", &["time.horizon_s=10.0"]).unwrap_err();
     assert!(

@@ -418,6 +418,12 @@ impl Scenario {
         if let Ok(model) = self.controller.model.params(&self.vehicle) {
             v.0.extend(comp.observer.validate_coefficients(&model));
         }
+        if !comp.observer.initial_force_from_trim.is_empty() && self.initial.trim.is_none() {
+            v.err(
+                "controller.compensation.observer.initial_force_from_trim",
+                "the first force is the one that holds a trimmed, steady vehicle: it needs [initial.trim] (without it the first report's state is no equilibrium and the guess is wrong)",
+            );
+        }
         if comp.tracking.is_some() && !comp.observer.coefficients.is_empty() {
             v.err(
                 "controller.compensation.observer.coefficients",
