@@ -49,7 +49,7 @@
 //! again (the observer's prediction retracing a packet's) costs a look-up and gives the
 //! same bits. Since the command grid and the replay of the last plan, only about one step
 //! in five repeats, and a look-up plus an insert into a table larger than the cache cost
-//! more wall time than the steps they save: the runs were 6–23 % faster without it
+//! more wall time than the steps they save: the acoustic runs were 12–19 % faster without it
 //! (`docs/speed.md`), so it is off.
 //!
 //! ```

@@ -290,9 +290,7 @@ pub fn run(o: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<CaseR
         .filter(|c| o.cases.is_empty() || o.cases.iter().any(|n| n == c.name))
         .collect();
     let scenarios = (cases.iter().map(|c| load(o, c))).collect::<Result<Vec<_>>>()?;
-    // The in-process runs go round the cases (paper, acoustic-1km, paper, …), so that a
-    // machine whose speed drifts during the bench slows every case alike and the ratios
-    // between them (the targets of the predictor and the fleet) measure the code.
+    // Round the cases (module docs).
     let mut timed: Vec<InProcess> = cases.iter().map(|_| InProcess::default()).collect();
     for k in 0..o.runs {
         for ((c, s), t) in cases.iter().zip(&scenarios).zip(&mut timed) {
@@ -309,19 +307,11 @@ pub fn run(o: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<Vec<CaseR
     let mut results = Vec::new();
     for ((c, s), t) in cases.into_iter().zip(&scenarios).zip(timed) {
         let dir = o.out.join(c.name);
-        let (in_process, simulated_s) = (t.timing, t.simulated_s);
         if c.fleet {
-            results.push(time_fleet(
-                o,
-                &c,
-                s,
-                &dir,
-                in_process,
-                simulated_s,
-                &mut progress,
-            )?);
+            results.push(time_fleet(o, &c, s, &dir, t, &mut progress)?);
             continue;
         }
+        let (in_process, simulated_s) = (t.timing, t.simulated_s);
         let ref_trace = t.reference.context("no in-process run")?;
         let mut two_process = Timing::default();
         let mut identical_traces = 0;
@@ -428,26 +418,28 @@ impl InProcess {
     fn time_one(&mut self, c: &Case, s: &Scenario, dir: &Path) -> Result<Duration> {
         let first = self.timing.runs.is_empty();
         let d = dir.join("in-process");
+        let context = || format!("{}: in-process run", c.name);
         let t0 = Instant::now();
-        if c.fleet {
-            let run =
-                crate::fleet_run::run(s).with_context(|| format!("{}: in-process run", c.name))?;
+        let dt = if c.fleet {
+            let run = crate::fleet_run::run(s).with_context(context)?;
             let dt = t0.elapsed();
             if first {
                 crate::fleet_run::write_folder(&d, s, &run, false)?;
                 self.simulated_s =
                     (run.summary.members.first()).map_or(0.0, |m| m.summary.simulated_s);
             }
-            self.timing.runs.push(dt);
-            return Ok(dt);
-        }
-        let run = inprocess::run(s).with_context(|| format!("{}: in-process run", c.name))?;
-        let dt = t0.elapsed();
-        if first {
-            output::write_run(&d, s, &run).with_context(|| format!("writing {}", d.display()))?;
-            self.reference = Some(fs::read(d.join("trace.csv")).context("reading trace.csv")?);
-            self.simulated_s = run.summary.simulated_s;
-        }
+            dt
+        } else {
+            let run = inprocess::run(s).with_context(context)?;
+            let dt = t0.elapsed();
+            if first {
+                output::write_run(&d, s, &run)
+                    .with_context(|| format!("writing {}", d.display()))?;
+                self.reference = Some(fs::read(d.join("trace.csv")).context("reading trace.csv")?);
+                self.simulated_s = run.summary.simulated_s;
+            }
+            dt
+        };
         self.timing.runs.push(dt);
         Ok(dt)
     }
@@ -459,10 +451,14 @@ fn time_fleet(
     c: &Case,
     s: &Scenario,
     dir: &Path,
-    in_process: Timing,
-    simulated_s: f64,
+    timed: InProcess,
     progress: &mut impl FnMut(&str),
 ) -> Result<CaseResult> {
+    let InProcess {
+        timing: in_process,
+        simulated_s,
+        ..
+    } = timed;
     let reference = fleet_bytes(&dir.join("in-process"), s.vehicles())?;
     let mut processes = Timing::default();
     let mut identical = 0;
