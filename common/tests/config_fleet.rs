@@ -257,3 +257,38 @@ fn a_given_tdma_slot_is_the_fleets_or_refused_naming_its_field() {
     assert_eq!(e.field, "medium.mac.actuator_slot_s");
     assert!(e.message.contains("polling"), "{e}");
 }
+
+#[test]
+fn an_aloha_fleet_keeps_its_pairs_cycle_and_refuses_a_given_offset() {
+    let fleet4 = include_str!("../../scenarios/fleet-4.toml");
+    let with = |extra: &[&str]| {
+        let set: Vec<Setting> = extra.iter().map(|s| s.parse().unwrap()).collect();
+        Scenario::from_toml_str(fleet4)
+            .unwrap()
+            .with_settings(&set)
+            .unwrap()
+    };
+    // A given cycle is every loop's (a lighter load on the water than the pair's own).
+    let l = with(&["fleet.mac=\"aloha\"", "medium.mac.cycle_s=9.44"])
+        .fleet_layout()
+        .unwrap();
+    assert_eq!(l.slot, None);
+    assert_eq!(l.cycle.as_nanos(), 9_440_000_000);
+    for m in &l.members {
+        let t = m.tdma().unwrap();
+        assert_eq!(t.cycle().as_nanos(), 9_440_000_000);
+        assert!(t.sensor_start() < t.cycle());
+    }
+    // A given phase would not be used: refused, naming it.
+    let e = with(&["fleet.mac=\"aloha\"", "medium.mac.offset_s=0.5"])
+        .fleet_layout()
+        .unwrap_err();
+    assert_eq!(e.field, "medium.mac.offset_s");
+    assert!(e.message.contains("drawn from"), "{e}");
+    // An unknown MAC is refused when the scenario is read, naming the field.
+    let e =
+        Scenario::from_toml_str(&fleet4.replace("vehicles = 4", "vehicles = 4\nmac = \"csma\""))
+            .unwrap_err()
+            .to_string();
+    assert!(e.contains("mac") && e.contains("aloha"), "{e}");
+}

@@ -4,8 +4,8 @@
 //! For each fleet size N, rule, MAC and seed, the scenario's fleet is set to N vehicles in a
 //! line (vehicle k offset k times the step between the scenario's first two offsets, or
 //! [`DEFAULT_STEP_M`] north without them) and run on one water
-//! ([`crate::fleet_run::run`]: TDMA with a station modem per controller, or station polling
-//! with one; a fleet of one runs the same way, so that every size is measured alike). Each cell reports the share of
+//! ([`crate::fleet_run::run`]: TDMA or ALOHA with a station modem per controller, or
+//! station polling with one; a fleet of one runs the same way, so that every size is measured alike). Each cell reports the share of
 //! vehicle-runs that held their funnel, the channel's utilisation and the transmit energy
 //! per vehicle; the largest fleet held is the largest N up to which every N' ≤ N had every
 //! vehicle hold in at least [`HELD_SHARE`] of its runs.
@@ -55,24 +55,24 @@ impl Rule {
     }
 }
 
-/// Parse `--macs`: a comma-separated list of `tdma` and `polling`.
+/// Parse `--macs`: a comma-separated list of `tdma`, `polling` and `aloha`.
 pub fn parse_macs(text: &str) -> Result<Vec<FleetMacKind>> {
     let mut out = Vec::new();
     for m in text.split(',').map(str::trim).filter(|m| !m.is_empty()) {
         let mac = match m {
             "tdma" => FleetMacKind::Tdma,
             "polling" => FleetMacKind::Polling,
-            _ => bail!(
-                "--macs: {m:?} is not a MAC of the fleet's run: `tdma` or `polling` (ALOHA is \
-                 built in the medium, not yet in the fleet's run: the predictor plans on slots)"
-            ),
+            "aloha" => FleetMacKind::Aloha,
+            _ => {
+                bail!("--macs: {m:?} is not a MAC of the fleet's run: `tdma`, `polling` or `aloha`")
+            }
         };
         if !out.contains(&mac) {
             out.push(mac);
         }
     }
     if out.is_empty() {
-        bail!("--macs: give at least one MAC, `tdma` or `polling`");
+        bail!("--macs: give at least one MAC, `tdma`, `polling` or `aloha`");
     }
     Ok(out)
 }
@@ -103,7 +103,7 @@ pub struct Cell {
     pub vehicles: usize,
     /// The rule's name.
     pub rule: String,
-    /// The MAC, `tdma` or `polling`.
+    /// The MAC, `tdma`, `polling` or `aloha`.
     pub mac: &'static str,
     /// Fleet runs (seeds).
     pub runs: usize,
@@ -368,9 +368,10 @@ pub struct CapacityArgs {
     /// slot) or NAME={ kind = "...", ... } (a `trigger.rule` table).
     #[arg(long, default_value = "paper,time-triggered")]
     pub rules: String,
-    /// MACs, comma-separated: `tdma` (a slot per modem, a station modem per controller)
-    /// and `polling` (one station modem polls each vehicle in turn); default: the
-    /// scenario's `fleet.mac`.
+    /// MACs, comma-separated: `tdma` (a slot per modem, a station modem per controller),
+    /// `polling` (one station modem polls each vehicle in turn) and `aloha` (a station
+    /// modem per controller, each loop on its own cycle at a phase drawn from the seed);
+    /// default: the scenario's `fleet.mac`.
     #[arg(long)]
     pub macs: Option<String>,
     /// Runs per size and rule; seed i is the scenario's seed + i.
@@ -483,10 +484,14 @@ mod tests {
             .to_string()
             .contains("--rules"));
         assert_eq!(
-            parse_macs("polling, tdma,polling").unwrap(),
-            vec![FleetMacKind::Polling, FleetMacKind::Tdma]
+            parse_macs("polling, tdma,polling,aloha").unwrap(),
+            vec![
+                FleetMacKind::Polling,
+                FleetMacKind::Tdma,
+                FleetMacKind::Aloha
+            ]
         );
-        for bad in ["aloha", "", "tdma,csma"] {
+        for bad in ["csma", "", "tdma,csma"] {
             let e = parse_macs(bad).unwrap_err().to_string();
             assert!(e.contains("--macs"), "{bad}: {e}");
         }

@@ -2,10 +2,11 @@
 //! endpoints, every link message of all of them through one
 //! [`FleetMedium`], where its fate is decided once.
 //!
-//! **The water and its TDMA** are the scenario's [`Scenario::fleet_layout`]: vehicle k is
-//! modem 2k, its controller's station modem 2k + 1, one slot each per cycle, and each
-//! member given its two slots as its own `[medium.mac]`, so its controller plans and its
-//! vehicle reports at its slots. The member's own links are not used: its plant endpoint
+//! **The water and its MAC** are the scenario's [`Scenario::fleet_layout`]: under TDMA
+//! vehicle k is modem 2k, its controller's station modem 2k + 1, one slot each per cycle,
+//! and each member given its two slots as its own `[medium.mac]`, so its controller plans
+//! and its vehicle reports at its slots (under polling its exchange, under ALOHA its own
+//! pair's cycle at a drawn phase, given the same way). The member's own links are not used: its plant endpoint
 //! hands its reports to the medium ([`PlantEndpoint::new_external`]) and its controller
 //! offers to its station modem, and holds no channel model.
 //!
@@ -31,12 +32,11 @@ use murmur_plant::endpoint::{PlantEndpoint, PlantStop};
 use serde::Serialize;
 use std::collections::BTreeMap;
 
-/// The fleet's layout on its water: the members' own scenarios (each with its place in the
-/// cycle) and the medium that joins them.
 /// The fleet's layout on its water ([`Scenario::fleet_layout`]).
 pub type Layout = murmur_common::config::fleet_layout::FleetLayout;
 
-/// The layout of a validated fleet scenario `s` under TDMA ([`Scenario::fleet_layout`]).
+/// The layout of a validated fleet scenario `s` under its `fleet.mac`
+/// ([`Scenario::fleet_layout`]).
 ///
 /// # Errors
 /// Its refusal, naming the field.
@@ -111,9 +111,10 @@ pub struct FleetSummary {
     pub vehicles: usize,
     /// How many stayed in their funnels to the horizon.
     pub held: usize,
-    /// The TDMA slot, s (none under polling).
+    /// The TDMA slot, s (none under polling and ALOHA).
     pub slot_s: Option<f64>,
-    /// The TDMA cycle or the polling round, s.
+    /// The TDMA cycle, the polling round, or under ALOHA the longest of the members' own
+    /// cycles, s.
     pub cycle_s: f64,
     /// Per vehicle.
     pub members: Vec<VehicleResult>,
@@ -674,6 +675,12 @@ pub fn text(f: &FleetSummary) -> String {
 fn share(f: &FleetSummary) -> String {
     match f.slot_s {
         Some(slot) => format!("TDMA slot {slot:.3} s, cycle {:.3} s", f.cycle_s),
+        None if f.channel.mac == "aloha" => {
+            format!(
+                "ALOHA, each loop on its own cycle (the longest {:.3} s)",
+                f.cycle_s
+            )
+        }
         None => format!("{}, round {:.3} s", f.channel.mac, f.cycle_s),
     }
 }

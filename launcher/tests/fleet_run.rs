@@ -238,3 +238,116 @@ fn the_recording_holds_every_vehicle_under_its_own_topics_and_frame() {
     }
     assert!(links.values().sum::<usize>() > 0, "{links:?}");
 }
+
+/// The distance between two points, m.
+fn distance_m(a: [f64; 3], b: [f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
+#[test]
+fn an_aloha_fleet_keeps_each_loops_own_cycle_at_a_drawn_phase_and_its_fates_follow_the_geometry() {
+    let s = scenario("fleet-4.toml", &["fleet.mac=\"aloha\""]);
+    let own = s.tdma().expect("the scenario's own TDMA pair");
+    let l = fleet_run::layout(&s).unwrap();
+    assert_eq!(l.slot, None);
+    let sample = s.time.sample().as_nanos();
+    let mut phases = Vec::new();
+    for (k, m) in l.members.iter().enumerate() {
+        assert_eq!(
+            (l.modems.vehicle(k), l.modems.station(k)),
+            (2 * k, 2 * k + 1)
+        );
+        // Each loop keeps its own pair's slots and cycle; only its phase is drawn.
+        let t = m.tdma().expect("a TDMA member");
+        assert_eq!(
+            (t.sensor_slot, t.actuator_slot, t.cycle()),
+            (own.sensor_slot, own.actuator_slot, own.cycle())
+        );
+        assert!(t.sensor_start() < t.cycle());
+        assert_eq!(t.sensor_start().as_nanos() % sample, 0);
+        phases.push(t.sensor_start());
+    }
+    assert_eq!(phases[0].as_nanos(), 0);
+    let phases_of = |s: &Scenario| -> Vec<_> {
+        fleet_run::layout(s)
+            .unwrap()
+            .members
+            .iter()
+            .map(|m| m.tdma().unwrap().sensor_start())
+            .collect()
+    };
+    assert_eq!(phases_of(&s), phases, "the same seed draws the same phases");
+    let reseeded = scenario("fleet-4.toml", &["fleet.mac=\"aloha\"", "seed=2"]);
+    assert_ne!(phases_of(&reseeded), phases, "another seed, another draw");
+
+    let f = fleet_run::run(&s).unwrap();
+    assert_eq!(f.summary.channel.mac, "aloha");
+    assert_eq!(f.summary.channel.modems.len(), 8);
+    // The modems where the layout says they are: vehicle k at its start, its station modem
+    // on the string under [station], 2 m apart; sound at 1500 m/s.
+    let station = s.station.as_ref().unwrap().position_m;
+    let mut at = Vec::new();
+    for (k, m) in l.members.iter().enumerate() {
+        at.push(m.initial.eta_m);
+        at.push([station[0], station[1], station[2] + 2.0 * k as f64]);
+    }
+    let delay = |a: usize, b: usize| distance_m(at[a], at[b]) / 1500.0;
+    let cycle = own.cycle().as_secs_f64();
+    let sensor_slot = own.sensor_slot.as_secs_f64();
+    let overlaps = |a: (f64, f64), b: (f64, f64)| a.0 < b.1 - 1e-6 && b.0 < a.1 - 1e-6;
+    let (mut collisions, mut received) = (0, 0);
+    for r in &f.channel {
+        let (start, end) = (r.sent_start_s.unwrap(), r.sent_end_s.unwrap());
+        // Pure ALOHA: each modem's transmitter is idle at its offers, so it sends at once.
+        assert!((start - r.offered_s).abs() < 1e-9, "{r:?}");
+        // A report at its vehicle's phase, a packet at its controller's slot, each cycle.
+        let slot =
+            phases[r.vehicle].as_secs_f64() + if r.link == "sensor" { 0.0 } else { sensor_slot };
+        let cycles = (start - slot) / cycle;
+        assert!((cycles - cycles.round()).abs() < 1e-6, "{r:?}");
+        assert_eq!(r.to, r.from ^ 1);
+        // Its fate, from the geometry alone: deaf if its receiver transmits during its
+        // reception, a collision if another frame reaches the receiver meanwhile.
+        let d = delay(r.from, r.to);
+        let rx = (start + d, end + d);
+        assert!((rx.1 - r.at_s).abs() < 1e-6, "{r:?}: arrival {} s", rx.1);
+        let frames = f.channel.iter().filter(|o| !std::ptr::eq(*o, r));
+        let tx = |o: &fleet_run::ChannelRow| (o.sent_start_s.unwrap(), o.sent_end_s.unwrap());
+        let deaf = frames
+            .clone()
+            .any(|o| o.from == r.to && overlaps(tx(o), rx));
+        let hit = frames.clone().any(|o| {
+            let d = delay(o.from, r.to);
+            o.from != r.to && overlaps((tx(o).0 + d, tx(o).1 + d), rx)
+        });
+        let want = match (deaf, hit) {
+            (true, _) => "deaf",
+            (false, true) => "collision",
+            (false, false) => "received",
+        };
+        assert_eq!(r.fate, want, "{r:?}");
+        collisions += usize::from(hit && !deaf);
+        received += usize::from(want == "received");
+    }
+    // Seed 1's phases put three loops' reports within 0.7 s of each other: they collide.
+    assert!(
+        collisions > 0 && received > 0,
+        "{collisions} collisions, {received} received"
+    );
+    assert_eq!(f.summary.channel.fates.collisions, collisions as u64);
+    // A vehicle whose controller heard nothing was sent nothing.
+    for (k, v) in f.summary.members.iter().enumerate() {
+        let heard = f
+            .channel
+            .iter()
+            .any(|r| r.vehicle == k && r.link == "sensor" && r.fate == "received");
+        if !heard {
+            assert_eq!(v.summary.events, 0, "vehicle {k}");
+        }
+    }
+    let again = fleet_run::run(&s).unwrap();
+    assert_eq!(
+        serde_json::to_string(&again.summary).unwrap(),
+        serde_json::to_string(&f.summary).unwrap()
+    );
+}

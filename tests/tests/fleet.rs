@@ -2,7 +2,7 @@
 //! processes (four `murmur-plant --fleet-vehicle K` and the station in `murmur`), and as nine
 //! (each controller in its own `murmur-controller --fleet-vehicle K` too), gives the bytes of
 //! the same run in one process: the fleet's summary, every message's fate on the water, and
-//! every vehicle's trace and summary, under TDMA and under polling; a Python tap counts its
+//! every vehicle's trace and summary, under TDMA, polling and ALOHA; a Python tap counts its
 //! link frames.
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // tests may panic
@@ -103,29 +103,49 @@ fn fleet_4_as_five_and_as_nine_processes_equals_one_process_byte_for_byte() {
     );
 }
 
+/// `fleet-4` under `settings` in one process and as five: the same bytes. Returns the
+/// five processes' summary.
+fn five_equal_one(tmp: &TempDir, settings: &[&str]) -> serde_json::Value {
+    let one = run(tmp, "in-process", &[settings, &["--in-process"]].concat());
+    let five = run(tmp, "processes", settings);
+    for f in &compared_files() {
+        let a = fs::read(one.join(f)).unwrap();
+        assert!(!a.is_empty(), "{f}");
+        assert_eq!(a, fs::read(five.join(f)).unwrap(), "{f} differs");
+    }
+    serde_json::from_slice(&fs::read(five.join("summary.json")).unwrap()).unwrap()
+}
+
 #[test]
 fn a_polled_fleet_as_five_processes_equals_one_process_byte_for_byte() {
     // One station modem shared by the four controllers, each vehicle polled in turn.
     let _ = node_bin(murmur_common::keys::Role::Plant);
     let tmp = TempDir::new("fleet-polling");
-    let polling = ["--set", "fleet.mac=\"polling\""];
-    let one = run(
-        &tmp,
-        "in-process",
-        &[&polling[..], &["--in-process"]].concat(),
-    );
-    let five = run(&tmp, "processes", &polling);
-    let files = compared_files();
-    for f in &files {
-        let a = fs::read(one.join(f)).unwrap();
-        assert!(!a.is_empty(), "{f}");
-        assert_eq!(a, fs::read(five.join(f)).unwrap(), "{f} differs");
-    }
-    let s: serde_json::Value =
-        serde_json::from_slice(&fs::read(five.join("summary.json")).unwrap()).unwrap();
+    let s = five_equal_one(&tmp, &["--set", "fleet.mac=\"polling\""]);
     assert_eq!(s["channel"]["mac"], "polling");
     assert_eq!(s["channel"]["modems"].as_array().unwrap().len(), 5);
     assert!(s["channel"]["fates"]["received"].as_u64().unwrap() > 5);
+}
+
+#[test]
+fn an_aloha_fleet_as_five_processes_equals_one_process_byte_for_byte() {
+    // Each loop on its own 9.44 s cycle at a drawn phase: seed 1's phases put three loops'
+    // reports together, so frames collide and three plants stop early, one flies on.
+    let _ = node_bin(murmur_common::keys::Role::Plant);
+    let tmp = TempDir::new("fleet-aloha");
+    let s = five_equal_one(
+        &tmp,
+        &[
+            "--set",
+            "fleet.mac=\"aloha\"",
+            "--set",
+            "medium.mac.cycle_s=9.44",
+        ],
+    );
+    assert_eq!(s["channel"]["mac"], "aloha");
+    assert_eq!(s["channel"]["modems"].as_array().unwrap().len(), 8);
+    assert!(s["channel"]["fates"]["collisions"].as_u64().unwrap() > 0);
+    assert!(s["channel"]["fates"]["received"].as_u64().unwrap() > 0);
 }
 
 #[test]

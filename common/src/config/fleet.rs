@@ -42,8 +42,8 @@ pub const MIN_SEPARATION_M: f64 = 1.0;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct FleetConfig {
-    /// N, the number of vehicles (1 to 64). Under TDMA vehicle k is modem 2k of the water
-    /// and its controller's station modem 2k + 1; under polling the station's one modem is
+    /// N, the number of vehicles (1 to 64). Under TDMA and ALOHA vehicle k is modem 2k of
+    /// the water and its controller's station modem 2k + 1; under polling the station's one modem is
     /// modem 0 and vehicle k modem k + 1.
     #[schemars(extend("x-range" = VEHICLES_RANGE))]
     pub vehicles: usize,
@@ -56,9 +56,11 @@ pub struct FleetConfig {
     #[schemars(extend("x-unit" = "m"))]
     pub offsets_m: Vec<[f64; 3]>,
     /// How the fleet shares the water: `"tdma"` (a slot per modem, a station modem per
-    /// controller) or `"polling"` (one station modem, shared by every controller, polls
+    /// controller), `"polling"` (one station modem, shared by every controller, polls
     /// each vehicle in turn; a vehicle's reply carries its report, and the poll after it
-    /// that vehicle's commands). Either way each member's own `[medium]` stays a TDMA pair, given its place.
+    /// that vehicle's commands) or `"aloha"` (a station modem per controller, every modem
+    /// sends when it is idle; each member keeps its own pair's cycle at a phase drawn from
+    /// the seed). Each member's own `[medium]` stays a TDMA pair, given its place.
     #[serde(default, skip_serializing_if = "FleetMacKind::is_tdma")]
     #[schemars(extend("default" = "tdma"))]
     pub mac: FleetMacKind,
@@ -80,6 +82,10 @@ pub enum FleetMacKind {
     Tdma,
     /// The station's one modem polls each vehicle in turn (`channel::polling`).
     Polling,
+    /// Pure ALOHA: a station modem per controller, as under TDMA, and every modem sends as
+    /// soon as it is idle. Each member keeps its own pair's cycle, at a phase drawn from the
+    /// scenario's seed: the loops are not coordinated, and their frames collide.
+    Aloha,
 }
 
 impl FleetMacKind {
@@ -93,6 +99,7 @@ impl FleetMacKind {
         match self {
             FleetMacKind::Tdma => "tdma",
             FleetMacKind::Polling => "polling",
+            FleetMacKind::Aloha => "aloha",
         }
     }
 }

@@ -34,6 +34,17 @@
 //! the rest of the round (`cycle_s = round`), so its vehicle reports at its reply and its
 //! controller plans for the next poll. Nothing collides under polling (the station waits
 //! for each reply), so every round is the same length.
+//!
+//! **ALOHA** (`fleet.mac = "aloha"`). The modems are TDMA's (vehicle k is modem 2k, its
+//! controller's station modem 2k + 1), and every modem sends the head of its queue as soon
+//! as it is idle ([`FleetMac::Aloha`]). Nothing coordinates the loops: each member keeps its
+//! own pair's TDMA cycle (its slots derived for its own range, or given, and
+//! `medium.mac.cycle_s` if the scenario gives one), so that its vehicle never reports while
+//! its controller's packet is on the way, and its phase in that cycle is drawn from the
+//! scenario's seed, uniformly on the sample grid (vehicle 0 keeps phase 0). The loops'
+//! frames then collide at each other's receivers and deafen them, as often as their
+//! phases, the geometry and the rule's skipped packets make them; a seed is one draw of the
+//! phases.
 
 use super::fleet::FleetMacKind;
 use super::{FieldError, LinkId, Scenario};
@@ -43,12 +54,17 @@ use crate::channel::schedule::FleetTdma;
 use crate::channel::water::Water;
 use crate::channel::{MacConfig, MediumConfig, DEFAULT_SOUND_SPEED_M_S};
 use crate::time::SimTime;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 
 /// The station's modems hang this far apart on its string, m.
 pub const STATION_SPACING_M: f64 = 2.0;
 
 /// The salt of the fleet medium's seed (from the scenario's seed).
 const MEDIUM_SALT: u64 = 0xf1ee_7000_0000_0019;
+
+/// The salt of the seed of the members' phases under ALOHA (from the scenario's seed).
+const PHASE_SALT: u64 = 0xa10a_0000_0000_0019;
 
 /// The fleet's layout on its water: the members' own scenarios (each with its place in the
 /// cycle) and the medium that joins them.
@@ -88,7 +104,7 @@ impl FleetModems {
     /// The number of modems on the water.
     pub fn count(&self) -> usize {
         match self.mac {
-            FleetMacKind::Tdma => 2 * self.vehicles,
+            FleetMacKind::Tdma | FleetMacKind::Aloha => 2 * self.vehicles,
             FleetMacKind::Polling => self.vehicles + 1,
         }
     }
@@ -96,7 +112,7 @@ impl FleetModems {
     /// Vehicle k's modem.
     pub fn vehicle(&self, k: usize) -> usize {
         match self.mac {
-            FleetMacKind::Tdma => 2 * k,
+            FleetMacKind::Tdma | FleetMacKind::Aloha => 2 * k,
             FleetMacKind::Polling => k + 1,
         }
     }
@@ -104,7 +120,7 @@ impl FleetModems {
     /// The station modem controller k offers to and hears on.
     pub fn station(&self, k: usize) -> usize {
         match self.mac {
-            FleetMacKind::Tdma => 2 * k + 1,
+            FleetMacKind::Tdma | FleetMacKind::Aloha => 2 * k + 1,
             FleetMacKind::Polling => STATION,
         }
     }
@@ -112,7 +128,7 @@ impl FleetModems {
     /// The vehicle whose modem is `modem` (none for a station modem).
     pub fn vehicle_at(&self, modem: usize) -> Option<usize> {
         match self.mac {
-            FleetMacKind::Tdma => {
+            FleetMacKind::Tdma | FleetMacKind::Aloha => {
                 (modem.is_multiple_of(2) && modem < 2 * self.vehicles).then_some(modem / 2)
             }
             FleetMacKind::Polling => (1..=self.vehicles).contains(&modem).then(|| modem - 1),
@@ -123,7 +139,7 @@ impl FleetModems {
     /// shared modem `seq · N + k`, so that the controllers' packets stay distinct.
     pub fn packet_id(&self, k: usize, seq: u64) -> u64 {
         match self.mac {
-            FleetMacKind::Tdma => seq,
+            FleetMacKind::Tdma | FleetMacKind::Aloha => seq,
             FleetMacKind::Polling => seq
                 .saturating_mul(self.vehicles as u64)
                 .saturating_add(k as u64),
@@ -133,7 +149,7 @@ impl FleetModems {
     /// The controller's own sequence number of the packet the medium calls `id`.
     pub fn packet_seq(&self, id: u64) -> u64 {
         match self.mac {
-            FleetMacKind::Tdma => id,
+            FleetMacKind::Tdma | FleetMacKind::Aloha => id,
             FleetMacKind::Polling => id / self.vehicles.max(1) as u64,
         }
     }
@@ -179,8 +195,7 @@ impl Scenario {
                     "medium",
                     "each member of a fleet is a TDMA pair, given its place by fleet.mac: set \
                      [medium] kind = \"half-duplex-pair\" with mac.kind = \"tdma\" (the \
-                     fleet's own MAC is fleet.mac, \"tdma\" or \"polling\"; ALOHA is built in \
-                     the medium, not yet in the fleet's run)",
+                     fleet's own MAC is fleet.mac: \"tdma\", \"polling\" or \"aloha\")",
                 ))
             }
         };
@@ -205,6 +220,7 @@ impl Scenario {
         match self.fleet.as_ref().map(|f| f.mac).unwrap_or_default() {
             FleetMacKind::Tdma => c.tdma(),
             FleetMacKind::Polling => c.polling(),
+            FleetMacKind::Aloha => c.aloha(),
         }
     }
 
@@ -305,15 +321,21 @@ impl Common<'_> {
         p
     }
 
-    /// TDMA: a slot per modem, a station modem per controller (module docs).
-    fn tdma(self) -> Result<FleetLayout, FieldError> {
-        let n = self.members.len();
-        let mut positions = Vec::with_capacity(2 * n);
+    /// The water of a station modem per controller: vehicle k at modem 2k, its
+    /// controller's at 2k + 1 (TDMA and ALOHA).
+    fn paired_water(&self) -> Result<Water, FieldError> {
+        let mut positions = Vec::with_capacity(2 * self.members.len());
         for (k, m) in self.members.iter().enumerate() {
             positions.push(m.initial.eta_m);
             positions.push(self.station_at(k));
         }
-        let water = Self::water(&positions)?;
+        Self::water(&positions)
+    }
+
+    /// TDMA: a slot per modem, a station modem per controller (module docs).
+    fn tdma(self) -> Result<FleetLayout, FieldError> {
+        let n = self.members.len();
+        let water = self.paired_water()?;
         let s = self.scenario;
         let bytes = s
             .payload_bytes(LinkId::Sensor)
@@ -354,6 +376,62 @@ impl Common<'_> {
             modems: FleetModems::new(n, FleetMacKind::Tdma),
             slot: Some(slot),
             cycle,
+        })
+    }
+
+    /// ALOHA: a station modem per controller, each member on its own pair's cycle at a
+    /// phase drawn from the seed (module docs).
+    fn aloha(self) -> Result<FleetLayout, FieldError> {
+        let s = self.scenario;
+        if let MediumConfig::HalfDuplexPair {
+            mac: MacConfig::Tdma {
+                offset_s: Some(_), ..
+            },
+        } = &s.medium
+        {
+            return Err(err(
+                "medium.mac.offset_s",
+                "under fleet.mac = \"aloha\" each vehicle's phase in its cycle is drawn from \
+                 the seed: a given offset would not be used, leave it out",
+            ));
+        }
+        let n = self.members.len();
+        let water = self.paired_water()?;
+        let medium = self.medium(water, FleetMac::Aloha)?;
+        let sample = s.time.sample().as_nanos().max(1);
+        let mut rng = ChaCha8Rng::seed_from_u64(crate::math::splitmix64(s.seed ^ PHASE_SALT));
+        let mut longest = SimTime::ZERO;
+        let mut members = self.members;
+        for (k, m) in members.iter_mut().enumerate() {
+            let own = m.tdma().ok_or_else(|| {
+                err(
+                    "medium.mac",
+                    format!("vehicle {k}'s own medium is not a TDMA pair"),
+                )
+            })?;
+            let cycle = own.cycle();
+            // Vehicle 0 keeps the pair's phase; every other one draws its own, on the
+            // sample grid, anywhere in its cycle.
+            let phase = match k {
+                0 => SimTime::ZERO,
+                _ => SimTime::from_nanos(rng.random_range(0..cycle.as_nanos() / sample) * sample),
+            };
+            longest = longest.max(cycle);
+            place(
+                m,
+                k,
+                self.guard_s,
+                [own.sensor_slot, own.actuator_slot],
+                phase,
+                cycle,
+            )?;
+        }
+        Ok(FleetLayout {
+            members,
+            medium,
+            modems: FleetModems::new(n, FleetMacKind::Aloha),
+            slot: None,
+            cycle: longest,
         })
     }
 
