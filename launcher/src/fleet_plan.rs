@@ -1,5 +1,5 @@
 //! `murmur scenario fleet FILE`: what a fleet would ask of its one water, before it runs
-//! (issue 19, a part; the fleet itself does not run yet).
+//! (issue 19).
 //!
 //! From the scenario's `[fleet]` ([`Scenario::fleet_members`]) and its `[station]`, the
 //! station is modem 0 and vehicle k modem k + 1, each at its start. With the frames of the
@@ -11,6 +11,13 @@
 //!   often each vehicle may report and how often the station may send, against the cycle of
 //!   the scenario's own pair (the station and vehicle 0 alone);
 //! - **station polling** ([`StationPolling`]): the round, each vehicle's exchange;
+//! - **pure ALOHA** with a station modem per controller, each loop on its own pair's cycle C
+//!   at an independent uniform phase (what `fleet.mac = "aloha"` runs): the offered load
+//!   G = N (T_r + T_p) / C, and the chance that a report (airtime T_r) meets none of the
+//!   other loops' frames at its receiver, (1 − (3 T_r + T_p) / C)^(N − 1): another loop's
+//!   report overlaps it in a window T_r + T_r of its phase, its packet in T_r + T_p, and the
+//!   two windows are disjoint (its slots are), whatever the delays (a uniform phase shifted
+//!   by a delay is still uniform); with every slot sending;
 //! - **a broadcast** of the station's packets ([`broadcast_saving`]): frames and airtime
 //!   saved against one packet per vehicle;
 //! - **what `murmur run` runs** ([`crate::fleet_run::layout`]): TDMA over 2N modems, a
@@ -69,6 +76,12 @@ pub struct FleetPlan {
     pub polling_round_s: f64,
     /// See `polling_round_s`.
     pub polling_exchanges_s: Vec<f64>,
+    /// Pure ALOHA (module docs): each loop's cycle C, s (the scenario's own pair's).
+    pub aloha_cycle_s: Option<f64>,
+    /// See `aloha_cycle_s`: the offered load G.
+    pub aloha_load: Option<f64>,
+    /// See `aloha_cycle_s`: the chance that a report meets no other loop's frame.
+    pub aloha_report_clear: Option<f64>,
     /// One packet per vehicle, and one broadcast for all: frames and airtime.
     pub unicast_frames: usize,
     /// See `unicast_frames`.
@@ -152,6 +165,9 @@ pub fn plan(s: &Scenario) -> Result<FleetPlan> {
     let saving = broadcast_saving(&framing, members.len(), packet_bytes, ADDRESS_BYTES)
         .map_err(|e| anyhow::anyhow!("broadcast: {e}"))?;
     let run = crate::fleet_run::layout(s);
+    let n = members.len() as f64;
+    let aloha_cycle = s.tdma().map(|t| t.cycle().as_secs_f64());
+    let (tr, tp) = (report_air.as_secs_f64(), packet_air.as_secs_f64());
     let members = members
         .iter()
         .enumerate()
@@ -182,6 +198,9 @@ pub fn plan(s: &Scenario) -> Result<FleetPlan> {
             .iter()
             .map(|p| p.exchange().as_secs_f64())
             .collect(),
+        aloha_cycle_s: aloha_cycle,
+        aloha_load: aloha_cycle.map(|c| n * (tr + tp) / c),
+        aloha_report_clear: aloha_cycle.map(|c| (1.0 - (3.0 * tr + tp) / c).max(0.0).powf(n - 1.0)),
         unicast_frames: saving.unicast.frames,
         broadcast_frames: saving.broadcast.frames,
         unicast_airtime_s: saving.unicast.airtime.as_secs_f64(),
@@ -244,6 +263,13 @@ pub fn text(p: &FleetPlan) -> String {
         p.polling_round_s,
         ex.join(", ")
     );
+    if let (Some(c), Some(g), Some(clear)) = (p.aloha_cycle_s, p.aloha_load, p.aloha_report_clear) {
+        out += &format!(
+            "pure ALOHA over {} modems, each loop on its own {c:.3} s cycle at a random phase: offered load \
+             G = {g:.3}; a report meets no other loop's frame with probability {clear:.3} (every slot sending)\n",
+            2 * n
+        );
+    }
     out += &format!(
         "the station's packets for all {n}: {} frames ({:.3} s) one per vehicle, {} frames ({:.3} s) as one broadcast\n",
         p.unicast_frames, p.unicast_airtime_s, p.broadcast_frames, p.broadcast_airtime_s
@@ -252,6 +278,11 @@ pub fn text(p: &FleetPlan) -> String {
         (Some(slot), Some(cycle), _) => format!(
             "what `murmur run` runs (fleet.mac = \"tdma\"): TDMA over {} modems, a station modem per \
              controller: slot {slot:.3} s, cycle {cycle:.3} s: each vehicle reports and is sent to once per cycle\n",
+            2 * n
+        ),
+        (None, Some(cycle), _) if p.run_mac == "aloha" => format!(
+            "what `murmur run` runs (fleet.mac = \"aloha\"): pure ALOHA over {} modems, a station modem \
+             per controller, each loop on its own cycle (the longest {cycle:.3} s) at a phase drawn from the seed\n",
             2 * n
         ),
         (None, Some(round), _) => format!(

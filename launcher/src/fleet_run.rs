@@ -671,8 +671,8 @@ pub fn text(f: &FleetSummary) -> String {
     out
 }
 
-/// How the fleet shared the water, in words.
-fn share(f: &FleetSummary) -> String {
+/// How the fleet shared the water, in words (the text's and the figure's).
+pub(crate) fn share(f: &FleetSummary) -> String {
     match f.slot_s {
         Some(slot) => format!("TDMA slot {slot:.3} s, cycle {:.3} s", f.cycle_s),
         None if f.channel.mac == "aloha" => {

@@ -1,7 +1,7 @@
 //! `murmur capacity` per rule and MAC (issue 19): every rule runs under every MAC, each
 //! line is named by both, and under polling the transmit energy does not depend on the
 //! rule (the station polls every exchange and every vehicle replies, with or without a
-//! message), while under TDMA a rule that sends less spends less.
+//! message), while under TDMA a rule that sends less spends less; ALOHA runs beside them.
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // tests may panic
 
@@ -22,10 +22,14 @@ fn every_rule_runs_under_every_mac_and_polling_spends_the_same_whatever_the_rule
         Rule::parse("paper").unwrap(),
         Rule::parse("time-triggered").unwrap(),
     ];
-    let macs = [FleetMacKind::Tdma, FleetMacKind::Polling];
+    let macs = [
+        FleetMacKind::Tdma,
+        FleetMacKind::Polling,
+        FleetMacKind::Aloha,
+    ];
     let c = capacity::run(&s, &[2], &rules, &macs, 1, 2, |_, _| {}).unwrap();
-    assert_eq!(c.cells.len(), 4);
-    assert_eq!(c.largest_held.len(), 4);
+    assert_eq!(c.cells.len(), 6);
+    assert_eq!(c.largest_held.len(), 6);
     let cell = |rule: &str, mac: &str| {
         c.cells
             .iter()
@@ -49,4 +53,5 @@ fn every_rule_runs_under_every_mac_and_polling_spends_the_same_whatever_the_rule
     assert_eq!(c.line_name("paper", "polling"), "paper, polling");
     let t = capacity::text(&c);
     assert!(t.contains("time-triggered, polling:"), "{t}");
+    assert!(t.contains("paper, aloha:"), "{t}");
 }

@@ -1,8 +1,8 @@
 //! `[fleet]`: many vehicles on one mission (issue 19, a part): the scenario's description of a
 //! fleet, its validation, and its expansion into one scenario per vehicle
 //! ([`Scenario::fleet_members`]). A fleet runs as one endpoint pair per member on one
-//! water (the launcher's `fleet_run`, in one process so far): an endpoint itself refuses a
-//! scenario of more than one vehicle, naming `fleet.vehicles`.
+//! water (the launcher's `fleet_run`, its layout [`Scenario::fleet_layout`]): an endpoint
+//! itself refuses a scenario of more than one vehicle, naming `fleet.vehicles`.
 //!
 //! Every vehicle flies the scenario's mission translated by its own offset (its reference and
 //! its initial position move together, so each vehicle starts where the scenario's vehicle

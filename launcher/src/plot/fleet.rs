@@ -100,10 +100,7 @@ pub fn plot_fleet(out: &Path, run: &FleetRun, st: &Style) -> Result<PathBuf> {
             s.name,
             s.held,
             s.vehicles,
-            match s.slot_s {
-                Some(slot) => format!("TDMA slot {slot:.2} s, cycle {:.2} s", s.cycle_s),
-                None => format!("{} round {:.2} s", s.channel.mac, s.cycle_s),
-            },
+            crate::fleet_run::share(s),
             s.channel.utilisation
         ),
         paths,
