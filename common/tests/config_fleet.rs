@@ -161,10 +161,10 @@ fn bad_fleets_are_refused_naming_the_field() {
     let msgs = refused("vehicles = 1\nspacing = 3.0");
     assert!(msgs.iter().any(|m| m.contains("spacing")), "{msgs:?}");
     // A MAC the fleet's run does not have.
-    let msgs = refused("vehicles = 1\nmac = \"aloha\"");
+    let msgs = refused("vehicles = 1\nmac = \"csma\"");
     assert!(
         msgs.iter()
-            .any(|m| m.contains("mac") && m.contains("polling")),
+            .any(|m| m.contains("mac") && m.contains("polling") && m.contains("aloha")),
         "{msgs:?}"
     );
 }
@@ -291,4 +291,36 @@ fn an_aloha_fleet_keeps_its_pairs_cycle_and_refuses_a_given_offset() {
             .unwrap_err()
             .to_string();
     assert!(e.contains("mac") && e.contains("aloha"), "{e}");
+}
+
+#[test]
+fn one_station_modem_under_tdma_owns_a_slot_after_each_vehicles_and_bad_pairings_are_refused() {
+    let fleet4 = include_str!("../../scenarios/fleet-4.toml");
+    let with = |extra: &[&str]| {
+        let set: Vec<Setting> = extra.iter().map(|s| s.parse().unwrap()).collect();
+        Scenario::from_toml_str(fleet4).unwrap().with_settings(&set)
+    };
+    let each = with(&[]).unwrap().fleet_layout().unwrap();
+    let one = with(&["fleet.station_modems=\"one\""])
+        .unwrap()
+        .fleet_layout()
+        .unwrap();
+    assert!(!each.modems.shared() && one.modems.shared());
+    assert_eq!((each.modems.count(), one.modems.count()), (8, 5));
+    // The same slots and places: only the modems change.
+    assert_eq!((one.slot, one.cycle), (each.slot, each.cycle));
+    for k in 0..4 {
+        assert_eq!(
+            one.members[k].tdma().unwrap(),
+            each.members[k].tdma().unwrap()
+        );
+        assert_eq!((one.modems.vehicle(k), one.modems.station(k)), (k + 1, 0));
+    }
+    // Refused, naming the field: polling with a modem per controller, ALOHA with one.
+    for (mac, modems) in [("polling", "per-controller"), ("aloha", "one")] {
+        let mac = format!("fleet.mac=\"{mac}\"");
+        let modems = format!("fleet.station_modems=\"{modems}\"");
+        let e = with(&[&mac, &modems]).unwrap_err().to_string();
+        assert!(e.contains("fleet.station_modems"), "{mac} {modems}: {e}");
+    }
 }

@@ -184,9 +184,18 @@ pub fn fleet_of(
             format!("[{:?}, {:?}, {:?}]", step[0] * k, step[1] * k, step[2] * k)
         })
         .collect();
+    // The scenario's station modems under TDMA (polling has one, ALOHA one per controller).
+    let station = s
+        .fleet
+        .as_ref()
+        .and_then(|f| f.station_modems)
+        .filter(|_| mac == FleetMacKind::Tdma)
+        .map_or(String::new(), |m| {
+            format!(", station_modems = \"{}\"", m.as_str())
+        });
     let settings = [
         format!(
-            "fleet={{ vehicles = {n}, offsets_m = [{}], mac = \"{}\" }}",
+            "fleet={{ vehicles = {n}, offsets_m = [{}], mac = \"{}\"{station} }}",
             offsets.join(", "),
             mac.as_str()
         ),
@@ -508,6 +517,13 @@ mod tests {
         assert_eq!(fleet.mac, FleetMacKind::Tdma);
         let p = fleet_of(&s, 2, &rule, FleetMacKind::Polling, 9).unwrap();
         assert_eq!(p.fleet.as_ref().unwrap().mac, FleetMacKind::Polling);
+        // The scenario's one station modem is kept under TDMA, and left to the MAC otherwise.
+        let one: Setting = "fleet.station_modems=\"one\"".parse().unwrap();
+        let s1 = s.with_settings(&[one]).unwrap();
+        let t = fleet_of(&s1, 3, &rule, FleetMacKind::Tdma, 9).unwrap();
+        assert!(t.fleet.as_ref().unwrap().shared_station());
+        let a = fleet_of(&s1, 3, &rule, FleetMacKind::Aloha, 9).unwrap();
+        assert!(!a.fleet.as_ref().unwrap().shared_station());
         assert_eq!(fleet.offsets_m[5], [250.0, 0.0, 0.0]);
         assert_eq!(f.seed, 9);
         assert!(f.to_toml().contains("time-triggered"));

@@ -20,8 +20,9 @@
 //!   by a delay is still uniform); with every slot sending;
 //! - **a broadcast** of the station's packets ([`broadcast_saving`]): frames and airtime
 //!   saved against one packet per vehicle;
-//! - **what `murmur run` runs** ([`crate::fleet_run::layout`]): TDMA over 2N modems, a
-//!   station modem per controller, its slot and cycle.
+//! - **what `murmur run` runs** ([`crate::fleet_run::layout`]): its MAC over its modems
+//!   (TDMA over 2N, a station modem per controller, or N + 1 with one shared; polling;
+//!   ALOHA), its slot and cycle.
 
 use anyhow::{bail, Context, Result};
 use murmur_common::channel::fleet::FrameTiming;
@@ -99,6 +100,8 @@ pub struct FleetPlan {
     pub run_slot_s: Option<f64>,
     /// Its TDMA cycle or polling round.
     pub run_cycle_s: Option<f64>,
+    /// Whether its controllers share one station modem.
+    pub run_shared: bool,
     /// Why `murmur run` would refuse the fleet, if it would.
     pub run_refused: Option<String>,
 }
@@ -212,6 +215,7 @@ pub fn plan(s: &Scenario) -> Result<FleetPlan> {
             .and_then(|l| l.slot)
             .map(|t| t.as_secs_f64()),
         run_cycle_s: run.as_ref().ok().map(|l| l.cycle.as_secs_f64()),
+        run_shared: run.as_ref().is_ok_and(|l| l.modems.shared()),
         run_refused: run.as_ref().err().map(|e| format!("{e:#}")),
     })
 }
@@ -275,6 +279,12 @@ pub fn text(p: &FleetPlan) -> String {
         p.unicast_frames, p.unicast_airtime_s, p.broadcast_frames, p.broadcast_airtime_s
     );
     out += &match (p.run_slot_s, p.run_cycle_s, &p.run_refused) {
+        (Some(slot), Some(cycle), _) if p.run_shared => format!(
+            "what `murmur run` runs (fleet.mac = \"tdma\", fleet.station_modems = \"one\"): TDMA over {} \
+             modems, the station's one modem in a slot after each vehicle's: slot {slot:.3} s, cycle {cycle:.3} s: \
+             each vehicle reports and is sent to once per cycle\n",
+            n + 1
+        ),
         (Some(slot), Some(cycle), _) => format!(
             "what `murmur run` runs (fleet.mac = \"tdma\"): TDMA over {} modems, a station modem per \
              controller: slot {slot:.3} s, cycle {cycle:.3} s: each vehicle reports and is sent to once per cycle\n",

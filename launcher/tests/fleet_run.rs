@@ -351,3 +351,42 @@ fn an_aloha_fleet_keeps_each_loops_own_cycle_at_a_drawn_phase_and_its_fates_foll
         serde_json::to_string(&f.summary).unwrap()
     );
 }
+
+#[test]
+fn one_station_modem_under_tdma_carries_every_packet_in_its_slots_and_flies_the_same_loops() {
+    let each = fleet_run::run(&scenario("fleet-4.toml", &[])).unwrap();
+    let s = scenario("fleet-4.toml", &["fleet.station_modems=\"one\""]);
+    let f = fleet_run::run(&s).unwrap();
+    let c = &f.summary.channel;
+    assert_eq!((c.mac.as_str(), c.modems.len()), ("tdma", 5));
+    let (slot, cycle) = (f.summary.slot_s.unwrap(), f.summary.cycle_s);
+    assert_eq!(
+        (slot, cycle),
+        (each.summary.slot_s.unwrap(), each.summary.cycle_s)
+    );
+    for r in &f.channel {
+        assert_eq!(r.fate, "received", "{r:?}");
+        // Vehicle k (modem k + 1) in slot 2k, the station (modem 0) in slot 2k + 1 for
+        // controller k: its packets go in its controller's slot.
+        let k = r.vehicle;
+        let (modems, own_slot) = match r.link {
+            "sensor" => ((k + 1, 0), 2 * k),
+            _ => ((0, k + 1), 2 * k + 1),
+        };
+        assert_eq!((r.from, r.to), modems, "{r:?}");
+        let start = r.sent_start_s.unwrap();
+        let phase = (start / cycle).fract() * cycle;
+        assert!((phase - own_slot as f64 * slot).abs() < 1e-6, "{r:?}");
+    }
+    let packets = f.channel.iter().filter(|r| r.link == "actuator").count() as u64;
+    assert_eq!(c.modems[0].messages_sent, packets);
+    // Which station modem sends a packet changes only its arrival within its slot, before
+    // the first command it carries plays: every vehicle flies as with a modem per
+    // controller, sample for sample.
+    for (a, b) in f.runs.iter().zip(&each.runs) {
+        assert_eq!(a.trace.len(), b.trace.len());
+        for (x, y) in a.trace.iter().zip(&b.trace) {
+            assert_eq!(format!("{x:?}"), format!("{y:?}"));
+        }
+    }
+}

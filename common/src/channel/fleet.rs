@@ -211,7 +211,7 @@ impl FrameTiming {
 /// When each modem may transmit (module docs).
 #[derive(Debug, Clone)]
 pub enum FleetMac {
-    /// One slot per modem per cycle.
+    /// Slots in a fixed order, one per modem per cycle unless the order gives more.
     Tdma(FleetTdma),
     /// Pure ALOHA: send when the transmitter is idle.
     Aloha,
@@ -504,15 +504,15 @@ impl FleetMedium {
         let mac = match mac {
             FleetMac::Aloha => Mac::Aloha,
             FleetMac::Tdma(s) => {
-                let slots = s.cycle().as_nanos() / s.slot().as_nanos().max(1);
-                if slots != n as u64 {
+                let order = s.order();
+                if order.iter().any(|&m| m >= n) || (0..n).any(|m| !order.contains(&m)) {
                     return Err(invalid(
                         "mac.tdma",
                         format!(
-                            "must have one slot for each of the fleet's {n} modems: a TDMA \
-                             schedule that cannot fit the fleet"
+                            "must give each of the fleet's {n} modems a slot, and no other \
+                             modem: a TDMA schedule that cannot fit the fleet"
                         ),
-                        format!("{slots} slots"),
+                        format!("slots owned by {order:?}"),
                     ));
                 }
                 let need = smallest.saturating_add(longest_delay);

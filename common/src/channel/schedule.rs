@@ -1,6 +1,7 @@
-//! TDMA over all the modems of one [`Water`] (issue 19, a pure core not yet wired into the
-//! co-simulation): each modem owns one slot per cycle, in a fixed order, and sends only at
-//! the start of its own slot.
+//! TDMA over all the modems of one [`Water`] (issue 19): each modem owns one slot per cycle,
+//! in modem order, and sends only at the start of its own slots. A given order
+//! ([`FleetTdma::with_order`]) may give a modem several slots of the cycle: a station modem
+//! shared by N controllers owns one slot after each vehicle's.
 //!
 //! **Slot length.** A frame of airtime `a` sent at the start `t` of a slot reaches modem `j`
 //! during `[t + d_ij, t + d_ij + a)`, inside `[t, t + a + d_max)` for every `j`, with
@@ -30,11 +31,12 @@ use super::water::Water;
 use super::ChannelError;
 use crate::time::SimTime;
 
-/// One slot per modem per cycle, in modem order (module docs).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// Slots of one length, each owned by one modem, in a fixed order per cycle (module docs).
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub struct FleetTdma {
     slot: SimTime,
-    modems: usize,
+    /// The modem that owns each slot of the cycle, in order.
+    order: Vec<usize>,
 }
 
 impl FleetTdma {
@@ -44,7 +46,7 @@ impl FleetTdma {
     pub fn derived(water: &Water, airtime: SimTime, guard: SimTime, sample: SimTime) -> Self {
         Self {
             slot: Self::shortest(water, airtime, guard).ceil_to(sample),
-            modems: water.modems(),
+            order: (0..water.modems()).collect(),
         }
     }
 
@@ -62,7 +64,7 @@ impl FleetTdma {
         match slot {
             Some(slot) => Ok(Self {
                 slot,
-                modems: water.modems(),
+                order: (0..water.modems()).collect(),
             }),
             None => Err(ChannelError::InvalidField {
                 field: field.into(),
@@ -83,23 +85,67 @@ impl FleetTdma {
             .saturating_add(guard)
     }
 
+    /// The same slots in a given order: `order[i]` owns slot i of the cycle. Every one of
+    /// the `modems` modems must own at least one slot, and no other may.
+    ///
+    /// # Errors
+    /// [`ChannelError::InvalidField`] naming `field`.
+    pub fn with_order(
+        self,
+        order: Vec<usize>,
+        modems: usize,
+        field: &str,
+    ) -> Result<Self, ChannelError> {
+        let bad = |expected: String| ChannelError::InvalidField {
+            field: field.into(),
+            expected,
+            got: format!("{order:?}"),
+        };
+        if let Some(m) = order.iter().find(|&&m| m >= modems) {
+            return Err(bad(format!(
+                "must name modems 0 to {} only (modem {m} is not on the water)",
+                modems.saturating_sub(1)
+            )));
+        }
+        if let Some(m) = (0..modems).find(|m| !order.contains(m)) {
+            return Err(bad(format!(
+                "must give every modem a slot (modem {m} has none)"
+            )));
+        }
+        Ok(Self { order, ..self })
+    }
+
     /// The slot length.
     pub fn slot(&self) -> SimTime {
         self.slot
     }
 
-    /// One cycle: a slot per modem.
-    pub fn cycle(&self) -> SimTime {
-        SimTime::from_nanos(self.slot.as_nanos().saturating_mul(self.modems as u64))
+    /// The modem that owns each slot of the cycle, in order.
+    pub fn order(&self) -> &[usize] {
+        &self.order
     }
 
-    /// The first start of modem `modem`'s slot at or after `t`.
+    /// One cycle: every slot of the order.
+    pub fn cycle(&self) -> SimTime {
+        SimTime::from_nanos(self.slot.as_nanos().saturating_mul(self.order.len() as u64))
+    }
+
+    /// The first start of one of modem `modem`'s slots at or after `t` ([`SimTime::MAX`]
+    /// for a modem that owns none).
     pub fn next_slot_start(&self, modem: usize, t: SimTime) -> SimTime {
         let (slot, cycle) = (self.slot.as_nanos(), self.cycle().as_nanos().max(1));
-        let offset = slot.saturating_mul(modem as u64 % self.modems.max(1) as u64);
-        // Before the modem's first slot, k = 0: the offset itself.
-        let k = t.as_nanos().saturating_sub(offset).div_ceil(cycle);
-        SimTime::from_nanos(offset.saturating_add(k.saturating_mul(cycle)))
+        self.order
+            .iter()
+            .enumerate()
+            .filter(|(_, &m)| m == modem)
+            .map(|(i, _)| {
+                let offset = slot.saturating_mul(i as u64);
+                // Before the slot's first start, k = 0: the offset itself.
+                let k = t.as_nanos().saturating_sub(offset).div_ceil(cycle);
+                SimTime::from_nanos(offset.saturating_add(k.saturating_mul(cycle)))
+            })
+            .min()
+            .unwrap_or(SimTime::MAX)
     }
 }
 
@@ -178,7 +224,7 @@ mod tests {
         let w = fleet(4);
         let tdma = FleetTdma {
             slot: AIR.saturating_add(GUARD),
-            modems: w.modems(),
+            order: (0..w.modems()).collect(),
         };
         let (_, lost) = fly(w, &tdma, 20);
         assert!(lost > 0);
@@ -219,5 +265,53 @@ mod tests {
                 assert!(s.as_nanos() - t.as_nanos() < cycle, "within a cycle");
             }
         }
+    }
+
+    #[test]
+    fn a_shared_station_modem_owns_a_slot_after_each_vehicle_and_loses_no_frame() {
+        // The station (modem 0) after each of 4 vehicles: 8 slots a cycle.
+        let w = fleet(4);
+        let order = vec![1, 0, 2, 0, 3, 0, 4, 0];
+        let tdma = FleetTdma::derived(&w, AIR, GUARD, TS)
+            .with_order(order.clone(), 5, "fleet.station_modems")
+            .unwrap();
+        assert_eq!(tdma.cycle().as_nanos(), 8 * tdma.slot().as_nanos());
+        let (slot, cycle) = (tdma.slot().as_nanos(), tdma.cycle().as_nanos());
+        for t_ms in [0u64, 1, 1185, 2000, 9479, 9480, 12_345] {
+            let t = SimTime::from_millis(t_ms);
+            for m in 0..5 {
+                let s = tdma.next_slot_start(m, t);
+                assert!(
+                    s >= t && s.as_nanos() - t.as_nanos() < cycle,
+                    "modem {m} at {t}"
+                );
+                assert_eq!(order[((s.as_nanos() % cycle) / slot) as usize], m);
+                // No slot of its own lies between t and s.
+                let first = (t.as_nanos().div_ceil(slot)..s.as_nanos() / slot)
+                    .find(|i| order[(*i % 8) as usize] == m);
+                assert_eq!(first, None, "modem {m} at {t}: {s}");
+            }
+        }
+        // Every modem sends in each of its slots: every frame reaches every other modem.
+        let mut water = fleet(4);
+        for c in 0..10u64 {
+            for i in 0..8u64 {
+                let start = SimTime::from_nanos(c * cycle + i * slot);
+                water.transmit(order[i as usize], start, AIR).unwrap();
+            }
+        }
+        let (received, lost) = fates_everywhere(&water);
+        assert_eq!((received, lost), (10 * 8 * 4, 0));
+        // An order that leaves a modem out, or names one not on the water, is refused.
+        let derived = FleetTdma::derived(&w, AIR, GUARD, TS);
+        let e = derived
+            .clone()
+            .with_order(vec![1, 2, 3, 4], 5, "f")
+            .unwrap_err();
+        assert!(e.to_string().contains("modem 0 has none"), "{e}");
+        let e = derived
+            .with_order(vec![0, 1, 2, 3, 4, 5], 5, "f")
+            .unwrap_err();
+        assert!(e.to_string().contains("modem 5"), "{e}");
     }
 }

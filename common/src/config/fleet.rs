@@ -64,6 +64,15 @@ pub struct FleetConfig {
     #[serde(default, skip_serializing_if = "FleetMacKind::is_tdma")]
     #[schemars(extend("default" = "tdma"))]
     pub mac: FleetMacKind,
+    /// The station's modems: `"per-controller"` (one modem per controller, on one string
+    /// under `[station]` 2 m apart; the default under TDMA and ALOHA) or `"one"` (one modem
+    /// shared by every controller, the usual case at sea; polling's only choice, and its
+    /// default). Under TDMA the one modem owns a slot after each vehicle's: the same 2N-slot
+    /// cycle on N + 1 modems. ALOHA needs a modem per controller: on one modem a packet would
+    /// wait behind another controller's, past the arrival its predictor planned on.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schemars(extend("default" = "per-controller under tdma and aloha, one under polling"))]
+    pub station_modems: Option<StationModems>,
     /// Changes to single vehicles, in `--set KEY=VALUE` form (its parameter set, its trigger
     /// rule, its initial state, ...), applied after its offset.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
@@ -104,6 +113,26 @@ impl FleetMacKind {
     }
 }
 
+/// `fleet.station_modems`: how many modems the station has.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(rename_all = "kebab-case")]
+pub enum StationModems {
+    /// One modem per controller.
+    PerController,
+    /// One modem, shared by every controller.
+    One,
+}
+
+impl StationModems {
+    /// Its name as written in a scenario.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            StationModems::PerController => "per-controller",
+            StationModems::One => "one",
+        }
+    }
+}
+
 /// `[[fleet.overrides]]`: what one vehicle does differently.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
@@ -130,6 +159,22 @@ impl FleetConfig {
                     self.offsets_m.len()
                 ),
             });
+        }
+        match (self.mac, self.station_modems) {
+            (FleetMacKind::Polling, Some(StationModems::PerController)) => errs.push(FieldError {
+                field: "fleet.station_modems".into(),
+                message: "must be \"one\" under fleet.mac = \"polling\": the station polls \
+                          from one modem"
+                    .into(),
+            }),
+            (FleetMacKind::Aloha, Some(StationModems::One)) => errs.push(FieldError {
+                field: "fleet.station_modems".into(),
+                message: "must be \"per-controller\" under fleet.mac = \"aloha\": on one \
+                          modem a controller's packet would wait behind another's, past the \
+                          arrival its predictor planned on (TDMA and polling share one modem)"
+                    .into(),
+            }),
+            _ => {}
         }
         for (k, o) in self.offsets_m.iter().enumerate() {
             for (i, x) in o.iter().enumerate() {
@@ -166,6 +211,15 @@ impl FleetConfig {
             }
         }
         errs
+    }
+
+    /// Whether the station's controllers share one modem (`fleet.station_modems`, or the
+    /// MAC's default: one under polling, a modem each otherwise).
+    pub fn shared_station(&self) -> bool {
+        match self.station_modems {
+            Some(m) => m == StationModems::One,
+            None => self.mac == FleetMacKind::Polling,
+        }
     }
 
     /// Vehicle `k`'s offset (zero for a fleet of one without offsets).

@@ -17,6 +17,9 @@
 //! slot the scenario gives (`medium.mac.sensor_slot_s` or `actuator_slot_s`, equal if both)
 //! is used as it is for every modem, and refused, naming the field, if the fleet's water
 //! needs a longer one (its airtime + the longest delay between two modems + the guard).
+//! With `fleet.station_modems = "one"` the controllers share the station's one modem
+//! (modem 0, vehicle k at modem k + 1), which owns the slot after each vehicle's: the same
+//! 2N-slot cycle and the same places, on N + 1 modems.
 //!
 //! **Polling** (`fleet.mac = "polling"`). The station has one modem, modem 0, shared by every
 //! controller; vehicle k is modem k + 1. The station polls the vehicles in order
@@ -88,12 +91,21 @@ pub struct FleetLayout {
 pub struct FleetModems {
     vehicles: usize,
     mac: FleetMacKind,
+    /// One station modem shared by every controller (modem 0, vehicle k at modem k + 1),
+    /// else one per controller (vehicle k at modem 2k, its controller's at 2k + 1).
+    shared: bool,
 }
 
 impl FleetModems {
-    /// The modems of a fleet of `vehicles` sharing the water by `mac`.
-    pub fn new(vehicles: usize, mac: FleetMacKind) -> Self {
-        Self { vehicles, mac }
+    /// The modems of a fleet of `vehicles` sharing the water by `mac`, the station's
+    /// controllers on one modem if `shared` (always under polling).
+    pub fn new(vehicles: usize, mac: FleetMacKind, shared: bool) -> Self {
+        let shared = shared || mac == FleetMacKind::Polling;
+        Self {
+            vehicles,
+            mac,
+            shared,
+        }
     }
 
     /// How the fleet shares the water.
@@ -101,46 +113,49 @@ impl FleetModems {
         self.mac
     }
 
+    /// Whether the controllers share one station modem.
+    pub fn shared(&self) -> bool {
+        self.shared
+    }
+
     /// The number of modems on the water.
     pub fn count(&self) -> usize {
-        match self.mac {
-            FleetMacKind::Tdma | FleetMacKind::Aloha => 2 * self.vehicles,
-            FleetMacKind::Polling => self.vehicles + 1,
+        match self.shared {
+            false => 2 * self.vehicles,
+            true => self.vehicles + 1,
         }
     }
 
     /// Vehicle k's modem.
     pub fn vehicle(&self, k: usize) -> usize {
-        match self.mac {
-            FleetMacKind::Tdma | FleetMacKind::Aloha => 2 * k,
-            FleetMacKind::Polling => k + 1,
+        match self.shared {
+            false => 2 * k,
+            true => k + 1,
         }
     }
 
     /// The station modem controller k offers to and hears on.
     pub fn station(&self, k: usize) -> usize {
-        match self.mac {
-            FleetMacKind::Tdma | FleetMacKind::Aloha => 2 * k + 1,
-            FleetMacKind::Polling => STATION,
+        match self.shared {
+            false => 2 * k + 1,
+            true => STATION,
         }
     }
 
     /// The vehicle whose modem is `modem` (none for a station modem).
     pub fn vehicle_at(&self, modem: usize) -> Option<usize> {
-        match self.mac {
-            FleetMacKind::Tdma | FleetMacKind::Aloha => {
-                (modem.is_multiple_of(2) && modem < 2 * self.vehicles).then_some(modem / 2)
-            }
-            FleetMacKind::Polling => (1..=self.vehicles).contains(&modem).then(|| modem - 1),
+        match self.shared {
+            false => (modem.is_multiple_of(2) && modem < 2 * self.vehicles).then_some(modem / 2),
+            true => (1..=self.vehicles).contains(&modem).then(|| modem - 1),
         }
     }
 
     /// The medium's id of controller k's packet `seq`: `seq` on a modem of its own; on the
     /// shared modem `seq · N + k`, so that the controllers' packets stay distinct.
     pub fn packet_id(&self, k: usize, seq: u64) -> u64 {
-        match self.mac {
-            FleetMacKind::Tdma | FleetMacKind::Aloha => seq,
-            FleetMacKind::Polling => seq
+        match self.shared {
+            false => seq,
+            true => seq
                 .saturating_mul(self.vehicles as u64)
                 .saturating_add(k as u64),
         }
@@ -148,9 +163,9 @@ impl FleetModems {
 
     /// The controller's own sequence number of the packet the medium calls `id`.
     pub fn packet_seq(&self, id: u64) -> u64 {
-        match self.mac {
-            FleetMacKind::Tdma | FleetMacKind::Aloha => id,
-            FleetMacKind::Polling => id / self.vehicles.max(1) as u64,
+        match self.shared {
+            false => id,
+            true => id / self.vehicles.max(1) as u64,
         }
     }
 }
@@ -332,11 +347,24 @@ impl Common<'_> {
         Self::water(&positions)
     }
 
-    /// TDMA: a slot per modem, a station modem per controller (module docs).
+    /// The water of one station modem shared by every controller: the station at modem 0,
+    /// vehicle k at k + 1 (polling, and TDMA with `fleet.station_modems = "one"`).
+    fn shared_water(&self) -> Result<Water, FieldError> {
+        let mut positions = Vec::with_capacity(self.members.len() + 1);
+        positions.push(self.station_at(0));
+        positions.extend(self.members.iter().map(|m| m.initial.eta_m));
+        Self::water(&positions)
+    }
+
+    /// TDMA: a slot per modem, a station modem per controller or one shared (module docs).
     fn tdma(self) -> Result<FleetLayout, FieldError> {
         let n = self.members.len();
-        let water = self.paired_water()?;
         let s = self.scenario;
+        let shared = s.fleet.as_ref().is_some_and(|f| f.shared_station());
+        let water = match shared {
+            true => self.shared_water()?,
+            false => self.paired_water()?,
+        };
         let bytes = s
             .payload_bytes(LinkId::Sensor)
             .max(s.payload_bytes(LinkId::Actuator));
@@ -362,6 +390,15 @@ impl Common<'_> {
                     .map_err(|e| err("medium.mac", format!("the fleet's TDMA: {e}")))?
             }
         };
+        let modems = FleetModems::new(n, FleetMacKind::Tdma, shared);
+        // Each vehicle's slot, then its controller's: on the shared modem, a slot of its
+        // after each vehicle's.
+        let order = (0..n)
+            .flat_map(|k| [modems.vehicle(k), modems.station(k)])
+            .collect();
+        let tdma = tdma
+            .with_order(order, modems.count(), "fleet.station_modems")
+            .map_err(|e| err("fleet.station_modems", e.to_string()))?;
         let slot = tdma.slot();
         let cycle = SimTime::from_nanos(2 * n as u64 * slot.as_nanos());
         let medium = self.medium(water, FleetMac::Tdma(tdma))?;
@@ -373,7 +410,7 @@ impl Common<'_> {
         Ok(FleetLayout {
             members,
             medium,
-            modems: FleetModems::new(n, FleetMacKind::Tdma),
+            modems,
             slot: Some(slot),
             cycle,
         })
@@ -429,7 +466,7 @@ impl Common<'_> {
         Ok(FleetLayout {
             members,
             medium,
-            modems: FleetModems::new(n, FleetMacKind::Aloha),
+            modems: FleetModems::new(n, FleetMacKind::Aloha, false),
             slot: None,
             cycle: longest,
         })
@@ -445,10 +482,7 @@ impl Common<'_> {
             ));
         }
         let n = self.members.len();
-        let mut positions = Vec::with_capacity(n + 1);
-        positions.push(self.station_at(0));
-        positions.extend(self.members.iter().map(|m| m.initial.eta_m));
-        let water = Self::water(&positions)?;
+        let water = self.shared_water()?;
         let s = self.scenario;
         let poll_airtime = self.frame.airtime(s.payload_bytes(LinkId::Actuator));
         let reply_airtime = self.frame.airtime(s.payload_bytes(LinkId::Sensor));
@@ -493,7 +527,7 @@ impl Common<'_> {
         Ok(FleetLayout {
             members,
             medium,
-            modems: FleetModems::new(n, FleetMacKind::Polling),
+            modems: FleetModems::new(n, FleetMacKind::Polling, true),
             slot: None,
             cycle: round,
         })
