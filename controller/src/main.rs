@@ -10,12 +10,8 @@ use std::process::ExitCode;
 fn main() -> ExitCode {
     tracing_subscriber::fmt()
         .with_env_filter(
-            // Zenoh warns when its scouting delay ends before the peer is up, and when
-            // gossip is off (docs/secure): routine here.
-            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| {
-                "warn,zenoh::net::runtime::orchestrator=error,zenoh::net::routing::hat::peer=error"
-                    .into()
-            }),
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| murmur_common::net::DEFAULT_LOG_FILTER.into()),
         )
         // Colours only on a terminal: a run folder's log is a file.
         .with_ansi(std::io::stderr().is_terminal())

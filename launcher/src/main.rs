@@ -384,7 +384,8 @@ fn warn_infeasible(s: &murmur_common::config::Scenario) {
 fn run() -> Result<()> {
     tracing_subscriber::fmt()
         .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()),
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| murmur_common::net::DEFAULT_LOG_FILTER.into()),
         )
         // Colours only on a terminal.
         .with_ansi(std::io::stderr().is_terminal())

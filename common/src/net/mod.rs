@@ -34,6 +34,12 @@ pub mod session;
 pub mod steps;
 pub mod zenoh_config;
 
+/// The log filter of murmur's binaries without `RUST_LOG`: warnings, but not Zenoh's
+/// routine ones (its scouting delay ending before a peer is up, and gossip being off in a
+/// fleet's sessions, docs/secure).
+pub const DEFAULT_LOG_FILTER: &str =
+    "warn,zenoh::net::runtime::orchestrator=error,zenoh::net::routing::hat::peer=error";
+
 pub use args::{parse_secs, NodeArgs, DEFAULT_PEER_TIMEOUT_S};
 pub use error::{error_chain, zenoh_err, NetError, PeerLost, Stop};
 pub use event_loop::{
