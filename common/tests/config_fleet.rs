@@ -14,6 +14,16 @@ fn fleet(fleet: &str) -> Result<Scenario, ConfigError> {
     Scenario::from_toml_str(&format!("{ACOUSTIC}\n[fleet]\n{fleet}\n"))
 }
 
+const FLEET_4: &str = include_str!("../../scenarios/fleet-4.toml");
+
+/// `fleet-4` with `extra` settings, `--set KEY=VALUE` each.
+fn fleet_4_with(extra: &[&str]) -> Result<Scenario, ConfigError> {
+    let set: Vec<Setting> = extra.iter().map(|s| s.parse().unwrap()).collect();
+    Scenario::from_toml_str(FLEET_4)
+        .unwrap()
+        .with_settings(&set)
+}
+
 const LINE_ABREAST: &str =
     "vehicles = 4\noffsets_m = [[0.0, 0.0, 0.0], [50.0, 0.0, 0.0], [100.0, 0.0, 0.0], [150.0, 0.0, 0.0]]";
 
@@ -171,7 +181,7 @@ fn bad_fleets_are_refused_naming_the_field() {
 
 #[test]
 fn a_member_started_on_its_own_takes_its_place_in_the_fleets_cycle() {
-    let fleet4 = Scenario::from_toml_str(include_str!("../../scenarios/fleet-4.toml")).unwrap();
+    let fleet4 = fleet_4_with(&[]).unwrap();
     let layout = fleet4.fleet_layout().unwrap();
     for k in 0..4 {
         let m = fleet4.fleet_member(k).unwrap();
@@ -212,14 +222,7 @@ fn a_member_started_on_its_own_takes_its_place_in_the_fleets_cycle() {
 
 #[test]
 fn a_given_tdma_slot_is_the_fleets_or_refused_naming_its_field() {
-    let fleet4 = include_str!("../../scenarios/fleet-4.toml");
-    let with = |extra: &[&str]| {
-        let set: Vec<Setting> = extra.iter().map(|s| s.parse().unwrap()).collect();
-        Scenario::from_toml_str(fleet4)
-            .unwrap()
-            .with_settings(&set)
-            .unwrap()
-    };
+    let with = |extra: &[&str]| fleet_4_with(extra).unwrap();
     // Derived: the longest the fleet's water and the members' pairs need.
     let derived = with(&[]).fleet_layout().unwrap().slot.unwrap();
     // Given: used as it is, for every modem.
@@ -260,14 +263,7 @@ fn a_given_tdma_slot_is_the_fleets_or_refused_naming_its_field() {
 
 #[test]
 fn an_aloha_fleet_keeps_its_pairs_cycle_and_refuses_a_given_offset() {
-    let fleet4 = include_str!("../../scenarios/fleet-4.toml");
-    let with = |extra: &[&str]| {
-        let set: Vec<Setting> = extra.iter().map(|s| s.parse().unwrap()).collect();
-        Scenario::from_toml_str(fleet4)
-            .unwrap()
-            .with_settings(&set)
-            .unwrap()
-    };
+    let with = |extra: &[&str]| fleet_4_with(extra).unwrap();
     // A given cycle is every loop's (a lighter load on the water than the pair's own).
     let l = with(&["fleet.mac=\"aloha\"", "medium.mac.cycle_s=9.44"])
         .fleet_layout()
@@ -287,7 +283,7 @@ fn an_aloha_fleet_keeps_its_pairs_cycle_and_refuses_a_given_offset() {
     assert!(e.message.contains("drawn from"), "{e}");
     // An unknown MAC is refused when the scenario is read, naming the field.
     let e =
-        Scenario::from_toml_str(&fleet4.replace("vehicles = 4", "vehicles = 4\nmac = \"csma\""))
+        Scenario::from_toml_str(&FLEET_4.replace("vehicles = 4", "vehicles = 4\nmac = \"csma\""))
             .unwrap_err()
             .to_string();
     assert!(e.contains("mac") && e.contains("aloha"), "{e}");
@@ -295,11 +291,7 @@ fn an_aloha_fleet_keeps_its_pairs_cycle_and_refuses_a_given_offset() {
 
 #[test]
 fn one_station_modem_under_tdma_owns_a_slot_after_each_vehicles_and_bad_pairings_are_refused() {
-    let fleet4 = include_str!("../../scenarios/fleet-4.toml");
-    let with = |extra: &[&str]| {
-        let set: Vec<Setting> = extra.iter().map(|s| s.parse().unwrap()).collect();
-        Scenario::from_toml_str(fleet4).unwrap().with_settings(&set)
-    };
+    let with = fleet_4_with;
     let each = with(&[]).unwrap().fleet_layout().unwrap();
     let one = with(&["fleet.station_modems=\"one\""])
         .unwrap()
