@@ -153,7 +153,7 @@ impl BudgetFigure {
             chart
                 .draw_series(st.polyline(&pts, style))?
                 .label(l.preset.as_str())
-                .legend(legend_line::<DB>(st, style, false));
+                .legend(legend_line::<DB>(st, style, Mark::Line));
         }
         chart
             .configure_series_labels()

@@ -2,7 +2,8 @@
 //! 2100 × 850 px.
 //!
 //! - (a) vehicles held (the mean over the seeds) against fleet size, one line per rule and MAC
-//!   (a colour per rule; the first MAC solid with points, the others dashed),
+//!   (a colour per rule; the first MAC solid with points, the second dashed, the others
+//!   dotted),
 //!   with the dashed diagonal where every vehicle holds (lines that coincide stay visible:
 //!   each is drawn wider than the next);
 //! - (b) transmit energy per vehicle (its modem and its controller's) against fleet size,
@@ -21,8 +22,8 @@ use std::path::{Path, PathBuf};
 pub const STEM: &str = "capacity";
 
 /// One line: its name, (N, vehicles held), (N, J per vehicle), its rule's colour index and
-/// whether it is dashed (a MAC after the first).
-type RuleLine = (String, Vec<(f64, f64)>, Vec<(f64, f64)>, usize, bool);
+/// its MAC's mark (the first MAC solid with points, the second dashed, the others dotted).
+type RuleLine = (String, Vec<(f64, f64)>, Vec<(f64, f64)>, usize, Mark);
 
 #[derive(Debug, Clone)]
 struct CapacityFigure {
@@ -52,8 +53,12 @@ pub fn plot_capacity(out: &Path, c: &Capacity, scenario: &str, st: &Style) -> Re
             Some(k) => k,
             None => {
                 let colour = index_of(&mut rules, cell.rule.as_str());
-                let dashed = index_of(&mut macs, cell.mac) > 0;
-                lines.push((name, Vec::new(), Vec::new(), colour, dashed));
+                let mark = match index_of(&mut macs, cell.mac) {
+                    0 => Mark::LinePoints,
+                    1 => Mark::Dashed,
+                    _ => Mark::Dotted,
+                };
+                lines.push((name, Vec::new(), Vec::new(), colour, mark));
                 lines.len() - 1
             }
         };
@@ -93,13 +98,8 @@ impl CapacityFigure {
         )
         .label("every vehicle held")];
         let mut energy = Vec::new();
-        for (rule, h, e, colour, dashed) in &self.lines {
-            let c = CYCLE[colour % CYCLE.len()];
-            let mark = if *dashed {
-                Mark::Dashed
-            } else {
-                Mark::LinePoints
-            };
+        for (rule, h, e, colour, mark) in &self.lines {
+            let (c, mark) = (CYCLE[colour % CYCLE.len()], *mark);
             held.push(Series::new(h.clone(), st.line(c), mark).label(rule.clone()));
             if !e.is_empty() {
                 energy.push(Series::new(e.clone(), st.line(c), mark).label(rule.clone()));

@@ -15,6 +15,8 @@ pub enum Mark {
     Line,
     /// A dashed polyline.
     Dashed,
+    /// A polyline of short dashes, far apart.
+    Dotted,
     /// A vertical line from 0 to each point, with a dot on top.
     Stems,
     /// A polyline with a dot on every point.
@@ -166,6 +168,9 @@ impl Panel {
                 Mark::Dashed => {
                     chart.draw_series(DashedLineSeries::new(pts, st.px(14.0), st.px(9.0), style))?
                 }
+                Mark::Dotted => {
+                    chart.draw_series(DashedLineSeries::new(pts, st.px(4.0), st.px(8.0), style))?
+                }
                 Mark::Stems => {
                     let r = st.px(4.0);
                     chart.draw_series(
@@ -188,11 +193,8 @@ impl Panel {
             };
             if let Some(label) = &s.label {
                 labelled = true;
-                anno.label(label.as_str()).legend(legend_line::<DB>(
-                    st,
-                    style,
-                    s.mark == Mark::Dashed,
-                ));
+                anno.label(label.as_str())
+                    .legend(legend_line::<DB>(st, style, s.mark));
             }
         }
         if labelled {
@@ -220,17 +222,18 @@ impl Panel {
 /// A line segment in pixel coordinates.
 type Segment = PathElement<(i32, i32)>;
 
-/// A legend sample: a line, with a gap in the middle when `dashed`.
+/// A legend sample of `mark`: a line, with a gap in the middle when dashed, or two short
+/// dashes at its ends when dotted.
 pub fn legend_line<DB: DrawingBackend>(
     st: &Style,
     style: ShapeStyle,
-    dashed: bool,
+    mark: Mark,
 ) -> impl Fn((i32, i32)) -> ComposedElement<(i32, i32), DB, Segment, Segment> {
     let len = st.pxi(40.0);
-    let (m0, m1) = if dashed {
-        (len * 2 / 5, len * 3 / 5)
-    } else {
-        (len / 2, len / 2)
+    let (m0, m1) = match mark {
+        Mark::Dashed => (len * 2 / 5, len * 3 / 5),
+        Mark::Dotted => (len / 6, len * 5 / 6),
+        _ => (len / 2, len / 2),
     };
     move |(x, y)| {
         EmptyElement::at((x, y))

@@ -398,7 +398,7 @@ impl Figure for PathFigure {
         chart
             .draw_series(st.polyline(&eta, st.line(BLUE)))?
             .label("vehicle η")
-            .legend(legend_line::<DB>(st, st.line(BLUE), false));
+            .legend(legend_line::<DB>(st, st.line(BLUE), Mark::Line));
         // The reference on top, thin and dashed, so both show where they coincide.
         chart
             .draw_series(DashedLineSeries::new(
@@ -408,7 +408,7 @@ impl Figure for PathFigure {
                 st.thin(VERMILLION),
             ))?
             .label("reference η_d")
-            .legend(legend_line::<DB>(st, st.thin(VERMILLION), true));
+            .legend(legend_line::<DB>(st, st.thin(VERMILLION), Mark::Dashed));
         let r = st.px(7.0);
         chart.draw_series(
             self.eta
