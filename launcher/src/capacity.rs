@@ -113,6 +113,9 @@ pub struct Cell {
     pub min_held: usize,
     /// The channel's utilisation, mean over the runs.
     pub utilisation: f64,
+    /// The share of messages lost to a collision at their receivers, over every message
+    /// of the runs (0 where nothing was sent).
+    pub collision_share: f64,
     /// Packets sent per vehicle, mean.
     pub packets_per_vehicle: f64,
     /// Transmit energy per vehicle (its modem and its controller's), J, mean; `None`
@@ -126,6 +129,8 @@ struct Outcome {
     job: usize,
     held: usize,
     utilisation: f64,
+    collisions: u64,
+    fates: u64,
     packets: u64,
     energy_j: Option<f64>,
 }
@@ -258,6 +263,8 @@ pub fn run(
                 job: j,
                 held: sm.held,
                 utilisation: sm.channel.utilisation,
+                collisions: sm.channel.fates.collisions,
+                fates: sm.channel.fates.total(),
                 packets: sm.members.iter().map(|m| m.summary.events).sum(),
                 energy_j: energy,
             })
@@ -315,6 +322,8 @@ fn cell(n: usize, rule: &Rule, mac: FleetMacKind, runs: &[Outcome]) -> Cell {
         held_share: held as f64 / (n as f64 * r),
         min_held: runs.iter().map(|o| o.held).min().unwrap_or(0),
         utilisation: runs.iter().map(|o| o.utilisation).sum::<f64>() / r,
+        collision_share: runs.iter().map(|o| o.collisions).sum::<u64>() as f64
+            / runs.iter().map(|o| o.fates).sum::<u64>().max(1) as f64,
         packets_per_vehicle: runs.iter().map(|o| o.packets as f64).sum::<f64>() / (n as f64 * r),
         tx_energy_per_vehicle_j: runs
             .iter()
@@ -327,7 +336,7 @@ fn cell(n: usize, rule: &Rule, mac: FleetMacKind, runs: &[Outcome]) -> Cell {
 /// The result as a text table.
 pub fn text(c: &Capacity) -> String {
     let mut out = format!(
-        "{:<18} {:<8} {:>8} {:>5} {:>7} {:>9} {:>12} {:>10} {:>12}\n",
+        "{:<18} {:<8} {:>8} {:>5} {:>7} {:>9} {:>12} {:>9} {:>10} {:>12}\n",
         "rule",
         "mac",
         "vehicles",
@@ -335,12 +344,13 @@ pub fn text(c: &Capacity) -> String {
         "held",
         "min held",
         "utilisation",
+        "collided",
         "packets/v",
         "tx J/vehicle"
     );
     for c in &c.cells {
         out += &format!(
-            "{:<18} {:<8} {:>8} {:>5} {:>6.0}% {:>9} {:>12.3} {:>10.1} {:>12}\n",
+            "{:<18} {:<8} {:>8} {:>5} {:>6.0}% {:>9} {:>12.3} {:>8.1}% {:>10.1} {:>12}\n",
             c.rule,
             c.mac,
             c.vehicles,
@@ -348,6 +358,7 @@ pub fn text(c: &Capacity) -> String {
             c.held_share * 100.0,
             c.min_held,
             c.utilisation,
+            c.collision_share * 100.0,
             c.packets_per_vehicle,
             c.tx_energy_per_vehicle_j
                 .map_or("-".into(), |e| format!("{e:.1}"))

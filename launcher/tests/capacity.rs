@@ -54,4 +54,11 @@ fn every_rule_runs_under_every_mac_and_polling_spends_the_same_whatever_the_rule
     let t = capacity::text(&c);
     assert!(t.contains("time-triggered, polling:"), "{t}");
     assert!(t.contains("paper, aloha:"), "{t}");
+    // Derived TDMA and polling lose nothing on the water; ALOHA's two loops (vehicle 1 at
+    // seed 1's phase 0.645 s of a 2.36 s cycle) collide.
+    for rule in ["paper", "time-triggered"] {
+        assert_eq!(cell(rule, "tdma").collision_share, 0.0);
+        assert_eq!(cell(rule, "polling").collision_share, 0.0);
+        assert!(cell(rule, "aloha").collision_share > 0.0, "{rule}");
+    }
 }
