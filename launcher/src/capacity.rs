@@ -4,11 +4,12 @@
 //! For each fleet size N, rule, MAC and seed, the scenario's fleet is set to N vehicles in a
 //! line (vehicle k offset k times the step between the scenario's first two offsets, or
 //! [`DEFAULT_STEP_M`] north without them) and run on one water
-//! ([`crate::fleet_run::run`]: TDMA or ALOHA with a station modem per controller, or
-//! station polling with one; a fleet of one runs the same way, so that every size is measured alike). Each cell reports the share of
-//! vehicle-runs that held their funnel, the channel's utilisation and the transmit energy
-//! per vehicle; the largest fleet held is the largest N up to which every N' ≤ N had every
-//! vehicle hold in at least [`HELD_SHARE`] of its runs.
+//! ([`crate::fleet_run::run`]: TDMA with a station modem per controller or one shared,
+//! ALOHA with one per controller, or station polling with one; a fleet of one runs the same
+//! way, so that every size is measured alike). Each cell reports the share of vehicle-runs
+//! that held their funnel, the channel's utilisation, the share of messages lost to
+//! collisions and the transmit energy per vehicle; the largest fleet held is the largest N
+//! up to which every N' ≤ N had every vehicle hold in at least [`HELD_SHARE`] of its runs.
 
 use crate::experiments::pool::run_jobs;
 use anyhow::{bail, Context, Result};
