@@ -448,10 +448,12 @@ impl Common<'_> {
             })?;
             let cycle = own.cycle();
             // Vehicle 0 keeps the pair's phase; every other one draws its own, on the
-            // sample grid, anywhere in its cycle.
+            // sample grid, anywhere in its cycle (a cycle shorter than a sample has one
+            // phase, 0: the range is never empty).
+            let steps = (cycle.as_nanos() / sample).max(1);
             let phase = match k {
                 0 => SimTime::ZERO,
-                _ => SimTime::from_nanos(rng.random_range(0..cycle.as_nanos() / sample) * sample),
+                _ => SimTime::from_nanos(rng.random_range(0..steps) * sample),
             };
             longest = longest.max(cycle);
             place(
