@@ -504,15 +504,13 @@ impl FleetMedium {
         let mac = match mac {
             FleetMac::Aloha => Mac::Aloha,
             FleetMac::Tdma(s) => {
-                let order = s.order();
-                if order.iter().any(|&m| m >= n) || (0..n).any(|m| !order.contains(&m)) {
+                if let Some(why) = s.misfit(n) {
                     return Err(invalid(
                         "mac.tdma",
                         format!(
-                            "must give each of the fleet's {n} modems a slot, and no other \
-                             modem: a TDMA schedule that cannot fit the fleet"
+                            "{why}, of the fleet's {n} modems: a TDMA schedule that cannot fit the fleet"
                         ),
-                        format!("slots owned by {order:?}"),
+                        format!("slots owned by {:?}", s.order()),
                     ));
                 }
                 let need = smallest.saturating_add(longest_delay);

@@ -101,18 +101,16 @@ impl FleetTdma {
             expected,
             got: format!("{order:?}"),
         };
-        if let Some(m) = order.iter().find(|&&m| m >= modems) {
-            return Err(bad(format!(
-                "must name modems 0 to {} only (modem {m} is not on the water)",
-                modems.saturating_sub(1)
-            )));
+        match order_problem(&order, modems) {
+            Some(why) => Err(bad(why)),
+            None => Ok(Self { order, ..self }),
         }
-        if let Some(m) = (0..modems).find(|m| !order.contains(m)) {
-            return Err(bad(format!(
-                "must give every modem a slot (modem {m} has none)"
-            )));
-        }
-        Ok(Self { order, ..self })
+    }
+
+    /// Why this schedule's order does not fit a water of `modems` modems, if it does not
+    /// (the check of [`with_order`](Self::with_order), for a schedule built elsewhere).
+    pub fn misfit(&self, modems: usize) -> Option<String> {
+        order_problem(&self.order, modems)
     }
 
     /// The slot length.
@@ -147,6 +145,20 @@ impl FleetTdma {
             .min()
             .unwrap_or(SimTime::MAX)
     }
+}
+
+/// Why `order` is no slot order over `modems` modems: it names a modem not on the water,
+/// or leaves one without a slot.
+fn order_problem(order: &[usize], modems: usize) -> Option<String> {
+    if let Some(m) = order.iter().find(|&&m| m >= modems) {
+        return Some(format!(
+            "must name modems 0 to {} only (modem {m} is not on the water)",
+            modems.saturating_sub(1)
+        ));
+    }
+    (0..modems)
+        .find(|m| !order.contains(m))
+        .map(|m| format!("must give every modem a slot (modem {m} has none)"))
 }
 
 /// `fleet-4`'s geometry, shared by the channel's tests: a station at the origin, `n`

@@ -98,9 +98,8 @@ pub struct FleetModems {
 
 impl FleetModems {
     /// The modems of a fleet of `vehicles` sharing the water by `mac`, the station's
-    /// controllers on one modem if `shared` (always under polling).
+    /// controllers on one modem if `shared` (as `FleetConfig::shared_station` says).
     pub fn new(vehicles: usize, mac: FleetMacKind, shared: bool) -> Self {
-        let shared = shared || mac == FleetMacKind::Polling;
         Self {
             vehicles,
             mac,
